@@ -1,0 +1,106 @@
+"""Preallocated ring buffer of raw EMG counts that hands out windows in place.
+
+Layout: one `array('H')` of `channels * 2 * capacity` slots, planar. Each
+sample is written twice, at slot i and i + capacity of its channel's block
+(a mirrored ring), so every window of up to `capacity` samples is contiguous:
+channel c of the window starting at slot s occupies
+`buf[c * stride + s : c * stride + s + window]`, with `stride = 2 * capacity`.
+
+Slots hold `count - adc_min` (0..span), so kernels only ever load unsigned
+16-bit words. One writer (`push_frame`, possibly from an IRQ) and one reader
+(`next_window`) share no read-modify-write state: the writer advances
+`written`, the reader advances its own window end; both wrap at 2**30.
+"""
+
+from array import array
+
+from device import config
+
+_MASK = config.SMALL_INT - 1
+_HALF = config.SMALL_INT >> 1
+
+
+class RingBuffer:
+    """`channels` x `capacity` ring of ADC counts cut into `window`-sample
+    windows every `hop` samples (counts, samples)."""
+
+    def __init__(self, channels=config.CHANNELS, window=config.WINDOW,
+                 hop=config.HOP, adc_min=config.ADC_MIN, adc_max=config.ADC_MAX,
+                 capacity=0):
+        if not 1 <= channels <= config.MAX_CHANNELS:
+            raise ValueError("channels must be 1..%d, got %r" % (config.MAX_CHANNELS, channels))
+        if not 2 <= window <= config.MAX_WINDOW:
+            raise ValueError("window must be 2..%d samples, got %r" % (config.MAX_WINDOW, window))
+        if not 1 <= hop <= window:
+            raise ValueError("hop must be 1..window (%d), got %r" % (window, hop))
+        span = adc_max - adc_min
+        if not 0 < span <= config.MAX_SPAN:
+            raise ValueError("ADC range %r..%r must span 1..%d counts" % (adc_min, adc_max, config.MAX_SPAN))
+        if capacity == 0:
+            capacity = 2 * window
+        if capacity < window + hop:
+            raise ValueError("capacity %d < window + hop (%d)" % (capacity, window + hop))
+        self.channels = channels
+        self.window = window
+        self.hop = hop
+        self.adc_min = adc_min
+        self.span = span
+        self.capacity = capacity
+        self.stride = 2 * capacity
+        self.buf = array("H", bytes(2 * channels * self.stride))
+        self.clear()
+
+    def clear(self):
+        """Forget all samples; the next window needs `window` fresh samples."""
+        self._w = 0                 # next slot to write, 0..capacity-1
+        self.written = 0            # frames written, mod 2**30 (writer only)
+        self._end = self.window     # frame count at which the next window ends (reader only)
+        self.overruns = 0           # windows skipped because the reader fell behind
+
+    def push_frame(self, frame):
+        """Append one frame: `frame[c]` is channel c's raw count. Raises
+        ValueError naming the channel if a count is outside adc_min..adc_max."""
+        w = self._w
+        cap = self.capacity
+        buf = self.buf
+        lo = self.adc_min
+        span = self.span
+        base = 0
+        for c in range(self.channels):
+            v = frame[c] - lo
+            if v < 0 or v > span:
+                raise ValueError("channel %d: ADC count %r outside %d..%d"
+                                 % (c, frame[c], lo, lo + span))
+            buf[base + w] = v
+            buf[base + w + cap] = v
+            base += self.stride
+        w += 1
+        self._w = 0 if w == cap else w
+        self.written = (self.written + 1) & _MASK
+
+    def _lag(self):
+        # frames written past the end of the next window (negative: not ready)
+        d = (self.written - self._end) & _MASK
+        return d - config.SMALL_INT if d >= _HALF else d
+
+    def ready(self):
+        """True when a window is complete and not yet handed out."""
+        return self._lag() >= 0
+
+    def next_window(self):
+        """Slot of the next window's first sample (channel 0), or -1 if none is
+        ready. Advances by `hop`. If the writer overwrote part of the window the
+        reader skips to the newest complete window and counts an overrun."""
+        lag = self._lag()
+        if lag < 0:
+            return -1
+        if lag > self.capacity - self.window:
+            skip = (lag - (self.capacity - self.window) + self.hop - 1) // self.hop
+            self.overruns += skip
+            self._end = (self._end + skip * self.hop) & _MASK
+            lag -= skip * self.hop
+        start = self._w - lag - self.window
+        if start < 0:
+            start += self.capacity
+        self._end = (self._end + self.hop) & _MASK
+        return start
