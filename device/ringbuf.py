@@ -60,6 +60,8 @@ class RingBuffer:
     def push_frame(self, frame):
         """Append one frame: `frame[c]` is channel c's raw count. Raises
         ValueError naming the channel if a count is outside adc_min..adc_max."""
+        if len(frame) != self.channels:
+            raise ValueError("frame has %d counts for %d channels" % (len(frame), self.channels))
         w = self._w
         cap = self.capacity
         buf = self.buf

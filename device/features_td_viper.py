@@ -1,0 +1,119 @@
+"""Viper twins of `device.features_td` (identical outputs; see that module for
+the definitions, units and parameter layout). MicroPython only: importing this
+on CPython raises ImportError, on a port without viper a SyntaxError.
+
+Only unsigned loads are used: samples are unsigned 16-bit slots, parameters
+are non-negative; every value stays inside +/-2**30 on 32-bit boards.
+"""
+
+import micropython
+
+
+@micropython.viper
+def td3(buf, base: int, p, out):
+    s16 = ptr16(buf)
+    q = ptr32(p)
+    o32 = ptr32(out)
+    n = int(q[0])
+    stride = int(q[1])
+    ch = int(q[2])
+    vs = int(q[3])
+    o = 0
+    c = 0
+    while c < ch:
+        b = base + c * stride
+        e = b + n
+        s = 0
+        i = b
+        while i < e:
+            s += int(s16[i])
+            i += 1
+        m = s // n
+        sq = 0
+        ab = 0
+        wl = 0
+        prev = int(s16[b])
+        i = b
+        while i < e:
+            x = int(s16[i])
+            d = x - m
+            if d < 0:
+                ab -= d
+            else:
+                ab += d
+            d = d >> vs
+            sq += d * d
+            d = x - prev
+            if d < 0:
+                wl -= d
+            else:
+                wl += d
+            prev = x
+            i += 1
+        o32[o] = sq // (n - 1)
+        o32[o + 1] = (ab << 4) // n
+        o32[o + 2] = wl
+        o += 3
+        c += 1
+
+
+@micropython.viper
+def hudgins4(buf, base: int, p, out):
+    s16 = ptr16(buf)
+    q = ptr32(p)
+    o32 = ptr32(out)
+    n = int(q[0])
+    stride = int(q[1])
+    ch = int(q[2])
+    zt = int(q[4])
+    st = int(q[5])
+    o = 0
+    c = 0
+    while c < ch:
+        b = base + c * stride
+        e = b + n
+        s = 0
+        i = b
+        while i < e:
+            s += int(s16[i])
+            i += 1
+        m = s // n
+        ab = 0
+        wl = 0
+        zc = 0
+        ssc = 0
+        prev = int(s16[b])
+        a = 0
+        i = b
+        while i < e:
+            x = int(s16[i])
+            d = x - m
+            if d < 0:
+                ab -= d
+            else:
+                ab += d
+            if i > b:
+                dp = prev - m
+                g = x - prev
+                ag = g
+                if g < 0:
+                    ag = 0 - g
+                wl += ag
+                if ((dp > 0 and d < 0) or (dp < 0 and d > 0)) and ag >= zt:
+                    zc += 1
+                if i > b + 1:
+                    if (a > 0 and g < 0) or (a < 0 and g > 0):
+                        aa = a
+                        if a < 0:
+                            aa = 0 - a
+                        if aa >= st or ag >= st:
+                            ssc += 1
+                a = g
+            prev = x
+            i += 1
+        o32[o] = (ab << 4) // n
+        o32[o + 1] = wl
+        o32[o + 2] = zc
+        o32[o + 3] = ssc
+        o += 4
+        c += 1

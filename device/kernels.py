@@ -1,0 +1,23 @@
+"""Picks the fastest available implementation of the hot kernels at import.
+
+`IMPLS` maps an implementation name to its kernels; `DEFAULT` is the name
+used by `device.pipeline`. Viper exists only on MicroPython ports with the
+native emitter: on CPython importing the viper modules raises ImportError,
+on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
+"""
+
+from device import features_td, network
+
+IMPLS = {
+    "python": {"td3": features_td.td3, "hudgins4": features_td.hudgins4, "mlp": network.mlp},
+}
+DEFAULT = "python"
+
+try:
+    from device import features_td_viper, network_viper
+except (ImportError, SyntaxError):
+    pass
+else:
+    IMPLS["viper"] = {"td3": features_td_viper.td3, "hudgins4": features_td_viper.hudgins4,
+                      "mlp": network_viper.mlp}
+    DEFAULT = "viper"

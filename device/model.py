@@ -1,0 +1,256 @@
+"""Load and validate a generated weights module into a `Model`.
+
+A weights module (written by `trainer fit`, e.g. `device/weights.py`) is plain
+Python: integer constants and tuples, with the configuration it was trained
+for and a checksum over all of it. `load_model` checks everything before it
+builds anything, so a module that fails is never half-used: on any problem it
+raises `WeightsError` naming the module, the field and what is wrong.
+
+Fields (all required):
+  FORMAT "myohand-weights", FORMAT_VERSION 1
+  CHANNELS, FS (Hz), WINDOW, HOP (samples), ADC_MIN, ADC_MAX (counts)
+  ELECTRODES  tuple: recording channel of each input channel (information)
+  FEATURES, FEATURES_VERSION, FEATURE_PARAMS (vshift, zc_dead_zone, ssc_dead_zone)
+  TRANSFORM "log2" or "linear"
+  CLASS_NAMES tuple of N_OUT names
+  N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
+  PRE, OFF, MUL (N_IN each), W1 (N_HIDDEN*N_IN), B1 (N_HIDDEN), W2 (N_OUT*N_HIDDEN), B2 (N_OUT)
+  CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
+See `device.network` for what the numbers mean.
+"""
+
+from array import array
+
+from device import config
+from device.features_td import P_SIZE, var_shift
+
+FORMAT = "myohand-weights"
+FORMAT_VERSION = 1
+
+#: (name, kind) in checksum order; kind: "i" int, "s" str, "t" tuple of ints, "n" tuple of str
+FIELDS = (
+    ("FORMAT", "s"), ("FORMAT_VERSION", "i"),
+    ("CHANNELS", "i"), ("FS", "i"), ("WINDOW", "i"), ("HOP", "i"),
+    ("ADC_MIN", "i"), ("ADC_MAX", "i"), ("ELECTRODES", "t"),
+    ("FEATURES", "s"), ("FEATURES_VERSION", "i"), ("FEATURE_PARAMS", "t"),
+    ("TRANSFORM", "s"), ("CLASS_NAMES", "n"),
+    ("N_IN", "i"), ("N_HIDDEN", "i"), ("N_OUT", "i"), ("F1", "i"), ("F2", "i"),
+    ("PRE", "t"), ("OFF", "t"), ("MUL", "t"),
+    ("W1", "t"), ("B1", "t"), ("W2", "t"), ("B2", "t"),
+)
+
+_I16 = 32767
+_B_LIMIT = config.BIAS_OFFSET      # |bias| < 2**29
+
+
+class WeightsError(ValueError):
+    """A weights module is corrupt, inconsistent, or for another configuration."""
+
+
+def _stream(get):
+    # canonical integer stream of all fields (names included) for the checksum
+    for name, kind in FIELDS:
+        for ch in name:
+            yield ord(ch)
+        v = get(name)
+        if kind == "i":
+            yield v
+        elif kind == "s":
+            yield len(v)
+            for ch in v:
+                yield ord(ch)
+        elif kind == "t":
+            yield len(v)
+            for x in v:
+                yield x
+        else:
+            yield len(v)
+            for s in v:
+                yield len(s)
+                for ch in s:
+                    yield ord(ch)
+
+
+def checksum_of(get):
+    """Adler-32 over each value's low 32 bits (4 bytes, little-endian)."""
+    a = 1
+    b = 0
+    for v in _stream(get):
+        v &= 0xFFFFFFFF
+        for _ in range(4):
+            a = (a + (v & 0xFF)) % 65521
+            b = (b + a) % 65521
+            v >>= 8
+    return (b << 16) | a
+
+
+def checksum(module):
+    """Checksum of a weights module (or any object with the FIELDS as attributes)."""
+    return checksum_of(lambda n: getattr(module, n))
+
+
+def _fail(where, msg):
+    raise WeightsError("weights module %s: %s" % (where, msg))
+
+
+def _get(mod, where, name, kind):
+    if not hasattr(mod, name):
+        _fail(where, "missing field %s" % name)
+    v = getattr(mod, name)
+    ok = True
+    if kind == "i":
+        ok = isinstance(v, int) and not isinstance(v, bool)
+    elif kind == "s":
+        ok = isinstance(v, str)
+    elif kind == "t":
+        ok = isinstance(v, tuple) and all(isinstance(x, int) for x in v)
+    else:
+        ok = isinstance(v, tuple) and all(isinstance(x, str) for x in v)
+    if not ok:
+        _fail(where, "field %s has the wrong type (%s expected)"
+              % (name, {"i": "int", "s": "str", "t": "tuple of int", "n": "tuple of str"}[kind]))
+    return v
+
+
+class Model:
+    """A validated weights module, in the arrays the kernels read."""
+
+    def __init__(self, f, where):
+        self.source = where
+        self.channels = f["CHANNELS"]
+        self.fs = f["FS"]
+        self.window = f["WINDOW"]
+        self.hop = f["HOP"]
+        self.adc_min = f["ADC_MIN"]
+        self.adc_max = f["ADC_MAX"]
+        self.electrodes = f["ELECTRODES"]
+        self.features = f["FEATURES"]
+        self.features_version = f["FEATURES_VERSION"]
+        self.feature_params = f["FEATURE_PARAMS"]
+        self.transform = f["TRANSFORM"]
+        self.class_names = f["CLASS_NAMES"]
+        self.n_in = f["N_IN"]
+        self.n_hidden = f["N_HIDDEN"]
+        self.n_out = f["N_OUT"]
+        self.checksum = f["CHECKSUM"]
+        self.dims = array("i", (self.n_in, self.n_hidden, self.n_out,
+                                1 if self.transform == "log2" else 0, f["F1"], f["F2"]))
+        w16 = array("h")
+        for name in ("PRE", "OFF", "MUL", "W1", "W2"):
+            for v in f[name]:
+                w16.append(v)
+        self.w16 = w16
+        b32 = array("i")
+        for name in ("B1", "B2"):
+            for v in f[name]:
+                b32.append(v + config.BIAS_OFFSET)
+        self.b32 = b32
+        self.z16 = array("h", bytes(2 * (self.n_in + self.n_hidden)))
+        p = array("i", bytes(4 * P_SIZE))
+        vs, zt, st = self.feature_params
+        p[0] = self.window
+        p[2] = self.channels
+        p[3] = vs
+        p[4] = zt
+        p[5] = st
+        self.params = p     # P_STRIDE (p[1]) is set by the Classifier from its ring
+
+
+def load_model(module, expect=None):
+    """Validate `module` (a weights module object) and return a `Model`.
+
+    `expect` (optional dict) pins fields the caller is built for, e.g.
+    `{"FEATURES": "td3", "CHANNELS": 3, "FS": 2000}`: a mismatch raises
+    WeightsError naming the field, the expected and the found value."""
+    where = getattr(module, "__name__", "?")
+    f = {}
+    for name, kind in FIELDS:
+        f[name] = _get(module, where, name, kind)
+    f["CHECKSUM"] = _get(module, where, "CHECKSUM", "i")
+    if f["FORMAT"] != FORMAT:
+        _fail(where, "FORMAT is %r, not %r: not a weights module" % (f["FORMAT"], FORMAT))
+    if f["FORMAT_VERSION"] != FORMAT_VERSION:
+        _fail(where, "FORMAT_VERSION %d, this device reads %d" % (f["FORMAT_VERSION"], FORMAT_VERSION))
+    got = checksum_of(lambda n: f[n])
+    if got != f["CHECKSUM"]:
+        _fail(where, "checksum mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
+              % (f["CHECKSUM"], got))
+    if expect:
+        for k in expect:
+            if k not in f:
+                raise KeyError("load_model: cannot expect unknown field %r" % k)
+            if f[k] != expect[k]:
+                _fail(where, "trained for %s=%r but this device runs %s=%r"
+                      % (k, f[k], k, expect[k]))
+    _check(f, where)
+    return Model(f, where)
+
+
+def _check(f, where):
+    ch = f["CHANNELS"]
+    n = f["WINDOW"]
+    if not 1 <= ch <= config.MAX_CHANNELS:
+        _fail(where, "CHANNELS %d outside 1..%d" % (ch, config.MAX_CHANNELS))
+    if not 2 <= n <= config.MAX_WINDOW:
+        _fail(where, "WINDOW %d outside 2..%d" % (n, config.MAX_WINDOW))
+    if not 1 <= f["HOP"] <= n:
+        _fail(where, "HOP %d outside 1..WINDOW" % f["HOP"])
+    if f["FS"] <= 0:
+        _fail(where, "FS %d is not a sample rate" % f["FS"])
+    span = f["ADC_MAX"] - f["ADC_MIN"]
+    if not 0 < span <= config.MAX_SPAN:
+        _fail(where, "ADC range %d..%d must span 1..%d counts" % (f["ADC_MIN"], f["ADC_MAX"], config.MAX_SPAN))
+    if len(f["ELECTRODES"]) != ch:
+        _fail(where, "ELECTRODES has %d entries for %d channels" % (len(f["ELECTRODES"]), ch))
+    name = f["FEATURES"]
+    if name not in config.FEATURE_SETS:
+        _fail(where, "unknown feature set %r (this device knows %s)" % (name, ", ".join(sorted(config.FEATURE_SETS))))
+    if f["FEATURES_VERSION"] != config.FEATURE_SETS[name]:
+        _fail(where, "feature set %s version %d, this device computes version %d"
+              % (name, f["FEATURES_VERSION"], config.FEATURE_SETS[name]))
+    fp = f["FEATURE_PARAMS"]
+    if len(fp) != 3 or min(fp) < 0:
+        _fail(where, "FEATURE_PARAMS must be (vshift, zc_dead_zone, ssc_dead_zone) >= 0, got %r" % (fp,))
+    need = var_shift(n, span)
+    if fp[0] < need:
+        _fail(where, "FEATURE_PARAMS vshift %d < %d needed to keep VAR below 2**30 for WINDOW %d and %d-count span"
+              % (fp[0], need, n, span))
+    if f["TRANSFORM"] not in config.INPUT_TRANSFORMS:
+        _fail(where, "TRANSFORM %r not one of %s" % (f["TRANSFORM"], ", ".join(config.INPUT_TRANSFORMS)))
+    ni, nh, no = f["N_IN"], f["N_HIDDEN"], f["N_OUT"]
+    if ni != ch * config.FEATURES_PER_CHANNEL[name]:
+        _fail(where, "N_IN %d but %d channels x %d %s features = %d"
+              % (ni, ch, config.FEATURES_PER_CHANNEL[name], name, ch * config.FEATURES_PER_CHANNEL[name]))
+    if not (1 <= nh <= 256 and 2 <= no <= 16):
+        _fail(where, "layer sizes %d-%d-%d out of range (hidden 1..256, outputs 2..16)" % (ni, nh, no))
+    if len(f["CLASS_NAMES"]) != no:
+        _fail(where, "CLASS_NAMES has %d names for %d outputs" % (len(f["CLASS_NAMES"]), no))
+    for name_, want in (("PRE", ni), ("OFF", ni), ("MUL", ni), ("W1", nh * ni),
+                        ("B1", nh), ("W2", no * nh), ("B2", no)):
+        if len(f[name_]) != want:
+            _fail(where, "%s has %d values, %d expected for %d-%d-%d" % (name_, len(f[name_]), want, ni, nh, no))
+    for name_ in ("OFF", "MUL", "W1", "W2"):
+        for v in f[name_]:
+            if not -_I16 <= v <= _I16:
+                _fail(where, "%s value %d outside int16 (+/-%d)" % (name_, v, _I16))
+    for v in f["PRE"]:
+        if not 0 <= v <= 30:
+            _fail(where, "PRE value %d outside 0..30" % v)
+    for name_ in ("F1", "F2"):
+        if not 0 <= f[name_] <= 20:
+            _fail(where, "%s %d outside 0..20" % (name_, f[name_]))
+    w1, b1, w2, b2 = f["W1"], f["B1"], f["W2"], f["B2"]
+    for j in range(nh):
+        tot = abs(b1[j])
+        for i in range(ni):
+            tot += abs(w1[j * ni + i]) * config.Z_CLAMP
+        if tot >= config.SMALL_INT:
+            _fail(where, "hidden unit %d can reach %d, beyond 2**30 (weights too large for F1=%d)"
+                  % (j, tot, f["F1"]))
+    for k in range(no):
+        tot = abs(b2[k])
+        for j in range(nh):
+            tot += abs(w2[k * nh + j]) * config.Z_ONE
+        if tot >= _B_LIMIT:
+            _fail(where, "output %d can reach %d, beyond 2**29 (weights too large for F2=%d)"
+                  % (k, tot, f["F2"]))

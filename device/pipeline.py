@@ -1,0 +1,63 @@
+"""Window -> features -> network: the classifier the application loop calls.
+
+`Classifier(model)` owns a `RingBuffer` sized from the model; the HAL pushes
+raw frames into `clf.ring`, and `clf.step()` classifies the next window if one
+is ready. Nothing is allocated per window.
+"""
+
+from array import array
+
+from device import config, kernels
+from device.ringbuf import RingBuffer
+
+# per feature set: (features per channel, index of the MAD/MAV feature)
+_ACTIVITY = {"td3": (3, 1), "hudgins4": (4, 0)}
+
+
+class Classifier:
+    """Classifies windows of `model.channels` x `model.window` raw counts.
+
+    After a successful `step()`: `confidence` (Q14 softmax of the winner),
+    `feats` (array('i') of the raw features), `activity` (array('i'), per
+    channel mean absolute deviation in Q4 counts), `logits` (`out[:n_out]`)."""
+
+    def __init__(self, model, impl=None, capacity=0):
+        impl = impl or kernels.DEFAULT
+        if impl not in kernels.IMPLS:
+            raise ValueError("no %r kernels here (have: %s)" % (impl, ", ".join(kernels.IMPLS)))
+        k = kernels.IMPLS[impl]
+        self.impl = impl
+        self.model = model
+        self.ring = RingBuffer(model.channels, model.window, model.hop,
+                               model.adc_min, model.adc_max, capacity)
+        self.params = array("i", model.params)
+        self.params[1] = self.ring.stride
+        self._feature = k[model.features]
+        self._mlp = k["mlp"]
+        self.feats = array("i", bytes(4 * model.n_in))
+        self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
+        self.activity = array("i", bytes(4 * model.channels))
+        self._per, self._act = _ACTIVITY[model.features]
+        self.confidence = 0
+        self.label = config.REST
+        self.windows = 0
+
+    def reset(self):
+        """Drop buffered samples (after a stall, a fault or a mode change)."""
+        self.ring.clear()
+
+    def step(self):
+        """Classify the next ready window: its class index, or -1 if none is ready."""
+        s = self.ring.next_window()
+        if s < 0:
+            return -1
+        m = self.model
+        self._feature(self.ring.buf, s, self.params, self.feats)
+        j = self._act
+        for c in range(m.channels):
+            self.activity[c] = self.feats[j]
+            j += self._per
+        self.label = self._mlp(m, self.feats, self.out)
+        self.confidence = self.out[m.n_out]
+        self.windows += 1
+        return self.label

@@ -1,0 +1,113 @@
+"""Vectorised numpy mirror of the device features, bit-identical to
+`device.features_td` (the definition; its docstring gives formulas and units).
+
+`tests/test_features_mirror.py` checks equality with the device kernels on
+random signals, worst-case square waves and the shared recordings.
+"""
+
+import numpy as np
+
+from device import config
+from device.features_td import var_shift
+from device.luts import LOG2_Q8
+
+_LOG2 = np.asarray(LOG2_Q8, dtype=np.int64)
+
+
+def default_params(feature_set, adc_min, adc_max, window, zc_dead_zone=None, ssc_dead_zone=None):
+    """FEATURE_PARAMS tuple (vshift, zc_dead_zone, ssc_dead_zone) in counts.
+    Dead-zones default to 1% of the ADC span (at least 1 count)."""
+    if feature_set not in config.FEATURE_SETS:
+        raise ValueError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
+    span = adc_max - adc_min
+    dz = max(1, span // 100)
+    return (var_shift(window, span),
+            dz if zc_dead_zone is None else int(zc_dead_zone),
+            dz if ssc_dead_zone is None else int(ssc_dead_zone))
+
+
+def windows(emg, starts, window, adc_min, adc_max):
+    """int64 [n_windows, channels, window] of `count - adc_min`; raises ValueError
+    naming the channel if a count lies outside adc_min..adc_max."""
+    emg = np.asarray(emg)
+    if emg.ndim != 2:
+        raise ValueError("emg must be [samples, channels], got shape %r" % (emg.shape,))
+    starts = np.asarray(starts, dtype=np.int64)
+    if starts.size and (starts.min() < 0 or starts.max() + window > emg.shape[0]):
+        raise ValueError("window starts outside the recording (%d samples)" % emg.shape[0])
+    lo, hi = emg.min(axis=0), emg.max(axis=0)
+    bad = np.nonzero((lo < adc_min) | (hi > adc_max))[0]
+    if bad.size:
+        c = int(bad[0])
+        raise ValueError("channel %d: ADC counts %d..%d outside %d..%d"
+                         % (c, lo[c], hi[c], adc_min, adc_max))
+    x = emg.astype(np.int64) - adc_min
+    view = np.lib.stride_tricks.sliding_window_view(x, window, axis=0)  # [n-w+1, ch, w]
+    return view[starts]
+
+
+def _deviation(x):
+    n = x.shape[-1]
+    m = x.sum(axis=-1) // n
+    return x - m[..., None]
+
+
+def td3(x, params):
+    vs = params[0]
+    n = x.shape[-1]
+    d = _deviation(x)
+    var = ((d >> vs) ** 2).sum(axis=-1) // (n - 1)
+    mad = (np.abs(d).sum(axis=-1) << 4) // n
+    wl = np.abs(np.diff(x, axis=-1)).sum(axis=-1)
+    return np.stack([var, mad, wl], axis=-1)
+
+
+def hudgins4(x, params):
+    _, zt, st = params
+    n = x.shape[-1]
+    d = _deviation(x)
+    mav = (np.abs(d).sum(axis=-1) << 4) // n
+    g = np.diff(x, axis=-1)
+    ag = np.abs(g)
+    wl = ag.sum(axis=-1)
+    dp, dn = d[..., :-1], d[..., 1:]
+    cross = ((dp > 0) & (dn < 0)) | ((dp < 0) & (dn > 0))
+    zc = (cross & (ag >= zt)).sum(axis=-1)
+    a, b = g[..., :-1], g[..., 1:]
+    turn = ((a > 0) & (b < 0)) | ((a < 0) & (b > 0))
+    ssc = (turn & ((np.abs(a) >= st) | (np.abs(b) >= st))).sum(axis=-1)
+    return np.stack([mav, wl, zc, ssc], axis=-1)
+
+
+KERNELS = {"td3": td3, "hudgins4": hudgins4}
+
+
+def extract(emg, starts, window, feature_set="td3", adc_min=config.ADC_MIN,
+            adc_max=config.ADC_MAX, params=None):
+    """Features of the windows emg[s:s+window] for s in `starts`:
+    int64 [n_windows, channels * per_channel], channel-major."""
+    if params is None:
+        params = default_params(feature_set, adc_min, adc_max, window)
+    x = windows(emg, starts, window, adc_min, adc_max)
+    f = KERNELS[feature_set](x, params)           # [nw, ch, per]
+    return f.reshape(f.shape[0], -1).astype(np.int64)
+
+
+def log2q8(v):
+    """Vectorised `device.network.log2q8`: log2(1 + v) in Q8, v in 0..2**30."""
+    x = np.asarray(v, dtype=np.int64) + 1
+    b = np.zeros_like(x)
+    for k in range(1, 32):
+        b += (x >> k) > 0
+    hi = (x >> np.maximum(b - 7, 0)) & 127
+    lo = (x << np.maximum(7 - b, 0)) & 127
+    return (b << 8) + _LOG2[np.where(b >= 7, hi, lo)]
+
+
+def transform(feats, kind):
+    """The device's network input transform: "log2" (log2(1+v), Q8) or "linear"."""
+    if kind == "log2":
+        return log2q8(feats)
+    if kind == "linear":
+        return np.asarray(feats, dtype=np.int64)
+    raise ValueError("unknown transform %r (log2 or linear)" % kind)
