@@ -21,6 +21,9 @@ With N = window length, S = sum(x), m = S // N (floor mean) and d = x - m:
   SSC = #{n in 1..N-2 : a = x[n] - x[n-1], b = x[n] - x[n+1] both > 0 or both
              < 0, and max(|a|, |b|) >= p[P_SSC_T]}  count
 
+After the F = channels * per_channel features, each kernel also writes every
+channel's MAD/MAV at out[F + c] (the contraction level the controller reads).
+
 vshift is the smallest shift that keeps sum((d >> vshift)**2) below 2**30 for
 any input in the ADC range (`device.model.var_shift`): 0 for 12-bit windows of
 128, 4 for 16-bit ones. All sums are of non-negative terms, so partial sums
@@ -84,6 +87,7 @@ def td3(buf, base, p, out):
         out[o] = sq // (n - 1)
         out[o + 1] = (ab << 4) // n
         out[o + 2] = wl
+        out[3 * p[P_CH] + c] = out[o + 1]
         o += 3
 
 
@@ -132,4 +136,5 @@ def hudgins4(buf, base, p, out):
         out[o + 1] = wl
         out[o + 2] = zc
         out[o + 3] = ssc
+        out[4 * p[P_CH] + c] = out[o]
         o += 4

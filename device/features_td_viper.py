@@ -11,6 +11,8 @@ import micropython
 
 @micropython.viper
 def td3(buf, base: int, p, out):
+    # pass 1: sum and waveform length; pass 2: deviations from the floor mean.
+    # |v| = (v ^ (v >> 30)) - (v >> 30) for |v| < 2**30 on 32- and 64-bit words.
     s16 = ptr16(buf)
     q = ptr32(p)
     o32 = ptr32(out)
@@ -18,41 +20,40 @@ def td3(buf, base: int, p, out):
     stride = int(q[1])
     ch = int(q[2])
     vs = int(q[3])
+    a = ch * 3
     o = 0
     c = 0
     while c < ch:
         b = base + c * stride
         e = b + n
         s = 0
-        i = b
-        while i < e:
-            s += int(s16[i])
-            i += 1
-        m = s // n
-        sq = 0
-        ab = 0
         wl = 0
         prev = int(s16[b])
         i = b
         while i < e:
             x = int(s16[i])
-            d = x - m
-            if d < 0:
-                ab -= d
-            else:
-                ab += d
-            d = d >> vs
-            sq += d * d
+            s += x
             d = x - prev
-            if d < 0:
-                wl -= d
-            else:
-                wl += d
+            g = d >> 30
+            wl += (d ^ g) - g
             prev = x
             i += 1
+        m = s // n
+        sq = 0
+        ab = 0
+        i = b
+        while i < e:
+            d = int(s16[i]) - m
+            g = d >> 30
+            ab += (d ^ g) - g
+            d = d >> vs
+            sq += d * d
+            i += 1
         o32[o] = sq // (n - 1)
-        o32[o + 1] = (ab << 4) // n
+        g = (ab << 4) // n
+        o32[o + 1] = g
         o32[o + 2] = wl
+        o32[a + c] = g
         o += 3
         c += 1
 
@@ -111,9 +112,11 @@ def hudgins4(buf, base: int, p, out):
                 a = g
             prev = x
             i += 1
-        o32[o] = (ab << 4) // n
+        g = (ab << 4) // n
+        o32[o] = g
         o32[o + 1] = wl
         o32[o + 2] = zc
         o32[o + 3] = ssc
+        o32[ch * 4 + c] = g
         o += 4
         c += 1

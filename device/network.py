@@ -43,7 +43,10 @@ def log2q8(v):
 
 
 def tansig_q12(a):
-    """tanh of a Q12 value, Q12 result (|error| <= 2.3e-4 against math.tanh)."""
+    """tanh of a Q12 value, Q12 result. The 257-entry table (514 bytes) with
+    linear interpolation is within 4.1e-4 of math.tanh (measured over
+    |a| <= 9.8, tests/test_network.py): table rounding, the interpolation
+    floor and curvature, each about one Q12 step."""
     neg = a < 0
     if neg:
         a = -a

@@ -10,16 +10,14 @@ from array import array
 from device import config, kernels
 from device.ringbuf import RingBuffer
 
-# per feature set: (features per channel, index of the MAD/MAV feature)
-_ACTIVITY = {"td3": (3, 1), "hudgins4": (4, 0)}
-
 
 class Classifier:
     """Classifies windows of `model.channels` x `model.window` raw counts.
 
     After a successful `step()`: `confidence` (Q14 softmax of the winner),
-    `feats` (array('i') of the raw features), `activity` (array('i'), per
-    channel mean absolute deviation in Q4 counts), `logits` (`out[:n_out]`)."""
+    `feats` (array('i'): the n_in raw features, then per-channel MAD),
+    `activity` (memoryview of feats' tail: per-channel mean absolute
+    deviation in Q4 counts), `logits` (`out[:n_out]`)."""
 
     def __init__(self, model, impl=None, capacity=0):
         impl = impl or kernels.DEFAULT
@@ -34,10 +32,10 @@ class Classifier:
         self.params[1] = self.ring.stride
         self._feature = k[model.features]
         self._mlp = k["mlp"]
-        self.feats = array("i", bytes(4 * model.n_in))
+        # kernels write n_in features, then each channel's MAD (Q4 counts)
+        self.feats = array("i", bytes(4 * (model.n_in + model.channels)))
+        self.activity = memoryview(self.feats)[model.n_in:]
         self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
-        self.activity = array("i", bytes(4 * model.channels))
-        self._per, self._act = _ACTIVITY[model.features]
         self.confidence = 0
         self.label = config.REST
         self.windows = 0
@@ -53,10 +51,6 @@ class Classifier:
             return -1
         m = self.model
         self._feature(self.ring.buf, s, self.params, self.feats)
-        j = self._act
-        for c in range(m.channels):
-            self.activity[c] = self.feats[j]
-            j += self._per
         self.label = self._mlp(m, self.feats, self.out)
         self.confidence = self.out[m.n_out]
         self.windows += 1

@@ -93,8 +93,8 @@ class RingBuffer:
         """Slot of the next window's first sample (channel 0), or -1 if none is
         ready. Advances by `hop`. If the writer overwrote part of the window the
         reader skips to the newest complete window and counts an overrun."""
-        lag = self._lag()
-        if lag < 0:
+        lag = (self.written - self._end) & _MASK
+        if lag >= _HALF:
             return -1
         if lag > self.capacity - self.window:
             skip = (lag - (self.capacity - self.window) + self.hop - 1) // self.hop
