@@ -3,9 +3,12 @@ kernel implementation, on the shipped default weights.
 
 Run from the repo root: `micropython device/bench.py` (or `python device/bench.py`),
 on a board: `mpremote run device/bench.py` (with `device/` copied to the board).
-Prints one line per implementation, then one JSON line:
+Prints one line per pipeline and implementation, then one JSON line:
 {"channels": 3, "window": 128, "impls": {"viper": {"features_us": .., "network_us": ..,
- "window_us": .., "alloc_bytes": 0}, "python": {...}}}
+ "window_us": .., "alloc_bytes": 0}, "python": {...}},
+ "pipelines": {"td3": {"n_in": 9, "impls": {...}}, "fd8": {"n_in": 24, "impls": {...}}}}
+("impls" is the default time-domain pipeline, `device/weights.py`; fd8 runs on
+`device/weights_fd.py`.)
 Times are means over REPS windows in microseconds; alloc_bytes is the heap
 growth over those windows (MicroPython only; null on CPython).
 """
@@ -19,7 +22,7 @@ import gc
 import json
 from array import array
 
-from device import kernels, weights
+from device import kernels, weights, weights_fd
 from device.model import load_model
 from device.pipeline import Classifier
 
@@ -88,16 +91,21 @@ def bench(impl, model, reps=REPS):
 
 
 def main():
+    pipelines = {}
+    for mod in (weights, weights_fd):
+        model = load_model(mod)
+        res = {}
+        for impl in kernels.IMPLS:
+            res[impl] = r = bench(impl, model)
+            print("%-5s %-6s features %8.2f us  network %8.2f us  window %8.2f us  alloc %s bytes"
+                  % (model.features, impl, r["features_us"], r["network_us"], r["window_us"],
+                     r["alloc_bytes"]))
+        pipelines[model.features] = {"n_in": model.n_in, "impls": res}
     model = load_model(weights)
-    res = {}
-    for impl in kernels.IMPLS:
-        res[impl] = bench(impl, model)
-        r = res[impl]
-        print("%-6s features %8.2f us  network %8.2f us  window %8.2f us  alloc %s bytes"
-              % (impl, r["features_us"], r["network_us"], r["window_us"], r["alloc_bytes"]))
     print(json.dumps({"channels": model.channels, "window": model.window,
                       "features": model.features, "platform": sys.platform,
-                      "implementation": sys.implementation.name, "impls": res}))
+                      "implementation": sys.implementation.name,
+                      "impls": pipelines[model.features]["impls"], "pipelines": pipelines}))
 
 
 main()

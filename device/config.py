@@ -34,6 +34,6 @@ CONF_FRAC = 14          # confidence (softmax of the winning class) in Q14 (1.0 
 CONF_ONE = 1 << CONF_FRAC
 
 # --- feature sets: name -> version (a weights module must match both) ---
-FEATURE_SETS = {"td3": 1, "hudgins4": 1}
-FEATURES_PER_CHANNEL = {"td3": 3, "hudgins4": 4}
+FEATURE_SETS = {"td3": 1, "hudgins4": 1, "fd8": 1}
+FEATURES_PER_CHANNEL = {"td3": 3, "hudgins4": 4, "fd8": 8}
 INPUT_TRANSFORMS = ("linear", "log2")

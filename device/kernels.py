@@ -6,18 +6,19 @@ native emitter: on CPython importing the viper modules raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
 """
 
-from device import features_td, network
+from device import features_fd, features_td, network
 
 IMPLS = {
-    "python": {"td3": features_td.td3, "hudgins4": features_td.hudgins4, "mlp": network.mlp},
+    "python": {"td3": features_td.td3, "hudgins4": features_td.hudgins4,
+               "fd8": features_fd.fd8, "mlp": network.mlp},
 }
 DEFAULT = "python"
 
 try:
-    from device import features_td_viper, network_viper
+    from device import features_fd_viper, features_td_viper, network_viper
 except (ImportError, SyntaxError):
     pass
 else:
     IMPLS["viper"] = {"td3": features_td_viper.td3, "hudgins4": features_td_viper.hudgins4,
-                      "mlp": network_viper.mlp}
+                      "fd8": features_fd_viper.fd8, "mlp": network_viper.mlp}
     DEFAULT = "viper"

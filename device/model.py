@@ -10,7 +10,8 @@ Fields (all required):
   FORMAT "myohand-weights", FORMAT_VERSION 1
   CHANNELS, FS (Hz), WINDOW, HOP (samples), ADC_MIN, ADC_MAX (counts)
   ELECTRODES  tuple: recording channel of each input channel (information)
-  FEATURES, FEATURES_VERSION, FEATURE_PARAMS (vshift, zc_dead_zone, ssc_dead_zone)
+  FEATURES, FEATURES_VERSION, FEATURE_PARAMS: td3/hudgins4 (vshift, zc_dead_zone,
+      ssc_dead_zone); fd8 (pre, mask, 8 bins per channel) (see features_fd)
   TRANSFORM "log2" or "linear"
   CLASS_NAMES tuple of N_OUT names
   N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
@@ -22,7 +23,8 @@ See `device.network` for what the numbers mean.
 from array import array
 
 from device import config
-from device.features_td import P_SIZE, var_shift
+from device.features_fd import BINS_PER_CHANNEL, fft_schedule
+from device.features_td import var_shift
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 1
@@ -146,14 +148,6 @@ class Model:
                 b32.append(v + config.BIAS_OFFSET)
         self.b32 = b32
         self.z16 = array("h", bytes(2 * (self.n_in + self.n_hidden)))
-        p = array("i", bytes(4 * P_SIZE))
-        vs, zt, st = self.feature_params
-        p[0] = self.window
-        p[2] = self.channels
-        p[3] = vs
-        p[4] = zt
-        p[5] = st
-        self.params = p     # P_STRIDE (p[1]) is set by the Classifier from its ring
 
 
 def load_model(module, expect=None):
@@ -209,12 +203,26 @@ def _check(f, where):
         _fail(where, "feature set %s version %d, this device computes version %d"
               % (name, f["FEATURES_VERSION"], config.FEATURE_SETS[name]))
     fp = f["FEATURE_PARAMS"]
-    if len(fp) != 3 or min(fp) < 0:
-        _fail(where, "FEATURE_PARAMS must be (vshift, zc_dead_zone, ssc_dead_zone) >= 0, got %r" % (fp,))
-    need = var_shift(n, span)
-    if fp[0] < need:
-        _fail(where, "FEATURE_PARAMS vshift %d < %d needed to keep VAR below 2**30 for WINDOW %d and %d-count span"
-              % (fp[0], need, n, span))
+    if name == "fd8":
+        if n & (n - 1) or n < 8:
+            _fail(where, "fd8 needs a power-of-two WINDOW >= 8, got %d" % n)
+        if len(fp) != 2 + BINS_PER_CHANNEL * ch:
+            _fail(where, "fd8 FEATURE_PARAMS must be (pre, mask, %d bins), got %d values"
+                  % (BINS_PER_CHANNEL * ch, len(fp)))
+        safe = fft_schedule(n, span)
+        if (fp[0], fp[1]) != safe:
+            _fail(where, "fd8 FFT scaling (pre, mask) = (%d, %d) is not the safe schedule %r for WINDOW %d and %d-count span"
+                  % (fp[0], fp[1], safe, n, span))
+        for k in fp[2:]:
+            if not 0 <= k < n // 2:
+                _fail(where, "fd8 bin %d outside 0..%d" % (k, n // 2 - 1))
+    else:
+        if len(fp) != 3 or min(fp) < 0:
+            _fail(where, "FEATURE_PARAMS must be (vshift, zc_dead_zone, ssc_dead_zone) >= 0, got %r" % (fp,))
+        need = var_shift(n, span)
+        if fp[0] < need:
+            _fail(where, "FEATURE_PARAMS vshift %d < %d needed to keep VAR below 2**30 for WINDOW %d and %d-count span"
+                  % (fp[0], need, n, span))
     if f["TRANSFORM"] not in config.INPUT_TRANSFORMS:
         _fail(where, "TRANSFORM %r not one of %s" % (f["TRANSFORM"], ", ".join(config.INPUT_TRANSFORMS)))
     ni, nh, no = f["N_IN"], f["N_HIDDEN"], f["N_OUT"]

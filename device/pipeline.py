@@ -8,7 +8,22 @@ is ready. Nothing is allocated per window.
 from array import array
 
 from device import config, kernels
+from device.features_fd import FFTPlan
+from device.features_td import P_SIZE
 from device.ringbuf import RingBuffer
+
+
+def feature_params(model, stride):
+    """What the model's feature kernel takes as `p`: an array('i') for the
+    time-domain sets, an `FFTPlan` for fd8 (see the kernel modules)."""
+    if model.features == "fd8":
+        return FFTPlan(model.window, model.channels, model.feature_params, stride)
+    p = array("i", bytes(4 * P_SIZE))
+    p[0] = model.window
+    p[1] = stride
+    p[2] = model.channels
+    p[3], p[4], p[5] = model.feature_params
+    return p
 
 
 class Classifier:
@@ -28,8 +43,7 @@ class Classifier:
         self.model = model
         self.ring = RingBuffer(model.channels, model.window, model.hop,
                                model.adc_min, model.adc_max, capacity)
-        self.params = array("i", model.params)
-        self.params[1] = self.ring.stride
+        self.params = feature_params(model, self.ring.stride)
         self._feature = k[model.features]
         self._mlp = k["mlp"]
         # kernels write n_in features, then each channel's MAD (Q4 counts)

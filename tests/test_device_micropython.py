@@ -80,7 +80,7 @@ def hudgins_weights(tmp_path_factory):
     return d
 
 
-@pytest.mark.parametrize("weights", ["device.weights", "hudgins_w", "wide_w"])
+@pytest.mark.parametrize("weights", ["device.weights", "device.weights_fd", "hudgins_w", "wide_w"])
 def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weights):
     code = SCRIPT.format(weights=weights)
     mp = json.loads(run_micropython(code, extra_path=[hudgins_weights]).strip().splitlines()[-1])
@@ -97,17 +97,16 @@ def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weight
 HEAP_SCRIPT = r"""
 import micropython
 from array import array
-from device import kernels, weights
+from device import kernels, weights, weights_fd
 from device.model import load_model
 from device.pipeline import Classifier
 
-m = load_model(weights)
-for impl in sorted(kernels.IMPLS):
+
+def run(m, impl):
     clf = Classifier(m, impl)
     frame = array('i', [0] * m.channels)
     seed = 1
     done = 0
-    t = 0
     micropython.heap_lock()
     try:
         while done < 40:
@@ -117,17 +116,22 @@ for impl in sorted(kernels.IMPLS):
             clf.ring.push_frame(frame)
             if clf.step() >= 0:
                 done += 1
-            t += 1
     finally:
         micropython.heap_unlock()
-    print(impl, done, clf.windows, clf.confidence > 0)
+    print(m.features, impl, done, clf.windows, clf.confidence > 0)
+
+
+for W in (weights, weights_fd):
+    for impl in sorted(kernels.IMPLS):
+        run(load_model(W), impl)
 """
 
 
 def test_no_heap_allocation_per_window():
-    out = run_micropython(HEAP_SCRIPT).split()
-    # "python 40 40 True viper 40 40 True": both kernels ran 40 windows with the heap locked
-    assert out == ["python", "40", "40", "True", "viper", "40", "40", "True"]
+    out = run_micropython(HEAP_SCRIPT).strip().splitlines()
+    # every pipeline and kernel ran 40 windows with the heap locked
+    assert out == ["td3 python 40 40 True", "td3 viper 40 40 True",
+                   "fd8 python 40 40 True", "fd8 viper 40 40 True"]
 
 
 def test_bad_frames_raise_clear_errors_under_micropython():
@@ -166,6 +170,8 @@ def test_bench_prints_json_with_zero_allocation():
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert res["channels"] == 3 and res["window"] == 128
     assert set(res["impls"]) == {"viper", "python"}
-    for impl, r in res["impls"].items():
-        assert r["alloc_bytes"] == 0, impl
-        assert r["window_us"] > 0 and r["features_us"] > 0 and r["network_us"] > 0
+    assert set(res["pipelines"]) == {"td3", "fd8"}
+    for name, pipe in res["pipelines"].items():
+        for impl, r in pipe["impls"].items():
+            assert r["alloc_bytes"] == 0, (name, impl)
+            assert r["window_us"] > 0 and r["features_us"] > 0 and r["network_us"] > 0

@@ -146,7 +146,8 @@ def test_default_weights_load_and_are_consistent():
 @pytest.mark.parametrize("change,match", [
     (dict(W1=None), "checksum mismatch"),
     (dict(FORMAT="something-else"), "not a weights module"),
-    (dict(FEATURES="fd8"), "unknown feature set 'fd8'"),
+    (dict(FEATURES="fd16"), "unknown feature set 'fd16'"),
+    (dict(FEATURES="fd8"), "fd8 FEATURE_PARAMS must be"),
     (dict(FEATURES_VERSION=7), "version 7"),
     (dict(N_IN=12), "N_IN 12"),
     (dict(CLASS_NAMES=("a", "b")), "CLASS_NAMES has 2 names"),

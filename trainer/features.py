@@ -8,18 +8,25 @@ random signals, worst-case square waves and the shared recordings.
 import numpy as np
 
 from device import config
+from device.features_fd import BINS_PER_CHANNEL, FFTPlan, fft_schedule
 from device.features_td import var_shift
 from device.luts import LOG2_Q8
 
 _LOG2 = np.asarray(LOG2_Q8, dtype=np.int64)
 
 
-def default_params(feature_set, adc_min, adc_max, window, zc_dead_zone=None, ssc_dead_zone=None):
-    """FEATURE_PARAMS tuple (vshift, zc_dead_zone, ssc_dead_zone) in counts.
-    Dead-zones default to 1% of the ADC span (at least 1 count)."""
+def default_params(feature_set, adc_min, adc_max, window, zc_dead_zone=None, ssc_dead_zone=None,
+                   bins=None):
+    """FEATURE_PARAMS tuple. td3/hudgins4: (vshift, zc_dead_zone, ssc_dead_zone)
+    in counts, dead-zones default to 1% of the ADC span (at least 1 count).
+    fd8: (pre, mask, *bins), `bins` from `select_bins` (required)."""
     if feature_set not in config.FEATURE_SETS:
         raise ValueError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
     span = adc_max - adc_min
+    if feature_set == "fd8":
+        if bins is None:
+            raise ValueError("fd8 parameters need the selected bins (trainer.features.select_bins)")
+        return tuple(fft_schedule(window, span)) + tuple(int(b) for b in np.asarray(bins).ravel())
     dz = max(1, span // 100)
     return (var_shift(window, span),
             dz if zc_dead_zone is None else int(zc_dead_zone),
@@ -79,7 +86,61 @@ def hudgins4(x, params):
     return np.stack([mav, wl, zc, ssc], axis=-1)
 
 
-KERNELS = {"td3": td3, "hudgins4": hudgins4}
+def spectrum(x, pre, mask):
+    """Integer FFT of every window, exactly as `device.features_fd.fd8`:
+    (re, im) int64 [..., N] after the last stage (bins in natural order)."""
+    n = x.shape[-1]
+    plan = FFTPlan(n, 1, (pre, mask) + (0,) * BINS_PER_CHANNEL)
+    rev = np.asarray(plan.rev, dtype=np.int64)
+    tw = np.asarray(plan.tw, dtype=np.int64)
+    half = n // 2
+    re = _deviation(x)[..., rev] >> pre
+    im = np.zeros_like(re)
+    h, stage = 1, 0
+    while h < n:
+        step = half // h
+        ia = (np.arange(0, n, 2 * h)[:, None] + np.arange(h)[None, :]).ravel()
+        ib = ia + h
+        k = np.tile(np.arange(h) * step, n // (2 * h))
+        cw, sw = tw[k], tw[half + k]
+        br, bi = re[..., ib], im[..., ib]
+        tr = (br * cw + bi * sw) >> 14
+        ti = (bi * cw - br * sw) >> 14
+        ar, ai = re[..., ia], im[..., ia]
+        sh = (mask >> stage) & 1
+        re[..., ia], im[..., ia] = (ar + tr) >> sh, (ai + ti) >> sh
+        re[..., ib], im[..., ib] = (ar - tr) >> sh, (ai - ti) >> sh
+        h, stage = 2 * h, stage + 1
+    return re, im
+
+
+def power(re, im):
+    """Bin power as the device computes it: (re**2 >> 1) + (im**2 >> 1)."""
+    return ((re * re) >> 1) + ((im * im) >> 1)
+
+
+def fd8(x, params):
+    pre, mask = params[0], params[1]
+    ch = x.shape[-2]
+    bins = np.asarray(params[2:], dtype=np.int64).reshape(ch, BINS_PER_CHANNEL)
+    re, im = spectrum(x, pre, mask)
+    p = power(re, im)                                   # [nw, ch, N]
+    return np.take_along_axis(p, np.broadcast_to(bins, p.shape[:-2] + bins.shape), axis=-1)
+
+
+def select_bins(x, adc_min, adc_max):
+    """The paper's choice: per channel, the 8 bins (of 0..N/2-1) with the highest
+    mean power over the training windows `x` ([nw, ch, N] of count - adc_min).
+    Ties go to the lower bin; bins are returned ascending, [ch, 8]."""
+    n = x.shape[-1]
+    pre, mask = fft_schedule(n, adc_max - adc_min)
+    re, im = spectrum(x, pre, mask)
+    mean = power(re, im)[..., : n // 2].mean(axis=0)    # [ch, N/2]
+    order = np.argsort(-mean, axis=-1, kind="stable")[:, :BINS_PER_CHANNEL]
+    return np.sort(order, axis=-1)
+
+
+KERNELS = {"td3": td3, "hudgins4": hudgins4, "fd8": fd8}
 
 
 def extract(emg, starts, window, feature_set="td3", adc_min=config.ADC_MIN,

@@ -1,0 +1,101 @@
+"""Viper twin of `device.features_fd.fd8` (identical outputs; definition,
+scaling and bounds are in that module). int16 scratch and twiddles are loaded
+unsigned and sign-extended by hand."""
+
+import micropython
+
+
+@micropython.viper
+def fd8(buf, base: int, plan, out):
+    s16 = ptr16(buf)
+    q = ptr32(plan.p)
+    rev = ptr16(plan.rev)
+    tw = ptr16(plan.tw)
+    re = ptr16(plan.re)
+    im = ptr16(plan.im)
+    bins = ptr16(plan.bins)
+    o32 = ptr32(out)
+    n = int(q[0])
+    stride = int(q[1])
+    ch = int(q[2])
+    pre = int(q[3])
+    mask = int(q[4])
+    half = n >> 1
+    c = 0
+    while c < ch:
+        b = base + c * stride
+        s = 0
+        i = b
+        while i < b + n:
+            s += int(s16[i])
+            i += 1
+        m = s // n
+        ab = 0
+        i = 0
+        while i < n:
+            d = int(s16[b + int(rev[i])]) - m
+            g = d >> 30
+            ab += (d ^ g) - g
+            re[i] = d >> pre
+            im[i] = 0
+            i += 1
+        h = 1
+        stage = 0
+        while h < n:
+            step = half // h
+            sc = (mask >> stage) & 1
+            start = 0
+            while start < n:
+                k = 0
+                j = start
+                while j < start + h:
+                    cw = int(tw[k])
+                    if cw & 0x8000:
+                        cw -= 0x10000
+                    sw = int(tw[half + k])
+                    if sw & 0x8000:
+                        sw -= 0x10000
+                    qq = j + h
+                    br = int(re[qq])
+                    if br & 0x8000:
+                        br -= 0x10000
+                    bi = int(im[qq])
+                    if bi & 0x8000:
+                        bi -= 0x10000
+                    tr = (br * cw + bi * sw) >> 14
+                    ti = (bi * cw - br * sw) >> 14
+                    ar = int(re[j])
+                    if ar & 0x8000:
+                        ar -= 0x10000
+                    ai = int(im[j])
+                    if ai & 0x8000:
+                        ai -= 0x10000
+                    if sc:
+                        re[j] = (ar + tr) >> 1
+                        im[j] = (ai + ti) >> 1
+                        re[qq] = (ar - tr) >> 1
+                        im[qq] = (ai - ti) >> 1
+                    else:
+                        re[j] = ar + tr
+                        im[j] = ai + ti
+                        re[qq] = ar - tr
+                        im[qq] = ai - ti
+                    k += step
+                    j += 1
+                start += 2 * h
+            h = h << 1
+            stage += 1
+        o = c * 8
+        qi = 0
+        while qi < 8:
+            k = int(bins[o + qi])
+            x = int(re[k])
+            if x & 0x8000:
+                x -= 0x10000
+            y = int(im[k])
+            if y & 0x8000:
+                y -= 0x10000
+            o32[o + qi] = ((x * x) >> 1) + ((y * y) >> 1)
+            qi += 1
+        o32[8 * ch + c] = (ab << 4) // n
+        c += 1
