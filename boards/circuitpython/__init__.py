@@ -1,0 +1,1 @@
+"""Board support: see pins.py (wiring) and hal.py."""

@@ -1,0 +1,132 @@
+"""HAL for CircuitPython (Feather M4 Express; see pins.py): analogio + pwmio.
+
+`poll()` fills the ring with one hop of frames in a paced burst (no user
+interrupts on CircuitPython) and recalibrates the pacing from
+`supervisor.ticks_ms()`. Allocation-free after construction.
+"""
+
+from array import array
+
+import analogio
+import board
+import pwmio
+import supervisor
+
+from boards.circuitpython import pins
+
+_U16 = 65535
+_TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
+
+
+def _pin(name):
+    if not hasattr(board, name):
+        raise ValueError("board has no pin %s (pins.py)" % name)
+    return getattr(board, name)
+
+
+class CircuitPythonHAL:
+    channels = 3
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = pins.MOTOR_SUPPLY_MV
+
+    def __init__(self, fs=pins.FS_HZ):
+        if not 100 <= fs <= 4000:
+            raise ValueError("CircuitPythonHAL: fs %r Hz outside 100..4000" % (fs,))
+        self.fs = fs
+        self.hop = 0
+        self._a0 = analogio.AnalogIn(_pin(pins.EMG_PINS[0]))
+        self._a1 = analogio.AnalogIn(_pin(pins.EMG_PINS[1]))
+        self._a2 = analogio.AnalogIn(_pin(pins.EMG_PINS[2]))
+        self._fsr = [analogio.AnalogIn(_pin(p)) for p in pins.FSR_PINS]
+        self._servo = [pwmio.PWMOut(_pin(p), frequency=pins.SERVO_PWM_HZ, duty_cycle=0)
+                       for p in pins.SERVO_PINS]
+        self._motor = [pwmio.PWMOut(_pin(p), frequency=pins.MOTOR_PWM_HZ, duty_cycle=0)
+                       for p in pins.MOTOR_PINS]
+        self._led = None
+        if hasattr(board, pins.STATUS_LED):
+            import digitalio
+            self._led = digitalio.DigitalInOut(getattr(board, pins.STATUS_LED))
+            self._led.switch_to_output(value=False)
+        self._frame = array("H", (0, 0, 0))
+        self._ring = None
+        self.spin = pins.SPIN_INIT
+        self._cal_ms = 0          # measured burst time since the last correction (ms)
+        self._cal_frames = 0      # frames in those bursts
+        self.bursts = 0
+
+    def start_emg(self, ring):
+        if ring.channels != 3:
+            raise ValueError("CircuitPythonHAL samples 3 EMG channels, the ring has %d" % ring.channels)
+        self._ring = ring
+        self.hop = ring.hop
+
+    def stop_emg(self):
+        self._ring = None
+
+    def poll(self):
+        """Acquire frames until a window is ready (at most one hop), paced by `spin`."""
+        ring = self._ring
+        if ring is None:
+            return
+        f = self._frame
+        a0 = self._a0
+        a1 = self._a1
+        a2 = self._a2
+        spin = self.spin
+        n = 0
+        t0 = supervisor.ticks_ms()
+        while n < self.hop and not ring.ready():
+            f[0] = a0.value >> 4
+            f[1] = a1.value >> 4
+            f[2] = a2.value >> 4
+            ring.push_frame(f)
+            n += 1
+            for _ in range(spin):
+                pass
+        self._cal_ms += (supervisor.ticks_ms() - t0) & _TICKS_MASK
+        self._cal_frames += n
+        self.bursts += 1
+        if self.bursts >= pins.CAL_HOPS:
+            self._calibrate()
+
+    def _calibrate(self):
+        # measured vs. wanted burst time -> correction of `spin`, at most x2 or /2 per round
+        want = self._cal_frames * 1000 // self.fs
+        got = self._cal_ms
+        spin = self.spin
+        if want > 0:
+            if got < want:
+                d = spin * (want - got) // (2 * got) if got else spin
+                spin += 1 if d < 1 else (spin if d > spin else d)
+            elif got > want:
+                d = spin * (got - want) // (2 * got)
+                spin -= 1 if d < 1 else (spin // 2 if d > spin // 2 else d)
+            self.spin = 0 if spin < 0 else (100000 if spin > 100000 else spin)
+        self._cal_ms = 0
+        self._cal_frames = 0
+        self.bursts = 0
+
+    def ticks_us(self):
+        # millisecond clock in microseconds, wrapping below 2**30
+        return (supervisor.ticks_ms() & 0xFFFFF) * 1000
+
+    def servo_pulse_us(self, index, pulse_us):
+        if pulse_us and not 500 <= pulse_us <= 2500:
+            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
+        self._servo[index].duty_cycle = pulse_us * _U16 // pins.SERVO_PERIOD_US
+
+    def motor_duty(self, region, duty_u16):
+        if not 0 <= duty_u16 <= _U16:
+            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
+        self._motor[region].duty_cycle = duty_u16
+
+    def fsr_read(self, region):
+        return self._fsr[region].value >> 4
+
+    def status(self, code):
+        if self._led is not None:
+            self._led.value = code == 1

@@ -1,0 +1,123 @@
+"""HAL for the ESP32 on MicroPython (see pins.py for wiring and the timing design).
+
+Sampling: soft periodic Timer at `fs`; each callback reads one frame of
+`read_u16() >> 4` counts (0..4095) into a preallocated array and pushes it.
+It tracks an ideal schedule (`_due`, ticks_us) to report `late_max_us` and
+`missed` frames; nothing in it allocates.
+"""
+
+import time
+from array import array
+
+import machine
+from machine import ADC, PWM, Pin, Timer
+
+from boards.esp32 import pins
+
+_U16 = 65535
+
+try:
+    from time import ticks_diff, ticks_add
+except ImportError:                      # only for CPython tools that import this file
+    def ticks_diff(a, b):
+        return a - b
+
+    def ticks_add(a, b):
+        return a + b
+
+
+def _adc(pin):
+    a = ADC(Pin(pin))
+    a.atten(ADC.ATTN_11DB)
+    return a
+
+
+class Esp32HAL:
+    channels = 3
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = pins.MOTOR_SUPPLY_MV
+
+    def __init__(self, fs=pins.FS_HZ):
+        pins.check()
+        if not 100 <= fs <= 4000:
+            raise ValueError("Esp32HAL: fs %r Hz outside 100..4000" % (fs,))
+        self.fs = fs
+        self.period_us = 1000000 // fs
+        self._a0 = _adc(pins.EMG_ADC_PINS[0])
+        self._a1 = _adc(pins.EMG_ADC_PINS[1])
+        self._a2 = _adc(pins.EMG_ADC_PINS[2])
+        self._fsr = [_adc(p) for p in pins.FSR_ADC_PINS]
+        self._frame = array("H", (0, 0, 0))
+        self._servo = [PWM(Pin(p), freq=pins.SERVO_PWM_HZ, duty_u16=0) for p in pins.SERVO_PINS]
+        self._motor = [PWM(Pin(p), freq=pins.MOTOR_PWM_HZ, duty_u16=0) for p in pins.MOTOR_PINS]
+        try:
+            self._led = Pin(pins.STATUS_LED, Pin.OUT, value=0)
+        except (ValueError, TypeError):
+            self._led = None
+        self._timer = None
+        self._ring = None
+        self._due = 0
+        self.late_max_us = 0
+        self.missed = 0
+        self.frames = 0
+        self._tick_cb = self._tick
+
+    def _tick(self, _t):
+        # scheduled (soft) callback: one frame, lateness bookkeeping, no allocation
+        now = time.ticks_us()
+        late = ticks_diff(now, self._due)
+        p = self.period_us
+        if late > 4 * p:                 # ticks were dropped: resynchronise
+            self.missed += late // p
+            self._due = now
+            late = 0
+        elif late > self.late_max_us:
+            self.late_max_us = late
+        self._due = ticks_add(self._due, p)
+        f = self._frame
+        f[0] = self._a0.read_u16() >> 4
+        f[1] = self._a1.read_u16() >> 4
+        f[2] = self._a2.read_u16() >> 4
+        self._ring.push_frame(f)
+        self.frames += 1
+
+    def start_emg(self, ring):
+        if ring.channels != 3:
+            raise ValueError("Esp32HAL samples 3 EMG channels, the ring has %d" % ring.channels)
+        self.stop_emg()
+        self._ring = ring
+        self._due = ticks_add(time.ticks_us(), self.period_us)
+        self._timer = Timer(pins.SAMPLE_TIMER_ID)
+        self._timer.init(mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb)
+
+    def stop_emg(self):
+        if self._timer is not None:
+            self._timer.deinit()
+            self._timer = None
+
+    def poll(self):
+        machine.idle()
+
+    def ticks_us(self):
+        return time.ticks_us()
+
+    def servo_pulse_us(self, index, pulse_us):
+        if pulse_us and not 500 <= pulse_us <= 2500:
+            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
+        self._servo[index].duty_u16(pulse_us * _U16 // pins.SERVO_PERIOD_US)
+
+    def motor_duty(self, region, duty_u16):
+        if not 0 <= duty_u16 <= _U16:
+            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
+        self._motor[region].duty_u16(duty_u16)
+
+    def fsr_read(self, region):
+        return self._fsr[region].read_u16() >> 4
+
+    def status(self, code):
+        if self._led is not None:
+            self._led(1 if code == 1 else 0)

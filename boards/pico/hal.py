@@ -1,0 +1,110 @@
+"""HAL for the Raspberry Pi Pico / Pico 2 on MicroPython (see pins.py for wiring).
+
+Sampling: a hard Timer IRQ at `fs` reads the three ADC inputs into a
+preallocated frame (`read_u16() >> 4`: always 0..4095, so `push_frame` can
+never raise in the IRQ) and pushes it into the ring. The IRQ allocates
+nothing. The loop sleeps in `machine.idle()` between windows.
+Servos: 50 Hz PWM, duty_u16 = pulse_us * 65535 // 20000 (integer).
+Coin motors: MOTOR_PWM_HZ PWM on other slices. FSRs: MCP3208 over SPI.
+"""
+
+import time
+from array import array
+
+import machine
+from machine import ADC, PWM, Pin, SPI, Timer
+
+from boards.pico import pins
+
+_U16 = 65535
+
+
+class PicoHAL:
+    channels = 3
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = pins.MOTOR_SUPPLY_MV
+
+    def __init__(self, fs=pins.FS_HZ):
+        pins.check()
+        self.fs = fs
+        self._a0 = ADC(Pin(pins.EMG_ADC_PINS[0]))
+        self._a1 = ADC(Pin(pins.EMG_ADC_PINS[1]))
+        self._a2 = ADC(Pin(pins.EMG_ADC_PINS[2]))
+        self._frame = array("H", (0, 0, 0))
+        self._servo = [PWM(Pin(p), freq=pins.SERVO_PWM_HZ, duty_u16=0) for p in pins.SERVO_PINS]
+        self._motor = [PWM(Pin(p), freq=pins.MOTOR_PWM_HZ, duty_u16=0) for p in pins.MOTOR_PINS]
+        self._cs = Pin(pins.FSR_SPI_CS, Pin.OUT, value=1)
+        self._spi = SPI(pins.FSR_SPI_ID, baudrate=pins.FSR_SPI_BAUD, polarity=0, phase=0,
+                        sck=Pin(pins.FSR_SPI_SCK), mosi=Pin(pins.FSR_SPI_MOSI),
+                        miso=Pin(pins.FSR_SPI_MISO))
+        self._tx = bytearray(3)
+        self._rx = bytearray(3)
+        self._fsr_ch = bytes(pins.FSR_ADC_CHANNELS)
+        try:
+            self._led = Pin(pins.STATUS_LED, Pin.OUT, value=0)
+        except (ValueError, TypeError):
+            self._led = None
+        self._timer = None
+        self._ring = None
+        self._tick_cb = self._tick                       # bound once, not per IRQ
+
+    # --- EMG ---
+    def _tick(self, _t):
+        # hard IRQ: no allocation, no exception (counts are 0..4095 by construction)
+        f = self._frame
+        f[0] = self._a0.read_u16() >> 4
+        f[1] = self._a1.read_u16() >> 4
+        f[2] = self._a2.read_u16() >> 4
+        self._ring.push_frame(f)
+
+    def start_emg(self, ring):
+        if ring.channels != 3:
+            raise ValueError("PicoHAL samples 3 EMG channels, the ring has %d" % ring.channels)
+        self.stop_emg()
+        self._ring = ring
+        try:
+            self._timer = Timer(-1, mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb, hard=True)
+        except TypeError:
+            raise RuntimeError("this MicroPython has no hard Timer callbacks (need rp2 >= 1.23)")
+
+    def stop_emg(self):
+        if self._timer is not None:
+            self._timer.deinit()
+            self._timer = None
+
+    def poll(self):
+        machine.idle()          # sleep until the next interrupt (the sampling IRQ)
+
+    def ticks_us(self):
+        return time.ticks_us()
+
+    # --- outputs ---
+    def servo_pulse_us(self, index, pulse_us):
+        if pulse_us and not 500 <= pulse_us <= 2500:
+            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
+        self._servo[index].duty_u16(pulse_us * _U16 // pins.SERVO_PERIOD_US)
+
+    def motor_duty(self, region, duty_u16):
+        if not 0 <= duty_u16 <= _U16:
+            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
+        self._motor[region].duty_u16(duty_u16)
+
+    def fsr_read(self, region):
+        ch = self._fsr_ch[region]
+        tx = self._tx
+        tx[0] = 0x06 | (ch >> 2)        # start bit, single-ended, D2
+        tx[1] = (ch & 3) << 6           # D1 D0
+        tx[2] = 0
+        self._cs(0)
+        self._spi.write_readinto(tx, self._rx)
+        self._cs(1)
+        rx = self._rx
+        return ((rx[1] & 0x0F) << 8) | rx[2]
+
+    def status(self, code):
+        if self._led is not None:
+            self._led(1 if code == 1 else 0)

@@ -1,0 +1,235 @@
+"""The hand's one configuration: servos, motion, smoothing, tactile feedback.
+
+All values are integers; the unit is in the name: `_US` microseconds, `_DD`
+tenths of a degree (deci-degrees, 0..1800 = 0..180 degrees), `_DDPS`
+deci-degrees per second, `_MN` millinewtons, `_MV` millivolts, `_MS`
+milliseconds, `_Q14` fixed point (16384 = 1.0), `_Q4` counts x 16.
+Servo tuples are indexed like `device.hal`: 0 thumb, 1 fingers, 2 wrist.
+
+Override any field for one hand with `Config(NAME=value, ...)`; `check(cfg)`
+(called by `device.app.App`) raises ValueError naming a bad field.
+"""
+
+# --- servos (index 0 thumb, 1 fingers, 2 wrist) ---
+SERVO_NAMES = ("thumb", "fingers", "wrist")
+SERVO_PERIOD_US = 20000            # 50 Hz frame
+PULSE_LIMIT_MIN_US = 500           # no calibrated end-point may lie outside
+PULSE_LIMIT_MAX_US = 2500          # 500..2500 us
+# calibrated end-points of each servo: pulse at 0 deg and at 180 deg (us);
+# either order (a mirrored servo has PULSE_0 > PULSE_180)
+SERVO_PULSE_0_US = (600, 600, 550)
+SERVO_PULSE_180_US = (2400, 2400, 2450)
+# travel each servo may be commanded to (mechanical stops), deci-degrees
+SERVO_MIN_DD = (100, 50, 0)
+SERVO_MAX_DD = (1600, 1700, 1800)
+# driver slew ceiling: no servo moves faster than this, whatever control asks
+SERVO_SLEW_DDPS = (3000, 3000, 2000)
+
+# --- motion ---
+OPEN_DD = (150, 100)               # thumb, fingers fully open
+CLOSED_DD = (1500, 1650)           # thumb, fingers fully closed
+CLOSE_SPEED_DDPS = 1500            # 150 deg/s: a full close in about 1 s
+OPEN_SPEED_DDPS = 2000             # 200 deg/s
+WRIST_CW_DD = 1800                 # wrist_cw turns toward this limit
+WRIST_CCW_DD = 0                   # wrist_ccw turns toward this limit
+WRIST_SPEED_DDPS = 900             # 90 deg/s: 180 degrees in 2 s
+# start-up posture (thumb, fingers, wrist): relaxed half-flexed, wrist neutral
+SAFE_POSTURE_DD = (600, 600, 900)
+
+# gesture name (model CLASS_NAMES) -> motion; names not listed are an error
+ACTION_STOP = 0
+ACTION_OPEN = 1
+ACTION_CLOSE = 2
+ACTION_CW = 3
+ACTION_CCW = 4
+CLASS_ACTIONS = {
+    "rest": ACTION_STOP, "open": ACTION_OPEN, "grasp": ACTION_CLOSE,
+    "wrist_cw": ACTION_CW, "wrist_ccw": ACTION_CCW,
+    # 3DC-style names: pronation/supination are not in that set; flexion and
+    # extension stand in for the two wrist directions when trained on it
+    "wrist_flexion": ACTION_CW, "wrist_extension": ACTION_CCW,
+}
+REST_NAME = "rest"
+
+# --- proportional speed (off by default: see README "Control defaults") ---
+PROPORTIONAL = 0                   # 1: speed follows contraction strength
+PROP_MIN_PCT = 30                  # slowest speed, % of the full speed
+ACT_REST_Q4 = 16 * 20              # mean MAD over channels at rest (Q4 counts)
+ACT_FULL_Q4 = 16 * 300             # mean MAD at a strong contraction (Q4 counts)
+
+# --- decision smoothing (measured: benchmarks/control_tuning.py) ---
+# 3DC test streams of 8 participants: false movement onsets 27.8/min raw ->
+# 5.5/min, 1.6 % of gestures missed; hal_sim: 11.0 -> 1.5/min, none missed.
+# Added delay: onset ONSET_K - 1 = 2 hops (64 ms at 2 kHz), release
+# ceil(VOTE_N / 2) - 1 = 2 hops (64 ms), on top of the raw classifier's.
+VOTE_N = 5                         # majority vote over the last N windows
+ONSET_K = 3                        # a movement starts after K agreeing windows
+CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
+HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold state
+
+# --- tactile feedback: regions (FSR i and coin motor i) ---
+REGION_NAMES = ("thumb", "index_middle", "ring_little")
+REGION_SERVO = (0, 1, 1)           # servo whose closing presses the region
+# FSR calibration: divider reading on a 12-bit scale -> force. Default: an
+# Interlink FSR-402 (datasheet power law R = 6 kOhm * (F / 1 N) ** -0.78,
+# open film below 0.15 N) from 3V3 to the ADC node, 10 kOhm to GND. Replace
+# with points measured on your hand (weights on each fingertip). Counts
+# strictly rising, forces non-decreasing; linear between points.
+FSR_CAL_FULL_SCALE = 4095
+FSR_CAL_COUNTS = (0, 1100, 1127, 1319, 1616, 2017, 2339, 2559, 2849, 3035, 3264,
+                  3403, 3497, 3566, 3661, 3724, 3818, 3871, 3929, 4095)
+FSR_CAL_MN = (0, 0, 150, 200, 300, 500, 750, 1000, 1500, 2000, 3000,
+              4000, 5000, 6000, 8000, 10000, 15000, 20000, 30000, 30000)
+FORCE_CONTACT_MN = 200             # contact starts here (vibration on)
+FORCE_RELEASE_MN = 150             # contact ends below this (hysteresis)
+FORCE_FEEDBACK_MAX_MN = 6000       # vibration saturates at and above this
+GRIP_FORCE_LIMIT_MN = 5000         # closing stops when any region reaches this
+GRIP_SLOW_MN = 2000                # above this force closing slows down ...
+GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
+# coin motors: 0..2.5 V, but they do not spin below about 2 V
+MOTOR_MIN_MV = 2000                # at first contact
+MOTOR_MAX_MV = 2500                # at FORCE_FEEDBACK_MAX_MN and above
+MOTOR_KICK_MV = 2500               # start kick when a motor turns on
+MOTOR_KICK_MS = 30                 # kick length (rounded up to whole windows)
+
+_TUPLES = ("SERVO_NAMES", "SERVO_PULSE_0_US", "SERVO_PULSE_180_US", "SERVO_MIN_DD",
+           "SERVO_MAX_DD", "SERVO_SLEW_DDPS", "OPEN_DD", "CLOSED_DD", "SAFE_POSTURE_DD",
+           "REGION_NAMES", "REGION_SERVO", "FSR_CAL_COUNTS", "FSR_CAL_MN")
+
+
+class Config:
+    """This module's values with some replaced: `Config(GRIP_FORCE_LIMIT_MN=3000)`.
+    An unknown name raises ValueError."""
+
+    def __init__(self, base=None, **overrides):
+        import device.hand_config as mod
+        src = base if base is not None else mod
+        for name in dir(mod):
+            if name[:1].isupper() and name != "Config":
+                setattr(self, name, getattr(src, name))
+        for name in overrides:
+            if not hasattr(mod, name) or not name[:1].isupper():
+                raise ValueError("hand_config: unknown field %s" % name)
+            setattr(self, name, overrides[name])
+
+
+def _bad(name, value, why):
+    raise ValueError("hand_config.%s = %r: %s" % (name, value, why))
+
+
+def _ints(cfg, name, n):
+    v = getattr(cfg, name)
+    if not isinstance(v, tuple) or len(v) != n:
+        _bad(name, v, "must be a tuple of %d values" % n)
+    for x in v:
+        if not isinstance(x, int):
+            _bad(name, v, "must hold integers")
+    return v
+
+
+def _int(cfg, name, lo, hi):
+    v = getattr(cfg, name)
+    if not isinstance(v, int) or not lo <= v <= hi:
+        _bad(name, v, "must be an integer in %d..%d" % (lo, hi))
+    return v
+
+
+def check(cfg):
+    """Validate a configuration (module or Config); raises ValueError naming the field."""
+    for name in _TUPLES:
+        if not hasattr(cfg, name):
+            raise ValueError("hand_config: missing field %s" % name)
+    n = len(cfg.SERVO_NAMES)
+    if n != 3:
+        _bad("SERVO_NAMES", cfg.SERVO_NAMES, "the hand has 3 servos (thumb, fingers, wrist)")
+    lo_us = _int(cfg, "PULSE_LIMIT_MIN_US", 500, 2500)
+    hi_us = _int(cfg, "PULSE_LIMIT_MAX_US", lo_us + 1, 2500)
+    _int(cfg, "SERVO_PERIOD_US", hi_us + 1, 100000)
+    p0 = _ints(cfg, "SERVO_PULSE_0_US", n)
+    p1 = _ints(cfg, "SERVO_PULSE_180_US", n)
+    for i in range(n):
+        for name, v in (("SERVO_PULSE_0_US", p0[i]), ("SERVO_PULSE_180_US", p1[i])):
+            if not lo_us <= v <= hi_us:
+                _bad(name, v, "servo %d end-point outside %d..%d us" % (i, lo_us, hi_us))
+        if p0[i] == p1[i]:
+            _bad("SERVO_PULSE_180_US", p1, "servo %d end-points are equal" % i)
+    amin = _ints(cfg, "SERVO_MIN_DD", n)
+    amax = _ints(cfg, "SERVO_MAX_DD", n)
+    for i in range(n):
+        if not 0 <= amin[i] < amax[i] <= 1800:
+            _bad("SERVO_MAX_DD", amax, "servo %d travel %d..%d not inside 0..1800" % (i, amin[i], amax[i]))
+    slew = _ints(cfg, "SERVO_SLEW_DDPS", n)
+    for i in range(n):
+        if not 1 <= slew[i] <= 20000:
+            _bad("SERVO_SLEW_DDPS", slew, "servo %d slew must be 1..20000 deci-deg/s" % i)
+    for name in ("OPEN_DD", "CLOSED_DD"):
+        v = _ints(cfg, name, 2)
+        for i in range(2):
+            if not amin[i] <= v[i] <= amax[i]:
+                _bad(name, v, "%s angle outside its travel %d..%d" % (cfg.SERVO_NAMES[i], amin[i], amax[i]))
+    for i in range(2):
+        if cfg.OPEN_DD[i] == cfg.CLOSED_DD[i]:
+            _bad("CLOSED_DD", cfg.CLOSED_DD, "%s open and closed are equal" % cfg.SERVO_NAMES[i])
+    for name in ("WRIST_CW_DD", "WRIST_CCW_DD"):
+        _int(cfg, name, amin[2], amax[2])
+    if cfg.WRIST_CW_DD == cfg.WRIST_CCW_DD:
+        _bad("WRIST_CW_DD", cfg.WRIST_CW_DD, "equals WRIST_CCW_DD")
+    post = _ints(cfg, "SAFE_POSTURE_DD", n)
+    for i in range(n):
+        if not amin[i] <= post[i] <= amax[i]:
+            _bad("SAFE_POSTURE_DD", post, "%s outside its travel %d..%d" % (cfg.SERVO_NAMES[i], amin[i], amax[i]))
+    for name, sv in (("CLOSE_SPEED_DDPS", 1), ("OPEN_SPEED_DDPS", 1), ("WRIST_SPEED_DDPS", 2)):
+        v = _int(cfg, name, 1, 20000)
+        idx = (0, 1) if sv == 1 else (2,)
+        for i in idx:
+            if v > slew[i]:
+                _bad(name, v, "faster than servo %s's slew ceiling %d" % (cfg.SERVO_NAMES[i], slew[i]))
+    if not isinstance(cfg.CLASS_ACTIONS, dict):
+        _bad("CLASS_ACTIONS", cfg.CLASS_ACTIONS, "must be a dict name -> ACTION_*")
+    for k in cfg.CLASS_ACTIONS:
+        if cfg.CLASS_ACTIONS[k] not in (0, 1, 2, 3, 4):
+            _bad("CLASS_ACTIONS", k, "action must be one of ACTION_STOP..ACTION_CCW")
+    _int(cfg, "PROPORTIONAL", 0, 1)
+    _int(cfg, "PROP_MIN_PCT", 1, 100)
+    a0 = _int(cfg, "ACT_REST_Q4", 0, 1 << 20)
+    _int(cfg, "ACT_FULL_Q4", a0 + 1, 1 << 20)
+    vn = _int(cfg, "VOTE_N", 1, 32)
+    _int(cfg, "ONSET_K", 1, vn)
+    _int(cfg, "CONF_MIN_Q14", 0, 16384)
+    _int(cfg, "HOLD_EXIT_REST_WINDOWS", 1, 1000)
+    nr = len(cfg.REGION_NAMES)
+    if not 1 <= nr <= 8:
+        _bad("REGION_NAMES", cfg.REGION_NAMES, "1..8 regions")
+    rs = _ints(cfg, "REGION_SERVO", nr)
+    for v in rs:
+        if v not in (0, 1):
+            _bad("REGION_SERVO", rs, "a region belongs to the thumb (0) or fingers (1) servo")
+    fs = _int(cfg, "FSR_CAL_FULL_SCALE", 1, 65535)
+    cc = getattr(cfg, "FSR_CAL_COUNTS")
+    if not isinstance(cc, tuple) or len(cc) < 2:
+        _bad("FSR_CAL_COUNTS", cc, "needs at least 2 points")
+    cf = _ints(cfg, "FSR_CAL_MN", len(cc))
+    _ints(cfg, "FSR_CAL_COUNTS", len(cc))
+    for i in range(len(cc)):
+        if not 0 <= cc[i] <= fs:
+            _bad("FSR_CAL_COUNTS", cc, "point %d outside 0..%d" % (i, fs))
+        if not 0 <= cf[i] <= 100000:
+            _bad("FSR_CAL_MN", cf, "point %d outside 0..100000 mN" % i)
+        if i and cc[i] <= cc[i - 1]:
+            _bad("FSR_CAL_COUNTS", cc, "must rise strictly (point %d)" % i)
+        if i and cf[i] < cf[i - 1]:
+            _bad("FSR_CAL_MN", cf, "must not fall (point %d)" % i)
+        if i and (cf[i] - cf[i - 1]) * (cc[i] - cc[i - 1]) >= 1 << 30:
+            _bad("FSR_CAL_MN", cf, "segment %d too steep for 32-bit interpolation" % i)
+    fmax = cf[-1]
+    c_on = _int(cfg, "FORCE_CONTACT_MN", 1, fmax)
+    _int(cfg, "FORCE_RELEASE_MN", 0, c_on)
+    _int(cfg, "FORCE_FEEDBACK_MAX_MN", c_on + 1, fmax)
+    lim = _int(cfg, "GRIP_FORCE_LIMIT_MN", c_on, fmax)
+    _int(cfg, "GRIP_SLOW_MN", 0, lim)
+    _int(cfg, "GRIP_SLOW_PCT", 1, 100)
+    m0 = _int(cfg, "MOTOR_MIN_MV", 1, 5000)
+    _int(cfg, "MOTOR_MAX_MV", m0, 5000)
+    _int(cfg, "MOTOR_KICK_MV", m0, 5000)
+    _int(cfg, "MOTOR_KICK_MS", 0, 1000)
+    return cfg

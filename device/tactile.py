@@ -1,0 +1,126 @@
+"""Tactile feedback: FSR reading -> force (mN) -> coin-motor PWM duty.
+
+Per region r (FSR r, motor r of the HAL):
+- `sense()` reads the FSR divider (counts 0..hal.fsr_max), rescales it to the
+  calibration's 12-bit scale and interpolates the table FSR_CAL_COUNTS ->
+  FSR_CAL_MN (piecewise linear, clamped at both ends): `forces[r]` in mN.
+- `drive()` maps force to motor voltage: contact starts at FORCE_CONTACT_MN
+  (ends below FORCE_RELEASE_MN); in contact the voltage rises linearly from
+  MOTOR_MIN_MV (coin motors do not spin below about 2 V) to MOTOR_MAX_MV at
+  FORCE_FEEDBACK_MAX_MN and saturates above. A motor that turns on gets
+  MOTOR_KICK_MV for MOTOR_KICK_MS (whole windows) to start spinning. No
+  contact, no vibration: duty 0. `duty[r]` = mV * 65535 // hal.supply_mv.
+"""
+
+from array import array
+
+_U16 = 65535
+
+
+class Tactile:
+    """Attributes (array('i'), per region): `forces` (mN), `mv` (motor mV),
+    `duty` (0..65535 of the supply)."""
+
+    def __init__(self, hal, cfg, hop_us):
+        n = len(cfg.REGION_NAMES)
+        if hal.regions < n:
+            raise ValueError("HAL has %d FSR/motor regions, the configuration needs %d" % (hal.regions, n))
+        if not 1 <= hal.fsr_max <= 65535:
+            raise ValueError("HAL fsr_max %r outside 1..65535 counts" % (hal.fsr_max,))
+        if not cfg.MOTOR_KICK_MV <= hal.supply_mv <= 20000 or cfg.MOTOR_MAX_MV > hal.supply_mv:
+            raise ValueError("HAL supply_mv %r cannot give the motors %d mV (kick %d mV)"
+                             % (hal.supply_mv, cfg.MOTOR_MAX_MV, cfg.MOTOR_KICK_MV))
+        if hal.fsr_max * cfg.FSR_CAL_FULL_SCALE >= 1 << 30:
+            raise ValueError("HAL fsr_max %d x FSR_CAL_FULL_SCALE %d would pass 2**30"
+                             % (hal.fsr_max, cfg.FSR_CAL_FULL_SCALE))
+        self.hal = hal
+        self.n = n
+        self.fsr_max = hal.fsr_max
+        self.supply_mv = hal.supply_mv
+        self.full = cfg.FSR_CAL_FULL_SCALE
+        self.cal_c = array("i", cfg.FSR_CAL_COUNTS)
+        self.cal_f = array("i", cfg.FSR_CAL_MN)
+        self.f_on = cfg.FORCE_CONTACT_MN
+        self.f_off = cfg.FORCE_RELEASE_MN
+        self.f_sat = cfg.FORCE_FEEDBACK_MAX_MN
+        self.mv_min = cfg.MOTOR_MIN_MV
+        self.mv_max = cfg.MOTOR_MAX_MV
+        self.mv_kick = cfg.MOTOR_KICK_MV
+        k = cfg.MOTOR_KICK_MS * 1000
+        self.kick_windows = (k + hop_us - 1) // hop_us
+        self.forces = array("i", bytes(4 * n))
+        self.mv = array("i", bytes(4 * n))
+        self.duty = array("i", bytes(4 * n))
+        self.raw = array("i", bytes(4 * n))
+        self._on = bytearray(n)
+        self._kick = bytearray(n)
+
+    def force_of(self, counts):
+        """Force (mN) for a reading on the calibration's scale (0..FSR_CAL_FULL_SCALE)."""
+        c = self.cal_c
+        f = self.cal_f
+        if counts <= c[0]:
+            return f[0]
+        last = len(c) - 1
+        if counts >= c[last]:
+            return f[last]
+        j = 1
+        while counts > c[j]:
+            j += 1
+        c0 = c[j - 1]
+        f0 = f[j - 1]
+        return f0 + (f[j] - f0) * (counts - c0) // (c[j] - c0)
+
+    def sense(self):
+        """Read every FSR into `forces` (mN). A reading outside 0..fsr_max raises
+        ValueError naming the region."""
+        hal = self.hal
+        fmax = self.fsr_max
+        for r in range(self.n):
+            v = hal.fsr_read(r)
+            if v < 0 or v > fmax:
+                raise ValueError("FSR region %d: reading %r outside 0..%d counts" % (r, v, fmax))
+            self.raw[r] = v
+            self.forces[r] = self.force_of(v * self.full // fmax)
+
+    def mv_of(self, force_mn, on):
+        """Motor voltage (mV) for `force_mn`; `on` is whether it was in contact."""
+        if force_mn < (self.f_off if on else self.f_on):
+            return 0
+        if force_mn >= self.f_sat:
+            return self.mv_max
+        f0 = self.f_on
+        if force_mn <= f0:
+            return self.mv_min
+        return self.mv_min + (self.mv_max - self.mv_min) * (force_mn - f0) // (self.f_sat - f0)
+
+    def drive(self):
+        """Set every motor from `forces` (call after `sense()`, once per window)."""
+        hal = self.hal
+        for r in range(self.n):
+            mv = self.mv_of(self.forces[r], self._on[r])
+            if mv == 0:
+                self._on[r] = 0
+                self._kick[r] = 0
+            else:
+                if not self._on[r]:
+                    self._on[r] = 1
+                    self._kick[r] = self.kick_windows
+                if self._kick[r]:
+                    self._kick[r] -= 1
+                    if mv < self.mv_kick:
+                        mv = self.mv_kick
+            self.mv[r] = mv
+            d = mv * _U16 // self.supply_mv
+            self.duty[r] = d
+            hal.motor_duty(r, d)
+
+    def off(self):
+        """All motors off (duty 0); the next contact starts with a kick again."""
+        hal = self.hal
+        for r in range(self.n):
+            self._on[r] = 0
+            self._kick[r] = 0
+            self.mv[r] = 0
+            self.duty[r] = 0
+            hal.motor_duty(r, 0)

@@ -1,0 +1,148 @@
+"""Test doubles for the device loop (CPython and MicroPython): a fake HAL with
+a one-object world, and a scripted classifier. Allocation-free per call.
+
+FakeHAL world: region r is touched when its servo (REGION_SERVO) passes
+`contact_dd[r]` (deci-degrees; -1 = nothing there); the FSR then reads
+`stiffness` counts per deci-degree of further closing (clamped to fsr_max).
+"""
+
+from array import array
+
+from device.ringbuf import RingBuffer
+
+
+class FakeHAL:
+    channels = 3
+    fs = 2000
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+
+    def __init__(self, region_servo=(0, 1, 1), closing_sign=(1, 1)):
+        self.ring = None
+        self.frame = array("H", [2048, 2048, 2048])
+        self.t_us = 0
+        self.period_us = 500
+        self.pulse = array("i", [-1, -1, -1])
+        self.pulse_writes = 0
+        self.pulse_min = array("i", [100000, 100000, 100000])
+        self.pulse_max = array("i", [-1, -1, -1])
+        self.duty = array("i", [0, 0, 0])
+        self.duty_max = 0
+        self.fsr = array("i", [0, 0, 0])
+        self.contact_dd = array("i", [-1, -1, -1])
+        self.stiffness = 8
+        self.angle = array("i", [0, 0, 0])
+        self.region_servo = array("i", region_servo)
+        self.closing_sign = array("i", closing_sign)
+        self.p0 = array("i", [600, 600, 550])
+        self.p180 = array("i", [2400, 2400, 2450])
+        self.status_code = -1
+        self.emg_on = False
+        self.seed = 12345
+        self.amp = 200
+        self.fail_fsr = -1
+
+    def start_emg(self, ring):
+        self.ring = ring
+        self.emg_on = True
+
+    def stop_emg(self):
+        self.emg_on = False
+
+    def poll(self):
+        # one frame of deterministic noise around mid-scale per call
+        if self.emg_on:
+            for c in range(3):
+                self.seed = (self.seed * 75 + 74) % 65537
+                self.frame[c] = 2048 + self.seed % (2 * self.amp + 1) - self.amp
+            self.ring.push_frame(self.frame)
+        self.t_us += self.period_us
+
+    def ticks_us(self):
+        return self.t_us
+
+    def servo_pulse_us(self, index, pulse_us):
+        self.pulse[index] = pulse_us
+        self.pulse_writes += 1
+        if pulse_us:
+            if pulse_us < self.pulse_min[index]:
+                self.pulse_min[index] = pulse_us
+            if pulse_us > self.pulse_max[index]:
+                self.pulse_max[index] = pulse_us
+            # invert the calibrated map to know where the servo is (deci-degrees)
+            d = self.p180[index] - self.p0[index]
+            self.angle[index] = (pulse_us - self.p0[index]) * 1800 // d
+
+    def fsr_read(self, region):
+        if region == self.fail_fsr:
+            raise OSError(5)
+        c = self.contact_dd[region]
+        if c < 0:
+            return self.fsr[region]
+        s = self.region_servo[region]
+        depth = (self.angle[s] - c) * self.closing_sign[s]
+        if depth <= 0:
+            return self.fsr[region]
+        v = self.fsr[region] + depth * self.stiffness
+        return 4095 if v > 4095 else v
+
+    def motor_duty(self, region, duty_u16):
+        if not 0 <= duty_u16 <= 65535:
+            raise ValueError("duty out of range")
+        self.duty[region] = duty_u16
+        if duty_u16 > self.duty_max:
+            self.duty_max = duty_u16
+
+    def status(self, code):
+        self.status_code = code
+
+
+class FakeModel:
+    channels = 3
+    fs = 2000
+    window = 128
+    hop = 64
+    adc_min = 0
+    adc_max = 4095
+    class_names = ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")
+    source = "fake"
+
+
+class ScriptedClassifier:
+    """Classifier stand-in: each ready window returns the next scripted class.
+    `script` is a bytes-like of class indices, `conf` the Q14 confidence of
+    every window (array or int). After the script ends it repeats the last."""
+
+    def __init__(self, script, conf=16000, model=None):
+        self.model = model or FakeModel()
+        m = self.model
+        self.ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
+        self.script = bytearray(script)
+        if isinstance(conf, int):
+            conf = array("i", [conf] * len(self.script))
+        self.conf = conf
+        self.i = 0
+        self.confidence = 0
+        self.activity = array("i", [16 * 150] * m.channels)
+        self.raise_at = -1
+
+    def reset(self):
+        self.ring.clear()
+
+    def step(self):
+        s = self.ring.next_window()
+        if s < 0:
+            return -1
+        i = self.i
+        if i == self.raise_at:
+            self.i = i + 1
+            raise RuntimeError("scripted failure")
+        last = len(self.script) - 1
+        j = i if i < last else last
+        self.i = i + 1
+        self.confidence = self.conf[j]
+        return self.script[j]

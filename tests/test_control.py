@@ -1,0 +1,207 @@
+"""Decision smoothing, gesture -> motion, force limit, proportional speed (device/control.py)."""
+
+import sys
+from array import array
+from pathlib import Path
+
+import pytest
+
+# handfakes only: tests/standins also holds stand-in `machine` etc., never put on CPython's path
+if "handfakes" not in sys.modules:
+    import importlib.util
+    _spec = importlib.util.spec_from_file_location(
+        "handfakes", Path(__file__).resolve().parent / "standins" / "handfakes.py")
+    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules["handfakes"])
+
+from device import hand_config as hc  # noqa: E402
+from device.control import Hand, Smoother, actions_for  # noqa: E402
+from device.servo import Servos  # noqa: E402
+from handfakes import FakeHAL  # noqa: E402
+
+REST, OPEN, GRASP, CW, CCW = range(5)
+HOP_US = 32000
+HI = 16000      # confident
+LO = 4000       # below any sensible threshold
+
+
+def feed(sm, seq, conf=HI):
+    return [sm.step(c, conf) for c in seq]
+
+
+# --- Smoother ---------------------------------------------------------------
+
+@pytest.mark.parametrize("n,k", [(1, 1), (3, 2), (5, 3), (7, 3), (9, 5)])
+def test_onset_takes_k_windows_and_release_ceil_half_n(n, k):
+    sm = Smoother(5, REST, n, k, 9830)
+    out = feed(sm, [REST] * 10 + [GRASP] * 20 + [REST] * 10)
+    onset = out.index(GRASP, 10) - 10 + 1          # windows of grasp until it is decided
+    assert onset == k
+    release = out.index(REST, 10 + k) - 30 + 1     # rest windows until it stops
+    assert release == (n + 1) // 2
+    assert out[-1] == REST
+
+
+def test_single_stray_window_neither_starts_nor_stops():
+    sm = Smoother(5, REST, 5, 3, 9830)
+    out = feed(sm, [REST, GRASP, REST, REST, OPEN, REST])
+    assert set(out) == {REST}
+    feed(sm, [GRASP] * 5)
+    assert sm.out == GRASP
+    out = feed(sm, [REST, GRASP, OPEN, GRASP, GRASP])
+    assert out == [GRASP] * 5                      # one or two strays keep the majority
+
+
+def test_low_confidence_counts_as_rest():
+    sm = Smoother(5, REST, 5, 3, 9830)
+    out = [sm.step(GRASP, 9829) for _ in range(10)]
+    assert set(out) == {REST}
+    assert sm.gated == REST
+    out = [sm.step(GRASP, 9830) for _ in range(3)]
+    assert out[-1] == GRASP
+
+
+def test_switch_between_movements_needs_loss_of_majority_and_onset():
+    sm = Smoother(5, REST, 5, 3, 0)
+    feed(sm, [GRASP] * 6)
+    assert feed(sm, [OPEN] * 4) == [GRASP, GRASP, OPEN, OPEN]
+    sm = Smoother(5, REST, 5, 4, 0)                 # onset slower than release
+    feed(sm, [GRASP] * 6)
+    assert feed(sm, [OPEN] * 5) == [GRASP, GRASP, REST, OPEN, OPEN]
+
+
+def test_reset_forgets():
+    sm = Smoother(5, REST, 5, 1, 0)
+    feed(sm, [CW] * 4)
+    sm.reset()
+    assert sm.out == REST and list(sm.counts) == [5, 0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("args,word", [
+    ((5, 0, 0, 3, 0), "VOTE_N"), ((5, 0, 3, 4, 0), "ONSET_K"), ((5, 0, 3, 2, 20000), "CONF_MIN"),
+    ((5, 5, 3, 2, 0), "rest"),
+])
+def test_smoother_rejects_bad_parameters(args, word):
+    with pytest.raises(ValueError, match=word):
+        Smoother(*args)
+
+
+def test_smoother_rejects_out_of_range_class():
+    sm = Smoother(5, REST, 3, 1, 0)
+    with pytest.raises(ValueError, match="class index 7"):
+        sm.step(7, HI)
+
+
+def test_actions_by_class_name():
+    acts, rest = actions_for(("open", "rest", "grasp"), hc)
+    assert rest == 1 and list(acts) == [hc.ACTION_OPEN, hc.ACTION_STOP, hc.ACTION_CLOSE]
+    with pytest.raises(ValueError, match="'pinch'"):
+        actions_for(("rest", "pinch"), hc)
+    with pytest.raises(ValueError, match="no 'rest' class"):
+        actions_for(("open", "grasp"), hc)
+
+
+# --- Hand -------------------------------------------------------------------
+
+def make_hand(cfg=hc):
+    hal = FakeHAL()
+    s = Servos(hal, cfg, HOP_US)
+    s.start(cfg.SAFE_POSTURE_DD)
+    return Hand(cfg, s, HOP_US), s, hal
+
+
+NOFORCE = array("i", [0, 0, 0])
+ACT = array("i", [16 * 100] * 3)
+
+
+def run(hand, s, action, n, forces=NOFORCE, act=ACT):
+    for _ in range(n):
+        hand.update(action, forces, act)
+        s.update()
+
+
+def test_grasp_closes_to_the_closed_limit_at_configured_speed():
+    hand, s, _ = make_hand()
+    step = (hc.CLOSE_SPEED_DDPS * HOP_US + 500000) // 1000000
+    run(hand, s, hc.ACTION_CLOSE, 1)
+    assert s.pos[1] - hc.SAFE_POSTURE_DD[1] == step
+    run(hand, s, hc.ACTION_CLOSE, 200)
+    assert list(s.pos[:2]) == list(hc.CLOSED_DD)
+    assert s.pos[2] == hc.SAFE_POSTURE_DD[2]        # the wrist never moved
+
+
+def test_open_reaches_open_limit_and_stop_holds_position():
+    hand, s, _ = make_hand()
+    run(hand, s, hc.ACTION_OPEN, 3)
+    mid = list(s.pos)
+    assert mid[0] < hc.SAFE_POSTURE_DD[0] and mid[1] < hc.SAFE_POSTURE_DD[1]
+    run(hand, s, hc.ACTION_STOP, 10)
+    assert list(s.pos) == mid                        # stops where it is
+    run(hand, s, hc.ACTION_OPEN, 200)
+    assert list(s.pos[:2]) == list(hc.OPEN_DD)
+
+
+def test_wrist_turns_both_ways_within_limits():
+    hand, s, _ = make_hand()
+    run(hand, s, hc.ACTION_CW, 500)
+    assert s.pos[2] == hc.WRIST_CW_DD
+    run(hand, s, hc.ACTION_CCW, 500)
+    assert s.pos[2] == hc.WRIST_CCW_DD
+
+
+def test_force_limit_blocks_closing_while_grasp_is_held():
+    hand, s, _ = make_hand()
+    run(hand, s, hc.ACTION_CLOSE, 3)
+    at = list(s.pos)
+    f = array("i", [0, hc.GRIP_FORCE_LIMIT_MN, 0])
+    run(hand, s, hc.ACTION_CLOSE, 1, forces=f)
+    assert hand.limited and list(s.pos) == at
+    run(hand, s, hc.ACTION_CLOSE, 20, forces=array("i", [0, 0, 0]))   # force fell: still held
+    assert list(s.pos) == at
+    run(hand, s, hc.ACTION_OPEN, 1, forces=f)        # opening is always allowed
+    assert not hand.limited and s.pos[1] < at[1]
+
+
+def test_slow_zone_near_the_limit():
+    hand, s, _ = make_hand()
+    p = s.pos[1]
+    run(hand, s, hc.ACTION_CLOSE, 1, forces=array("i", [hc.GRIP_SLOW_MN, 0, 0]))
+    slow = s.pos[1] - p
+    full = (hc.CLOSE_SPEED_DDPS * HOP_US + 500000) // 1000000
+    assert slow == max(1, full * (hc.GRIP_SLOW_PCT * 256 // 100) >> 8) and slow < full
+
+
+def test_proportional_speed_follows_contraction():
+    cfg = hc.Config(PROPORTIONAL=1)
+    hand, s, _ = make_hand(cfg)
+    weak = array("i", [cfg.ACT_REST_Q4] * 3)
+    strong = array("i", [cfg.ACT_FULL_Q4] * 3)
+    mid = array("i", [(cfg.ACT_REST_Q4 + cfg.ACT_FULL_Q4) // 2] * 3)
+    steps = []
+    for act in (weak, mid, strong):
+        p = s.pos[2]
+        run(hand, s, hc.ACTION_CW, 1, act=act)
+        steps.append(s.pos[2] - p)
+    assert steps[0] < steps[1] < steps[2]
+    full = (cfg.WRIST_SPEED_DDPS * HOP_US + 500000) // 1000000
+    assert steps[2] == full
+    assert steps[0] == full * (cfg.PROP_MIN_PCT * 256 // 100) >> 8
+    hand2, s2, _ = make_hand()                      # off by default: activity ignored
+    run(hand2, s2, hc.ACTION_CW, 1, act=weak)
+    assert s2.pos[2] - hc.SAFE_POSTURE_DD[2] == full
+
+
+def test_tuning_benchmark_metrics_on_a_perfect_stream():
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import control_tuning as ct
+    names = ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")
+    truth = [REST] * 20 + [GRASP] * 20 + [REST] * 20 + [CW] * 20
+    stream = [(y, y, 16000) for y in truth]
+    r = ct.evaluate([(names, stream)], 32.0, 5, 3, 8192)
+    assert r["onset_ms"] == 3 * 32.0 and r["release_ms"] == 3 * 32.0
+    assert r["false_per_min"] == 0 and r["miss_pct"] == 0
+    noisy = list(stream)
+    noisy[5] = (REST, OPEN, 16000)                  # one stray window in rest
+    raw = ct.evaluate([(names, noisy)], 32.0, 1, 1, 0)
+    smooth = ct.evaluate([(names, noisy)], 32.0, 5, 3, 0)
+    assert raw["false_per_min"] > 0 and smooth["false_per_min"] == 0
