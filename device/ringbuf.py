@@ -80,6 +80,17 @@ class RingBuffer:
         self._w = 0 if w == cap else w
         self.written = (self.written + 1) & _MASK
 
+    def slot(self):
+        """Slot a bulk writer (DMA, the simulator) fills next: frame i of its
+        block goes to slot (slot() + i) % capacity and, mirrored, + capacity,
+        as `count - adc_min`; then it calls `commit(n)`."""
+        return self._w
+
+    def commit(self, n):
+        """Account for `n` frames written in place by a bulk writer."""
+        self._w = (self._w + n) % self.capacity
+        self.written = (self.written + n) & _MASK
+
     def _lag(self):
         # frames written past the end of the next window (negative: not ready)
         d = (self.written - self._end) & _MASK

@@ -1,0 +1,120 @@
+"""Simulated training recordings in the trainer's format (`trainer.recording`).
+
+A recording session is what a user does when the trainer prompts them: for
+each repetition, every active gesture once in a shuffled order, each held
+`hold_s` seconds and preceded by `rest_s` seconds of rest. Every step is one
+segment labelled with the prompted gesture (the onset ramp and the motion
+artefact at each change are inside the segment, as in a real recording).
+Sessions of one subject differ in their seed: noise, effort per repetition,
+electrode gain after re-donning (`hal_sim.emg.SESSION_GAIN_SPREAD`).
+
+    python -m hal_sim.recordings --out DIR [--subject-seed 1] [--train-sessions 4]
+        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2]
+
+writes DIR/train/sim_sNN_kKKKK.npz and DIR/test/... (seeds TRAIN_SEED_BASE + k
+and TEST_SEED_BASE + k, never the small seeds `python -m hal_sim --seed N`
+uses), ready for `trainer fit DIR/train --test DIR/test --out ...`.
+"""
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+from device import config
+from hal_sim import emg as emg_mod
+from hal_sim.emg import SimEMG
+from hal_sim.scenario import Scenario
+from hal_sim.subjects import DEFAULT_SUBJECT, Subject
+
+TRAIN_SEED_BASE = 1000
+TEST_SEED_BASE = 2000
+HOLD_S = 3.0
+REST_S = 2.0
+REPS = 4
+
+
+def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=config.CLASS_NAMES):
+    """[(gesture, seconds)] and [repetition per step] of one prompted session."""
+    rng = np.random.default_rng(np.random.SeedSequence([0x7EC, int(seed)]))
+    active = [c for c in class_names if c != class_names[config.REST]]
+    steps, rep_of = [], []
+    for r in range(reps):
+        for i in rng.permutation(len(active)):
+            steps += [(class_names[config.REST], rest_s), (active[i], hold_s)]
+            rep_of += [r, r]
+    steps.append((class_names[config.REST], rest_s))
+    rep_of.append(reps - 1)
+    return steps, rep_of
+
+
+def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, rest_s=REST_S,
+                       fs=config.FS_HZ, session=None):
+    """One simulated session of `subject` (seed or Subject) -> trainer Recording."""
+    from trainer.recording import Recording
+    subj = subject if isinstance(subject, Subject) else Subject.from_seed(subject)
+    steps, rep_of = session_steps(seed, reps, hold_s, rest_s, subj.class_names)
+    sc = Scenario(steps, fs=fs, class_names=subj.class_names)
+    src = SimEMG(subj, sc, seed=seed, fs=fs)
+    x = src.read(sc.samples)
+    labels = sc.gesture_at(np.arange(sc.samples))
+    return Recording(
+        x.astype(np.uint16), fs, labels.astype(np.int8),
+        segment_starts=sc.starts, segment_lengths=sc.ends - sc.starts,
+        segment_repetition=np.array(rep_of, dtype=np.int64),
+        channel_names=subj.muscles, class_names=subj.class_names,
+        adc_bits=emg_mod.ADC_BITS, adc_min=emg_mod.ADC_MIN, adc_max=emg_mod.ADC_MAX,
+        gain=emg_mod.GAIN, subject="sim%d" % subj.seed,
+        session=session if session is not None else "seed%d" % seed,
+        extra={"source": "hal_sim.recordings (simulated)",
+               "notes": "hal_sim subject %d, session seed %d, %d reps, hold %.2f s, rest %.2f s"
+                        % (subj.seed, seed, reps, hold_s, rest_s)})
+
+
+def write_set(out_dir, subject, seeds, **kw):
+    """Simulate one recording per seed into `out_dir`; returns the paths."""
+    from trainer.recording import save_recording
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for s in seeds:
+        rec = simulate_recording(s, subject=subject, **kw)
+        p = os.path.join(out_dir, "sim_s%02d_k%04d.npz" % (rec_subject(subject), s))
+        save_recording(p, rec)
+        paths.append(p)
+    return paths
+
+
+def rec_subject(subject):
+    return subject.seed if isinstance(subject, Subject) else int(subject)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m hal_sim.recordings",
+                                 description="write simulated EMG recordings for `trainer fit`")
+    ap.add_argument("--out", required=True, help="folder; gets train/ and test/ subfolders")
+    ap.add_argument("--subject-seed", type=int, default=DEFAULT_SUBJECT, help="simulated subject (default %(default)s)")
+    ap.add_argument("--train-sessions", type=int, default=4, help="training sessions (default %(default)s)")
+    ap.add_argument("--test-sessions", type=int, default=1, help="test sessions (default %(default)s)")
+    ap.add_argument("--reps", type=int, default=REPS, help="repetitions per session (default %(default)s)")
+    ap.add_argument("--hold", type=float, default=HOLD_S, help="seconds per gesture (default %(default)s)")
+    ap.add_argument("--rest", type=float, default=REST_S, help="seconds of rest before each (default %(default)s)")
+    a = ap.parse_args(argv)
+    for name in ("train_sessions", "test_sessions", "reps"):
+        if getattr(a, name) < (1 if name != "test_sessions" else 0):
+            ap.error("--%s must be >= 1, got %d" % (name.replace("_", "-"), getattr(a, name)))
+    if not a.hold > 0 or not a.rest > 0:
+        ap.error("--hold and --rest must be > 0 seconds")
+    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest)
+    subj = Subject.from_seed(a.subject_seed)
+    made = write_set(os.path.join(a.out, "train"), subj,
+                     [TRAIN_SEED_BASE + k for k in range(1, a.train_sessions + 1)], **kw)
+    made += write_set(os.path.join(a.out, "test"), subj,
+                      [TEST_SEED_BASE + k for k in range(1, a.test_sessions + 1)], **kw)
+    for p in made:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,148 @@
+"""The simulated world: a subject making gestures, the hand, its sensors and motors.
+
+`World` advances everything in steps of whole EMG samples:
+`advance(n)` returns the next n samples of EMG ADC counts (int32 [n, C]) and
+runs the hand (servo physics, object contact), the FSR forces and the coin
+motors over the same n / fs seconds, with the actuator commands last given.
+Commands given between two `advance` calls take effect from that instant.
+
+EMG source: `SimEMG` (simulated subject following `scenario`, or a gesture
+set with `set_gesture`) or a replayed recording (`hal_sim.replay`).
+"""
+
+from device import config
+from hal_sim import clock, fsr
+from hal_sim.emg import SimEMG
+from hal_sim.hand import GraspObject, Hand
+from hal_sim.motor import CoinMotor
+from hal_sim.scenario import Scenario
+from hal_sim.subjects import DEFAULT_SUBJECT, Subject
+
+DEFAULT_OBJECT = "default"        # sentinel: World(obj=...) default is GraspObject()
+
+
+class World:
+    """Subject + hand + sensors on one clock (sample index `t`, `t_us`)."""
+
+    def __init__(self, seed=1, scenario=None, fs=config.FS_HZ, subject=None, obj=DEFAULT_OBJECT,
+                 hand_cfg=None, emg=None, record_emg=False):
+        self.seed = int(seed)
+        if emg is None:
+            if subject is None:
+                subject = Subject.from_seed(DEFAULT_SUBJECT)
+            elif not isinstance(subject, Subject):
+                subject = Subject.from_seed(subject)
+            if scenario is None:
+                scenario = Scenario(fs=fs)
+            elif scenario.fs != fs:
+                raise ValueError("scenario is at %d Hz but the world runs at %d Hz" % (scenario.fs, fs))
+            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs)
+        self.emg = emg
+        self.subject = getattr(emg, "subject", None)
+        self.scenario = getattr(emg, "scenario", None)
+        self.fs = int(emg.fs)
+        self.channels = emg.channels
+        self.adc_min = emg.adc_min
+        self.adc_max = emg.adc_max
+        if obj is DEFAULT_OBJECT:
+            obj = GraspObject()
+        kw = {} if hand_cfg is None else {"cfg": hand_cfg}
+        self.hand = Hand(obj=obj, **kw)
+        self.motors = [CoinMotor(n) for n in self.hand.cfg.REGION_NAMES]
+        self.t = 0
+        self.record_emg = record_emg
+        self.emg_blocks = []
+
+    # --- time ---
+    @property
+    def t_us(self):
+        return clock.us_of(self.t, self.fs)
+
+    @property
+    def seconds(self):
+        return self.t / self.fs
+
+    def advance(self, n):
+        """Next `n` EMG samples (int32 [n, C] counts); the hand and motors run
+        for the same time."""
+        x = self.emg.read(n)
+        t0 = self.t_us
+        self.t += n
+        t1 = self.t_us
+        self.hand.advance(t0, t1)
+        dt = (t1 - t0) * 1e-6
+        for m in self.motors:
+            m.advance(dt)
+        if self.record_emg:
+            self.emg_blocks.append(x)
+        return x
+
+    # --- the user ---
+    def set_gesture(self, name):
+        """Make gesture `name` from now on (None: follow the scenario again)."""
+        self.emg.set_gesture(name)
+
+    @property
+    def gesture(self):
+        """Class index of the gesture being made now (the ground truth)."""
+        return self.emg.gesture
+
+    def gesture_at(self, sample):
+        return self.emg.gesture_at(sample)
+
+    @property
+    def transitions(self):
+        """[(sample, class index)] of every change of the true gesture."""
+        return self.emg.transitions
+
+    # --- actuators and sensors ---
+    def _servo(self, i):
+        if not 0 <= i < len(self.hand.servos):
+            raise ValueError("servo index %r outside 0..%d" % (i, len(self.hand.servos) - 1))
+        return self.hand.servos[i]
+
+    def set_servo_pulse(self, i, pulse_us):
+        """Servo i gets `pulse_us` (us) every 20 ms from now on; 0 = no pulses."""
+        if pulse_us < 0:
+            raise ValueError("servo %d: pulse %r us is negative" % (i, pulse_us))
+        self._servo(i).set_pulse(pulse_us)
+
+    def fsr_counts(self, region):
+        """Divider reading of FSR `region` now (counts 0..4095)."""
+        if not 0 <= region < self.hand.regions:
+            raise ValueError("FSR region %r outside 0..%d" % (region, self.hand.regions - 1))
+        return fsr.read(self.hand.forces[region], self.t, region)
+
+    def set_motor_duty(self, region, duty_u16):
+        """Coin motor of `region`: PWM duty 0..65535 of the 3.3 V supply."""
+        if not 0 <= region < len(self.motors):
+            raise ValueError("motor region %r outside 0..%d" % (region, len(self.motors) - 1))
+        self.motors[region].set_duty(duty_u16)
+
+    # --- readouts ---
+    @property
+    def angles(self):
+        """Servo horn angles (deg): thumb, fingers, wrist."""
+        return self.hand.angles
+
+    @property
+    def forces(self):
+        """Region forces (N)."""
+        return list(self.hand.forces)
+
+    @property
+    def motor_speeds(self):
+        return [m.speed for m in self.motors]
+
+    @property
+    def vibration(self):
+        """Vibration amplitude per region, 1.0 = the motor at rated voltage."""
+        return [m.vibration for m in self.motors]
+
+    @property
+    def servo_limit_violations(self):
+        return self.hand.violations
+
+    @property
+    def motor_overvolt_s(self):
+        return sum(m.overvolt_s for m in self.motors)

@@ -1,0 +1,100 @@
+"""Within-subject benchmark on the shared 3DC recordings.
+
+`python -m trainer.bench [--data DIR] [--channels 0,3,7] [--window 128 --hop 64] [--json]`
+fits `pNN_train.npz` (cycles 1-4) and scores `pNN_test.npz` (cycles 5-8, every
+window) for each subject found, printing per-subject and mean accuracy of the
+float net, the device integer net and the LDA baseline, their float/device
+agreement and the fit time. Exits 0 with a message when the data is absent.
+"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+from trainer import fit
+
+DATA = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                     "..", "..", "shared", "datasets", "3dc"))
+SUBJECTS = range(1, 13)
+
+
+def subjects(data):
+    """(subject, train path, test path) of every subject with both files in `data`."""
+    out = []
+    for s in SUBJECTS:
+        tr = os.path.join(data, "p%02d_train.npz" % s)
+        te = os.path.join(data, "p%02d_test.npz" % s)
+        if os.path.isfile(tr) and os.path.isfile(te):
+            out.append((s, tr, te))
+    return out
+
+
+def run(data=DATA, channels="0,3,7", window=128, hop=64, seed=0, progress=None, **kw):
+    """List of per-subject result dicts (see `trainer.fit.run_fit`) plus 'subject'."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for s, tr, te in subjects(data):
+            r = fit.run_fit([tr], [te], os.path.join(tmp, "w%02d.py" % s), channels=channels,
+                            window=window, hop=hop, seed=seed, **kw)
+            r["subject"] = s
+            rows.append(r)
+            if progress:
+                progress(r)
+    return rows
+
+
+COLUMNS = (("float", "test_accuracy_float"), ("device", "test_accuracy_device"),
+           ("LDA", "test_accuracy_lda"), ("agree", "agreement"))
+
+
+def table(rows):
+    """Markdown table: per subject and mean."""
+    head = "| subject | " + " | ".join(c for c, _ in COLUMNS) + " | epochs | fit s |"
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 3)]
+    for r in rows:
+        lines.append("| p%02d | %s | %d | %.1f |" % (r["subject"], " | ".join(
+            "%.2f" % (100 * r[k]) for _, k in COLUMNS), r["epochs"], r["fit_seconds"]))
+    lines.append("| **mean** | %s | %.0f | %.1f |" % (" | ".join(
+        "**%.2f**" % (100 * np.mean([r[k] for r in rows])) for _, k in COLUMNS),
+        np.mean([r["epochs"] for r in rows]), np.mean([r["fit_seconds"] for r in rows])))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m trainer.bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--data", default=DATA, help="folder of pNN_{train,test}.npz (default %(default)s)")
+    p.add_argument("--channels", default="0,3,7")
+    p.add_argument("--window", type=int, default=128)
+    p.add_argument("--hop", type=int, default=64)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="also print one JSON object (last line)")
+    a = p.parse_args(argv)
+    if not os.path.isdir(a.data) or not subjects(a.data):
+        print("trainer.bench: no 3DC recordings in %s; skipped" % a.data)
+        return 0
+
+    def progress(r):
+        print("p%02d: float %.2f%%  device %.2f%%  LDA %.2f%%  (%d epochs, %.1f s)"
+              % (r["subject"], 100 * r["test_accuracy_float"], 100 * r["test_accuracy_device"],
+                 100 * r["test_accuracy_lda"], r["epochs"], r["fit_seconds"]), file=sys.stderr)
+
+    rows = run(a.data, a.channels, a.window, a.hop, a.seed, progress=progress)
+    print("3DC within-subject (train cycles 1-4 -> test cycles 5-8), channels %s, window %d, hop %d, "
+          "seed %d; accuracy %% over every test window" % (a.channels, a.window, a.hop, a.seed))
+    print(table(rows))
+    if a.json:
+        keep = ("subject", "channels", "n_train", "n_test", "epochs", "fit_seconds",
+                "test_accuracy_float", "test_accuracy_device", "test_accuracy_lda",
+                "test_balanced_accuracy_device", "agreement")
+        out = {"rows": [{k: r[k] for k in keep} for r in rows],
+               "mean": {k: float(np.mean([r[k] for r in rows])) for _, k in COLUMNS}}
+        print(json.dumps(out, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,471 @@
+"""`trainer fit` and `trainer eval`: recordings -> weights module -> figures.
+
+fit: load TRAIN (and TEST) recordings, which must agree on channels, rate,
+ADC range and classes; cut windows by the device's definition (training drops
+windows within `trim_ms` of a run's edge, evaluation keeps every window);
+compute the device's integer features (`trainer.features`) and input
+transform; normalise z = (u - mean) / std with mean/std of the training
+windows (z clamped like the device's Q12 inputs); split off a validation set
+by repetition (the last repetition of every TRAIN recording; with a single
+repetition, the last TRAIN recording); train the network with early stopping
+on it, then refit on all training windows for the chosen number of epochs;
+fit an LDA on the same windows; quantise (`trainer.export`), run the device's
+own integer kernel (`device.network.mlp`) on the test windows in-process, and
+write the weights module atomically.
+
+eval: score an existing weights module on recordings with the device kernel.
+"""
+
+import hashlib
+import json
+import os
+import sys
+import time
+from array import array
+
+import numpy as np
+
+from device import config, network
+from device import model as dmodel
+from trainer import channels as chsel
+from trainer import export, features, lda, metrics, model, windows
+from trainer.recording import RecordingError, load_recordings
+
+WINDOW = config.WINDOW          # default window (samples)
+HOP = config.HOP                # default hop (samples)
+TRIM_MS = 250.0                 # training drops windows within this of a run's start/end (ms)
+FEATURE_SET = "td3"
+TRANSFORM = "log2"
+Z_MAX = config.Z_CLAMP / config.Z_ONE   # the device clamps normalised inputs here
+STD_FLOOR = (1 << 20) / 32767.0         # smallest std the device's MUL (int16, Q20/std) holds
+
+
+class FitError(Exception):
+    """A user-facing problem with the inputs or options of fit/eval."""
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+# --- inputs ---
+def _load(paths, role):
+    try:
+        recs = load_recordings(paths)
+    except RecordingError as e:
+        raise FitError("%s data: %s" % (role, e)) from None
+    if not recs:
+        raise FitError("no %s recordings given" % role)
+    return recs
+
+
+def common_format(recs):
+    """(n_channels, fs, adc_min, adc_max, class_names, channel_names) shared by
+    all `recs`; FitError naming the first file that differs and the field."""
+    ref = recs[0]
+    fields = (("channels", lambda r: r.n_channels), ("fs (Hz)", lambda r: r.fs),
+              ("ADC range", lambda r: (r.adc_min, r.adc_max)),
+              ("class_names", lambda r: r.class_names),
+              ("channel_names", lambda r: r.channel_names))
+    for r in recs[1:]:
+        for name, get in fields:
+            if get(r) != get(ref):
+                raise FitError("recordings disagree on %s: %s has %r, %s has %r"
+                               % (name, ref.path, get(ref), r.path, get(r)))
+    if ref.fs != round(ref.fs):
+        raise FitError("%s: fs %r Hz is not a whole number (the weights store FS in Hz as an integer)"
+                       % (ref.path, ref.fs))
+    return ref
+
+
+def extract(recs, win, chs, window, feature_set, params, adc_min, adc_max):
+    """Integer features [W, len(chs) * per_channel] of windows `win` of `recs`."""
+    per = config.FEATURES_PER_CHANNEL[feature_set]
+    out = np.zeros((len(win), len(chs) * per), dtype=np.int64)
+    for i, r in enumerate(recs):
+        sel = win.recording == i
+        if sel.any():
+            out[sel] = features.extract(r.emg[:, chs], win.starts[sel], window, feature_set,
+                                        adc_min, adc_max, params)
+    return out
+
+
+def validation_split(win, recs):
+    """Boolean mask of validation windows and a description. By repetition: the
+    last repetition of each recording; if every recording has one repetition,
+    the last recording (by session). FitError if neither is possible."""
+    if len(win) == 0:
+        raise FitError("the TRAIN recordings give no windows")
+    val = np.zeros(len(win), dtype=bool)
+    multi = True
+    for i in range(len(recs)):
+        reps = np.unique(win.repetition[win.recording == i])
+        if len(reps) < 2:
+            multi = False
+    if multi:
+        for i in range(len(recs)):
+            sel = win.recording == i
+            val |= sel & (win.repetition == win.repetition[sel].max())
+        return val, "last repetition of each TRAIN recording"
+    if len(recs) >= 2:
+        return win.recording == len(recs) - 1, "last TRAIN recording (%s)" % recs[-1].name
+    raise FitError("cannot make a validation split: %s has a single repetition; record at "
+                   "least two repetitions or give several TRAIN recordings" % recs[0].path)
+
+
+def normaliser(u):
+    """(mean, std) of transformed features u [W, F]; std floored at STD_FLOOR."""
+    u = np.asarray(u, dtype=np.float64)
+    return u.mean(axis=0), np.maximum(u.std(axis=0), STD_FLOOR)
+
+
+def normalise(u, mean, std):
+    """z = (u - mean) / std clamped to the device's Q12 input range."""
+    return np.clip((np.asarray(u, dtype=np.float64) - mean) / std, -Z_MAX, Z_MAX)
+
+
+def device_predict(mod, feats):
+    """Class and Q14 confidence of every row of `feats` by the device's own
+    integer kernel (`device.network.mlp`, pure Python) on the loaded module."""
+    m = dmodel.load_model(mod)
+    f = array("i", bytes(4 * m.n_in))
+    out = array("i", bytes(4 * (2 * m.n_out + 1)))
+    cls = np.zeros(len(feats), dtype=np.int64)
+    conf = np.zeros(len(feats), dtype=np.int64)
+    for w, row in enumerate(np.asarray(feats, dtype=np.int64).tolist()):
+        for i, v in enumerate(row):
+            f[i] = v
+        cls[w] = network.mlp(m, f, out)
+        conf[w] = out[m.n_out]
+    return cls, conf
+
+
+def _sha256(path):
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+# --- fit ---
+def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, seed=0,
+            trim_ms=TRIM_MS, feature_set=FEATURE_SET, transform=TRANSFORM,
+            hidden=model.HIDDEN, optimizer=model.OPTIMIZER, lr=model.LR,
+            weight_decay=model.WEIGHT_DECAY,
+            max_epochs=model.MAX_EPOCHS, patience=model.PATIENCE, refit=True, plot=None,
+            progress=False):
+    """Train, quantise, evaluate and (if `out`) write the weights module. Returns
+    the result dict (the `--json` object)."""
+    t0 = time.perf_counter()
+    if feature_set not in config.FEATURE_SETS:
+        raise FitError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
+    if transform not in config.INPUT_TRANSFORMS:
+        raise FitError("unknown transform %r (known: %s)" % (transform, ", ".join(config.INPUT_TRANSFORMS)))
+    if not (2 <= window <= config.MAX_WINDOW and 1 <= hop <= window):
+        raise FitError("window must be 2..%d and hop 1..window samples, got %d/%d"
+                       % (config.MAX_WINDOW, window, hop))
+    tr_recs = _load(train, "TRAIN")
+    te_recs = _load(test, "TEST") if test else []
+    ref = common_format(tr_recs + te_recs)
+    class_names = list(ref.class_names)
+    k = len(class_names)
+    try:
+        spec = chsel.parse(channels, ref.channel_names)
+    except ValueError as e:
+        raise FitError(str(e)) from None
+    per = config.FEATURES_PER_CHANNEL[feature_set]
+    params = features.default_params(feature_set, ref.adc_min, ref.adc_max, window)
+    for r in tr_recs + te_recs:
+        log("  " + r.describe())
+
+    win_tr = windows.cut_all(tr_recs, window, hop, trim_ms)
+    val_mask, val_desc = validation_split(win_tr, tr_recs)
+    fit_mask = ~val_mask
+    if not fit_mask.any():
+        raise FitError("no training windows left after the validation split (%s)" % val_desc)
+    y_tr = win_tr.labels
+
+    selection = None
+    if spec.auto:
+        u_all = features.transform(extract(tr_recs, win_tr, list(range(ref.n_channels)), window,
+                                           feature_set, params, ref.adc_min, ref.adc_max), transform)
+        chs, steps = chsel.greedy(u_all, per, y_tr, fit_mask, val_mask, spec.auto, k)
+        selection = {"method": "greedy forward, LDA validation accuracy",
+                     "steps": [{"channel": c, "name": ref.channel_names[c], "val_accuracy": a}
+                               for c, a in steps]}
+        log("channels auto:%d -> %s (%s)" % (spec.auto, ",".join(map(str, chs)), ", ".join(
+            "+%d %.1f%%" % (c, 100 * a) for c, a in steps)))
+        u_tr = u_all[:, chsel.columns(chs, per)]
+    else:
+        chs = spec.fixed
+        u_tr = features.transform(extract(tr_recs, win_tr, chs, window, feature_set, params,
+                                          ref.adc_min, ref.adc_max), transform)
+    mean, std = normaliser(u_tr)
+    z_tr = normalise(u_tr, mean, std)
+    log("windows: %d train (%d validation: %s), %d trimmed at run edges (%g ms), %d runs shorter "
+        "than the window, %d unlabelled samples" % (len(win_tr), int(val_mask.sum()), val_desc,
+                                                    win_tr.trimmed, trim_ms, win_tr.short_runs,
+                                                    win_tr.unlabelled_samples))
+
+    t_train = time.perf_counter()
+    res = model.train(z_tr[fit_mask], y_tr[fit_mask], k, z_tr[val_mask], y_tr[val_mask],
+                      hidden=hidden, seed=seed, optimizer=optimizer, lr=lr,
+                      weight_decay=weight_decay,
+                      max_epochs=max_epochs, patience=patience, progress=progress)
+    epochs = res.epochs
+    log("early stopping: best validation loss %.4f (accuracy %.2f%%) at epoch %d of %d"
+        % (res.val_loss, 100 * res.val_accuracy, res.epochs, res.epochs_run))
+    val_pred = np.argmax(model.forward_numpy(res.net.arrays(), z_tr[val_mask]), axis=1)
+    val_scores = metrics.scores(y_tr[val_mask], val_pred, class_names)
+    if refit:
+        res = model.train(z_tr, y_tr, k, hidden=hidden, seed=seed, optimizer=optimizer, lr=lr,
+                          weight_decay=weight_decay, max_epochs=epochs, patience=patience,
+                          progress=progress)
+    train_seconds = time.perf_counter() - t_train
+    weights = res.net.arrays()
+    base = lda.LDA().fit(z_tr if refit else z_tr[fit_mask], y_tr if refit else y_tr[fit_mask], k)
+
+    meta = {"channels": list(chs), "electrodes": list(chs), "n_channels": len(chs),
+            "fs": int(round(ref.fs)), "window": window, "hop": hop, "adc_min": ref.adc_min,
+            "adc_max": ref.adc_max, "feature_set": feature_set, "feature_params": params,
+            "transform": transform, "class_names": class_names,
+            "u_max": np.asarray(u_tr).max(axis=0)}
+    qm = export.quantize(*weights, mean, std, meta)
+
+    # evaluation set: every window of the TEST recordings, else the validation windows
+    if te_recs:
+        win_ev = windows.cut_all(te_recs, window, hop, 0.0)
+        if len(win_ev) == 0:
+            raise FitError("the TEST recordings give no windows")
+        f_ev = extract(te_recs, win_ev, chs, window, feature_set, params, ref.adc_min, ref.adc_max)
+        y_ev = win_ev.labels
+        ev_name = "test"
+    else:
+        sel = val_mask
+        f_ev = extract(tr_recs, win_tr.select(sel), chs, window, feature_set, params,
+                       ref.adc_min, ref.adc_max)
+        y_ev = y_tr[sel]
+        ev_name = "validation"
+    z_ev = normalise(features.transform(f_ev, transform), mean, std)
+    pred_float = np.argmax(model.forward_numpy(weights, z_ev), axis=1)
+    pred_emul, _ = qm.predict(f_ev)
+    pred_lda = base.predict(z_ev)
+
+    result = {
+        "train": [r.path for r in tr_recs], "test": [r.path for r in te_recs],
+        "channels": list(chs), "channel_names": [ref.channel_names[c] for c in chs],
+        "channel_selection": selection, "fs": ref.fs, "window": window, "hop": hop,
+        "feature_set": feature_set, "transform": transform, "class_names": class_names,
+        "seed": seed, "trim_ms": trim_ms, "hidden": hidden, "optimizer": optimizer,
+        "weight_decay": weight_decay,
+        "n_train": int(len(win_tr)), "n_val": int(val_mask.sum()), "validation": val_desc,
+        "n_test": int(len(y_ev)) if te_recs else 0, "evaluated_on": ev_name,
+        "epochs": int(epochs), "epochs_run": int(res.epochs_run), "refit": bool(refit),
+        "val_accuracy_float": val_scores["accuracy"],
+    }
+    if out:
+        header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"
+                  "features %s, transform %s; %d-%d-%d network, %d epochs, seed %d."
+                  % (", ".join(r.name for r in tr_recs), ",".join(map(str, chs)),
+                     ",".join(result["channel_names"]), int(round(ref.fs)), window, hop,
+                     feature_set, transform, qm.n_in, qm.n_hidden, qm.n_out, epochs, seed))
+        export.write_weights_module(out, qm, header=header)
+        mod = export.load_weights_module(out)
+        result["out"] = os.fspath(out)
+        result["sha256"] = _sha256(out)
+    else:
+        mod = _FieldModule(qm.fields)
+    result["checksum"] = "0x%08x" % qm.fields["CHECKSUM"]
+    pred_dev, _ = device_predict(mod, f_ev)
+    mismatch = int((pred_dev != pred_emul).sum())
+    if mismatch:
+        raise RuntimeError("integer emulation and device kernel disagree on %d of %d windows"
+                           % (mismatch, len(pred_dev)))
+    for tag, pred in (("float", pred_float), ("device", pred_dev), ("lda", pred_lda)):
+        s = metrics.scores(y_ev, pred, class_names)
+        result["%s_accuracy_%s" % (ev_name, tag)] = s["accuracy"]
+        result["%s_balanced_accuracy_%s" % (ev_name, tag)] = s["balanced_accuracy"]
+        result["%s_recall_%s" % (ev_name, tag)] = s["recall"]
+        result["%s_confusion_%s" % (ev_name, tag)] = s["confusion"]
+    result["agreement"] = float(np.mean(pred_float == pred_dev))
+    for key in ("accuracy_float", "accuracy_device", "accuracy_lda"):
+        result.setdefault("test_" + key, None)
+    if plot:
+        metrics.plot_confusion(result["%s_confusion_device" % ev_name], class_names, plot,
+                               "device net, %s windows (%.1f%%)"
+                               % (ev_name, 100 * result["%s_accuracy_device" % ev_name]))
+        result["plot"] = os.fspath(plot)
+    result["train_seconds"] = train_seconds
+    result["fit_seconds"] = time.perf_counter() - t0
+    return result
+
+
+class _FieldModule:
+    """Attribute view of quantised fields (device kernel input without a file)."""
+
+    def __init__(self, fields):
+        self.__dict__.update(fields)
+        self.__name__ = "<unsaved weights>"
+
+
+# --- eval ---
+def run_eval(weights_path, data, plot=None):
+    """Score the weights module at `weights_path` on every window of `data`."""
+    t0 = time.perf_counter()
+    try:
+        mod = export.load_weights_module(weights_path)
+        m = dmodel.load_model(mod)
+    except (OSError, dmodel.WeightsError) as e:
+        raise FitError(str(e)) from None
+    recs = _load(data, "DATA")
+    ref = common_format(recs)
+    where = ref.path
+    if int(round(ref.fs)) != m.fs:
+        raise FitError("%s is sampled at %g Hz but the weights were trained for %d Hz" % (where, ref.fs, m.fs))
+    if (ref.adc_min, ref.adc_max) != (m.adc_min, m.adc_max):
+        raise FitError("%s has ADC range %d..%d but the weights expect %d..%d"
+                       % (where, ref.adc_min, ref.adc_max, m.adc_min, m.adc_max))
+    if max(m.electrodes) >= ref.n_channels:
+        raise FitError("the weights read electrodes %s but %s has %d channels"
+                       % (list(m.electrodes), where, ref.n_channels))
+    if tuple(ref.class_names) != tuple(m.class_names):
+        raise FitError("%s has classes %s but the weights predict %s"
+                       % (where, list(ref.class_names), list(m.class_names)))
+    chs = list(m.electrodes)
+    win = windows.cut_all(recs, m.window, m.hop, 0.0)
+    if len(win) == 0:
+        raise FitError("the DATA recordings give no windows")
+    f = extract(recs, win, chs, m.window, m.features, m.feature_params, m.adc_min, m.adc_max)
+    pred, _ = device_predict(mod, f)
+    class_names = list(m.class_names)
+    s = metrics.scores(win.labels, pred, class_names)
+    result = {"weights": os.fspath(weights_path), "data": [r.path for r in recs],
+              "channels": chs, "channel_names": [ref.channel_names[c] for c in chs],
+              "fs": m.fs, "window": m.window, "hop": m.hop, "class_names": class_names,
+              "checksum": "0x%08x" % m.checksum, "n_test": int(len(win)),
+              "evaluated_on": "test",
+              "test_accuracy_device": s["accuracy"],
+              "test_balanced_accuracy_device": s["balanced_accuracy"],
+              "test_recall_device": s["recall"], "test_confusion_device": s["confusion"]}
+    if plot:
+        metrics.plot_confusion(s["confusion"], class_names, plot,
+                               "device net (%.1f%%)" % (100 * s["accuracy"]))
+        result["plot"] = os.fspath(plot)
+    result["eval_seconds"] = time.perf_counter() - t0
+    return result
+
+
+# --- reports ---
+def _pct(v):
+    return "     -" if v is None else "%5.1f%%" % (100 * v)
+
+
+def report_text(r):
+    """Human-readable report of a fit or eval result."""
+    ev = r.get("evaluated_on", "test")
+    tags = [t for t in ("float", "device", "lda") if "%s_accuracy_%s" % (ev, t) in r]
+    names = {"float": "float net", "device": "device net", "lda": "LDA"}
+    lines = []
+    if "epochs" in r:
+        lines.append("channels %s (%s), %g Hz, window %d, hop %d; %d train windows (%d validation), "
+                     "%d %s windows" % (",".join(map(str, r["channels"])), ",".join(r["channel_names"]),
+                                        r["fs"], r["window"], r["hop"], r["n_train"], r["n_val"],
+                                        r["n_test"] or r["n_val"], ev))
+        lines.append("epochs %d (early stopping on %s; %s), fit %.1f s (training %.1f s)"
+                     % (r["epochs"], r["validation"], "refit on all training windows" if r["refit"]
+                        else "validation weights kept", r["fit_seconds"], r["train_seconds"]))
+    else:
+        lines.append("weights %s (checksum %s): channels %s, %d Hz, window %d, hop %d; %d windows"
+                     % (r["weights"], r["checksum"], ",".join(map(str, r["channels"])), r["fs"],
+                        r["window"], r["hop"], r["n_test"]))
+    cls = r["class_names"]
+    w = max(10, max(len(c) for c in cls))
+    lines.append("")
+    lines.append("%-*s %s" % (w, ev + " figures", " ".join("%10s" % names[t] for t in tags)))
+    lines.append("%-*s %s" % (w, "accuracy", " ".join("%10s" % _pct(r["%s_accuracy_%s" % (ev, t)]) for t in tags)))
+    lines.append("%-*s %s" % (w, "balanced", " ".join("%10s" % _pct(r["%s_balanced_accuracy_%s" % (ev, t)]) for t in tags)))
+    for c in cls:
+        lines.append("%-*s %s" % (w, "recall " + c if len(c) + 7 <= w else c,
+                                  " ".join("%10s" % _pct(r["%s_recall_%s" % (ev, t)][c]) for t in tags)))
+    if "agreement" in r:
+        lines.append("float/device argmax agreement %.2f%%" % (100 * r["agreement"]))
+    lines.append("")
+    lines.append("confusion (device net, %s windows):" % ev)
+    lines.append(metrics.confusion_text(r["%s_confusion_device" % ev], cls))
+    if r.get("out"):
+        lines.append("")
+        lines.append("wrote %s (checksum %s, sha256 %s)" % (r["out"], r["checksum"], r["sha256"][:16]))
+    if r.get("plot"):
+        lines.append("confusion plot: %s" % r["plot"])
+    return "\n".join(lines)
+
+
+def emit(result, as_json):
+    print(report_text(result))
+    if as_json:
+        print(json.dumps(result, sort_keys=True, default=_json_default))
+    sys.stdout.flush()
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError("not JSON serialisable: %r" % type(o))
+
+
+# --- command line ---
+def _cmd_fit(args):
+    r = run_fit(args.train, args.test or (), args.out, channels=args.channels,
+                window=args.window, hop=args.hop, seed=args.seed, trim_ms=args.trim_ms,
+                feature_set=args.features, transform=args.transform, hidden=args.hidden,
+                optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
+                patience=args.patience, refit=not args.no_refit, plot=args.plot,
+                progress=not args.quiet)
+    emit(r, args.json)
+    return 0
+
+
+def _cmd_eval(args):
+    emit(run_eval(args.weights, args.data, plot=args.plot), args.json)
+    return 0
+
+
+def add_parser(subparsers):
+    """Register `fit` and `eval` on an argparse subparsers object."""
+    p = subparsers.add_parser("fit", help="train on recordings and write a weights module",
+                              description="Train the device network on TRAIN recordings (files or "
+                              "folders of .npz), evaluate on TEST, write the weights module.")
+    p.add_argument("train", nargs="+", metavar="TRAIN", help="recording files or folders")
+    p.add_argument("--test", nargs="+", metavar="TEST", help="recordings scored after the fit (every window)")
+    p.add_argument("--out", required=True, metavar="FILE", help="weights module to write (e.g. device/weights.py)")
+    p.add_argument("--channels", default="all", help="all | 0,3,7 | ch01,ch04 | auto:K (greedy, LDA on validation)")
+    p.add_argument("--window", type=int, default=WINDOW, help="samples per window (default %(default)s)")
+    p.add_argument("--hop", type=int, default=HOP, help="samples between windows (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    p.add_argument("--trim-ms", type=float, default=TRIM_MS,
+                   help="training drops windows within this many ms of a run's start/end (default %(default)s)")
+    p.add_argument("--features", default=FEATURE_SET, choices=sorted(config.FEATURE_SETS))
+    p.add_argument("--transform", default=TRANSFORM, choices=config.INPUT_TRANSFORMS)
+    p.add_argument("--hidden", type=int, default=model.HIDDEN, help="hidden units (default %(default)s)")
+    p.add_argument("--optimizer", default=model.OPTIMIZER, choices=("lbfgs", "adam"),
+                   help="full-batch L-BFGS or mini-batch Adam (default %(default)s)")
+    p.add_argument("--lr", type=float, default=model.LR,
+                   help="learning rate (default: 1.0 for L-BFGS, 0.01 for Adam)")
+    p.add_argument("--weight-decay", type=float, default=model.WEIGHT_DECAY, help="default %(default)s")
+    p.add_argument("--max-epochs", type=int, default=model.MAX_EPOCHS, help="default %(default)s")
+    p.add_argument("--patience", type=int, default=model.PATIENCE, help="default %(default)s")
+    p.add_argument("--no-refit", action="store_true",
+                   help="keep the early-stopped weights instead of refitting on all training windows")
+    p.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object (last line)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_fit)
+
+    e = subparsers.add_parser("eval", help="score a weights module on recordings",
+                              description="Evaluate an existing weights module with the device's "
+                              "integer kernel on every window of DATA.")
+    e.add_argument("weights", metavar="WEIGHTS", help="weights module (.py)")
+    e.add_argument("data", nargs="+", metavar="DATA", help="recording files or folders")
+    e.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
+    e.add_argument("--json", action="store_true", help="print the result as one JSON object (last line)")
+    e.set_defaults(func=_cmd_eval)
