@@ -58,12 +58,15 @@ ACT_REST_Q4 = 16 * 20              # mean MAD over channels at rest (Q4 counts)
 ACT_FULL_Q4 = 16 * 300             # mean MAD at a strong contraction (Q4 counts)
 
 # --- decision smoothing (measured: benchmarks/control_tuning.py) ---
-# 3DC test streams of 8 participants: false movement onsets 27.8/min raw ->
-# 5.5/min, 1.6 % of gestures missed; hal_sim: 11.0 -> 1.5/min, none missed.
-# Added delay: onset ONSET_K - 1 = 2 hops (64 ms at 2 kHz), release
+# 3DC test streams, participants 2-9 (hop 64 ms there): false movement onsets
+# 30.0/min raw -> 6.9/min with these defaults (4.7/min with ONSET_K = 3),
+# accuracy 93.5 % raw -> 94.1 %, no gesture missed; hal_sim: 5.9/min -> 0.
+# Added delay: onset ONSET_K - 1 = 1 hop (32 ms at 2 kHz), release
 # ceil(VOTE_N / 2) - 1 = 2 hops (64 ms), on top of the raw classifier's.
+# ONSET_K = 3 halves the remaining false onsets but puts the median onset
+# delay in hal_sim at 112 ms, past the 100 ms target; 2 gives 80 ms.
 VOTE_N = 5                         # majority vote over the last N windows
-ONSET_K = 3                        # a movement starts after K agreeing windows
+ONSET_K = 2                        # a movement starts after K agreeing windows
 CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
 HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold state
 
