@@ -1,28 +1,33 @@
 """Frequency-domain EMG features ("fd8", the paper's second pipeline): the
 reference definition, integer maths.
 
-Per channel: d = x - m (floor mean, as in `features_td`), v = d >> pre,
+Per channel: d = x - m (floor mean, as in `features_td`), v = d >> pre, then
 a radix-2 decimation-in-time FFT of v (N = window, a power of two 8..1024,
-in place on int16 scratch, bit-reversed load), then for each of the
-channel's 8 selected bins k the power
-  P_k = (re_k**2 >> 1) + (im_k**2 >> 1)        in (counts / 2**pre / 2**h)**2 / 2
-where h is the number of butterfly stages that halve (bit s of `mask` set:
-stage s computes (a +/- t) >> 1 instead of a +/- t). Twiddles are
-W_j = c_j - i*s_j with c, s = round(16384 * cos/sin(2*pi*j/N)) (Q14, from
-`luts.COS_Q14`), t = ((b_re*c + b_im*s) >> 14) + i*((b_im*c - b_re*s) >> 14).
+in place on int16 scratch, bit-reversed load) in block floating point: before
+each stage, while the largest |part| (real or imaginary) shifted right by s
+exceeds BFP_LIMIT, s grows; every part is shifted right by s and the
+channel's exponent e grows by s. Twiddles are W_j = c_j - i*s_j with
+c, s = round(16384 * cos/sin(2*pi*j/N)) (Q14, from `luts.COS_Q14`);
+t = ((b_re*c + b_im*s + 8192) >> 14) + i*((b_im*c - b_re*s + 8192) >> 14) (rounded);
+a, b -> a + t, a - t.
+For each of the channel's 8 selected bins k the feature is the power
+  P_k = ((re_k**2 >> 1) + (im_k**2 >> 1)) << 2e, saturated at 2**30 - 1,
+in (counts / 2**pre)**2 / 2 (the unscaled DFT of v).
 
-`fft_schedule(window, span)` picks pre and mask statically so that every
-real/imaginary part stays within +/-32752 (int16 scratch; each square < 2**30,
-each product < 2**29): start with |v| <= M = (span >> pre) + 1 <= 2**14; a
-stage that would take the bound 2*M + 4 past 32752 halves (M -> M + 4).
-For 12-bit windows of 128: pre 0, mask 0b1111100 (stages 2..6 halve), so the
-spectrum is X/32 (a full-scale square wave reaches 8190 of the 32752 allowed);
-16-bit: pre 2, mask 0b1111111.
+Bounds: a stage at most multiplies the largest part by 1 + sqrt(2) (plus 2 for
+rounding), so parts <= BFP_LIMIT before a stage stay <= PART_LIMIT = 32752
+after it: int16 scratch never wraps, every product is < 2**29, every twiddle
+sum < 2**30 and each square < 2**30. `pre` = `fd_pre(span)` makes the first
+load fit: (span >> pre) <= PART_LIMIT (0 for 12-bit, 2 for 16-bit ADCs).
+Block floating point keeps small (rest) spectra at full resolution while a
+full-scale square wave still cannot overflow. Accuracy: each part is within 1 %
+of the window's largest |X_k| of the exact DFT (measured <= 0.6 % for N = 16..1024,
+tests/test_features_fd.py).
 
-FEATURE_PARAMS of an fd8 weights module: (pre, mask, bins of channel 0 (8),
-bins of channel 1, ...), bins in 0..N/2-1 (bin k is k*fs/N Hz wide band
-centred there). After the 8*channels powers the kernel writes each channel's
-MAD in Q4 counts at out[8*channels + c], as the time-domain kernels do.
+FEATURE_PARAMS of an fd8 weights module: (pre, bins of channel 0 (8), bins of
+channel 1, ...), bins in 0..N/2-1 (bin k is centred on k*fs/N Hz). After the
+8*channels powers the kernel writes each channel's MAD in Q4 counts at
+out[8*channels + c], as the time-domain kernels do.
 """
 
 from array import array
@@ -31,27 +36,16 @@ from device.luts import COS_Q14
 
 BINS_PER_CHANNEL = 8
 PART_LIMIT = 32752      # bound on every real/imaginary part (int16 scratch)
-STAGE_SLACK = 4         # rounding growth allowed per butterfly stage
+BFP_LIMIT = 13560       # largest part allowed into a stage: (1 + sqrt 2) * 13560 + 2 < 32752
+POWER_MAX = (1 << 30) - 1
 
 
-def fft_schedule(window, span):
-    """(pre, mask) for an N-point FFT of deviations up to `span` counts."""
+def fd_pre(span):
+    """Input shift so deviations of up to `span` counts load within PART_LIMIT."""
     pre = 0
-    while (span >> pre) + 1 > (1 << 14):
+    while (span >> pre) > PART_LIMIT:
         pre += 1
-    m = (span >> pre) + 1
-    mask = 0
-    s = 0
-    h = 1
-    while h < window:
-        if 2 * m + STAGE_SLACK <= PART_LIMIT:
-            m = 2 * m + STAGE_SLACK
-        else:
-            mask |= 1 << s
-            m = m + STAGE_SLACK
-        s += 1
-        h <<= 1
-    return pre, mask
+    return pre
 
 
 def _cos1024(k):
@@ -69,7 +63,7 @@ def _cos1024(k):
 class FFTPlan:
     """Tables and scratch for `fd8` on `channels` windows of `window` samples.
 
-    p (array('i')): [N, stride, channels, pre, mask, log2 N]; rev: bit-reversal
+    p (array('i')): [N, stride, channels, pre, 0, log2 N]; rev: bit-reversal
     permutation; tw: cos then sin of 2*pi*j/N for j < N/2 (Q14); bins (array('H'));
     re, im: int16 scratch of N."""
 
@@ -80,15 +74,15 @@ class FFTPlan:
             lg += 1
         if (1 << lg) != n or not 8 <= n <= 1024:
             raise ValueError("fd8 needs a power-of-two window 8..1024, got %d" % n)
-        pre, mask = feature_params[0], feature_params[1]
-        bins = feature_params[2:]
+        pre = feature_params[0]
+        bins = feature_params[1:]
         if len(bins) != BINS_PER_CHANNEL * channels:
             raise ValueError("fd8 needs %d bins for %d channels, got %d"
                              % (BINS_PER_CHANNEL * channels, channels, len(bins)))
         for k in bins:
             if not 0 <= k < n // 2:
                 raise ValueError("fd8 bin %d outside 0..%d" % (k, n // 2 - 1))
-        self.p = array("i", (n, stride, channels, pre, mask, lg))
+        self.p = array("i", (n, stride, channels, pre, 0, lg))
         rev = array("H", bytes(2 * n))
         for i in range(n):
             r = 0
@@ -116,7 +110,6 @@ def fd8(buf, base, plan, out):
     n = p[0]
     ch = p[2]
     pre = p[3]
-    mask = p[4]
     rev = plan.rev
     tw = plan.tw
     re = plan.re
@@ -135,11 +128,30 @@ def fd8(buf, base, plan, out):
             ab += d if d >= 0 else -d
             re[i] = d >> pre
             im[i] = 0
+        e = 0
         h = 1
-        stage = 0
         while h < n:
+            mx = 0
+            for i in range(n):
+                v = re[i]
+                if v < 0:
+                    v = -v
+                if v > mx:
+                    mx = v
+                v = im[i]
+                if v < 0:
+                    v = -v
+                if v > mx:
+                    mx = v
+            sh = 0
+            while (mx >> sh) > BFP_LIMIT:
+                sh += 1
+            if sh:
+                e += sh
+                for i in range(n):
+                    re[i] = re[i] >> sh
+                    im[i] = im[i] >> sh
             step = half // h
-            sc = (mask >> stage) & 1
             start = 0
             while start < n:      # (a range with a variable step would allocate)
                 k = 0
@@ -149,28 +161,23 @@ def fd8(buf, base, plan, out):
                     q = j + h
                     br = re[q]
                     bi = im[q]
-                    tr = (br * cw + bi * sw) >> 14
-                    ti = (bi * cw - br * sw) >> 14
+                    tr = (br * cw + bi * sw + 8192) >> 14
+                    ti = (bi * cw - br * sw + 8192) >> 14
                     ar = re[j]
                     ai = im[j]
-                    if sc:
-                        re[j] = (ar + tr) >> 1
-                        im[j] = (ai + ti) >> 1
-                        re[q] = (ar - tr) >> 1
-                        im[q] = (ai - ti) >> 1
-                    else:
-                        re[j] = ar + tr
-                        im[j] = ai + ti
-                        re[q] = ar - tr
-                        im[q] = ai - ti
+                    re[j] = ar + tr
+                    im[j] = ai + ti
+                    re[q] = ar - tr
+                    im[q] = ai - ti
                     k += step
                 start += 2 * h
             h <<= 1
-            stage += 1
         o = c * 8
+        lim = POWER_MAX >> (2 * e)
         for q in range(8):
             k = bins[o + q]
             x = re[k]
             y = im[k]
-            out[o + q] = ((x * x) >> 1) + ((y * y) >> 1)
+            pw = ((x * x) >> 1) + ((y * y) >> 1)
+            out[o + q] = POWER_MAX if pw > lim else pw << (2 * e)
         out[8 * ch + c] = (ab << 4) // n

@@ -1,6 +1,6 @@
 """Viper twin of `device.features_fd.fd8` (identical outputs; definition,
-scaling and bounds are in that module). int16 scratch and twiddles are loaded
-unsigned and sign-extended by hand."""
+block-floating-point scaling and bounds are in that module). int16 scratch
+and twiddles are loaded unsigned and sign-extended by hand."""
 
 import micropython
 
@@ -19,7 +19,6 @@ def fd8(buf, base: int, plan, out):
     stride = int(q[1])
     ch = int(q[2])
     pre = int(q[3])
-    mask = int(q[4])
     half = n >> 1
     c = 0
     while c < ch:
@@ -39,11 +38,40 @@ def fd8(buf, base: int, plan, out):
             re[i] = d >> pre
             im[i] = 0
             i += 1
+        e = 0
         h = 1
-        stage = 0
         while h < n:
+            mx = 0
+            i = 0
+            while i < n:
+                v = int(re[i])
+                if v & 0x8000:
+                    v = 0x10000 - v
+                if v > mx:
+                    mx = v
+                v = int(im[i])
+                if v & 0x8000:
+                    v = 0x10000 - v
+                if v > mx:
+                    mx = v
+                i += 1
+            sh = 0
+            while (mx >> sh) > 13560:
+                sh += 1
+            if sh:
+                e += sh
+                i = 0
+                while i < n:
+                    v = int(re[i])
+                    if v & 0x8000:
+                        v -= 0x10000
+                    re[i] = v >> sh
+                    v = int(im[i])
+                    if v & 0x8000:
+                        v -= 0x10000
+                    im[i] = v >> sh
+                    i += 1
             step = half // h
-            sc = (mask >> stage) & 1
             start = 0
             while start < n:
                 k = 0
@@ -62,30 +90,24 @@ def fd8(buf, base: int, plan, out):
                     bi = int(im[qq])
                     if bi & 0x8000:
                         bi -= 0x10000
-                    tr = (br * cw + bi * sw) >> 14
-                    ti = (bi * cw - br * sw) >> 14
+                    tr = (br * cw + bi * sw + 8192) >> 14
+                    ti = (bi * cw - br * sw + 8192) >> 14
                     ar = int(re[j])
                     if ar & 0x8000:
                         ar -= 0x10000
                     ai = int(im[j])
                     if ai & 0x8000:
                         ai -= 0x10000
-                    if sc:
-                        re[j] = (ar + tr) >> 1
-                        im[j] = (ai + ti) >> 1
-                        re[qq] = (ar - tr) >> 1
-                        im[qq] = (ai - ti) >> 1
-                    else:
-                        re[j] = ar + tr
-                        im[j] = ai + ti
-                        re[qq] = ar - tr
-                        im[qq] = ai - ti
+                    re[j] = ar + tr
+                    im[j] = ai + ti
+                    re[qq] = ar - tr
+                    im[qq] = ai - ti
                     k += step
                     j += 1
                 start += 2 * h
             h = h << 1
-            stage += 1
         o = c * 8
+        lim = 0x3FFFFFFF >> (2 * e)
         qi = 0
         while qi < 8:
             k = int(bins[o + qi])
@@ -95,7 +117,11 @@ def fd8(buf, base: int, plan, out):
             y = int(im[k])
             if y & 0x8000:
                 y -= 0x10000
-            o32[o + qi] = ((x * x) >> 1) + ((y * y) >> 1)
+            pw = ((x * x) >> 1) + ((y * y) >> 1)
+            if pw > lim:
+                o32[o + qi] = 0x3FFFFFFF
+            else:
+                o32[o + qi] = pw << (2 * e)
             qi += 1
         o32[8 * ch + c] = (ab << 4) // n
         c += 1

@@ -11,7 +11,7 @@ Fields (all required):
   CHANNELS, FS (Hz), WINDOW, HOP (samples), ADC_MIN, ADC_MAX (counts)
   ELECTRODES  tuple: recording channel of each input channel (information)
   FEATURES, FEATURES_VERSION, FEATURE_PARAMS: td3/hudgins4 (vshift, zc_dead_zone,
-      ssc_dead_zone); fd8 (pre, mask, 8 bins per channel) (see features_fd)
+      ssc_dead_zone); fd8 (pre, 8 bins per channel) (see features_fd)
   TRANSFORM "log2" or "linear"
   CLASS_NAMES tuple of N_OUT names
   N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
@@ -23,7 +23,7 @@ See `device.network` for what the numbers mean.
 from array import array
 
 from device import config
-from device.features_fd import BINS_PER_CHANNEL, fft_schedule
+from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
 
 FORMAT = "myohand-weights"
@@ -206,14 +206,13 @@ def _check(f, where):
     if name == "fd8":
         if n & (n - 1) or n < 8:
             _fail(where, "fd8 needs a power-of-two WINDOW >= 8, got %d" % n)
-        if len(fp) != 2 + BINS_PER_CHANNEL * ch:
-            _fail(where, "fd8 FEATURE_PARAMS must be (pre, mask, %d bins), got %d values"
+        if len(fp) != 1 + BINS_PER_CHANNEL * ch:
+            _fail(where, "fd8 FEATURE_PARAMS must be (pre, %d bins), got %d values"
                   % (BINS_PER_CHANNEL * ch, len(fp)))
-        safe = fft_schedule(n, span)
-        if (fp[0], fp[1]) != safe:
-            _fail(where, "fd8 FFT scaling (pre, mask) = (%d, %d) is not the safe schedule %r for WINDOW %d and %d-count span"
-                  % (fp[0], fp[1], safe, n, span))
-        for k in fp[2:]:
+        if fp[0] != fd_pre(span):
+            _fail(where, "fd8 input shift pre=%d is not the safe %d for a %d-count span"
+                  % (fp[0], fd_pre(span), span))
+        for k in fp[1:]:
             if not 0 <= k < n // 2:
                 _fail(where, "fd8 bin %d outside 0..%d" % (k, n // 2 - 1))
     else:

@@ -6,7 +6,10 @@ from array import array
 import numpy as np
 import pytest
 
+import types
+
 from device import features_fd as D
+from device import model as dmodel
 from device import weights, weights_fd
 from device.model import WeightsError, load_model
 from trainer import features as F
@@ -44,19 +47,33 @@ def test_fd8_mirror_equals_device_kernel(lo, hi, n):
 @pytest.mark.parametrize("lo,hi,n", CONFIGS)
 def test_fft_parts_bounded_and_close_to_numpy(lo, hi, n):
     """Every part stays within the int16 scratch bound (so squares < 2**30), and
-    each part is within log2(N) output steps of numpy's FFT (documented)."""
+    each part is within 1 % of the window's largest |X| from numpy (documented)."""
     rng = np.random.default_rng(n + 1)
     emg = signals(lo, hi, n, rng)
     starts = np.arange(0, emg.shape[0] - n + 1, n // 4)
     x = F.windows(emg, starts, n, lo, hi)
-    pre, mask = D.fft_schedule(n, hi - lo)
-    re, im = F.spectrum(x, pre, mask)
+    pre = D.fd_pre(hi - lo)
+    re, im, e = F.spectrum(x, pre)
     assert max(np.abs(re).max(), np.abs(im).max()) <= D.PART_LIMIT
-    assert F.power(re, im).max() < 1 << 30
-    scale = 2.0 ** (pre + bin(mask).count("1"))
+    assert F.power(re, im, e).max() < 1 << 30
+    assert e.max() > 0 and e.min() == 0        # full-scale windows scaled, quiet ones not
+    scale = 2.0 ** (pre + e)[..., None]
     X = np.fft.fft(x - (x.sum(-1) // n)[..., None], axis=-1)
-    err = np.maximum(np.abs(re * scale - X.real), np.abs(im * scale - X.imag)) / scale
-    assert err.max() <= np.log2(n)
+    err = np.maximum(np.abs(re * scale - X.real), np.abs(im * scale - X.imag))
+    assert np.all(err <= 0.01 * np.abs(X).max(axis=-1, keepdims=True))
+
+
+def test_quiet_windows_keep_full_resolution():
+    """Block floating point: a rest-level window is transformed unscaled."""
+    n = 128
+    rng = np.random.default_rng(4)
+    emg = np.clip(np.round(2048 + rng.normal(0, 20, (n, 3))), 0, 4095).astype(np.int64)
+    x = F.windows(emg, [0], n, 0, 4095)
+    re, im, e = F.spectrum(x, D.fd_pre(4095))
+    assert e.max() == 0
+    X = np.fft.fft(x - (x.sum(-1) // n)[..., None], axis=-1)
+    # unscaled: the rounding of 7 stages stays within log2(N) counts of the exact DFT
+    assert np.abs(re - X.real).max() <= np.log2(n) and np.abs(im - X.imag).max() <= np.log2(n)
 
 
 def test_bin_selection_prefers_power_and_breaks_ties_low():
@@ -80,3 +97,14 @@ def test_feature_set_mismatches_are_refused_both_ways():
         load_model(weights_fd, expect={"FEATURES": "td3"})
     m = load_model(weights_fd, expect={"FEATURES": "fd8"})
     assert (m.n_in, m.n_hidden, m.n_out) == (24, 10, 5)
+
+
+def test_unsafe_input_shift_is_refused():
+    f = {name: getattr(weights_fd, name) for name, _ in dmodel.FIELDS}
+    f["FEATURE_PARAMS"] = (1,) + f["FEATURE_PARAMS"][1:]
+    f["CHECKSUM"] = dmodel.checksum_of(lambda n: f[n])
+    mod = types.ModuleType("bad_fd")
+    for k, v in f.items():
+        setattr(mod, k, v)
+    with pytest.raises(WeightsError, match="input shift pre=1 is not the safe 0"):
+        load_model(mod)

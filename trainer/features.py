@@ -8,7 +8,7 @@ random signals, worst-case square waves and the shared recordings.
 import numpy as np
 
 from device import config
-from device.features_fd import BINS_PER_CHANNEL, FFTPlan, fft_schedule
+from device.features_fd import BFP_LIMIT, BINS_PER_CHANNEL, POWER_MAX, FFTPlan, fd_pre
 from device.features_td import var_shift
 from device.luts import LOG2_Q8
 
@@ -19,18 +19,36 @@ def default_params(feature_set, adc_min, adc_max, window, zc_dead_zone=None, ssc
                    bins=None):
     """FEATURE_PARAMS tuple. td3/hudgins4: (vshift, zc_dead_zone, ssc_dead_zone)
     in counts, dead-zones default to 1% of the ADC span (at least 1 count).
-    fd8: (pre, mask, *bins), `bins` from `select_bins` (required)."""
+    fd8: (pre, *bins), `bins` from `select_bins` (required)."""
     if feature_set not in config.FEATURE_SETS:
         raise ValueError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
     span = adc_max - adc_min
     if feature_set == "fd8":
         if bins is None:
             raise ValueError("fd8 parameters need the selected bins (trainer.features.select_bins)")
-        return tuple(fft_schedule(window, span)) + tuple(int(b) for b in np.asarray(bins).ravel())
+        return (fd_pre(span),) + tuple(int(b) for b in np.asarray(bins).ravel())
     dz = max(1, span // 100)
     return (var_shift(window, span),
             dz if zc_dead_zone is None else int(zc_dead_zone),
             dz if ssc_dead_zone is None else int(ssc_dead_zone))
+
+
+def fit_params(feature_set, emg_starts, window, adc_min, adc_max):
+    """FEATURE_PARAMS for every channel of the recordings, chosen on the
+    training windows where the set needs data (fd8: the bins).
+    `emg_starts`: iterable of (emg [n, ch], window starts)."""
+    if feature_set != "fd8":
+        return default_params(feature_set, adc_min, adc_max, window)
+    x = np.concatenate([windows(e, s, window, adc_min, adc_max) for e, s in emg_starts if len(s)])
+    return default_params("fd8", adc_min, adc_max, window, bins=select_bins(x, adc_min, adc_max))
+
+
+def subset_params(feature_set, params, chs):
+    """The FEATURE_PARAMS of channels `chs` out of all-channel `params`."""
+    if feature_set != "fd8":
+        return tuple(params)
+    bins = np.asarray(params[1:], dtype=np.int64).reshape(-1, BINS_PER_CHANNEL)
+    return (int(params[0]),) + tuple(int(b) for b in bins[list(chs)].ravel())
 
 
 def windows(emg, starts, window, adc_min, adc_max):
@@ -86,45 +104,56 @@ def hudgins4(x, params):
     return np.stack([mav, wl, zc, ssc], axis=-1)
 
 
-def spectrum(x, pre, mask):
-    """Integer FFT of every window, exactly as `device.features_fd.fd8`:
-    (re, im) int64 [..., N] after the last stage (bins in natural order)."""
+def spectrum(x, pre):
+    """Integer block-floating-point FFT of every window, exactly as
+    `device.features_fd.fd8`: (re, im, e) with re, im int64 [..., N] after the
+    last stage (bins in natural order) and the exponent e [...]."""
     n = x.shape[-1]
-    plan = FFTPlan(n, 1, (pre, mask) + (0,) * BINS_PER_CHANNEL)
+    plan = FFTPlan(n, 1, (pre,) + (0,) * BINS_PER_CHANNEL)
     rev = np.asarray(plan.rev, dtype=np.int64)
     tw = np.asarray(plan.tw, dtype=np.int64)
     half = n // 2
     re = _deviation(x)[..., rev] >> pre
     im = np.zeros_like(re)
-    h, stage = 1, 0
+    e = np.zeros(re.shape[:-1], dtype=np.int64)
+    h = 1
     while h < n:
+        mx = np.maximum(np.abs(re).max(axis=-1), np.abs(im).max(axis=-1))
+        sh = np.zeros_like(e)
+        while np.any((mx >> sh) > BFP_LIMIT):
+            sh += (mx >> sh) > BFP_LIMIT
+        e += sh
+        re >>= sh[..., None]
+        im >>= sh[..., None]
         step = half // h
         ia = (np.arange(0, n, 2 * h)[:, None] + np.arange(h)[None, :]).ravel()
         ib = ia + h
         k = np.tile(np.arange(h) * step, n // (2 * h))
         cw, sw = tw[k], tw[half + k]
         br, bi = re[..., ib], im[..., ib]
-        tr = (br * cw + bi * sw) >> 14
-        ti = (bi * cw - br * sw) >> 14
+        tr = (br * cw + bi * sw + 8192) >> 14
+        ti = (bi * cw - br * sw + 8192) >> 14
         ar, ai = re[..., ia], im[..., ia]
-        sh = (mask >> stage) & 1
-        re[..., ia], im[..., ia] = (ar + tr) >> sh, (ai + ti) >> sh
-        re[..., ib], im[..., ib] = (ar - tr) >> sh, (ai - ti) >> sh
-        h, stage = 2 * h, stage + 1
-    return re, im
+        re[..., ia], im[..., ia] = ar + tr, ai + ti
+        re[..., ib], im[..., ib] = ar - tr, ai - ti
+        h *= 2
+    return re, im, e
 
 
-def power(re, im):
-    """Bin power as the device computes it: (re**2 >> 1) + (im**2 >> 1)."""
-    return ((re * re) >> 1) + ((im * im) >> 1)
+def power(re, im, e):
+    """Bin power as the device computes it: ((re**2 >> 1) + (im**2 >> 1)) << 2e,
+    saturated at 2**30 - 1."""
+    pw = ((re * re) >> 1) + ((im * im) >> 1)
+    sh = 2 * e[..., None]
+    lim = POWER_MAX >> np.minimum(sh, 62)
+    return np.where(pw > lim, POWER_MAX, pw << np.minimum(sh, 62))
 
 
 def fd8(x, params):
-    pre, mask = params[0], params[1]
+    pre = params[0]
     ch = x.shape[-2]
-    bins = np.asarray(params[2:], dtype=np.int64).reshape(ch, BINS_PER_CHANNEL)
-    re, im = spectrum(x, pre, mask)
-    p = power(re, im)                                   # [nw, ch, N]
+    bins = np.asarray(params[1:], dtype=np.int64).reshape(ch, BINS_PER_CHANNEL)
+    p = power(*spectrum(x, pre))                       # [nw, ch, N]
     return np.take_along_axis(p, np.broadcast_to(bins, p.shape[:-2] + bins.shape), axis=-1)
 
 
@@ -133,9 +162,7 @@ def select_bins(x, adc_min, adc_max):
     mean power over the training windows `x` ([nw, ch, N] of count - adc_min).
     Ties go to the lower bin; bins are returned ascending, [ch, 8]."""
     n = x.shape[-1]
-    pre, mask = fft_schedule(n, adc_max - adc_min)
-    re, im = spectrum(x, pre, mask)
-    mean = power(re, im)[..., : n // 2].mean(axis=0)    # [ch, N/2]
+    mean = power(*spectrum(x, fd_pre(adc_max - adc_min)))[..., : n // 2].mean(axis=0)  # [ch, N/2]
     order = np.argsort(-mean, axis=-1, kind="stable")[:, :BINS_PER_CHANNEL]
     return np.sort(order, axis=-1)
 

@@ -5,13 +5,13 @@ ADC range and classes; cut windows by the device's definition (training drops
 windows within `trim_ms` of a run's edge, evaluation keeps every window);
 compute the device's integer features (`trainer.features`) and input
 transform; normalise z = (u - mean) / std with mean/std of the training
-windows (z clamped like the device's Q12 inputs); split off a validation set
-by repetition (the last repetition of every TRAIN recording; with a single
-repetition, the last TRAIN recording); train the network with early stopping
-on it, then refit on all training windows for the chosen number of epochs;
-fit an LDA on the same windows; quantise (`trainer.export`), run the device's
-own integer kernel (`device.network.mlp`) on the test windows in-process, and
-write the weights module atomically.
+windows (z clamped like the device's Q12 inputs); choose the epoch count by
+early stopping on validation data split by repetition (by default
+cross-validated: each repetition held out in turn; see `run_fit`), then train
+on all training windows for that many epochs; fit an LDA on the same windows;
+quantise (`trainer.export`), run the device's own integer kernel
+(`device.network.mlp`) on the test windows in-process, and write the weights
+module atomically.
 
 eval: score an existing weights module on recordings with the device kernel.
 """
@@ -90,27 +90,19 @@ def extract(recs, win, chs, window, feature_set, params, adc_min, adc_max):
     return out
 
 
-def validation_split(win, recs):
-    """Boolean mask of validation windows and a description. By repetition: the
-    last repetition of each recording; if every recording has one repetition,
-    the last recording (by session). FitError if neither is possible."""
+def validation_groups(win, recs):
+    """Group id of every training window for validation, and a description:
+    its repetition if every recording has two or more; else its recording
+    (session) if there are several; FitError if neither."""
     if len(win) == 0:
         raise FitError("the TRAIN recordings give no windows")
-    val = np.zeros(len(win), dtype=bool)
-    multi = True
-    for i in range(len(recs)):
-        reps = np.unique(win.repetition[win.recording == i])
-        if len(reps) < 2:
-            multi = False
-    if multi:
-        for i in range(len(recs)):
-            sel = win.recording == i
-            val |= sel & (win.repetition == win.repetition[sel].max())
-        return val, "last repetition of each TRAIN recording"
+    if all(len(np.unique(win.repetition[win.recording == i])) >= 2 for i in range(len(recs))):
+        return win.repetition.copy(), "repetition"
     if len(recs) >= 2:
-        return win.recording == len(recs) - 1, "last TRAIN recording (%s)" % recs[-1].name
+        return win.recording.copy(), "recording"
     raise FitError("cannot make a validation split: %s has a single repetition; record at "
-                   "least two repetitions or give several TRAIN recordings" % recs[0].path)
+                   "least two repetitions or give several TRAIN recordings (or, with fixed "
+                   "--channels, use --validation none)" % recs[0].path)
 
 
 def normaliser(u):
@@ -146,22 +138,41 @@ def _sha256(path):
 
 
 # --- fit ---
+VALIDATION = ("folds", "last", "none")
+
+
 def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, seed=0,
             trim_ms=TRIM_MS, feature_set=FEATURE_SET, transform=TRANSFORM,
             hidden=model.HIDDEN, optimizer=model.OPTIMIZER, lr=model.LR,
-            weight_decay=model.WEIGHT_DECAY,
-            max_epochs=model.MAX_EPOCHS, patience=model.PATIENCE, refit=True, plot=None,
-            progress=False):
+            weight_decay=model.WEIGHT_DECAY, max_epochs=model.MAX_EPOCHS,
+            patience=model.PATIENCE, validation="folds", plot=None, progress=False):
     """Train, quantise, evaluate and (if `out`) write the weights module. Returns
-    the result dict (the `--json` object)."""
+    the result dict (the `--json` object).
+
+    validation: "folds" = cross-validated early stopping, leave one repetition
+    (or recording) out in turn, epoch count = best mean validation accuracy;
+    "last" = hold out the last repetition (or recording), early stopping on its
+    loss; "none" = `max_epochs` epochs. The final net is then trained on all
+    training windows for that many epochs.
+
+    Scored: every window of `test`; without test data, every window of the
+    last validation group (repetition or recording), by a net, quantised net
+    and LDA trained the same way on the other groups only (`validation_*`
+    figures); with neither, the training windows themselves (`train_*`)."""
     t0 = time.perf_counter()
     if feature_set not in config.FEATURE_SETS:
         raise FitError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
     if transform not in config.INPUT_TRANSFORMS:
         raise FitError("unknown transform %r (known: %s)" % (transform, ", ".join(config.INPUT_TRANSFORMS)))
+    if validation not in VALIDATION:
+        raise FitError("validation must be one of %s, got %r" % (", ".join(VALIDATION), validation))
     if not (2 <= window <= config.MAX_WINDOW and 1 <= hop <= window):
         raise FitError("window must be 2..%d and hop 1..window samples, got %d/%d"
                        % (config.MAX_WINDOW, window, hop))
+    if max_epochs < model.CHECK_EVERY:
+        raise FitError("--max-epochs must be >= %d, got %d" % (model.CHECK_EVERY, max_epochs))
+    if out and not os.path.isdir(os.path.dirname(os.path.abspath(out))):
+        raise FitError("--out %s: folder %s does not exist" % (out, os.path.dirname(os.path.abspath(out))))
     tr_recs = _load(train, "TRAIN")
     te_recs = _load(test, "TEST") if test else []
     ref = common_format(tr_recs + te_recs)
@@ -172,82 +183,111 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     except ValueError as e:
         raise FitError(str(e)) from None
     per = config.FEATURES_PER_CHANNEL[feature_set]
-    params = features.default_params(feature_set, ref.adc_min, ref.adc_max, window)
     for r in tr_recs + te_recs:
         log("  " + r.describe())
 
     win_tr = windows.cut_all(tr_recs, window, hop, trim_ms)
-    val_mask, val_desc = validation_split(win_tr, tr_recs)
-    fit_mask = ~val_mask
-    if not fit_mask.any():
-        raise FitError("no training windows left after the validation split (%s)" % val_desc)
+    if len(win_tr) == 0:
+        raise FitError("the TRAIN recordings give no windows of %d samples" % window)
     y_tr = win_tr.labels
+    # all-channel parameters; fd8 chooses its bins on the training windows
+    params_all = features.fit_params(feature_set, [(r.emg, win_tr.starts[win_tr.recording == i])
+                                                   for i, r in enumerate(tr_recs)],
+                                     window, ref.adc_min, ref.adc_max)
+    params = params_all
+    groups, group_kind = (None, None)
+    if validation != "none" or spec.auto:
+        groups, group_kind = validation_groups(win_tr, tr_recs)
 
     selection = None
     if spec.auto:
         u_all = features.transform(extract(tr_recs, win_tr, list(range(ref.n_channels)), window,
                                            feature_set, params, ref.adc_min, ref.adc_max), transform)
-        chs, steps = chsel.greedy(u_all, per, y_tr, fit_mask, val_mask, spec.auto, k)
-        selection = {"method": "greedy forward, LDA validation accuracy",
+        chs, steps = chsel.greedy(u_all, per, y_tr, groups, spec.auto, k)
+        selection = {"method": "greedy forward selection, LDA accuracy, leave one %s out"
+                     % group_kind,
                      "steps": [{"channel": c, "name": ref.channel_names[c], "val_accuracy": a}
                                for c, a in steps]}
         log("channels auto:%d -> %s (%s)" % (spec.auto, ",".join(map(str, chs)), ", ".join(
             "+%d %.1f%%" % (c, 100 * a) for c, a in steps)))
         u_tr = u_all[:, chsel.columns(chs, per)]
+        params = features.subset_params(feature_set, params_all, chs)
     else:
         chs = spec.fixed
+        params = features.subset_params(feature_set, params_all, chs)
         u_tr = features.transform(extract(tr_recs, win_tr, chs, window, feature_set, params,
                                           ref.adc_min, ref.adc_max), transform)
-    mean, std = normaliser(u_tr)
+    mean, std = normaliser(u_tr)        # for choosing the epoch count
     z_tr = normalise(u_tr, mean, std)
-    log("windows: %d train (%d validation: %s), %d trimmed at run edges (%g ms), %d runs shorter "
-        "than the window, %d unlabelled samples" % (len(win_tr), int(val_mask.sum()), val_desc,
-                                                    win_tr.trimmed, trim_ms, win_tr.short_runs,
-                                                    win_tr.unlabelled_samples))
+    log("windows: %d train, %d trimmed at run edges (%g ms), %d runs shorter than the window, "
+        "%d unlabelled samples" % (len(win_tr), win_tr.trimmed, trim_ms, win_tr.short_runs,
+                                   win_tr.unlabelled_samples))
 
     t_train = time.perf_counter()
-    res = model.train(z_tr[fit_mask], y_tr[fit_mask], k, z_tr[val_mask], y_tr[val_mask],
-                      hidden=hidden, seed=seed, optimizer=optimizer, lr=lr,
-                      weight_decay=weight_decay,
-                      max_epochs=max_epochs, patience=patience, progress=progress)
-    epochs = res.epochs
-    log("early stopping: best validation loss %.4f (accuracy %.2f%%) at epoch %d of %d"
-        % (res.val_loss, 100 * res.val_accuracy, res.epochs, res.epochs_run))
-    val_pred = np.argmax(model.forward_numpy(res.net.arrays(), z_tr[val_mask]), axis=1)
-    val_scores = metrics.scores(y_tr[val_mask], val_pred, class_names)
-    if refit:
-        res = model.train(z_tr, y_tr, k, hidden=hidden, seed=seed, optimizer=optimizer, lr=lr,
-                          weight_decay=weight_decay, max_epochs=epochs, patience=patience,
-                          progress=progress)
-    train_seconds = time.perf_counter() - t_train
-    weights = res.net.arrays()
-    base = lda.LDA().fit(z_tr if refit else z_tr[fit_mask], y_tr if refit else y_tr[fit_mask], k)
-
+    kw = dict(hidden=hidden, seed=seed, optimizer=optimizer, lr=lr, weight_decay=weight_decay)
+    val_acc = None
+    if validation == "folds":
+        epochs, curve = model.cv_epochs(z_tr, y_tr, groups, k, "accuracy", progress=progress,
+                                        max_epochs=max_epochs, **kw)
+        val_acc = dict((e, a) for e, _, a in curve)[epochs]
+        val_desc = "cross-validated, leave one %s out (%d folds)" % (group_kind, len(np.unique(groups)))
+    elif validation == "last":
+        va = groups == groups.max()
+        r = model.train(z_tr[~va], y_tr[~va], k, z_tr[va], y_tr[va], max_epochs=max_epochs,
+                        patience=patience, progress=progress, **kw)
+        epochs, val_acc = r.epochs, r.val_accuracy
+        val_desc = "last %s held out (%d windows)" % (group_kind, int(va.sum()))
+    else:
+        epochs, val_desc = max_epochs, "none (fixed epochs)"
+    if val_acc is not None:
+        log("early stopping (%s): %d epochs, validation accuracy %.2f%%"
+            % (val_desc, epochs, 100 * val_acc))
     meta = {"channels": list(chs), "electrodes": list(chs), "n_channels": len(chs),
             "fs": int(round(ref.fs)), "window": window, "hop": hop, "adc_min": ref.adc_min,
             "adc_max": ref.adc_max, "feature_set": feature_set, "feature_params": params,
-            "transform": transform, "class_names": class_names,
-            "u_max": np.asarray(u_tr).max(axis=0)}
-    qm = export.quantize(*weights, mean, std, meta)
+            "transform": transform, "class_names": class_names}
 
-    # evaluation set: every window of the TEST recordings, else the validation windows
+    def build(sel):
+        """Net, LDA and quantised net trained on the training windows `sel`."""
+        mu, sd = normaliser(u_tr[sel])
+        z = normalise(u_tr[sel], mu, sd)
+        net = model.train(z, y_tr[sel], k, max_epochs=epochs, progress=progress, **kw).net
+        qm = export.quantize(*net.arrays(), mu, sd, dict(meta, u_max=u_tr[sel].max(axis=0)))
+        return net.arrays(), mu, sd, lda.LDA().fit(z, y_tr[sel], k), qm
+
+    weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool))
+    train_seconds = time.perf_counter() - t_train
+
+    # scored windows: every window of the TEST recordings; without TEST, every
+    # window of the last validation group, scored by nets trained without it
+    ev_model = (weights, mean, std, base, qm)
     if te_recs:
         win_ev = windows.cut_all(te_recs, window, hop, 0.0)
         if len(win_ev) == 0:
-            raise FitError("the TEST recordings give no windows")
+            raise FitError("the TEST recordings give no windows of %d samples" % window)
         f_ev = extract(te_recs, win_ev, chs, window, feature_set, params, ref.adc_min, ref.adc_max)
         y_ev = win_ev.labels
         ev_name = "test"
-    else:
-        sel = val_mask
-        f_ev = extract(tr_recs, win_tr.select(sel), chs, window, feature_set, params,
-                       ref.adc_min, ref.adc_max)
-        y_ev = y_tr[sel]
+    elif groups is not None:
+        last = groups.max()
+        all_tr = windows.cut_all(tr_recs, window, hop, 0.0)
+        g_all = all_tr.repetition if group_kind == "repetition" else all_tr.recording
+        win_ev = all_tr.select(g_all == last)
+        f_ev = extract(tr_recs, win_ev, chs, window, feature_set, params, ref.adc_min, ref.adc_max)
+        y_ev = win_ev.labels
         ev_name = "validation"
-    z_ev = normalise(features.transform(f_ev, transform), mean, std)
-    pred_float = np.argmax(model.forward_numpy(weights, z_ev), axis=1)
-    pred_emul, _ = qm.predict(f_ev)
-    pred_lda = base.predict(z_ev)
+        ev_model = build(groups != last)
+        log("no TEST data: scoring every window of %s %d with nets trained without it"
+            % (group_kind, last))
+    else:
+        f_ev = extract(tr_recs, win_tr, chs, window, feature_set, params, ref.adc_min, ref.adc_max)
+        y_ev = y_tr
+        ev_name = "train"
+    ev_weights, ev_mean, ev_std, ev_lda, ev_qm = ev_model
+    z_ev = normalise(features.transform(f_ev, transform), ev_mean, ev_std)
+    pred_float = np.argmax(model.forward_numpy(ev_weights, z_ev), axis=1)
+    pred_emul, _ = ev_qm.predict(f_ev)
+    pred_lda = ev_lda.predict(z_ev)
 
     result = {
         "train": [r.path for r in tr_recs], "test": [r.path for r in te_recs],
@@ -255,11 +295,9 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         "channel_selection": selection, "fs": ref.fs, "window": window, "hop": hop,
         "feature_set": feature_set, "transform": transform, "class_names": class_names,
         "seed": seed, "trim_ms": trim_ms, "hidden": hidden, "optimizer": optimizer,
-        "weight_decay": weight_decay,
-        "n_train": int(len(win_tr)), "n_val": int(val_mask.sum()), "validation": val_desc,
-        "n_test": int(len(y_ev)) if te_recs else 0, "evaluated_on": ev_name,
-        "epochs": int(epochs), "epochs_run": int(res.epochs_run), "refit": bool(refit),
-        "val_accuracy_float": val_scores["accuracy"],
+        "weight_decay": weight_decay, "n_train": int(len(win_tr)), "validation": val_desc,
+        "n_test": int(len(y_ev)) if te_recs else 0, "n_evaluated": int(len(y_ev)),
+        "evaluated_on": ev_name, "epochs": int(epochs), "early_stopping_accuracy": val_acc,
     }
     if out:
         header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"
@@ -268,23 +306,25 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
                      ",".join(result["channel_names"]), int(round(ref.fs)), window, hop,
                      feature_set, transform, qm.n_in, qm.n_hidden, qm.n_out, epochs, seed))
         export.write_weights_module(out, qm, header=header)
-        mod = export.load_weights_module(out)
+        dmodel.load_model(export.load_weights_module(out))    # the file reads back valid
         result["out"] = os.fspath(out)
         result["sha256"] = _sha256(out)
-    else:
-        mod = _FieldModule(qm.fields)
     result["checksum"] = "0x%08x" % qm.fields["CHECKSUM"]
+    if te_recs and out:
+        mod = export.load_weights_module(out)      # the file just written
+    else:
+        mod = _FieldModule(ev_qm.fields)
     pred_dev, _ = device_predict(mod, f_ev)
     mismatch = int((pred_dev != pred_emul).sum())
     if mismatch:
         raise RuntimeError("integer emulation and device kernel disagree on %d of %d windows"
                            % (mismatch, len(pred_dev)))
     for tag, pred in (("float", pred_float), ("device", pred_dev), ("lda", pred_lda)):
-        s = metrics.scores(y_ev, pred, class_names)
-        result["%s_accuracy_%s" % (ev_name, tag)] = s["accuracy"]
-        result["%s_balanced_accuracy_%s" % (ev_name, tag)] = s["balanced_accuracy"]
-        result["%s_recall_%s" % (ev_name, tag)] = s["recall"]
-        result["%s_confusion_%s" % (ev_name, tag)] = s["confusion"]
+        sc = metrics.scores(y_ev, pred, class_names)
+        result["%s_accuracy_%s" % (ev_name, tag)] = sc["accuracy"]
+        result["%s_balanced_accuracy_%s" % (ev_name, tag)] = sc["balanced_accuracy"]
+        result["%s_recall_%s" % (ev_name, tag)] = sc["recall"]
+        result["%s_confusion_%s" % (ev_name, tag)] = sc["confusion"]
     result["agreement"] = float(np.mean(pred_float == pred_dev))
     for key in ("accuracy_float", "accuracy_device", "accuracy_lda"):
         result.setdefault("test_" + key, None)
@@ -365,25 +405,25 @@ def report_text(r):
     names = {"float": "float net", "device": "device net", "lda": "LDA"}
     lines = []
     if "epochs" in r:
-        lines.append("channels %s (%s), %g Hz, window %d, hop %d; %d train windows (%d validation), "
-                     "%d %s windows" % (",".join(map(str, r["channels"])), ",".join(r["channel_names"]),
-                                        r["fs"], r["window"], r["hop"], r["n_train"], r["n_val"],
-                                        r["n_test"] or r["n_val"], ev))
-        lines.append("epochs %d (early stopping on %s; %s), fit %.1f s (training %.1f s)"
-                     % (r["epochs"], r["validation"], "refit on all training windows" if r["refit"]
-                        else "validation weights kept", r["fit_seconds"], r["train_seconds"]))
+        lines.append("channels %s (%s), %g Hz, window %d, hop %d; %d train windows, %d %s windows"
+                     % (",".join(map(str, r["channels"])), ",".join(r["channel_names"]), r["fs"],
+                        r["window"], r["hop"], r["n_train"], r["n_evaluated"], ev))
+        lines.append("epochs %d (validation: %s%s), fit %.1f s (training %.1f s)"
+                     % (r["epochs"], r["validation"], "" if r["early_stopping_accuracy"] is None else
+                        ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
+                        r["fit_seconds"], r["train_seconds"]))
     else:
         lines.append("weights %s (checksum %s): channels %s, %d Hz, window %d, hop %d; %d windows"
                      % (r["weights"], r["checksum"], ",".join(map(str, r["channels"])), r["fs"],
                         r["window"], r["hop"], r["n_test"]))
     cls = r["class_names"]
-    w = max(10, max(len(c) for c in cls))
+    w = max(14, max(len(c) for c in cls) + 7)
     lines.append("")
     lines.append("%-*s %s" % (w, ev + " figures", " ".join("%10s" % names[t] for t in tags)))
     lines.append("%-*s %s" % (w, "accuracy", " ".join("%10s" % _pct(r["%s_accuracy_%s" % (ev, t)]) for t in tags)))
     lines.append("%-*s %s" % (w, "balanced", " ".join("%10s" % _pct(r["%s_balanced_accuracy_%s" % (ev, t)]) for t in tags)))
     for c in cls:
-        lines.append("%-*s %s" % (w, "recall " + c if len(c) + 7 <= w else c,
+        lines.append("%-*s %s" % (w, "recall " + c,
                                   " ".join("%10s" % _pct(r["%s_recall_%s" % (ev, t)][c]) for t in tags)))
     if "agreement" in r:
         lines.append("float/device argmax agreement %.2f%%" % (100 * r["agreement"]))
@@ -419,7 +459,7 @@ def _cmd_fit(args):
                 window=args.window, hop=args.hop, seed=args.seed, trim_ms=args.trim_ms,
                 feature_set=args.features, transform=args.transform, hidden=args.hidden,
                 optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
-                patience=args.patience, refit=not args.no_refit, plot=args.plot,
+                patience=args.patience, validation=args.validation, plot=args.plot,
                 progress=not args.quiet)
     emit(r, args.json)
     return 0
@@ -454,8 +494,9 @@ def add_parser(subparsers):
     p.add_argument("--weight-decay", type=float, default=model.WEIGHT_DECAY, help="default %(default)s")
     p.add_argument("--max-epochs", type=int, default=model.MAX_EPOCHS, help="default %(default)s")
     p.add_argument("--patience", type=int, default=model.PATIENCE, help="default %(default)s")
-    p.add_argument("--no-refit", action="store_true",
-                   help="keep the early-stopped weights instead of refitting on all training windows")
+    p.add_argument("--validation", default="folds", choices=VALIDATION,
+                   help="early stopping: folds = leave one repetition out in turn (default), "
+                   "last = hold out the last repetition, none = --max-epochs epochs")
     p.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
