@@ -25,6 +25,21 @@ blocks for at least one byte and returns the count (0: end of stream);
 `StdioLink` uses stdin/stdout on MicroPython (unix port or a board's USB
 REPL, where Ctrl-C is disabled so binary frames pass) and on CPython.
 `UartLink(uart)` wraps a `machine.UART`. Nothing here prints to stdout.
+
+A board (boards/*/main.py) builds `Board(link, app.model, hal=hal, app=app,
+mode=protocol.MODE_RUN)` and calls `board.run()`. Its home mode is RUN: with
+no host the app runs exactly as `app.run()`; STOP_STREAM and the end of a HIL
+run return to RUN from where the hand is (no posture change). Any fault in
+the link path (an exception out of a step, a command that fails, a HIL host
+that goes silent for LINK_TIMEOUT_MS) is `link_fault`: streaming and
+unprompted STATE frames stop, the app holds (`App.fault(FAULT_LINK)`) and
+runs on standalone; after MAX_LINK_FAULTS faults with no good frame between
+them the board stops reading the link.
+A RUN board reads the link after each window or stream frame (and at least
+every LINK_POLL_STEPS steps), not at every sample. A half frame older than
+STALE_US is given up so later commands get through.
+If the link sets `repl_escape` (the REPL port), Enter then Ctrl-C (0x0D 0x03,
+what mpremote sends) outside a frame raises KeyboardInterrupt.
 """
 
 import sys
@@ -36,23 +51,51 @@ from device.stream_mode import StreamMode, send_state
 FIRMWARE = "myohand-link 0.1"
 _MICROPYTHON = sys.implementation.name == "micropython"
 
+FAULT_LINK = 3              # App.hold_reason after a fault in the link path
+LINK_TIMEOUT_MS = 2000      # a board's blocking read (HIL) gives up after this much silence
+STALE_US = 500000           # a half frame older than this (us) is given up on a RUN board
+MAX_LINK_FAULTS = 16        # a RUN board stops reading the link after this many faults in a row
+LINK_POLL_STEPS = 32        # a RUN board reads the link after every window or stream frame,
+                            # and at least every this many loop steps (samples on a Pico)
+_CR = 0x0D
+_CTRL_C = 0x03
+_EIO = 5
+
+try:
+    from time import ticks_diff as _ticks_diff
+except ImportError:                      # CPython, CircuitPython
+    def _ticks_diff(a, b):
+        return a - b
+
 
 class StdioLink:
-    """stdin/stdout as the link (pipes, a pty, or a board's USB CDC REPL)."""
+    """stdin/stdout as the link (pipes, a pty, or a board's USB CDC REPL).
 
-    def __init__(self):
+    `timeout_ms` >= 0: `readinto` waits at most that long for a byte and
+    returns 0 (end of stream) on silence, reading one byte per call (-1:
+    block). On a board (not the unix port) Ctrl-C is off while the link
+    is open, `repl_escape` is set, and `close()` turns Ctrl-C back on.
+    `stdin`/`stdout` (MicroPython): other byte streams, e.g. io.IOBase
+    stand-ins in tests (Ctrl-C is left alone then)."""
+
+    def __init__(self, timeout_ms=-1, stdin=None, stdout=None):
+        self.timeout_ms = timeout_ms
+        self.repl_escape = False
+        self._kbd = None
         if _MICROPYTHON:
-            self._in = sys.stdin.buffer
-            self._out = sys.stdout.buffer
+            self._in = stdin if stdin is not None else sys.stdin.buffer
+            self._out = stdout if stdout is not None else sys.stdout.buffer
             try:
                 import micropython
-                if sys.platform != "linux":
+                if sys.platform != "linux" and stdin is None:
                     micropython.kbd_intr(-1)     # 0x03 is data on the link, not Ctrl-C
+                    self._kbd = micropython
+                    self.repl_escape = True
             except (ImportError, AttributeError):
                 pass
             import select
             self._poll = select.poll()
-            self._poll.register(sys.stdin, select.POLLIN)
+            self._poll.register(stdin if stdin is not None else sys.stdin, select.POLLIN)
             self._pollin = select.POLLIN
             for _ in self._poll.ipoll(0):        # allocate ipoll's result tuple now
                 pass
@@ -72,21 +115,49 @@ class StdioLink:
 
     def readinto(self, buf, n):
         if _MICROPYTHON:
-            return self._in.readinto(buf, n) or 0
+            if self.timeout_ms < 0:
+                return self._in.readinto(buf, n) or 0
+            for _ in self._poll.ipoll(self.timeout_ms):
+                return self._in.readinto(buf, 1) or 0
+            return 0                            # silence: end of stream
+        if self.timeout_ms >= 0:
+            import select
+            if not select.select([self._fin], [], [], self.timeout_ms / 1000)[0]:
+                return 0
         data = self._os.read(self._fin, n)
         buf[:len(data)] = data
         return len(data)
 
     def read_available(self, buf):
+        """Bytes waiting (one per call on MicroPython), 0 if none; a pty whose
+        other end is closed (EIO) has no host: 0."""
         if _MICROPYTHON:
             for _, ev in self._poll.ipoll(0):
                 if ev & self._pollin:
-                    return self._in.readinto(buf, 1) or 0
+                    try:
+                        return self._in.readinto(buf, 1) or 0
+                    except OSError as e:
+                        if e.errno == _EIO:
+                            return 0
+                        raise
             return 0
         import select
         if select.select([self._fin], [], [], 0)[0]:
-            return self.readinto(buf, len(buf))
+            try:
+                data = self._os.read(self._fin, len(buf))
+            except OSError as e:
+                if e.errno == _EIO:
+                    return 0
+                raise
+            buf[:len(data)] = data
+            return len(data)
         return 0
+
+    def close(self):
+        """Ctrl-C interrupts again (if this link turned it off)."""
+        if self._kbd is not None:
+            self._kbd.kbd_intr(3)
+            self._kbd = None
 
 
 class UartLink:
@@ -108,6 +179,9 @@ class UartLink:
         if not k:
             return 0
         return self.uart.readinto(buf, k if k < len(buf) else len(buf)) or 0
+
+    def close(self):
+        pass
 
 
 class Board:
@@ -146,6 +220,19 @@ class Board:
         self.done = False
         self.last_error = None
         self._pending_hil = False
+        # a board whose home mode is RUN (boards/*/main.py): see the module docstring
+        self.home = mode
+        self.standalone = mode == P.MODE_RUN and hal is not None
+        self.link_faults = 0            # link faults so far
+        self._fault_run = 0             # ... since the last frame handled without one
+        self.offline = False            # MAX_LINK_FAULTS reached: the link is no longer read
+        self.repl_escape = bool(getattr(link, "repl_escape", False))
+        self.stale_us = STALE_US
+        self._esc = False
+        self._rx_t = 0
+        self._hil_fault = None
+        self._link_due = True
+        self._since_poll = 0
         if mode == P.MODE_RUN:
             self._enter(P.MODE_RUN)
         elif mode == P.MODE_HIL:
@@ -179,14 +266,24 @@ class Board:
 
     def safe_handle(self, dec):
         """`handle`, but a frame that makes it fail gets NAK ERR_BAD_ARG
-        instead of stopping the board loop."""
+        instead of stopping the board loop. Every intact command is taken:
+        a host that reconnects restarts its sequence numbers at 0, which the
+        decoder would otherwise drop as duplicates of the previous session."""
+        dec.reset_seq()
         t = dec.type
         seq = dec.seq
         try:
-            return self.handle(dec)
+            r = self.handle(dec)
+            self._fault_run = 0
+            return r
         except Exception as e:
             self.last_error = e
             self.nak(t, seq, P.ERR_BAD_ARG)
+            if self.standalone:
+                if self.mode == P.MODE_HIL:
+                    self._hil_fault = e
+                    return True         # ends the HIL run, which then holds the hand
+                self.link_fault(e)
             return False
 
     def handle(self, dec):
@@ -217,7 +314,10 @@ class Board:
             if self.stream is not None:
                 self.stream.stop()
             if self.mode == P.MODE_STREAM:
-                self.mode = P.MODE_IDLE
+                if self.standalone:
+                    self._resume()      # back home: RUN from where the hand is held
+                else:
+                    self.mode = P.MODE_IDLE
             self.ack(t, seq, self.stream.frames if self.stream is not None else 0)
         elif t == P.C_SET_MODE:
             mode = b[p] if n > 0 else 255
@@ -264,13 +364,14 @@ class Board:
     def _enter(self, mode):
         if self.stream is not None:
             self.stream.stop()
+        if self.mode == P.MODE_HIL:
+            self._adopt_hil()
         if mode == P.MODE_RUN:
             app = self.app
             if app.hold:
                 app.reset()
-            elif app.started:           # back from streaming: the app's ring is fed again
-                app.clf.reset()
-                self.hal.start_emg(app.clf.ring)
+            elif app.started or app.servos.started:
+                self._resume()          # back from streaming, idle or HIL: no posture change
             else:
                 app.start()
         elif self.app is not None:
@@ -279,6 +380,61 @@ class Board:
             if self.app.started:
                 self.app.stop()
         self.mode = mode
+
+    def _resume(self):
+        """RUN on the board HAL from where the hand is: motion stopped, no
+        posture change, hold state kept, the app's ring fed again."""
+        app = self.app
+        if self.stream is not None:
+            self.stream.stop()
+        if self.mode == P.MODE_HIL:
+            self._adopt_hil()
+        if not app.servos.started:
+            app.start()
+        else:
+            app.hand.stop()
+            app.servos.hold()
+            app.tactile.off()
+            app.smoother.reset()
+            app.clf.reset()
+            self.hal.start_emg(app.clf.ring)
+            app.started = True
+            self.hal.status(2 if app.hold else 1)
+        self.mode = P.MODE_RUN
+
+    def _adopt_hil(self):
+        """A HIL run drove the board's servos through its own App: the board's
+        app takes over those positions, so leaving HIL never jumps the hand."""
+        h = self._hil_app
+        app = self.app
+        self._hil_app = None
+        if h is None or app is None or self.hal is None or not h.servos.started:
+            return
+        s = app.servos
+        for i in range(s.n):
+            s.pos[i] = h.servos.pos[i]
+            s.target[i] = s.pos[i]
+
+    def link_fault(self, e):
+        """A fault in the link path: streaming and unprompted STATE frames
+        stop, the hand holds where it is (`App.fault(FAULT_LINK)`), and a RUN
+        board goes on standalone; after MAX_LINK_FAULTS in a row (no good
+        frame between them) it stops reading the link."""
+        self.last_error = e
+        self.link_faults += 1
+        self._fault_run += 1
+        self.state_every_window = False
+        self._pending_hil = False
+        app = self.app
+        if app is None:
+            raise e
+        if self.standalone:
+            self._resume()
+        elif self.mode != P.MODE_IDLE:
+            self._enter(P.MODE_IDLE)
+        app.fault(FAULT_LINK)
+        if self._fault_run >= MAX_LINK_FAULTS:
+            self.offline = True
 
     # --- loop ---
     def poll_link(self):
@@ -294,8 +450,45 @@ class Board:
                 continue
             got = self.link.read_available(rx)
             if not got:
+                if self.standalone and dec.n != dec.r:
+                    self._flush_stale()
                 return
+            if self.standalone:
+                self._rx_t = self.hal.ticks_us()
+                if self.repl_escape:
+                    self._escape(rx, got)
             dec.feed(rx, 0, got)
+
+    def _flush_stale(self):
+        """Give up a half frame that has waited more than `stale_us` (a garbage
+        header can announce a length that never comes); frames behind it are
+        handled."""
+        d = _ticks_diff(self.hal.ticks_us(), self._rx_t)
+        if 0 <= d <= self.stale_us:
+            return
+        dec = self.dec
+        while dec.flush():
+            while True:
+                if dec.poll() == P.NONE:
+                    break
+                self.safe_handle(dec)
+
+    def _escape(self, rx, got):
+        """Enter then Ctrl-C outside a frame: KeyboardInterrupt (to the REPL)."""
+        dec = self.dec
+        if dec.n != dec.r:              # inside a frame: 0x0D 0x03 is data
+            self._esc = False
+            return
+        e = self._esc
+        for i in range(got):
+            v = rx[i]
+            if v == P.SYNC0:            # a frame starts: the rest is inside it
+                e = False
+                break
+            if e and v == _CTRL_C:
+                raise KeyboardInterrupt
+            e = v == _CR
+        self._esc = e
 
     def wait_frame(self):
         """Block until one frame has arrived and handle it (end of stream: done)."""
@@ -317,24 +510,65 @@ class Board:
         """One pass of the board loop."""
         if self.hal is None and self.mode == P.MODE_IDLE and not self._pending_hil:
             self.wait_frame()           # nothing else to do: block on the link
-        self.poll_link()
+        if not self.offline:
+            k = self._since_poll + 1
+            if self._link_due or k >= LINK_POLL_STEPS or not self.standalone:
+                self._link_due = False
+                k = 0
+                self.poll_link()
+            self._since_poll = k
         if self._pending_hil:
             self._pending_hil = False
             self.run_hil()
             return
         mode = self.mode
         if mode == P.MODE_STREAM:
-            self.stream.poll()
+            if self.stream.poll():
+                self._link_due = True
             self.hal.poll()
         elif mode == P.MODE_RUN:
-            if self.app.step() and self.state_every_window:
-                send_state(self.link, self.enc, self.app, 0, self.app.decision)
+            if self.app.step():
+                self._link_due = True
+                if self.state_every_window:
+                    send_state(self.link, self.enc, self.app, 0, self.app.decision)
         elif self.hal is not None:
             self.hal.poll()
 
     def serve(self):
         while not self.done:
             self.step()
+
+    def run(self, max_windows=None, max_steps=None):
+        """A board's main loop: `step` until `done` (never, for a RUN board),
+        until the app has processed `max_windows` more windows, or for
+        `max_steps` steps; an exception out of a step is a `link_fault`.
+        Returns the steps run. Allocation-free per step (no host, streaming)."""
+        app = self.app
+        end = -1
+        if max_windows is not None:
+            end = app.windows + max_windows
+        n = 0
+        while not self.done:
+            if end >= 0 and app.windows >= end:
+                break
+            if max_steps is not None and n >= max_steps:
+                break
+            try:
+                self.step()
+            except Exception as e:
+                self._fault(e)
+            n += 1
+        return n
+
+    def _fault(self, e):
+        if self.app is None:
+            raise e
+        try:
+            self.link_fault(e)
+        except Exception as e2:         # could not even resume: hold, stop reading
+            self.last_error = e2
+            self.offline = True
+            self.app.fault(FAULT_LINK)
 
     def run_hil(self, inner=None):
         """App on a StreamHAL over this link until the mode changes or the
@@ -347,19 +581,34 @@ class Board:
         app.start()
         link = self.link
         enc = self.enc
+        err = None
         try:
             while True:
                 if app.step():
                     send_state(link, enc, app, 4, app.decision)
         except LinkStop as e:
             if str(e) == "end of stream":
-                self.done = True
+                if self.standalone:
+                    err = e                   # the host went silent: hold, back to RUN
+                else:
+                    self.done = True
             elif shal.error is not None:      # a malformed EMG_IN/FSR_IN ends the run
                 self.last_error = shal.error
+                err = shal.error
                 self.nak(shal.error_type, shal.error_seq, P.ERR_BAD_ARG)
+            elif self._hil_fault is not None:
+                err = self._hil_fault
+        except Exception as e:
+            if not self.standalone:
+                raise
+            err = e
         finally:
+            self._hil_fault = None
             if self.mode == P.MODE_HIL:
-                self.mode = P.MODE_IDLE
+                if self.standalone and self.app is not None:
+                    self.link_fault(err if err is not None else LinkStop("HIL run ended"))
+                else:
+                    self.mode = P.MODE_IDLE
 
 
 def _load_weights(name):

@@ -1,8 +1,16 @@
 """Entry point on the board: copy as /main.py (see README "Deploy").
 
-Builds the board HAL and the application (default weights device/weights.py,
-default configuration device/hand_config.py) and runs the loop. On any exit
-the motors stop and the servos keep their last position.
+Builds the board HAL, the application (default weights device/weights.py,
+default configuration device/hand_config.py) and the serial link on the REPL
+port (`device.link_main.Board` in MODE_RUN): UART0 through the DevKit's
+USB-serial chip at 115200 baud on a classic ESP32 (`--baud 115200` on the
+desktop), native USB CDC on an ESP32-S2/S3. With no host the hand runs
+exactly as `app.run()`; a host can stream raw samples (`trainer record
+--port`, the hand held still) or run HIL. Nothing is printed while the link
+runs (ESP-IDF log output is switched off). Ctrl-C is off while it runs (0x03
+is data); Enter then Ctrl-C outside a frame (what mpremote sends) stops it
+for the REPL. On any exit the motors stop, the servos keep their last
+position and Ctrl-C works again.
 """
 
 import gc
@@ -10,22 +18,48 @@ import gc
 import micropython
 
 from boards.esp32.hal import Esp32HAL
+from device import protocol
 from device.app import App
+from device.link_main import LINK_TIMEOUT_MS, Board, StdioLink
 
 
 if hasattr(micropython, 'alloc_emergency_exception_buf'):   # not on the unix port
     micropython.alloc_emergency_exception_buf(100)
 
 
-def main(max_windows=None):
+def open_link():
+    """The REPL port as the link; ESP-IDF logging off so it cannot write
+    into the frames."""
+    try:
+        import esp
+        esp.osdebug(None)
+    except (ImportError, AttributeError):
+        pass
+    return StdioLink(timeout_ms=LINK_TIMEOUT_MS)
+
+
+def build():
+    """HAL, app and link board in MODE_RUN (app started, sampling on)."""
     hal = Esp32HAL()
     app = App(hal)
-    gc.collect()                # the loop allocates nothing from here on
-    app.start()
+    link = open_link()
     try:
-        app.run(max_windows)
+        board = Board(link, app.model, hal=hal, app=app, mode=protocol.MODE_RUN)
+    except BaseException:
+        link.close()
+        raise
+    gc.collect()                # the loop allocates nothing from here on
+    return board
+
+
+def main(max_windows=None, max_steps=None):
+    board = build()
+    app = board.app
+    try:
+        board.run(max_windows, max_steps)
     finally:
         app.stop()
+        board.link.close()
     return app
 
 
