@@ -1,0 +1,67 @@
+"""The paper's Table 1 on the shared 3DC data: `trainer compare` (td3 vs fd8)
+within subject, pNN_train -> pNN_test, for all 12 participants, plus the
+MicroPython feature-extraction times from device/bench.py.
+
+    python benchmarks/compare_3dc.py [--channels 0,3,7] [--participants 1-12] [--json]
+
+Skips (exit 0) when ../shared/datasets/3dc is absent.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from trainer import compare  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "datasets" / "3dc"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default=str(DATA))
+    ap.add_argument("--channels", default="0,3,7")
+    ap.add_argument("--participants", default="1-12")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    data = Path(a.data)
+    if not data.is_dir():
+        print("3DC data not found at %s: skipped" % data)
+        return 0
+    lo, hi = (int(v) for v in a.participants.split("-"))
+    per = {}
+    for p in range(lo, hi + 1):
+        tr, te = data / ("p%02d_train.npz" % p), data / ("p%02d_test.npz" % p)
+        res = compare.compare([tr], [te], channels=a.channels, bench=False)
+        per["p%02d" % p] = res["pipelines"]
+        row = res["pipelines"]
+        print("p%02d  td3 %.1f%% (device %.1f%%, LDA %.1f%%, %d ep, %.1f s)   fd8 %.1f%% (device %.1f%%, LDA %.1f%%, %d ep, %.1f s)"
+              % (p, 100 * row["td3"]["accuracy_float"], 100 * row["td3"]["accuracy_device"],
+                 100 * row["td3"]["accuracy_lda"], row["td3"]["epochs"], row["td3"]["train_seconds"],
+                 100 * row["fd8"]["accuracy_float"], 100 * row["fd8"]["accuracy_device"],
+                 100 * row["fd8"]["accuracy_lda"], row["fd8"]["epochs"], row["fd8"]["train_seconds"]),
+              flush=True)
+    mean = {fs: {k: float(np.mean([per[s][fs][k] for s in per]))
+                 for k in ("accuracy_float", "accuracy_device", "accuracy_lda", "epochs", "train_seconds")}
+            for fs in compare.PIPELINES}
+    bench, note = compare.bench_micropython()
+    for fs in compare.PIPELINES:
+        mean[fs]["complexity"] = compare.COMPLEXITY[fs]
+        mean[fs]["network"] = next(iter(per.values()))[fs]["network"]
+        if bench:
+            for impl, t in bench["pipelines"][fs]["impls"].items():
+                mean[fs]["features_us_%s" % impl] = t["features_us"]
+    print()
+    print(compare.table({"pipelines": mean, "bench_note": note}))
+    if a.json:
+        print(json.dumps({"participants": per, "mean": mean, "channels": a.channels}, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
