@@ -52,13 +52,14 @@ COLUMNS = (("float", "test_accuracy_float"), ("device", "test_accuracy_device"),
 
 
 def table(rows):
-    """Markdown table: per subject and mean."""
-    head = "| subject | " + " | ".join(c for c, _ in COLUMNS) + " | epochs | fit s |"
-    lines = [head, "|" + "---|" * (len(COLUMNS) + 3)]
+    """Markdown table: per subject (accuracy %, agreement %) and mean."""
+    head = "| subject | channels | " + " | ".join(c for c, _ in COLUMNS) + " | epochs | fit s |"
+    lines = [head, "|" + "---|" * (len(COLUMNS) + 4)]
     for r in rows:
-        lines.append("| p%02d | %s | %d | %.1f |" % (r["subject"], " | ".join(
-            "%.2f" % (100 * r[k]) for _, k in COLUMNS), r["epochs"], r["fit_seconds"]))
-    lines.append("| **mean** | %s | %.0f | %.1f |" % (" | ".join(
+        lines.append("| p%02d | %s | %s | %d | %.1f |" % (r["subject"], ",".join(map(str, r["channels"])),
+                                                        " | ".join("%.2f" % (100 * r[k]) for _, k in COLUMNS),
+                                                        r["epochs"], r["fit_seconds"]))
+    lines.append("| **mean** | | %s | %.0f | %.1f |" % (" | ".join(
         "**%.2f**" % (100 * np.mean([r[k] for r in rows])) for _, k in COLUMNS),
         np.mean([r["epochs"] for r in rows]), np.mean([r["fit_seconds"] for r in rows])))
     return "\n".join(lines)

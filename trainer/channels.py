@@ -3,10 +3,10 @@
 Forms: `all` (every channel), a list of indices or names (`0,3,7`,
 `ch01,ch04`), or `auto:K`: greedy forward selection of K channels on the
 training recordings. Each step adds the channel that most raises the
-validation accuracy of an LDA (`trainer.lda`, the fast scorer) trained on the
-training part of the split and scored on its validation part (the same
-by-repetition split the network uses; test data is never looked at).
-Ties go to the lower channel index.
+cross-validated accuracy of an LDA (`trainer.lda`, the fast scorer): train on
+all validation groups but one, score the held-out group, average over groups
+(the same by-repetition groups the network's early stopping uses; test data
+is never looked at). Ties go to the lower channel index.
 """
 
 import numpy as np
@@ -65,21 +65,25 @@ def columns(chs, per_channel):
     return [c * per_channel + j for c in chs for j in range(per_channel)]
 
 
-def lda_score(u, y, train, val, n_classes):
-    """Validation accuracy of an LDA on features `u` (normalised on the train part)."""
+def lda_score(u, y, groups, n_classes):
+    """Leave-one-group-out accuracy of an LDA on features `u` (normalised on
+    each fold's training part), averaged over the groups."""
     x = np.asarray(u, dtype=np.float64)
-    mu = x[train].mean(axis=0)
-    sd = x[train].std(axis=0)
-    sd[sd == 0] = 1.0
-    x = (x - mu) / sd
-    pred = LDA().fit(x[train], y[train], n_classes).predict(x[val])
-    return float(np.mean(pred == y[val]))
+    accs = []
+    for g in np.unique(groups):
+        train, val = groups != g, groups == g
+        mu = x[train].mean(axis=0)
+        sd = x[train].std(axis=0)
+        sd[sd == 0] = 1.0
+        pred = LDA().fit((x[train] - mu) / sd, y[train], n_classes).predict((x[val] - mu) / sd)
+        accs.append(np.mean(pred == y[val]))
+    return float(np.mean(accs))
 
 
-def greedy(u_all, per_channel, y, train, val, k, n_classes):
+def greedy(u_all, per_channel, y, groups, k, n_classes):
     """Greedy forward selection of `k` channels from the channel-major transformed
     features `u_all` [W, N*per_channel]. Returns (sorted channels, steps) where
-    steps lists (channel added, validation accuracy) in pick order."""
+    steps lists (channel added, cross-validated accuracy) in pick order."""
     n = u_all.shape[1] // per_channel
     chosen, steps = [], []
     for _ in range(k):
@@ -87,7 +91,7 @@ def greedy(u_all, per_channel, y, train, val, k, n_classes):
         for c in range(n):
             if c in chosen:
                 continue
-            acc = lda_score(u_all[:, columns(chosen + [c], per_channel)], y, train, val, n_classes)
+            acc = lda_score(u_all[:, columns(chosen + [c], per_channel)], y, groups, n_classes)
             if acc > best_acc:
                 best_c, best_acc = c, acc
         chosen.append(best_c)

@@ -8,8 +8,9 @@ validation split (by repetition, chosen by the caller). It is deterministic:
 fixed seed, deterministic algorithms, one thread, float64.
 
 Defaults were chosen by leave-one-repetition-out cross-validation on the 3DC
-TRAIN files only (cycles 1-4; test files never used): L-BFGS with weight
-decay 3e-4 scored 91.7% there, mini-batch Adam 90.5%, LDA 91.2%.
+TRAIN files only (cycles 1-4 of 12 subjects, channels 0,3,7; test files never
+used): L-BFGS with weight decay 3e-4 for 400 epochs 91.8%, mini-batch Adam
+(lr 0.01) 90.5%, LDA 91.2%, a 64-unit hidden layer no better (90.8%).
 """
 
 import sys
@@ -22,7 +23,7 @@ OPTIMIZER = "lbfgs"     # "lbfgs" (full batch; an epoch is one iteration) or "ad
 LR = None               # None: 1.0 for L-BFGS, 0.01 for Adam
 WEIGHT_DECAY = 3e-4     # L2 penalty: loss += WEIGHT_DECAY * (|W1|^2 + |W2|^2) (biases free)
 BATCH = 64              # windows per Adam mini-batch
-MAX_EPOCHS = 500        # epochs at most (rounded down to a multiple of CHECK_EVERY)
+MAX_EPOCHS = 400        # epochs at most (rounded down to a multiple of CHECK_EVERY)
 PATIENCE = 100          # stop after this many epochs without a better validation loss
 CHECK_EVERY = 5         # epochs between validation checks; epoch counts are multiples of it
 
