@@ -62,13 +62,9 @@ def fd8(buf, base: int, plan, out):
                 e += sh
                 i = 0
                 while i < n:
-                    v = int(re[i])
-                    if v & 0x8000:
-                        v -= 0x10000
+                    v = (int(re[i]) ^ 0x8000) - 0x8000
                     re[i] = v >> sh
-                    v = int(im[i])
-                    if v & 0x8000:
-                        v -= 0x10000
+                    v = (int(im[i]) ^ 0x8000) - 0x8000
                     im[i] = v >> sh
                     i += 1
             step = half // h
@@ -77,27 +73,15 @@ def fd8(buf, base: int, plan, out):
                 k = 0
                 j = start
                 while j < start + h:
-                    cw = int(tw[k])
-                    if cw & 0x8000:
-                        cw -= 0x10000
-                    sw = int(tw[half + k])
-                    if sw & 0x8000:
-                        sw -= 0x10000
+                    cw = (int(tw[k]) ^ 0x8000) - 0x8000
+                    sw = (int(tw[half + k]) ^ 0x8000) - 0x8000
                     qq = j + h
-                    br = int(re[qq])
-                    if br & 0x8000:
-                        br -= 0x10000
-                    bi = int(im[qq])
-                    if bi & 0x8000:
-                        bi -= 0x10000
+                    br = (int(re[qq]) ^ 0x8000) - 0x8000
+                    bi = (int(im[qq]) ^ 0x8000) - 0x8000
                     tr = (br * cw + bi * sw + 8192) >> 14
                     ti = (bi * cw - br * sw + 8192) >> 14
-                    ar = int(re[j])
-                    if ar & 0x8000:
-                        ar -= 0x10000
-                    ai = int(im[j])
-                    if ai & 0x8000:
-                        ai -= 0x10000
+                    ar = (int(re[j]) ^ 0x8000) - 0x8000
+                    ai = (int(im[j]) ^ 0x8000) - 0x8000
                     re[j] = ar + tr
                     im[j] = ai + ti
                     re[qq] = ar - tr
@@ -111,12 +95,8 @@ def fd8(buf, base: int, plan, out):
         qi = 0
         while qi < 8:
             k = int(bins[o + qi])
-            x = int(re[k])
-            if x & 0x8000:
-                x -= 0x10000
-            y = int(im[k])
-            if y & 0x8000:
-                y -= 0x10000
+            x = (int(re[k]) ^ 0x8000) - 0x8000
+            y = (int(im[k]) ^ 0x8000) - 0x8000
             pw = ((x * x) >> 1) + ((y * y) >> 1)
             if pw > lim:
                 o32[o + qi] = 0x3FFFFFFF

@@ -42,13 +42,21 @@ def td3(buf, base: int, p, out):
         sq = 0
         ab = 0
         i = b
-        while i < e:
-            d = int(s16[i]) - m
-            g = d >> 30
-            ab += (d ^ g) - g
-            d = d >> vs
-            sq += d * d
-            i += 1
+        if vs == 0:                 # 12-bit boards: no shift in the hot loop
+            while i < e:
+                d = int(s16[i]) - m
+                sq += d * d
+                g = d >> 30
+                ab += (d ^ g) - g
+                i += 1
+        else:
+            while i < e:
+                d = int(s16[i]) - m
+                g = d >> 30
+                ab += (d ^ g) - g
+                d = d >> vs
+                sq += d * d
+                i += 1
         o32[o] = sq // (n - 1)
         g = (ab << 4) // n
         o32[o + 1] = g

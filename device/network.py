@@ -30,10 +30,21 @@ _BIAS = 1 << 29   # == config.BIAS_OFFSET (literal: viper twins need a constant)
 def log2q8(v):
     """log2(1 + v) in Q8 for 0 <= v < 2**30 (integer, table-driven)."""
     x = v + 1
-    b = 0
-    t = x >> 1
-    while t:
-        t >>= 1
+    b = 0                       # floor(log2 x) by binary search
+    t = x
+    if t >= 0x10000:
+        t >>= 16
+        b += 16
+    if t >= 0x100:
+        t >>= 8
+        b += 8
+    if t >= 0x10:
+        t >>= 4
+        b += 4
+    if t >= 4:
+        t >>= 2
+        b += 2
+    if t >= 2:
         b += 1
     if b >= 7:
         mant = (x >> (b - 7)) & 127

@@ -31,10 +31,21 @@ def mlp(m, feats, out) -> int:
         u = int(fv[i])
         if lg:
             x = u + 1
-            bb = 0
-            t = x >> 1
-            while t:
-                t = t >> 1
+            bb = 0                      # floor(log2 x) by binary search
+            t = x
+            if t >= 0x10000:
+                t = t >> 16
+                bb += 16
+            if t >= 0x100:
+                t = t >> 8
+                bb += 8
+            if t >= 0x10:
+                t = t >> 4
+                bb += 4
+            if t >= 4:
+                t = t >> 2
+                bb += 2
+            if t >= 2:
                 bb += 1
             if bb >= 7:
                 mant = (x >> (bb - 7)) & 127
@@ -45,12 +56,8 @@ def mlp(m, feats, out) -> int:
         t = u >> pre
         if t > 32767:
             t = 32767
-        off = int(w[nf + i])
-        if off & 0x8000:
-            off -= 0x10000
-        mul = int(w[2 * nf + i])
-        if mul & 0x8000:
-            mul -= 0x10000
+        off = (int(w[nf + i]) ^ 0x8000) - 0x8000
+        mul = (int(w[2 * nf + i]) ^ 0x8000) - 0x8000
         t = ((t - off) * mul) >> 8
         if t > 32767:
             t = 32767
@@ -64,12 +71,8 @@ def mlp(m, feats, out) -> int:
         acc = int(b[j]) - 0x20000000
         i = 0
         while i < nf:
-            wv = int(w[k])
-            if wv & 0x8000:
-                wv -= 0x10000
-            zv = int(z[i])
-            if zv & 0x8000:
-                zv -= 0x10000
+            wv = (int(w[k]) ^ 0x8000) - 0x8000
+            zv = (int(z[i]) ^ 0x8000) - 0x8000
             acc += wv * zv
             k += 1
             i += 1
@@ -95,12 +98,8 @@ def mlp(m, feats, out) -> int:
         acc = int(b[nh + o]) - 0x20000000
         j = 0
         while j < nh:
-            wv = int(w[k])
-            if wv & 0x8000:
-                wv -= 0x10000
-            hv = int(z[nf + j])
-            if hv & 0x8000:
-                hv -= 0x10000
+            wv = (int(w[k]) ^ 0x8000) - 0x8000
+            hv = (int(z[nf + j]) ^ 0x8000) - 0x8000
             acc += wv * hv
             k += 1
             j += 1

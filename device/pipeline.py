@@ -44,6 +44,8 @@ class Classifier:
         self.ring = RingBuffer(model.channels, model.window, model.hop,
                                model.adc_min, model.adc_max, capacity)
         self.params = feature_params(model, self.ring.stride)
+        self._buf = self.ring.buf
+        self._n_out = model.n_out
         self._feature = k[model.features]
         self._mlp = k["mlp"]
         # kernels write n_in features, then each channel's MAD (Q4 counts)
@@ -63,9 +65,9 @@ class Classifier:
         s = self.ring.next_window()
         if s < 0:
             return -1
-        m = self.model
-        self._feature(self.ring.buf, s, self.params, self.feats)
-        self.label = self._mlp(m, self.feats, self.out)
-        self.confidence = self.out[m.n_out]
+        self._feature(self._buf, s, self.params, self.feats)
+        c = self._mlp(self.model, self.feats, self.out)
+        self.label = c
+        self.confidence = self.out[self._n_out]
         self.windows += 1
-        return self.label
+        return c

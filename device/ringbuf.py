@@ -46,6 +46,7 @@ class RingBuffer:
         self.adc_min = adc_min
         self.span = span
         self.capacity = capacity
+        self._slack = capacity - window     # lag beyond this means overwritten samples
         self.stride = 2 * capacity
         self.buf = array("H", bytes(2 * channels * self.stride))
         self.clear()
@@ -107,8 +108,8 @@ class RingBuffer:
         lag = (self.written - self._end) & _MASK
         if lag >= _HALF:
             return -1
-        if lag > self.capacity - self.window:
-            skip = (lag - (self.capacity - self.window) + self.hop - 1) // self.hop
+        if lag > self._slack:
+            skip = (lag - self._slack + self.hop - 1) // self.hop
             self.overruns += skip
             self._end = (self._end + skip * self.hop) & _MASK
             lag -= skip * self.hop
