@@ -35,7 +35,7 @@ def files(board):
         raise ValueError("unknown board %r (have %s)" % (board, ", ".join(BOARDS)))
     out = [("boards/__init__.py", "boards/__init__.py")]
     for p in sorted((ROOT / "boards" / board).glob("*.py")):
-        if p.name != "main.py":
+        if p.name not in ("main.py", "boot.py"):    # these go to the root
             out.append(("boards/%s/%s" % (board, p.name), "boards/%s/%s" % (board, p.name)))
     for p in sorted((ROOT / "device").glob("*.py")):
         out.append(("device/" + p.name, "device/" + p.name))

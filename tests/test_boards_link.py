@@ -104,6 +104,7 @@ COMMON = r"""
 import micropython, time
 from handfakes import ScriptedClassifier, FakeModel
 from device import protocol as P
+from device import board_main
 from device.app import App
 from device.link_main import StdioLink
 from linkwire import Wire, Stdin, Stdout, Serial, FastPoll
@@ -116,7 +117,7 @@ def new_app(hal):
     app = App(hal, classifier=ScriptedClassifier(SCRIPT, model=M()))
     APPS.append(app)
     return app
-m.App = new_app
+board_main.App = new_app
 enc = P.Encoder()
 def frame(t, payload=b"", version=P.VERSION):
     enc.version = version
@@ -536,7 +537,7 @@ def test_circuitpython_boot_enables_the_data_port():
 
 HIL_BODY = r"""
 import machine
-m.App = App                      # the real classifier (device.weights, 2000 Hz)
+board_main.App = App              # the real classifier (device.weights, 2000 Hz)
 seed = [1]
 def emg_block(index, n, amp):
     length = P.put_samples_header(enc.buf, P.HEADER, index, 3, n, P.ENC_12)

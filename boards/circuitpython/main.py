@@ -13,14 +13,12 @@ stream raw samples (`trainer record --port`, the hand held still) or run HIL.
 On any exit the motors stop and the servos keep their last position.
 """
 
-import gc
 
 import supervisor
 
 from boards.circuitpython.hal import CircuitPythonHAL
-from device import protocol
-from device.app import App
-from device.link_main import LINK_TIMEOUT_MS, Board
+from device import board_main
+from device.link_main import LINK_TIMEOUT_MS
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 WRITE_TIMEOUT_S = 0.05           # a host that does not read costs the loop at most this per frame
@@ -116,27 +114,11 @@ def open_link():
 
 def build():
     """HAL, app and link board in MODE_RUN (app started, sampling on)."""
-    hal = CircuitPythonHAL()
-    app = App(hal)
-    link = open_link()
-    try:
-        board = Board(link, app.model, hal=hal, app=app, mode=protocol.MODE_RUN)
-    except BaseException:
-        link.close()
-        raise
-    gc.collect()                # the loop allocates nothing from here on
-    return board
+    return board_main.build(CircuitPythonHAL(), open_link)
 
 
 def main(max_windows=None, max_steps=None):
-    board = build()
-    app = board.app
-    try:
-        board.run(max_windows, max_steps)
-    finally:
-        app.stop()
-        board.link.close()
-    return app
+    return board_main.run(build(), max_windows, max_steps)
 
 
 if __name__ == "__main__":

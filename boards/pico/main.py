@@ -11,14 +11,12 @@ REPL. On any exit the motors stop, the servos keep their last position and
 Ctrl-C works again.
 """
 
-import gc
 
 import micropython
 
 from boards.pico.hal import PicoHAL
-from device import protocol
-from device.app import App
-from device.link_main import LINK_TIMEOUT_MS, Board, StdioLink
+from device import board_main
+from device.link_main import LINK_TIMEOUT_MS, StdioLink
 
 
 if hasattr(micropython, 'alloc_emergency_exception_buf'):   # not on the unix port
@@ -32,27 +30,11 @@ def open_link():
 
 def build():
     """HAL, app and link board in MODE_RUN (app started, sampling on)."""
-    hal = PicoHAL()
-    app = App(hal)
-    link = open_link()
-    try:
-        board = Board(link, app.model, hal=hal, app=app, mode=protocol.MODE_RUN)
-    except BaseException:
-        link.close()
-        raise
-    gc.collect()                # the loop allocates nothing from here on
-    return board
+    return board_main.build(PicoHAL(), open_link)
 
 
 def main(max_windows=None, max_steps=None):
-    board = build()
-    app = board.app
-    try:
-        board.run(max_windows, max_steps)
-    finally:
-        app.stop()
-        board.link.close()
-    return app
+    return board_main.run(build(), max_windows, max_steps)
 
 
 if __name__ == "__main__":
