@@ -35,6 +35,7 @@ WINDOW = config.WINDOW          # default window (samples)
 HOP = config.HOP                # default hop (samples)
 TRIM_MS = 250.0                 # training drops windows within this of a run's start/end (ms)
 FEATURE_SET = "td3"
+FEATURE_ALIASES = {"td": "td3", "fd": "fd8"}   # the paper's two pipelines
 TRANSFORM = "log2"
 Z_MAX = config.Z_CLAMP / config.Z_ONE   # the device clamps normalised inputs here
 STD_FLOOR = (1 << 20) / 32767.0         # smallest std the device's MUL (int16, Q20/std) holds
@@ -484,7 +485,10 @@ def add_parser(subparsers):
     p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
     p.add_argument("--trim-ms", type=float, default=TRIM_MS,
                    help="training drops windows within this many ms of a run's start/end (default %(default)s)")
-    p.add_argument("--features", default=FEATURE_SET, choices=sorted(config.FEATURE_SETS))
+    p.add_argument("--features", default=FEATURE_SET, type=lambda v: FEATURE_ALIASES.get(v, v),
+                   choices=sorted(config.FEATURE_SETS),
+                   help="td3 (the paper's time domain, alias td), fd8 (frequency domain, alias fd) "
+                        "or hudgins4 (default %(default)s)")
     p.add_argument("--transform", default=TRANSFORM, choices=config.INPUT_TRANSFORMS)
     p.add_argument("--hidden", type=int, default=model.HIDDEN, help="hidden units (default %(default)s)")
     p.add_argument("--optimizer", default=model.OPTIMIZER, choices=("lbfgs", "adam"),
