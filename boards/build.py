@@ -5,8 +5,9 @@ precompiled .mpy builds.
     python -m boards.build mpy pico              # build/pico/: .mpy for armv6m + main.py
     python -m boards.build mpy pico --arch armv7emsp --out build/pico2
 
-A board gets every `device/*.py`, `boards/__init__.py` and its own
-`boards/<board>/*.py` under the mip target (default /lib); `main.py` is
+A board gets every `device/*.py`, `boards/__init__.py`, the shared board
+modules it imports (SHARED) and its own `boards/<board>/*.py` under the mip
+target (default /lib); `main.py` is
 copied separately to the board's root, where the firmware runs it at boot.
 """
 
@@ -27,6 +28,12 @@ ARCHS = {
     "esp32c3": "rv32imc",      # ESP32-C3/C6 (RISC-V)
 }
 ALL_ARCHS = ("armv6m", "armv7m", "armv7emsp", "xtensawin", "rv32imc")
+# boards/-level modules each board's HAL imports (machine_hal needs `machine`: not on CircuitPython)
+SHARED = {
+    "pico": ("hal_common.py", "machine_hal.py"),
+    "esp32": ("hal_common.py", "machine_hal.py"),
+    "circuitpython": ("hal_common.py",),
+}
 
 
 def files(board):
@@ -34,6 +41,8 @@ def files(board):
     if board not in BOARDS:
         raise ValueError("unknown board %r (have %s)" % (board, ", ".join(BOARDS)))
     out = [("boards/__init__.py", "boards/__init__.py")]
+    for name in SHARED[board]:
+        out.append(("boards/" + name, "boards/" + name))
     for p in sorted((ROOT / "boards" / board).glob("*.py")):
         if p.name not in ("main.py", "boot.py"):    # these go to the root
             out.append(("boards/%s/%s" % (board, p.name), "boards/%s/%s" % (board, p.name)))

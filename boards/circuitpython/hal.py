@@ -13,8 +13,8 @@ import pwmio
 import supervisor
 
 from boards.circuitpython import pins
+from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
 
-_U16 = 65535
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 
 
@@ -24,13 +24,7 @@ def _pin(name):
     return getattr(board, name)
 
 
-class CircuitPythonHAL:
-    channels = 3
-    adc_min = 0
-    adc_max = 4095
-    servos = 3
-    regions = 3
-    fsr_max = 4095
+class CircuitPythonHAL(BoardHAL):
     supply_mv = pins.MOTOR_SUPPLY_MV
 
     def __init__(self, fs=pins.FS_HZ):
@@ -115,13 +109,11 @@ class CircuitPythonHAL:
         return (supervisor.ticks_ms() & 0xFFFFF) * 1000
 
     def servo_pulse_us(self, index, pulse_us):
-        if pulse_us and not 500 <= pulse_us <= 2500:
-            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
-        self._servo[index].duty_cycle = pulse_us * _U16 // pins.SERVO_PERIOD_US
+        check_pulse_us(index, pulse_us)
+        self._servo[index].duty_cycle = pulse_us * DUTY_FULL // pins.SERVO_PERIOD_US
 
     def motor_duty(self, region, duty_u16):
-        if not 0 <= duty_u16 <= _U16:
-            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
+        check_duty_u16(region, duty_u16)
         self._motor[region].duty_cycle = duty_u16
 
     def fsr_read(self, region):

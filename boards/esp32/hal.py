@@ -9,12 +9,10 @@ It tracks an ideal schedule (`_due`, ticks_us) to report `late_max_us` and
 import time
 from array import array
 
-import machine
-from machine import ADC, PWM, Pin, Timer
+from machine import ADC, Pin, Timer
 
 from boards.esp32 import pins
-
-_U16 = 65535
+from boards.machine_hal import MachineHAL
 
 try:
     from time import ticks_diff, ticks_add
@@ -32,13 +30,7 @@ def _adc(pin):
     return a
 
 
-class Esp32HAL:
-    channels = 3
-    adc_min = 0
-    adc_max = 4095
-    servos = 3
-    regions = 3
-    fsr_max = 4095
+class Esp32HAL(MachineHAL):
     supply_mv = pins.MOTOR_SUPPLY_MV
 
     def __init__(self, fs=pins.FS_HZ):
@@ -52,14 +44,7 @@ class Esp32HAL:
         self._a2 = _adc(pins.EMG_ADC_PINS[2])
         self._fsr = [_adc(p) for p in pins.FSR_ADC_PINS]
         self._frame = array("H", (0, 0, 0))
-        self._servo = [PWM(Pin(p), freq=pins.SERVO_PWM_HZ, duty_u16=0) for p in pins.SERVO_PINS]
-        self._motor = [PWM(Pin(p), freq=pins.MOTOR_PWM_HZ, duty_u16=0) for p in pins.MOTOR_PINS]
-        try:
-            self._led = Pin(pins.STATUS_LED, Pin.OUT, value=0)
-        except (ValueError, TypeError):
-            self._led = None
-        self._timer = None
-        self._ring = None
+        self._init_outputs(pins)         # servo/motor PWM, LED
         self._due = 0
         self.late_max_us = 0
         self.missed = 0
@@ -94,30 +79,6 @@ class Esp32HAL:
         self._timer = Timer(pins.SAMPLE_TIMER_ID)
         self._timer.init(mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb)
 
-    def stop_emg(self):
-        if self._timer is not None:
-            self._timer.deinit()
-            self._timer = None
-
-    def poll(self):
-        machine.idle()
-
-    def ticks_us(self):
-        return time.ticks_us()
-
-    def servo_pulse_us(self, index, pulse_us):
-        if pulse_us and not 500 <= pulse_us <= 2500:
-            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
-        self._servo[index].duty_u16(pulse_us * _U16 // pins.SERVO_PERIOD_US)
-
-    def motor_duty(self, region, duty_u16):
-        if not 0 <= duty_u16 <= _U16:
-            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
-        self._motor[region].duty_u16(duty_u16)
-
+    # stop_emg, poll, ticks_us, servo/motor/status outputs: MachineHAL
     def fsr_read(self, region):
         return self._fsr[region].read_u16() >> 4
-
-    def status(self, code):
-        if self._led is not None:
-            self._led(1 if code == 1 else 0)

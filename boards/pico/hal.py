@@ -8,24 +8,15 @@ Servos: 50 Hz PWM, duty_u16 = pulse_us * 65535 // 20000 (integer).
 Coin motors: MOTOR_PWM_HZ PWM on other slices. FSRs: MCP3208 over SPI.
 """
 
-import time
 from array import array
 
-import machine
-from machine import ADC, PWM, Pin, SPI, Timer
+from machine import ADC, Pin, SPI, Timer
 
+from boards.machine_hal import MachineHAL
 from boards.pico import pins
 
-_U16 = 65535
 
-
-class PicoHAL:
-    channels = 3
-    adc_min = 0
-    adc_max = 4095
-    servos = 3
-    regions = 3
-    fsr_max = 4095
+class PicoHAL(MachineHAL):
     supply_mv = pins.MOTOR_SUPPLY_MV
 
     def __init__(self, fs=pins.FS_HZ):
@@ -35,8 +26,7 @@ class PicoHAL:
         self._a1 = ADC(Pin(pins.EMG_ADC_PINS[1]))
         self._a2 = ADC(Pin(pins.EMG_ADC_PINS[2]))
         self._frame = array("H", (0, 0, 0))
-        self._servo = [PWM(Pin(p), freq=pins.SERVO_PWM_HZ, duty_u16=0) for p in pins.SERVO_PINS]
-        self._motor = [PWM(Pin(p), freq=pins.MOTOR_PWM_HZ, duty_u16=0) for p in pins.MOTOR_PINS]
+        self._init_outputs(pins)                         # servo/motor PWM, LED
         self._cs = Pin(pins.FSR_SPI_CS, Pin.OUT, value=1)
         self._spi = SPI(pins.FSR_SPI_ID, baudrate=pins.FSR_SPI_BAUD, polarity=0, phase=0,
                         sck=Pin(pins.FSR_SPI_SCK), mosi=Pin(pins.FSR_SPI_MOSI),
@@ -44,12 +34,6 @@ class PicoHAL:
         self._tx = bytearray(3)
         self._rx = bytearray(3)
         self._fsr_ch = bytes(pins.FSR_ADC_CHANNELS)
-        try:
-            self._led = Pin(pins.STATUS_LED, Pin.OUT, value=0)
-        except (ValueError, TypeError):
-            self._led = None
-        self._timer = None
-        self._ring = None
         self._tick_cb = self._tick                       # bound once, not per IRQ
 
     # --- EMG ---
@@ -71,28 +55,7 @@ class PicoHAL:
         except TypeError:
             raise RuntimeError("this MicroPython has no hard Timer callbacks (need rp2 >= 1.23)")
 
-    def stop_emg(self):
-        if self._timer is not None:
-            self._timer.deinit()
-            self._timer = None
-
-    def poll(self):
-        machine.idle()          # sleep until the next interrupt (the sampling IRQ)
-
-    def ticks_us(self):
-        return time.ticks_us()
-
-    # --- outputs ---
-    def servo_pulse_us(self, index, pulse_us):
-        if pulse_us and not 500 <= pulse_us <= 2500:
-            raise ValueError("servo %d: pulse %r us outside 500..2500" % (index, pulse_us))
-        self._servo[index].duty_u16(pulse_us * _U16 // pins.SERVO_PERIOD_US)
-
-    def motor_duty(self, region, duty_u16):
-        if not 0 <= duty_u16 <= _U16:
-            raise ValueError("motor %d: duty %r outside 0..65535" % (region, duty_u16))
-        self._motor[region].duty_u16(duty_u16)
-
+    # --- FSRs (stop_emg, poll, ticks_us, servo/motor/status outputs: MachineHAL) ---
     def fsr_read(self, region):
         ch = self._fsr_ch[region]
         tx = self._tx
@@ -104,7 +67,3 @@ class PicoHAL:
         self._cs(1)
         rx = self._rx
         return ((rx[1] & 0x0F) << 8) | rx[2]
-
-    def status(self, code):
-        if self._led is not None:
-            self._led(1 if code == 1 else 0)

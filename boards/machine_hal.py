@@ -1,0 +1,50 @@
+"""Shared part of the `machine`-module HALs (Pico, ESP32): servo and coin-motor
+PWM (`machine.PWM`, duty_u16), the status LED, stopping the sampling timer,
+idling and the microsecond clock. Each board's hal.py adds its sampling
+timer/IRQ (`start_emg`, `_tick`), FSR reading and pin set-up.
+"""
+
+import time
+
+import machine
+from machine import PWM, Pin
+
+from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
+
+
+class MachineHAL(BoardHAL):
+    def _init_outputs(self, pins):
+        """Servos at SERVO_PWM_HZ and motors at MOTOR_PWM_HZ (duty 0), the LED if
+        the board has one; no timer, no ring yet. `pins` is the board's pins module."""
+        self._servo_period_us = pins.SERVO_PERIOD_US
+        self._servo = [PWM(Pin(p), freq=pins.SERVO_PWM_HZ, duty_u16=0) for p in pins.SERVO_PINS]
+        self._motor = [PWM(Pin(p), freq=pins.MOTOR_PWM_HZ, duty_u16=0) for p in pins.MOTOR_PINS]
+        try:
+            self._led = Pin(pins.STATUS_LED, Pin.OUT, value=0)
+        except (ValueError, TypeError):
+            self._led = None
+        self._timer = None
+        self._ring = None
+
+    def stop_emg(self):
+        if self._timer is not None:
+            self._timer.deinit()
+            self._timer = None
+
+    def poll(self):
+        machine.idle()          # sleep until the next interrupt (the sampling timer)
+
+    def ticks_us(self):
+        return time.ticks_us()
+
+    def servo_pulse_us(self, index, pulse_us):
+        check_pulse_us(index, pulse_us)
+        self._servo[index].duty_u16(pulse_us * DUTY_FULL // self._servo_period_us)
+
+    def motor_duty(self, region, duty_u16):
+        check_duty_u16(region, duty_u16)
+        self._motor[region].duty_u16(duty_u16)
+
+    def status(self, code):
+        if self._led is not None:
+            self._led(1 if code == 1 else 0)
