@@ -10,9 +10,11 @@ servo update and refresh -> tactile feedback. While no window is ready the
 loop calls `hal.poll()`.
 
 Hold state (`app.hold`): motion stops, servos keep their last position
-refreshed, coin motors off. Entered on any exception in the per-window path
-and on `app.fault(code)` (pipeline faults: later issues call it); left only
-after HOLD_EXIT_REST_WINDOWS confident rest windows in a row, or by a reset.
+refreshed, coin motors off. Entered on any exception in the per-window path,
+on a bad electrode signal (a channel saturated at an ADC rail or flat, see
+hand_config CLIP_MAX_PCT / FLAT_MAD_Q4; `app.bad_channel` names it) and on
+`app.fault(code)`; left only after HOLD_EXIT_REST_WINDOWS confident rest
+windows in a row with a clean signal, or by a reset.
 
 Public state after a processed window: `decision` (smoothed class index),
 `raw_class`, `confidence` (Q14), `angles` (commanded servo angles,
@@ -38,6 +40,7 @@ except ImportError:                      # CPython
 FAULT_NONE = 0
 FAULT_EXCEPTION = 1
 FAULT_PIPELINE = 2
+FAULT_SIGNAL = 4        # (3 is link_main's FAULT_LINK)
 
 
 class App:
@@ -79,6 +82,10 @@ class App:
         self.duty = self.tactile.duty
         self.forces = self.tactile.forces
         self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
+        # samples per window at a rail that mark a channel saturated
+        self.clip_max = (model.window * cfg.CLIP_MAX_PCT + 99) // 100
+        self.flat_q4 = cfg.FLAT_MAD_Q4
+        self.bad_channel = -1       # channel of the last signal fault, -1 none
         self.decision = rest
         self.raw_class = rest
         self.confidence = 0
@@ -165,6 +172,16 @@ class App:
         self.windows += 1
         return True
 
+    def _bad_signal(self):
+        """Index of a saturated or flat channel in this window, or -1."""
+        clf = self.clf
+        clipped = clf.clipped
+        act = clf.activity
+        for ch in range(len(act)):
+            if clipped[ch] >= self.clip_max or act[ch] < self.flat_q4:
+                return ch
+        return -1
+
     def _window(self, c):
         t0 = self.hal.ticks_us()
         clf = self.clf
@@ -175,8 +192,13 @@ class App:
         self.decision = d
         tac = self.tactile
         tac.sense()
+        bad = self._bad_signal()
+        if bad >= 0:
+            self.bad_channel = bad
+            if not self.hold:
+                self.fault(FAULT_SIGNAL)
         if self.hold:
-            if sm.gated == self.rest:
+            if bad < 0 and sm.gated == self.rest:
                 self._rest_run += 1
             else:
                 self._rest_run = 0

@@ -27,7 +27,8 @@ tests/test_features_fd.py).
 FEATURE_PARAMS of an fd8 weights module: (pre, bins of channel 0 (8), bins of
 channel 1, ...), bins in 0..N/2-1 (bin k is centred on k*fs/N Hz). After the
 8*channels powers the kernel writes each channel's MAD in Q4 counts at
-out[8*channels + c], as the time-domain kernels do.
+out[8*channels + c] and its count of samples at an ADC rail at
+out[9*channels + c], as the time-domain kernels do.
 """
 
 from array import array
@@ -63,11 +64,11 @@ def _cos1024(k):
 class FFTPlan:
     """Tables and scratch for `fd8` on `channels` windows of `window` samples.
 
-    p (array('i')): [N, stride, channels, pre, 0, log2 N]; rev: bit-reversal
+    p (array('i')): [N, stride, channels, pre, span, log2 N]; rev: bit-reversal
     permutation; tw: cos then sin of 2*pi*j/N for j < N/2 (Q14); bins (array('H'));
     re, im: int16 scratch of N."""
 
-    def __init__(self, window, channels, feature_params, stride=0):
+    def __init__(self, window, channels, feature_params, stride=0, span=0):
         n = window
         lg = 0
         while (1 << lg) < n:
@@ -82,7 +83,7 @@ class FFTPlan:
         for k in bins:
             if not 0 <= k < n // 2:
                 raise ValueError("fd8 bin %d outside 0..%d" % (k, n // 2 - 1))
-        self.p = array("i", (n, stride, channels, pre, 0, lg))
+        self.p = array("i", (n, stride, channels, pre, span, lg))
         rev = array("H", bytes(2 * n))
         for i in range(n):
             r = 0
@@ -115,12 +116,17 @@ def fd8(buf, base, plan, out):
     re = plan.re
     im = plan.im
     bins = plan.bins
+    span = p[4]
     half = n >> 1
     for c in range(ch):
         b = base + c * p[1]
         s = 0
+        r = 0
         for i in range(b, b + n):
-            s += buf[i]
+            x = buf[i]
+            s += x
+            if x == 0 or x == span:
+                r += 1
         m = s // n
         ab = 0
         for i in range(n):
@@ -181,3 +187,4 @@ def fd8(buf, base, plan, out):
             pw = ((x * x) >> 1) + ((y * y) >> 1)
             out[o + q] = POWER_MAX if pw > lim else pw << (2 * e)
         out[8 * ch + c] = (ab << 4) // n
+        out[9 * ch + c] = r

@@ -19,14 +19,21 @@ def fd8(buf, base: int, plan, out):
     stride = int(q[1])
     ch = int(q[2])
     pre = int(q[3])
+    span = int(q[4])
     half = n >> 1
     c = 0
     while c < ch:
         b = base + c * stride
         s = 0
+        r = 0
         i = b
         while i < b + n:
-            s += int(s16[i])
+            x = int(s16[i])
+            s += x
+            if x == 0:
+                r += 1
+            elif x == span:
+                r += 1
             i += 1
         m = s // n
         ab = 0
@@ -104,4 +111,5 @@ def fd8(buf, base: int, plan, out):
                 o32[o + qi] = pw << (2 * e)
             qi += 1
         o32[8 * ch + c] = (ab << 4) // n
+        o32[9 * ch + c] = r
         c += 1

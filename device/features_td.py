@@ -22,7 +22,9 @@ With N = window length, S = sum(x), m = S // N (floor mean) and d = x - m:
              < 0, and max(|a|, |b|) >= p[P_SSC_T]}  count
 
 After the F = channels * per_channel features, each kernel also writes every
-channel's MAD/MAV at out[F + c] (the contraction level the controller reads).
+channel's MAD/MAV at out[F + c] (the contraction level the controller reads)
+and the number of its samples at either ADC rail (0 or span, i.e. clipped) at
+out[F + channels + c] (signal quality: a saturated or lifted electrode).
 
 vshift is the smallest shift that keeps sum((d >> vshift)**2) below 2**30 for
 any input in the ADC range (`device.model.var_shift`): 0 for 12-bit windows of
@@ -36,7 +38,8 @@ P_CH = 2        # channels
 P_VSHIFT = 3    # right shift of deviations before squaring (VAR)
 P_ZC_T = 4      # ZC dead-zone (counts)
 P_SSC_T = 5     # SSC dead-zone (counts)
-P_SIZE = 6
+P_SPAN = 6      # ADC span (counts): slots holding 0 or span are at a rail
+P_SIZE = 7
 
 
 def var_shift(window, span):
@@ -57,13 +60,19 @@ def td3(buf, base, p, out):
     """Paper features: VAR, MAD, WL per channel into out[3c .. 3c+2]."""
     n = p[P_N]
     vs = p[P_VSHIFT]
+    span = p[P_SPAN]
+    ch = p[P_CH]
     o = 0
-    for c in range(p[P_CH]):
+    for c in range(ch):
         b = base + c * p[P_STRIDE]
         e = b + n
         s = 0
+        r = 0
         for i in range(b, e):
-            s += buf[i]
+            x = buf[i]
+            s += x
+            if x == 0 or x == span:
+                r += 1
         m = s // n
         sq = 0
         ab = 0
@@ -87,7 +96,8 @@ def td3(buf, base, p, out):
         out[o] = sq // (n - 1)
         out[o + 1] = (ab << 4) // n
         out[o + 2] = wl
-        out[3 * p[P_CH] + c] = out[o + 1]
+        out[3 * ch + c] = out[o + 1]
+        out[4 * ch + c] = r
         o += 3
 
 
@@ -96,13 +106,19 @@ def hudgins4(buf, base, p, out):
     n = p[P_N]
     zt = p[P_ZC_T]
     st = p[P_SSC_T]
+    span = p[P_SPAN]
+    ch = p[P_CH]
     o = 0
-    for c in range(p[P_CH]):
+    for c in range(ch):
         b = base + c * p[P_STRIDE]
         e = b + n
         s = 0
+        r = 0
         for i in range(b, e):
-            s += buf[i]
+            x = buf[i]
+            s += x
+            if x == 0 or x == span:
+                r += 1
         m = s // n
         ab = 0
         wl = 0
@@ -136,5 +152,6 @@ def hudgins4(buf, base, p, out):
         out[o + 1] = wl
         out[o + 2] = zc
         out[o + 3] = ssc
-        out[4 * p[P_CH] + c] = out[o]
+        out[4 * ch + c] = out[o]
+        out[5 * ch + c] = r
         o += 4

@@ -20,6 +20,7 @@ def td3(buf, base: int, p, out):
     stride = int(q[1])
     ch = int(q[2])
     vs = int(q[3])
+    span = int(q[6])
     a = ch * 3
     o = 0
     c = 0
@@ -28,11 +29,14 @@ def td3(buf, base: int, p, out):
         e = b + n
         s = 0
         wl = 0
+        r = 0
         prev = int(s16[b])
         i = b
         while i < e:
             x = int(s16[i])
             s += x
+            if uint(x - 1) >= uint(span - 1):     # x == 0 or x == span: at a rail
+                r += 1
             d = x - prev
             g = d >> 30
             wl += (d ^ g) - g
@@ -62,6 +66,7 @@ def td3(buf, base: int, p, out):
         o32[o + 1] = g
         o32[o + 2] = wl
         o32[a + c] = g
+        o32[a + ch + c] = r
         o += 3
         c += 1
 
@@ -76,15 +81,22 @@ def hudgins4(buf, base: int, p, out):
     ch = int(q[2])
     zt = int(q[4])
     st = int(q[5])
+    span = int(q[6])
     o = 0
     c = 0
     while c < ch:
         b = base + c * stride
         e = b + n
         s = 0
+        r = 0
         i = b
         while i < e:
-            s += int(s16[i])
+            x = int(s16[i])
+            s += x
+            if x == 0:
+                r += 1
+            elif x == span:
+                r += 1
             i += 1
         m = s // n
         ab = 0
@@ -126,5 +138,6 @@ def hudgins4(buf, base: int, p, out):
         o32[o + 2] = zc
         o32[o + 3] = ssc
         o32[ch * 4 + c] = g
+        o32[ch * 5 + c] = r
         o += 4
         c += 1

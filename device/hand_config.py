@@ -70,6 +70,15 @@ ONSET_K = 2                        # a movement starts after K agreeing windows
 CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
 HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold state
 
+# --- signal quality (a saturated, lifted or disconnected electrode -> hold) ---
+# A channel with CLIP_MAX_PCT % or more of its window at an ADC rail (0 or
+# full scale) is saturated; one whose mean absolute deviation is below
+# FLAT_MAD_Q4 is flat (disconnected or stuck: hal_sim's quietest rest window
+# has 3 counts, 3DC's 12). Either puts the hand in hold; hold is left only
+# after HOLD_EXIT_REST_WINDOWS rest windows in a row with a clean signal.
+CLIP_MAX_PCT = 10                  # % of a window's samples at a rail
+FLAT_MAD_Q4 = 8                    # 0.5 counts (Q4)
+
 # --- tactile feedback: regions (FSR i and coin motor i) ---
 REGION_NAMES = ("thumb", "index_middle", "ring_little")
 REGION_SERVO = (0, 1, 1)           # servo whose closing presses the region
@@ -200,6 +209,8 @@ def check(cfg):
     _int(cfg, "ONSET_K", 1, vn)
     _int(cfg, "CONF_MIN_Q14", 0, 16384)
     _int(cfg, "HOLD_EXIT_REST_WINDOWS", 1, 1000)
+    _int(cfg, "CLIP_MAX_PCT", 1, 100)
+    _int(cfg, "FLAT_MAD_Q4", 0, 1 << 20)
     nr = len(cfg.REGION_NAMES)
     if not 1 <= nr <= 8:
         _bad("REGION_NAMES", cfg.REGION_NAMES, "1..8 regions")

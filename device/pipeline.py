@@ -16,13 +16,15 @@ from device.ringbuf import RingBuffer
 def feature_params(model, stride):
     """What the model's feature kernel takes as `p`: an array('i') for the
     time-domain sets, an `FFTPlan` for fd8 (see the kernel modules)."""
+    span = model.adc_max - model.adc_min
     if model.features == "fd8":
-        return FFTPlan(model.window, model.channels, model.feature_params, stride)
+        return FFTPlan(model.window, model.channels, model.feature_params, stride, span)
     p = array("i", bytes(4 * P_SIZE))
     p[0] = model.window
     p[1] = stride
     p[2] = model.channels
     p[3], p[4], p[5] = model.feature_params
+    p[6] = span
     return p
 
 
@@ -30,9 +32,10 @@ class Classifier:
     """Classifies windows of `model.channels` x `model.window` raw counts.
 
     After a successful `step()`: `confidence` (Q14 softmax of the winner),
-    `feats` (array('i'): the n_in raw features, then per-channel MAD),
-    `activity` (memoryview of feats' tail: per-channel mean absolute
-    deviation in Q4 counts), `logits` (`out[:n_out]`)."""
+    `feats` (array('i'): the n_in raw features, then per-channel MAD, then
+    per-channel clipped-sample counts), `activity` (memoryview: per-channel
+    mean absolute deviation in Q4 counts), `clipped` (memoryview: per-channel
+    samples of the window at ADC min or max), `logits` (`out[:n_out]`)."""
 
     def __init__(self, model, impl=None, capacity=0):
         impl = impl or kernels.DEFAULT
@@ -48,12 +51,14 @@ class Classifier:
         self._n_out = model.n_out
         self._feature = k[model.features]
         self._mlp = k["mlp"]
-        # kernels write n_in features, then each channel's MAD (Q4 counts)
-        self.feats = array("i", bytes(4 * (model.n_in + model.channels)))
-        self.activity = memoryview(self.feats)[model.n_in:]
+        # kernels write n_in features, then each channel's MAD (Q4 counts), then
+        # each channel's count of samples at an ADC rail
+        ch = model.channels
+        self.feats = array("i", bytes(4 * (model.n_in + 2 * ch)))
+        self.activity = memoryview(self.feats)[model.n_in:model.n_in + ch]
+        self.clipped = memoryview(self.feats)[model.n_in + ch:]
         self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
         self.confidence = 0
-        self.label = config.REST
         self.windows = 0
 
     def reset(self):
@@ -67,7 +72,6 @@ class Classifier:
             return -1
         self._feature(self._buf, s, self.params, self.feats)
         c = self._mlp(self.model, self.feats, self.out)
-        self.label = c
         self.confidence = self.out[self._n_out]
         self.windows += 1
         return c

@@ -16,8 +16,14 @@ from array import array
 
 from device import config
 
-_MASK = config.SMALL_INT - 1
-_HALF = config.SMALL_INT >> 1
+try:
+    from micropython import const
+except ImportError:         # CPython
+    def const(x):
+        return x
+
+_MASK = const(0x3FFFFFFF)   # counters wrap at 2**30 (config.SMALL_INT)
+_HALF = const(0x20000000)   # lags beyond half the wrap are "not yet ready"
 
 
 class RingBuffer:
@@ -105,16 +111,18 @@ class RingBuffer:
         """Slot of the next window's first sample (channel 0), or -1 if none is
         ready. Advances by `hop`. If the writer overwrote part of the window the
         reader skips to the newest complete window and counts an overrun."""
-        lag = (self.written - self._end) & _MASK
+        end = self._end
+        lag = (self.written - end) & _MASK
         if lag >= _HALF:
             return -1
+        hop = self.hop
         if lag > self._slack:
-            skip = (lag - self._slack + self.hop - 1) // self.hop
+            skip = (lag - self._slack + hop - 1) // hop
             self.overruns += skip
-            self._end = (self._end + skip * self.hop) & _MASK
-            lag -= skip * self.hop
+            end += skip * hop
+            lag -= skip * hop
         start = self._w - lag - self.window
         if start < 0:
             start += self.capacity
-        self._end = (self._end + self.hop) & _MASK
+        self._end = (end + hop) & _MASK
         return start

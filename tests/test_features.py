@@ -23,7 +23,8 @@ def device_features(emg, starts, window, feature_set, adc_min, params):
     p = array("i", [0] * P_SIZE)
     p[0], p[1], p[2] = window, window, ch
     p[3], p[4], p[5] = params
-    out = array("i", [0] * (ch * per + ch))
+    p[6] = int(emg.max()) if emg.size else 0      # (rail counts are not part of the mirror)
+    out = array("i", [0] * (ch * per + 2 * ch))
     rows = []
     for s in starts:
         buf = array("H", emg[s:s + window].T.ravel().tolist())
@@ -154,3 +155,8 @@ def test_mirror_equals_device_on_shared_recording(feature_set):
     want = device_features(emg, starts, 128, feature_set, -32768, params)
     got = F.extract(emg, starts, 128, feature_set, -32768, 32767, params)
     np.testing.assert_array_equal(got, want)
+
+
+def test_ring_wrap_constants_match_the_small_int_bound():
+    from device import config, ringbuf
+    assert ringbuf._MASK == config.SMALL_INT - 1 and ringbuf._HALF == config.SMALL_INT >> 1

@@ -36,7 +36,7 @@ def test_fd8_mirror_equals_device_kernel(lo, hi, n):
     params = F.default_params("fd8", lo, hi, n, bins=F.select_bins(x, lo, hi))
     got = F.extract(emg, starts, n, "fd8", lo, hi, params)
     plan = D.FFTPlan(n, 3, params, n)
-    out = array("i", [0] * 27)
+    out = array("i", [0] * 30)
     want = []
     for s in starts:
         D.fd8(array("H", (emg[s:s + n] - lo).T.ravel().tolist()), 0, plan, out)

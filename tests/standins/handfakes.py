@@ -128,6 +128,7 @@ class ScriptedClassifier:
         self.i = 0
         self.confidence = 0
         self.activity = array("i", [16 * 150] * m.channels)
+        self.clipped = array("i", [0] * m.channels)     # samples at an ADC rail
         self.raise_at = -1
 
     def reset(self):
