@@ -19,7 +19,7 @@ def fd8(buf, base: int, plan, out):
     stride = int(q[1])
     ch = int(q[2])
     pre = int(q[3])
-    span = int(q[4])
+    top = uint(int(q[4]) - 1)      # x is at a rail iff uint(x - 1) >= top
     half = n >> 1
     c = 0
     while c < ch:
@@ -30,9 +30,7 @@ def fd8(buf, base: int, plan, out):
         while i < b + n:
             x = int(s16[i])
             s += x
-            if x == 0:
-                r += 1
-            elif x == span:
+            if uint(x - 1) >= top:
                 r += 1
             i += 1
         m = s // n

@@ -20,7 +20,7 @@ def td3(buf, base: int, p, out):
     stride = int(q[1])
     ch = int(q[2])
     vs = int(q[3])
-    span = int(q[6])
+    top = uint(int(q[6]) - 1)      # x is at a rail iff uint(x - 1) >= top (x = 0 wraps)
     a = ch * 3
     o = 0
     c = 0
@@ -35,7 +35,7 @@ def td3(buf, base: int, p, out):
         while i < e:
             x = int(s16[i])
             s += x
-            if uint(x - 1) >= uint(span - 1):     # x == 0 or x == span: at a rail
+            if uint(x - 1) >= top:
                 r += 1
             d = x - prev
             g = d >> 30
@@ -81,7 +81,7 @@ def hudgins4(buf, base: int, p, out):
     ch = int(q[2])
     zt = int(q[4])
     st = int(q[5])
-    span = int(q[6])
+    top = uint(int(q[6]) - 1)      # x is at a rail iff uint(x - 1) >= top
     o = 0
     c = 0
     while c < ch:
@@ -93,9 +93,7 @@ def hudgins4(buf, base: int, p, out):
         while i < e:
             x = int(s16[i])
             s += x
-            if x == 0:
-                r += 1
-            elif x == span:
+            if uint(x - 1) >= top:
                 r += 1
             i += 1
         m = s // n
