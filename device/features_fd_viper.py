@@ -3,6 +3,11 @@ block-floating-point scaling and bounds are in that module). int16 scratch
 and twiddles are loaded unsigned and sign-extended by hand."""
 
 import micropython
+from micropython import const
+
+# compile-time copies for viper; tests/test_features_fd.py checks they equal features_fd's
+_BFP_LIMIT = const(13560)       # features_fd.BFP_LIMIT
+_POWER_MAX = const(0x3FFFFFFF)  # features_fd.POWER_MAX
 
 
 @micropython.viper
@@ -61,7 +66,7 @@ def fd8(buf, base: int, plan, out):
                     mx = v
                 i += 1
             sh = 0
-            while (mx >> sh) > 13560:
+            while (mx >> sh) > _BFP_LIMIT:
                 sh += 1
             if sh:
                 e += sh
@@ -96,7 +101,7 @@ def fd8(buf, base: int, plan, out):
                 start += 2 * h
             h = h << 1
         o = c * 8
-        lim = 0x3FFFFFFF >> (2 * e)
+        lim = _POWER_MAX >> (2 * e)
         qi = 0
         while qi < 8:
             k = int(bins[o + qi])
@@ -104,7 +109,7 @@ def fd8(buf, base: int, plan, out):
             y = (int(im[k]) ^ 0x8000) - 0x8000
             pw = ((x * x) >> 1) + ((y * y) >> 1)
             if pw > lim:
-                o32[o + qi] = 0x3FFFFFFF
+                o32[o + qi] = _POWER_MAX
             else:
                 o32[o + qi] = pw << (2 * e)
             qi += 1

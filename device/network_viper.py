@@ -5,6 +5,9 @@ sign behaviour of ptr16/ptr32 on the board.
 """
 
 import micropython
+from micropython import const
+
+_BIAS = const(0x20000000)       # config.BIAS_OFFSET (tests/test_network.py checks it)
 
 from device.luts import EXP_Q14, LOG2_Q8, TANH_Q12
 
@@ -68,7 +71,7 @@ def mlp(m, feats, out) -> int:
     k = 3 * nf
     j = 0
     while j < nh:
-        acc = int(b[j]) - 0x20000000
+        acc = int(b[j]) - _BIAS
         i = 0
         while i < nf:
             wv = (int(w[k]) ^ 0x8000) - 0x8000
@@ -95,7 +98,7 @@ def mlp(m, feats, out) -> int:
     lmax = 0
     o = 0
     while o < nk:
-        acc = int(b[nh + o]) - 0x20000000
+        acc = int(b[nh + o]) - _BIAS
         j = 0
         while j < nh:
             wv = (int(w[k]) ^ 0x8000) - 0x8000
@@ -104,13 +107,13 @@ def mlp(m, feats, out) -> int:
             k += 1
             j += 1
         o32[o] = acc
-        o32[nk + 1 + o] = (acc >> (8 + f2)) + 0x20000000
+        o32[nk + 1 + o] = (acc >> (8 + f2)) + _BIAS
         if o == 0 or acc > lmax:
             lmax = acc
             best = o
         o += 1
     sh = 8 + f2
-    qmax = (lmax >> sh) + 0x20000000
+    qmax = (lmax >> sh) + _BIAS
     tot = 0
     o = 0
     while o < nk:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import types
+from pathlib import Path
 
 from device import features_fd as D
 from device import model as dmodel
@@ -108,3 +109,9 @@ def test_unsafe_input_shift_is_refused():
         setattr(mod, k, v)
     with pytest.raises(WeightsError, match="input shift pre=1 is not the safe 0"):
         load_model(mod)
+
+
+def test_viper_constants_match_their_definitions():
+    src = (Path(__file__).resolve().parents[1] / "device" / "features_fd_viper.py").read_text()
+    assert "_BFP_LIMIT = const(%d)" % D.BFP_LIMIT in src
+    assert "_POWER_MAX = const(0x%X)" % D.POWER_MAX in src

@@ -209,3 +209,10 @@ def test_luts_module_is_generated():
     from trainer import gen_luts
     path = Path(__file__).resolve().parents[1] / "device" / "luts.py"
     assert path.read_text() == gen_luts.render()
+
+
+def test_viper_bias_offset_matches_config():
+    from pathlib import Path
+    src = (Path(__file__).resolve().parents[1] / "device" / "network_viper.py").read_text()
+    assert "_BIAS = const(0x%X)" % config.BIAS_OFFSET in src
+    assert network._BIAS == config.BIAS_OFFSET
