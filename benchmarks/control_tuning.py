@@ -27,7 +27,6 @@ session is the stream.
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile

@@ -24,7 +24,6 @@ deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 (processing time of the last window).
 """
 
-from device import config
 from device import hand_config
 from device.control import Smoother, Hand, actions_for
 from device.servo import Servos

@@ -22,9 +22,8 @@ Q8, at most 0.013 below the exact value. Bounds (|acc| < 2**30 for any input)
 are checked when the model loads (`device.model`).
 """
 
+from device.config import BIAS_OFFSET as _BIAS
 from device.luts import EXP_Q14, LOG2_Q8, TANH_Q12
-
-_BIAS = 1 << 29   # == config.BIAS_OFFSET (literal: viper twins need a constant)
 
 
 def log2q8(v):

@@ -7,7 +7,7 @@ is ready. Nothing is allocated per window.
 
 from array import array
 
-from device import config, kernels
+from device import kernels
 from device.features_fd import FFTPlan
 from device.features_td import P_SIZE
 from device.ringbuf import RingBuffer

@@ -181,10 +181,6 @@ def test_hal_mismatch_is_named():
 
 
 def test_default_model_and_real_pipeline():
-    try:
-        import device.weights  # noqa: F401
-    except ImportError:
-        pytest.skip("no device/weights.py yet")
     hal = FakeHAL()
     app = App(hal)
     app.start()
@@ -248,11 +244,6 @@ print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
 
 @pytest.mark.parametrize("use_model", [False, True])
 def test_loop_allocates_nothing_under_heap_lock(use_model):
-    if use_model:
-        try:
-            import device.weights  # noqa: F401
-        except ImportError:
-            pytest.skip("no device/weights.py yet")
     out = run_micropython(HEAP.replace("USE_MODEL", str(use_model)), extra_path=[STANDINS]).split()
     assert out[0] == "110" and out[1] == "False" and out[2] == "0"
     assert int(out[4]) >= 3 * 110

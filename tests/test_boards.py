@@ -1,7 +1,6 @@
 """Board HALs under the real MicroPython against stand-in machine / analogio /
 pwmio modules (tests/standins) that check pins, frequencies and duty ranges."""
 
-import json
 from pathlib import Path
 
 import pytest

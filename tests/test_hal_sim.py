@@ -116,7 +116,6 @@ def test_windows_separable_across_sessions(subject):
     def feats(seed):
         sc = Scenario(_steps(reps=2), fs=FS)
         x = SimEMG(subject, sc, seed=seed, fs=FS).read(sc.samples).astype(float)
-        lab = sc.gesture_at(np.arange(sc.samples))
         F, Y = [], []
         for s, e, g in zip(sc.starts, sc.ends, sc.indices):
             for w in range(s + 800, e - 128, 64):
@@ -317,7 +316,7 @@ def test_object_stops_fingers_and_force_rises_with_closing():
 def test_no_object_closes_fully():
     hand = Hand(obj=None)
     cfg = hand_config
-    t = _hand_run(hand, [cfg.SERVO_PULSE_0_US[i] + (cfg.SERVO_PULSE_180_US[i] - cfg.SERVO_PULSE_0_US[i])
+    _hand_run(hand, [cfg.SERVO_PULSE_0_US[i] + (cfg.SERVO_PULSE_180_US[i] - cfg.SERVO_PULSE_0_US[i])
                          * cfg.CLOSED_DD[i] / 1800 for i in range(2)] + [1500], 0, 1000000)
     assert hand.closure(1) == pytest.approx(1.0, abs=0.01)
     assert max(hand.forces) == 0
