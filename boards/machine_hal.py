@@ -1,7 +1,11 @@
 """Shared part of the `machine`-module HALs (Pico, ESP32): servo and coin-motor
-PWM (`machine.PWM`, duty_u16), the status LED, stopping the sampling timer,
-idling and the microsecond clock. Each board's hal.py adds its sampling
-timer/IRQ (`start_emg`, `_tick`), FSR reading and pin set-up.
+PWM (`machine.PWM`, duty_u16), the status LED (on: running or the boot-error
+blink phase), stopping the sampling timer, idling, the microsecond clock and
+the hardware watchdog (`watchdog(ms)` -> `machine.WDT`, started by
+`device.board_main` only once the application runs). Each board's hal.py
+adds its sampling timer/IRQ (`start_emg`, `_tick`, which also ticks the
+software deadline `guard`), FSR reading, pin set-up and its reset-surviving
+RAM for the posture (`posture_fast`).
 """
 
 import time
@@ -13,6 +17,18 @@ from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_u
 
 
 class MachineHAL(BoardHAL):
+    guard = None            # device.watchdog.Guard, ticked by the sampling IRQ
+    posture_store = None    # None: device.board_main uses a file (device.posture.FileStore)
+    posture_fast = None     # reset-surviving RAM, set by the board HAL if the chip has it
+
+    def watchdog(self, timeout_ms):
+        """Start the hardware watchdog (it cannot be stopped again); None if
+        this port has none."""
+        wdt = getattr(machine, "WDT", None)
+        if wdt is None:
+            return None
+        return wdt(timeout=timeout_ms)
+
     def _init_outputs(self, pins):
         """Servos at SERVO_PWM_HZ and motors at MOTOR_PWM_HZ (duty 0), the LED if
         the board has one; no timer, no ring yet. `pins` is the board's pins module."""
@@ -47,4 +63,4 @@ class MachineHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led(1 if code == 1 else 0)
+            self._led(1 if code == 1 or code == 3 else 0)

@@ -1,7 +1,7 @@
 """The device application loop; the same file runs on a board and in hal_sim.
 
     app = App(hal)          # model None -> device.weights, cfg None -> device.hand_config
-    app.start()             # safe start posture, motors off, EMG sampling on
+    app.start()             # saved posture (or first-boot posture), motors off, sampling on
     app.run()               # or: while True: app.step()
 
 Fixed schedule, one pass per EMG window (every `hop` samples, 32 ms at
@@ -13,39 +13,51 @@ Hold state (`app.hold`): motion stops, servos keep their last position
 refreshed, coin motors off. Entered on any exception in the per-window path,
 on a bad electrode signal (a channel saturated at an ADC rail or flat, see
 hand_config CLIP_MAX_PCT / FLAT_MAD_Q4; `app.bad_channel` names it) and on
-`app.fault(code)`; left only after HOLD_EXIT_REST_WINDOWS confident rest
-windows in a row with a clean signal, or by a reset.
+`app.fault(code)`, on a software-deadline trip (`device.watchdog`: no window
+for DEADLINE_HOPS hops) and on sustained window loss (LOSS_WEIGHT per lost
+window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
+HOLD_EXIT_REST_WINDOWS confident rest windows in a row with a clean signal
+(the user's muscles), never by a link command.
+
+No jumps: every commanded angle moves by at most the servo slew step per
+window. `start()` commands the posture saved by `device.posture` (the last
+commanded one, so a reset keeps the grip; SAFE_POSTURE_DD only at the very
+first boot); `resume()` (after streaming, HIL or idle) and `reset()` keep the
+commanded posture. `start(posture=..., hold_reason=...)` starts from a given
+posture (a HIL run starts from the board's) and, optionally, in hold.
 
 Public state after a processed window: `decision` (smoothed class index),
 `raw_class`, `confidence` (Q14), `angles` (commanded servo angles,
 deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 `duty` (motor duty 0..65535, array('i')), `forces` (per region, mN),
 `hold` (bool), `windows` (count), `faults`, `last_error`, `busy_us`
-(processing time of the last window).
+(processing time of the last window), `lost_windows` (windows lost to
+overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
+`posture` (`device.posture.PostureKeeper`).
 """
 
 from device import hand_config
 from device.control import Smoother, Hand, actions_for
 from device.servo import Servos
 from device.tactile import Tactile
-
-try:
-    from time import ticks_diff as _ticks_diff
-except ImportError:                      # CPython
-    def _ticks_diff(a, b):
-        return a - b
+from device.ticks import ticks_diff as _ticks_diff
+from device.posture import PostureKeeper
+from device.watchdog import Guard
 
 # fault codes for `fault()` / `hold_reason`
 FAULT_NONE = 0
 FAULT_EXCEPTION = 1
 FAULT_PIPELINE = 2
 FAULT_SIGNAL = 4        # (3 is link_main's FAULT_LINK)
+FAULT_STALL = 5         # the software deadline tripped (loop stalled)
+FAULT_OVERRUN = 6       # sustained window loss
+_SAT = 0x3FFFFFFF       # counters saturate here (small ints on a 32-bit port)
 
 
 class App:
     """acquire -> window -> features -> classify -> smooth -> servos -> tactile."""
 
-    def __init__(self, hal, model=None, cfg=None, classifier=None):
+    def __init__(self, hal, model=None, cfg=None, classifier=None, posture=None, guard=None):
         if cfg is None:
             cfg = hand_config
         hand_config.check(cfg)
@@ -97,18 +109,88 @@ class App:
         self.busy_us = 0
         self._rest_run = 0
         self.started = False
+        self.lost_windows = 0
+        self._loss = 0
+        self.loss_weight = cfg.LOSS_WEIGHT
+        self.loss_hold = cfg.LOSS_HOLD_SCORE
+        if posture is None:
+            posture = PostureKeeper(self.servos.n, cfg, self.hop_us,
+                                    getattr(hal, "posture_store", None),
+                                    getattr(hal, "posture_fast", None))
+        self.posture = posture
+        if guard is None:
+            guard = Guard(hal, cfg.DEADLINE_HOPS * model.hop,
+                          getattr(hal, "wdt", None), self.tactile.n)
+        self.guard = guard
+        # a HAL that counts samples its timer could not take (ESP32: `missed`)
+        self._has_missed = hasattr(hal, "missed")
+        self._missed = hal.missed if self._has_missed else 0
+        self._hop = model.hop
 
     # --- life cycle ---
-    def start(self):
-        """Safe start posture (never a blind 'open'), motors off, sampling on."""
-        self.servos.start(self.cfg.SAFE_POSTURE_DD)
+    def start(self, posture=None, hold_reason=FAULT_NONE):
+        """Motors off, sampling on, servos at: `posture` if given (deci-degrees);
+        else the commanded posture if the servos already run; else the saved
+        one (`self.posture.restore()`); else, at the very first boot,
+        SAFE_POSTURE_DD. Angles outside a servo's travel are clamped.
+        `hold_reason` != FAULT_NONE starts in hold."""
+        s = self.servos
+        if posture is None and not s.started:
+            posture = self.posture.restore()
+            if posture is None:
+                posture = self.cfg.SAFE_POSTURE_DD
+        if posture is not None:
+            p = [0] * s.n
+            for i in range(s.n):
+                a = posture[i]
+                p[i] = s.lo[i] if a < s.lo[i] else (s.hi[i] if a > s.hi[i] else a)
+            s.start(p)
+        else:
+            s.hold()
+            s.refresh()
+        self.posture.begin(s.pos)
         self.tactile.off()
         self.smoother.reset()
         self.hand.stop()
         self.clf.reset()
+        self.guard.since = 0
+        self.guard.tripped = False
+        self._loss = 0
+        self.hal.guard = self.guard
+        self.hal.start_emg(self.clf.ring)
+        self.started = True
+        if hold_reason != FAULT_NONE:
+            self.fault(hold_reason)
+        self.hal.status(2 if self.hold else 1)
+
+    def resume(self):
+        """Run again (after streaming, idle or HIL) from the commanded posture:
+        motion stopped, no posture change, hold state kept, the ring fed again."""
+        if not self.servos.started:
+            self.start()
+            return
+        self.hand.stop()
+        self.servos.hold()
+        self.servos.refresh()
+        self.tactile.off()
+        self.smoother.reset()
+        self.clf.reset()
+        self.guard.since = 0
+        self.guard.tripped = False
+        self._loss = 0
+        self.hal.guard = self.guard
         self.hal.start_emg(self.clf.ring)
         self.started = True
         self.hal.status(2 if self.hold else 1)
+
+    def still(self):
+        """Stop motion where it is (servos refreshed at their commanded angle,
+        motors off) without changing the hold state: streaming, idle, HIL."""
+        self.hand.stop()
+        self.servos.hold()
+        if self.servos.started:
+            self.servos.refresh()
+        self.tactile.off()
 
     def stop(self):
         """Stop sampling and motors; servos keep their position refreshed by the
@@ -120,7 +202,9 @@ class App:
         self.hal.status(0)
 
     def reset(self):
-        """Leave hold and start over (same as a power-on: safe posture)."""
+        """A power-on without the power cut: hold cleared, the commanded
+        posture kept (no jump), motors off, buffers cleared. Only code on the
+        board calls it; no link command does."""
         self.hold = False
         self.hold_reason = FAULT_NONE
         self._rest_run = 0
@@ -132,7 +216,8 @@ class App:
         self.hold = True
         self.hold_reason = code
         self._rest_run = 0
-        self.faults += 1
+        if self.faults < _SAT:
+            self.faults += 1
         self.action = hand_config.ACTION_STOP
         try:
             self.hand.stop()
@@ -168,8 +253,32 @@ class App:
         except Exception as e:
             self.last_error = e
             self.fault(FAULT_EXCEPTION)
-        self.windows += 1
+        w = self.windows
+        self.windows = 0 if w == _SAT else w + 1
+        self.guard.fed()            # a window came out of the pipeline and was acted on
         return True
+
+    def _losses(self):
+        """Lost windows and deadline trips since the last window -> hold."""
+        lost = self.clf.ring.take_lost()
+        if self._has_missed:
+            m = self.hal.missed
+            if m != self._missed:
+                d = m - self._missed
+                self._missed = m
+                if d > 0:
+                    lost += (d + self._hop - 1) // self._hop
+        if lost:
+            n = self.lost_windows + lost
+            self.lost_windows = n if n < _SAT else _SAT
+            sc = self._loss + lost * self.loss_weight
+            self._loss = sc if sc < _SAT else _SAT
+            if sc >= self.loss_hold and not self.hold:
+                self.fault(FAULT_OVERRUN)
+        elif self._loss:
+            self._loss -= 1
+        if self.guard.take_trip() and not self.hold:
+            self.fault(FAULT_STALL)
 
     def _bad_signal(self):
         """Index of a saturated or flat channel in this window, or -1."""
@@ -189,6 +298,7 @@ class App:
         sm = self.smoother
         d = sm.step(c, clf.confidence)
         self.decision = d
+        self._losses()
         tac = self.tactile
         tac.sense()
         bad = self._bad_signal()
@@ -218,6 +328,7 @@ class App:
             self.hand.update(a, tac.forces, clf.activity)
             self.servos.update()
             tac.drive()
+        self.posture.update(self.servos.pos)
         self.busy_us = _ticks_diff(self.hal.ticks_us(), t0)
 
     def run(self, max_windows=None):

@@ -4,25 +4,82 @@
     run(board)                            # hand + link until the loop ends
 
 `build` makes the application (default weights `device/weights.py`, default
-configuration `device/hand_config.py`) and the `device.link_main.Board` that
-serves the link in MODE_RUN: with no host the hand runs exactly as
-`app.run()`. `run` stops the motors and closes the link on any exit (the
-servos keep their last position).
+configuration `device/hand_config.py`) with the posture store of the HAL
+(`hal.posture_store`, else the file POSTURE_FILE; `hal.posture_fast` if the
+port has reset-surviving RAM) and the hardware watchdog (`hal.watchdog(ms)`
+if the HAL has one), and the `device.board_loop.Board` that serves the link
+in MODE_RUN: with no host the hand runs exactly as `app.run()`. The
+application starts in the saved posture (a reset keeps the grip).
+
+Boot failure (bad or missing weights, a configuration the HAL cannot run):
+one line on the console naming the module and the problem
+(`myohand: cannot start: device/weights.py: SyntaxError: ...`), motors off,
+servos commanded to the saved posture (the grip is kept; with nothing
+saved they stay limp: nothing is commanded that the hand was not already
+doing), the status LED blinks STATUS_BOOT_ERROR (three short blinks every
+2 s), and the link still answers GET_INFO with IF_BOOT_ERROR and the error
+text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
+The watchdog is not started then (a reset would not help).
+
+`run` stops the motors and closes the link on any exit (the servos keep
+their last position).
 """
 
 import gc
+import sys
 
-from device import protocol
+from device import frames
+from device import hand_config
 from device.app import App
-from device.link_main import Board
+from device.board_loop import Board
+
+POSTURE_FILE = "posture.bin"        # in the board's working directory (/ on a board)
+STATUS_BOOT_ERROR = 3               # hal.status code: LED on phase of the boot-error blink
+BLINK_PERIOD_US = 2000000           # three 150 ms blinks, 150 ms apart, every 2 s
+BLINK_ON_US = 150000
 
 
-def build(hal, open_link):
-    """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the link."""
-    app = App(hal)
+def weights_path(name):
+    return name.replace(".", "/") + ".py"
+
+
+def load_weights(name="device.weights"):
+    """Import and validate a weights module; any failure is a ValueError whose
+    one-line text names the module file and the problem."""
+    from device import model as _model
+    try:
+        mod = __import__(name)
+        for part in name.split(".")[1:]:
+            mod = getattr(mod, part)
+    except Exception as e:          # SyntaxError has no file name on MicroPython
+        raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
+    try:
+        return _model.load_model(mod)
+    except Exception as e:
+        raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
+
+
+def _stores(hal):
+    if getattr(hal, "posture_store", None) is None:
+        from device.posture import FileStore
+        hal.posture_store = FileStore(POSTURE_FILE)
+
+
+def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
+    """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
+    link. On a boot failure: a `Board` in boot-error state (see above)."""
+    _stores(hal)
+    try:
+        model = load_weights(weights) if isinstance(weights, str) else weights
+        app = App(hal, model, cfg)
+    except Exception as e:
+        return boot_failure(hal, open_link, e, cfg)
+    if wdt and hasattr(hal, "watchdog"):
+        c = cfg if cfg is not None else hand_config
+        app.guard.wdt = hal.watchdog(c.WDT_TIMEOUT_MS)
     link = open_link()
     try:
-        board = Board(link, app.model, hal=hal, app=app, mode=protocol.MODE_RUN)
+        board = Board(link, app.model, hal=hal, app=app, mode=frames.MODE_RUN, cfg=cfg)
     except BaseException:
         link.close()
         raise
@@ -30,9 +87,72 @@ def build(hal, open_link):
     return board
 
 
+class _NoModel:
+    """What INFO needs when no weights could be loaded."""
+    window = 0
+    hop = 0
+    class_names = ()
+
+
+def boot_failure(hal, open_link, err, cfg=None):
+    """Safe state after a failed start (module docstring); returns the Board."""
+    from device.posture import PostureKeeper
+    from device.servo import Servos
+    c = cfg if cfg is not None else hand_config
+    msg = "myohand: cannot start: %s" % (err,)
+    msg = msg.split("\n")[0]
+    try:
+        sys.stderr.write(msg + "\n")
+    except Exception:
+        pass
+    for r in range(hal.regions):
+        try:
+            hal.motor_duty(r, 0)
+        except Exception:
+            pass
+    posture = None
+    try:
+        servos = Servos(hal, c, 32000)
+        keeper = PostureKeeper(servos.n, c, 32000, getattr(hal, "posture_store", None),
+                               getattr(hal, "posture_fast", None))
+        posture = keeper.restore()
+        if posture is not None:
+            servos.start(posture)       # PWM keeps the pulses: the grip is held
+    except Exception:
+        pass
+    hal.status(STATUS_BOOT_ERROR)
+    link = open_link()
+    m = _NoModel()
+    m.channels = hal.channels
+    m.fs = hal.fs
+    m.adc_min = hal.adc_min
+    m.adc_max = hal.adc_max
+    board = Board(link, m, hal=hal, app=None, mode=frames.MODE_IDLE, cfg=cfg, boot_error=msg)
+    board.restored = posture
+    return board
+
+
+def blink(board):
+    """One boot-error loop step's LED phase."""
+    hal = board.hal
+    t = hal.ticks_us() % BLINK_PERIOD_US
+    on = t < 6 * BLINK_ON_US and (t // BLINK_ON_US) % 2 == 0
+    hal.status(STATUS_BOOT_ERROR if on else 0)
+
+
 def run(board, max_windows=None, max_steps=None):
     """Serve until the loop ends (or for `max_windows` / `max_steps`); returns the App."""
     app = board.app
+    if app is None:                 # boot failure: answer the link, blink, hold still
+        n = 0
+        try:
+            while not board.done and (max_steps is None or n < max_steps):
+                board.step()
+                blink(board)
+                n += 1
+        finally:
+            board.link.close()
+        return None
     try:
         board.run(max_windows, max_steps)
     finally:

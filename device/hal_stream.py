@@ -16,7 +16,7 @@ the real outputs (the board takes the simulator's EMG instead of its ADC).
 
 `link`: object with `readinto(buf, n)` (blocks for at least one byte,
 returns the count, 0 at end of stream) and `write(buf, n)` (see
-`device.link_main`). `on_command(dec)` handles any other frame (GET_INFO,
+`device.links`). `on_command(dec)` handles any other frame (GET_INFO,
 SET_MODE...) and returns True to end the run (`LinkStop` is raised out of
 `poll`); a malformed C_EMG_IN/C_FSR_IN (wrong channels, length, counts out
 of range) also ends it, with `error` set. Per-window path allocation-free.
@@ -24,13 +24,12 @@ of range) also ends it, with `error` set. Per-window path allocation-free.
 
 from array import array
 
-from device import protocol as P
+from device import frames as P
+from device import payloads as _pl
+from device.links import LinkStop  # noqa: F401  (raised out of poll)
+from device.ringbuf import wrap_add
 
 _SMALL = (1 << 30) - 1
-
-
-class LinkStop(Exception):
-    """The HIL run ends: end of stream or the desktop changed the mode."""
 
 
 class StreamHAL:
@@ -126,7 +125,7 @@ class StreamHAL:
     # --- link ---
     def send_actuators(self):
         enc = self.enc
-        n = P.put_actuators(enc.buf, P.HEADER, self.consumed, self.pulses, self._smask,
+        n = _pl.put_actuators(enc.buf, P.HEADER, self.consumed, self.pulses, self._smask,
                             self.duty, self._dmask)
         self._smask = 0
         self._dmask = 0
@@ -164,10 +163,10 @@ class StreamHAL:
         dec = self.dec
         b = dec.buf
         p = dec.pos
-        n = P.check_samples(b, p, dec.length, self.channels)
+        n = _pl.check_samples(b, p, dec.length, self.channels)
         index = P.get_u32(b, p)
         if self._expect >= 0:
-            gap = P.sample_gap(index, self._expect)
+            gap = _pl.sample_gap(index, self._expect)
             if gap > 0:
                 self.lost += gap
         self._expect = (index + n) & P.INDEX_MASK
@@ -179,13 +178,13 @@ class StreamHAL:
         j = 0
         for _ in range(n):
             for c in range(c_n):
-                frame[c] = P.get_value(b, data, j, kind)
+                frame[c] = _pl.get_value(b, data, j, kind)
                 j += 1
             if ring is not None:
                 ring.push_frame(frame)
-        self.consumed = (self.consumed + n) & _SMALL
+        self.consumed = wrap_add(self.consumed, n)
         # microseconds of n samples, exact floor like n * 10**6 // fs, kept small
         rem = self._us_rem + n * 1000000
         fs = self.fs
-        self._t_us = (self._t_us + rem // fs) & _SMALL
+        self._t_us = wrap_add(self._t_us, rem // fs)
         self._us_rem = rem % fs

@@ -104,6 +104,18 @@ MOTOR_MAX_MV = 2500                # at FORCE_FEEDBACK_MAX_MN and above
 MOTOR_KICK_MV = 2500               # start kick when a motor turns on
 MOTOR_KICK_MS = 30                 # kick length (rounded up to whole windows)
 
+# --- safety: watchdog, overruns, host silence, posture persistence ---
+# (README "Safety"; every fault ends in a still hand that keeps its grip)
+WDT_TIMEOUT_MS = 5000              # hardware watchdog (fed per healthy window); > LINK_TIMEOUT
+DEADLINE_HOPS = 4                  # no window processed for this many hops: motors off (IRQ)
+LOSS_WEIGHT = 4                    # loss score per lost window (-1 per processed window) ...
+LOSS_HOLD_SCORE = 16               # ... at this score the hand holds: 4 windows lost at once,
+                                   # or more than 1 in 4 windows lost for a while
+HOST_TIMEOUT_MS = 2000             # streaming / HIL host silent this long: back to RUN, hold
+POSTURE_SETTLE_WINDOWS = 8         # posture unchanged this many windows = settled (256 ms)
+POSTURE_SAVE_MIN_DD = 10           # saved only if a servo moved >= 1 degree since the last save
+POSTURE_SAVE_MIN_S = 2             # at most one flash write per this many seconds
+
 _TUPLES = ("SERVO_NAMES", "SERVO_PULSE_0_US", "SERVO_PULSE_180_US", "SERVO_MIN_DD",
            "SERVO_MAX_DD", "SERVO_SLEW_DDPS", "OPEN_DD", "CLOSED_DD", "SAFE_POSTURE_DD",
            "REGION_NAMES", "REGION_SERVO", "FSR_CAL_COUNTS", "FSR_CAL_MN")
@@ -246,4 +258,14 @@ def check(cfg):
     _int(cfg, "MOTOR_MAX_MV", m0, 5000)
     _int(cfg, "MOTOR_KICK_MV", m0, 5000)
     _int(cfg, "MOTOR_KICK_MS", 0, 1000)
+    _int(cfg, "WDT_TIMEOUT_MS", 1000, 8000)        # rp2's WDT tops out at 8.3 s
+    _int(cfg, "DEADLINE_HOPS", 2, 64)
+    _int(cfg, "LOSS_WEIGHT", 1, 64)
+    _int(cfg, "LOSS_HOLD_SCORE", 1, 4096)
+    ht = _int(cfg, "HOST_TIMEOUT_MS", 100, 60000)
+    if ht >= cfg.WDT_TIMEOUT_MS:
+        _bad("HOST_TIMEOUT_MS", ht, "must be shorter than WDT_TIMEOUT_MS %d" % cfg.WDT_TIMEOUT_MS)
+    _int(cfg, "POSTURE_SETTLE_WINDOWS", 1, 1000)
+    _int(cfg, "POSTURE_SAVE_MIN_DD", 1, 1800)
+    _int(cfg, "POSTURE_SAVE_MIN_S", 0, 3600)
     return cfg

@@ -66,11 +66,16 @@ class Classifier:
         self.ring.clear()
 
     def step(self):
-        """Classify the next ready window: its class index, or -1 if none is ready."""
-        s = self.ring.next_window()
+        """Classify the next ready window: its class index, or -1 if none is
+        ready or the window was overwritten while the kernels read it (torn:
+        dropped and counted in `ring.overruns` / `ring.lost`)."""
+        ring = self.ring
+        s = ring.next_window()
         if s < 0:
             return -1
         self._feature(self._buf, s, self.params, self.feats)
+        if not ring.intact():
+            return -1
         c = self._mlp(self.model, self.feats, self.out)
         self.confidence = self.out[self._n_out]
         self.windows += 1

@@ -9,7 +9,17 @@ channel c of the window starting at slot s occupies
 Slots hold `count - adc_min` (0..span), so kernels only ever load unsigned
 16-bit words. One writer (`push_frame`, possibly from an IRQ) and one reader
 (`next_window`) share no read-modify-write state: the writer advances
-`written`, the reader advances its own window end; both wrap at 2**30.
+`written`, the reader advances its own window end; both wrap at 2**30
+without ever forming 2**30 itself (a long int, i.e. a heap allocation, on a
+32-bit port: fatal in a hard IRQ with the heap locked).
+
+Overruns: when the reader has fallen so far behind that the oldest samples
+of its next window were overwritten, `next_window` skips to the newest
+complete window and adds the windows it skipped to `overruns` (also
+`lost`, which the application drains with `take_lost()`). A window handed
+out with little margin can still be overwritten while the kernels read it:
+`intact()` after the kernels says whether the writer stayed clear of it (a
+torn window is dropped and counted like a skipped one).
 """
 
 from array import array
@@ -24,6 +34,23 @@ except ImportError:         # CPython
 
 _MASK = const(0x3FFFFFFF)   # counters wrap at 2**30 (config.SMALL_INT)
 _HALF = const(0x20000000)   # lags beyond half the wrap are "not yet ready"
+
+
+def wrap_add(a, n):
+    """(a + n) mod 2**30 for 0 <= a < 2**30, 0 <= n < 2**30, without ever
+    forming a value >= 2**30 (a long int on a 32-bit port)."""
+    room = _MASK - a
+    if n > room:
+        return n - room - 1
+    return a + n
+
+
+def wrap_diff(a, b):
+    """a - b for two counters mod 2**30, as -2**29 .. 2**29 - 1 (small ints)."""
+    d = (a - b) & _MASK
+    if d >= _HALF:
+        d = d - _HALF - _HALF
+    return d
 
 
 class RingBuffer:
@@ -62,7 +89,16 @@ class RingBuffer:
         self._w = 0                 # next slot to write, 0..capacity-1
         self.written = 0            # frames written, mod 2**30 (writer only)
         self._end = self.window     # frame count at which the next window ends (reader only)
-        self.overruns = 0           # windows skipped because the reader fell behind
+        self._cur = 0               # frame count at which the window handed out last ends
+        self.overruns = 0           # windows skipped or torn because the reader fell behind
+        self.lost = 0               # ... not yet taken by `take_lost()`
+
+    def start_at(self, written):
+        """Start the counters at `written` (0 <= written < 2**30) instead of 0:
+        tests and benchmarks run the wrap at 2**30 without waiting 6 days."""
+        self.clear()
+        self.written = written & _MASK
+        self._end = wrap_add(self.written, self.window)
 
     def push_frame(self, frame):
         """Append one frame: `frame[c]` is channel c's raw count. Raises
@@ -85,7 +121,8 @@ class RingBuffer:
             base += self.stride
         w += 1
         self._w = 0 if w == cap else w
-        self.written = (self.written + 1) & _MASK
+        n = self.written
+        self.written = 0 if n == _MASK else n + 1
 
     def slot(self):
         """Slot a bulk writer (DMA, the simulator) fills next: frame i of its
@@ -96,12 +133,11 @@ class RingBuffer:
     def commit(self, n):
         """Account for `n` frames written in place by a bulk writer."""
         self._w = (self._w + n) % self.capacity
-        self.written = (self.written + n) & _MASK
+        self.written = wrap_add(self.written, n)
 
     def _lag(self):
         # frames written past the end of the next window (negative: not ready)
-        d = (self.written - self._end) & _MASK
-        return d - config.SMALL_INT if d >= _HALF else d
+        return wrap_diff(self.written, self._end)
 
     def ready(self):
         """True when a window is complete and not yet handed out."""
@@ -110,19 +146,41 @@ class RingBuffer:
     def next_window(self):
         """Slot of the next window's first sample (channel 0), or -1 if none is
         ready. Advances by `hop`. If the writer overwrote part of the window the
-        reader skips to the newest complete window and counts an overrun."""
+        reader skips to the newest complete window and counts the windows it
+        skipped in `overruns` and `lost`."""
         end = self._end
-        lag = (self.written - end) & _MASK
+        written = self.written
+        lag = (written - end) & _MASK
         if lag >= _HALF:
             return -1
         hop = self.hop
-        if lag > self._slack:
-            skip = (lag - self._slack + hop - 1) // hop
-            self.overruns += skip
-            end += skip * hop
+        if lag >= self._slack:              # the next sample would tear it
+            skip = lag // hop               # newest complete window: lag < hop
+            self.overruns = wrap_add(self.overruns, skip)
+            if self.lost < _HALF:
+                self.lost += skip
+            end = wrap_add(end, skip * hop)
             lag -= skip * hop
         start = self._w - lag - self.window
         if start < 0:
             start += self.capacity
-        self._end = (end + hop) & _MASK
+        self._cur = end
+        self._end = wrap_add(end, hop)
         return start
+
+    def intact(self):
+        """True if the window handed out last was not overwritten (even in
+        part) by the writer since; call after the kernels have read it. A
+        torn window counts as one overrun."""
+        if wrap_diff(self.written, self._cur) <= self._slack:
+            return True
+        self.overruns = wrap_add(self.overruns, 1)
+        if self.lost < _HALF:
+            self.lost += 1
+        return False
+
+    def take_lost(self):
+        """Windows skipped or torn since the last call (and reset to 0)."""
+        n = self.lost
+        self.lost = 0
+        return n

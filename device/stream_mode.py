@@ -1,6 +1,6 @@
 """The board's streaming mode: raw EMG counts over the link at full rate.
 
-`StreamMode(hal, link, enc, app)` is driven by `device.link_main.Board`:
+`StreamMode(hal, link, enc, app)` is driven by `device.board_loop.Board`:
 `start(n, decim, flags)` on C_START_STREAM, `poll()` from the board loop,
 `stop()` on C_STOP_STREAM. Samples come from the board's ADC through the HAL
 (`hal.start_emg` fills a ring of `n * decim`-sample blocks); each block
@@ -24,8 +24,9 @@ Per-frame path (`poll`) allocates nothing: packing, framing and the write
 from array import array
 
 from device import config
-from device import protocol as P
-from device.ringbuf import RingBuffer
+from device import frames as P
+from device import payloads as _pl
+from device.ringbuf import RingBuffer, wrap_add
 
 DEFAULT_SAMPLES = 32        # samples per T_SAMPLES frame (see the budget in device.protocol)
 SF_CLASSIFY = P.SF_CLASSIFY
@@ -40,7 +41,10 @@ class StreamMode:
         self.app = app
         self.channels = hal.channels
         self.adc_min = hal.adc_min
-        self.kind = P.ENC_12 if hal.adc_min >= 0 and hal.adc_max <= 4095 else P.ENC_16
+        if hal.adc_min >= 0:
+            self.kind = P.ENC_12 if hal.adc_max <= 4095 else P.ENC_16
+        else:
+            self.kind = P.ENC_S16           # signed counts (e.g. the 3DC layout)
         self.ring = None
         self.active = False
         self.n = 0
@@ -51,6 +55,8 @@ class StreamMode:
         self.lost = 0           # samples lost to ring overruns
         self._overruns = 0
         self._frame = array("H", bytes(2 * self.channels))
+        self._push = None
+        self._push_ring = None
 
     def check(self, n, decim):
         """Error text for bad START_STREAM arguments, or None."""
@@ -58,7 +64,7 @@ class StreamMode:
             n = DEFAULT_SAMPLES
         if not 1 <= decim <= 16:
             return "decim %d outside 1..16" % decim
-        top = P.max_samples(self.channels, self.kind, self.enc.max_payload)
+        top = _pl.max_samples(self.channels, self.kind, self.enc.max_payload)
         if not 1 <= n <= top:
             return "samples per frame %d outside 1..%d" % (n, top)
         if n * decim > config.MAX_WINDOW:
@@ -71,7 +77,8 @@ class StreamMode:
             n = DEFAULT_SAMPLES
         if decim == 0:
             decim = 1
-        self.hold_hand()
+        if self.app is not None:
+            self.app.still()
         block = n * decim
         r = self.ring
         if r is None or r.window != block:
@@ -98,16 +105,6 @@ class StreamMode:
             self.hal.stop_emg()
         self.active = False
 
-    def hold_hand(self):
-        app = self.app
-        if app is None:
-            return
-        app.hand.stop()
-        app.servos.hold()
-        if app.servos.started:
-            app.servos.refresh()
-        app.tactile.off()
-
     def poll(self):
         """Send every complete block as a T_SAMPLES frame; returns frames sent."""
         if not self.active:
@@ -121,8 +118,8 @@ class StreamMode:
             if ring.overruns != self._overruns:
                 skipped = (ring.overruns - self._overruns) * self.n
                 self._overruns = ring.overruns
-                self.lost += skipped
-                self.index = (self.index + skipped) & P.INDEX_MASK
+                self.lost = wrap_add(self.lost, skipped)
+                self.index = wrap_add(self.index, skipped)
             self._send(s)
             sent += 1
         return sent
@@ -138,21 +135,21 @@ class StreamMode:
         rb = ring.buf
         stride = ring.stride
         lo = self.adc_min
-        length = P.put_samples_header(b, P.HEADER, self.index, c_n, n, kind)
+        length = _pl.put_samples_header(b, P.HEADER, self.index, c_n, n, kind)
         data = P.HEADER + P.SAMPLE_HEADER
         j = 0
         k = s
         for _ in range(n):
             base = k
             for c in range(c_n):
-                P.put_value(b, data, j, rb[base] + lo, kind)
+                _pl.put_value(b, data, j, rb[base] + lo, kind)
                 base += stride
                 j += 1
             k += step
         total = enc.finish(P.T_SAMPLES, length)
         self.link.write(b, total)
-        self.frames += 1
-        self.index = (self.index + n) & P.INDEX_MASK
+        self.frames = wrap_add(self.frames, 1)
+        self.index = wrap_add(self.index, n)
         app = self.app
         if app is None:
             return
@@ -168,7 +165,10 @@ class StreamMode:
         stride = ring.stride
         lo = self.adc_min
         frame = self._frame
-        push = app.clf.ring.push_frame
+        push = self._push
+        if push is None or self._push_ring is not app.clf.ring:
+            push = self._push = app.clf.ring.push_frame     # bound once, not per frame
+            self._push_ring = app.clf.ring
         k = s
         for _ in range(self.n * self.decim):
             base = k
@@ -191,6 +191,6 @@ def send_state(link, enc, app, flags, decision):
     """T_STATE frame of `app` (flags bit0 hold, bit1 streaming, bit2 HIL)."""
     if app.hold:
         flags |= 1
-    n = P.put_state(enc.buf, P.HEADER, app.windows, decision, app.raw_class, app.confidence,
+    n = _pl.put_state(enc.buf, P.HEADER, app.windows, decision, app.raw_class, app.confidence,
                     flags, app.angles, app.duty, app.forces, app.faults)
     link.write(enc.buf, enc.finish(P.T_STATE, n))

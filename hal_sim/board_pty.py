@@ -6,7 +6,7 @@ serves the link protocol on it until interrupted (Ctrl-C or SIGTERM):
     python -m hal_sim --board-pty &                # -> /dev/pts/5
     trainer record --port /dev/pts/5 --reps 2 --seconds 2 --out /tmp/rec
 
-It runs the device's own board loop (`device.link_main.Board`, with
+It runs the device's own board loop (`device.board_loop.Board`, with
 `device.stream_mode` for streaming) on a `SimHAL` over a simulated `World`
 paced to the wall clock (`--speed`, default real time). The simulated
 subject rests until told otherwise and follows the prompts of
@@ -32,14 +32,14 @@ import tty
 
 from device import config
 from device import protocol as P
-from device.link_main import Board
+from device.board_loop import Board
 
 DEFAULT_BLOCK = 16          # samples per simulation step (8 ms at 2 kHz): the command latency
 OUT_LIMIT = 1 << 16         # bytes queued for a host that does not read
 
 
 class PtyLink:
-    """The pty master as a link (`device.link_main` link contract)."""
+    """The pty master as a link (`device.links` link contract)."""
 
     def __init__(self, fd):
         self.fd = fd

@@ -247,6 +247,7 @@ class Bridge:
             elif t == P.T_ACTUATORS:
                 _, pulses, duty = P.parse_actuators(p, 0, len(p))
                 for i, us in pulses.items():
+                    w.slew.write(i, us)
                     w.set_servo_pulse(i, us)
                 for i, d in duty.items():
                     w.set_motor_duty(i, d)

@@ -9,11 +9,19 @@ exactly the slots, write index and frame count `push_frame` would leave
 (tests/test_hal_sim.py checks the two paths give the same ring). The clock
 is the world's (`ticks_us` wraps at 2**30 like MicroPython's). With a
 `Pacer` the run keeps pace with the wall clock.
+
+Every servo pulse the device writes goes through the world's slew checker
+(`hal_sim.invariants`). The simulated board has a posture store that
+survives resets and power-off (`posture_store`, `device.posture.MemStore`)
+and reset-surviving RAM (`posture_fast`, `SimRtc`, lost at power-off); the
+sampling path ticks the device's software deadline (`guard`, set by the
+App) like a board's timer IRQ. Fault knobs: `hal_sim.faults`.
 """
 
 import numpy as np
 
 from device.hal import HAL
+from device.posture import MemStore, SimRtc
 from hal_sim import clock
 
 DEFAULT_BLOCK = 32
@@ -26,6 +34,7 @@ class SimHAL(HAL):
     regions = 3
     fsr_max = 4095
     supply_mv = 3300
+    guard = None            # device.watchdog.Guard the sampling path ticks (set by the App)
 
     def __init__(self, world, block=DEFAULT_BLOCK, pacer=None, push="dma"):
         if not 1 <= block <= 4096:
@@ -43,6 +52,8 @@ class SimHAL(HAL):
         self.ring = None
         self.status_code = 0
         self.polls = 0
+        self.posture_store = MemStore()
+        self.posture_fast = SimRtc()
 
     def start_emg(self, ring):
         if ring.channels != self.channels:
@@ -98,6 +109,9 @@ class SimHAL(HAL):
                 push = ring.push_frame
                 for frame in x.tolist():
                     push(frame)
+            g = self.guard
+            if g is not None:
+                g.tick(len(x))
         if self.pacer is not None:
             self.pacer.wait(self.world.seconds)
 
@@ -105,6 +119,7 @@ class SimHAL(HAL):
         return clock.ticks_us(self.world.t_us)
 
     def servo_pulse_us(self, index, pulse_us):
+        self.world.slew.write(index, pulse_us)
         self.world.set_servo_pulse(index, pulse_us)
 
     def fsr_read(self, region):

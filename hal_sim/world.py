@@ -50,6 +50,9 @@ class World:
         self.hand = Hand(obj=obj, **kw)
         self.motors = [CoinMotor(n) for n in self.hand.cfg.REGION_NAMES]
         self.t = 0
+        from hal_sim.invariants import SlewChecker
+        # every servo pulse the device commands passes this check (hal_sim.invariants)
+        self.slew = SlewChecker(self.hand.cfg, self.fs)
         self.record_emg = record_emg
         self.emg_blocks = []
 

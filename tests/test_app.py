@@ -160,13 +160,18 @@ def test_classifier_exception_enters_hold():
     assert list(app.angles) == a
 
 
-def test_fault_and_reset():
+def test_fault_and_reset_keep_the_posture():
+    """A reset is a power-on without the power cut: hold cleared, but the hand
+    stays where it was commanded (it used to jump to SAFE_POSTURE_DD)."""
     app, hal = make([REST] * 10 + [CW] * 50)
     trace(app, 20)
+    moved = list(app.angles)
+    assert moved[2] > hc.SAFE_POSTURE_DD[2]           # the wrist turned
     app.fault()
     assert app.hold and hal.status_code == 2
+    pulses = list(hal.pulse)
     app.reset()
-    assert not app.hold and list(app.angles) == list(hc.SAFE_POSTURE_DD)
+    assert not app.hold and list(app.angles) == moved and list(hal.pulse) == pulses
 
 
 def test_hal_mismatch_is_named():

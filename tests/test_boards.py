@@ -261,7 +261,7 @@ def test_main_entry_point_imports_and_names_its_hal(board):
     src = (ROOT / "boards" / board / "main.py").read_text()
     assert "board_main.build(" in src and "board_main.run(" in src
     common = (ROOT / "device" / "board_main.py").read_text()
-    assert "App(hal)" in common and "app.stop()" in common
+    assert "App(hal, model, cfg)" in common and "app.stop()" in common
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
     out = mp(prefix + "import boards.%s.main as m\nprint('MAIN', callable(m.main))" % board)

@@ -113,11 +113,12 @@ class M(FakeModel):
     fs = FS
 SCRIPT = bytes([0] * 4 + [2] * 40 + [0] * 6 + [3] * 40 + [1] * 30)
 APPS = []
-def new_app(hal):
+def new_app(hal, *args):
     app = App(hal, classifier=ScriptedClassifier(SCRIPT, model=M()))
     APPS.append(app)
     return app
 board_main.App = new_app
+board_main._stores = lambda hal: None   # no posture file here: every build is a first boot
 enc = P.Encoder()
 def frame(t, payload=b"", version=P.VERSION):
     enc.version = version
@@ -318,8 +319,10 @@ print("LOCKEDOUT", w.nout, board.mode, board.link_faults, app.faults, app.hold, 
 
 STREAM_BODY = r"""
 T1 = 70 * 64
-w = attach([(T1, frame(P.C_GET_INFO) + frame(P.C_START_STREAM, bytes([32, 1, 0]))),
-            (T1 + 90 * 64, frame(P.C_STOP_STREAM))])
+# the host keeps the stream alive (a silent host for HOST_TIMEOUT_MS ends it)
+w = attach([(T1, frame(P.C_GET_INFO) + frame(P.C_START_STREAM, bytes([32, 1, 0])))]
+           + [(T1 + k * 64 * 8, frame(P.C_KEEPALIVE)) for k in range(1, 12)]
+           + [(T1 + 90 * 64, frame(P.C_STOP_STREAM))])
 board = m.build()
 app = board.app
 board.run(2)
@@ -592,16 +595,20 @@ def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
     assert windows == "10" and rng.startswith(str([(d, d) for d in servo]))   # held, ADC windows again
 
 
-def test_pico_main_under_the_hil_bridge_gives_in_process_decisions():
+def test_pico_main_under_the_hil_bridge_gives_in_process_decisions(tmp_path):
     """boards/pico/main.py (real StdioLink on a pty) with hal_sim's bridge on
-    the other end: the same decisions as the in-process simulator."""
+    the other end: the same decisions as the in-process simulator. The HIL
+    run starts from the board's posture (never its own start posture): the
+    stand-in ADC here is quiet rest-like noise, so the board is still at
+    its first-boot posture, which is the in-process run's start too."""
     from hal_sim import bridge
     from hal_sim.world import World
     master, slave = os.openpty()
     tty.setraw(slave)
-    code = PRE["pico"] + "m.main()\n"
+    quiet = "machine.adc_source = lambda g, n: (2048 + (n * 7 + g * 13) % 9 - 4) << 4\n"
+    code = PRE["pico"] + quiet + "m.main()\n"
     proc = subprocess.Popen([micropython_exe(), "-c", code], stdin=master, stdout=master,
-                            stderr=subprocess.PIPE, cwd=ROOT, env=mpy_env([STANDINS]))
+                            stderr=subprocess.PIPE, cwd=tmp_path, env=mpy_env([STANDINS]))
     try:
         ref = bridge.run_in_process(World(seed=9), max_windows=200)
         got = bridge.run(World(seed=9), port=os.ttyname(slave), max_windows=200)
@@ -672,7 +679,7 @@ def test_trainer_record_against_the_pico_main_over_a_pty(tmp_path):
     path = os.ttyname(slave)
     code = PRE["pico"] + "m.main()\n"
     board = subprocess.Popen([micropython_exe(), "-c", code], stdin=master, stdout=master,
-                             stderr=subprocess.PIPE, cwd=ROOT, env=mpy_env([STANDINS]))
+                             stderr=subprocess.PIPE, cwd=tmp_path, env=mpy_env([STANDINS]))
     out = tmp_path / "rec.npz"
     try:
         rec = subprocess.run([sys.executable, "-m", "trainer.cli", "record", "--port", path, "--out", str(out),

@@ -16,7 +16,10 @@ missing)), CRC errors and bytes skipped. Lost samples are never filled in:
 each chunk carries the board's sample counter, so a gap shows as a jump.
 
 A port that disappears (USB unplugged, pty closed) raises `LinkLost`; every
-sample delivered before it stays delivered.
+sample delivered before it stays delivered. While reading (`pump`), a
+KEEPALIVE frame goes out whenever nothing was sent for KEEPALIVE_S: a board
+whose host is silent for HOST_TIMEOUT_MS (2 s) while streaming ends the
+stream and runs the hand again from where it is.
 """
 
 import time
@@ -30,6 +33,7 @@ DEFAULT_BAUD = 921600       # ignored by USB CDC and ptys; matters for a plain U
 READ_TIMEOUT_S = 0.02       # one pyserial read waits at most this long
 IDLE_FLUSH_S = 0.5          # a half frame older than this is given up (bytes counted as skipped)
 REPLY_TIMEOUT_S = 2.0       # how long a command waits for its ACK/INFO
+KEEPALIVE_S = 0.5           # the board gives a silent host up after 2 s (hand_config.HOST_TIMEOUT_MS)
 
 
 class LinkError(RuntimeError):
@@ -81,6 +85,7 @@ class Link:
         self._gate = None           # seq of a START_STREAM whose ACK has not arrived yet
         self.discarded = 0          # samples of an earlier stream, received before that ACK
         self._last_rx = time.monotonic()
+        self._last_tx = time.monotonic()
 
     # --- bytes ---
     def _lost(self, e):
@@ -91,6 +96,7 @@ class Link:
         try:
             self.ser.write(bytes(self.enc.buf[:n]))
             self.ser.flush()
+            self._last_tx = time.monotonic()
         except Exception as e:
             if _is_serial_error(e):
                 raise self._lost(e) from None
@@ -110,6 +116,8 @@ class Link:
         """Read what the port has (waits up to READ_TIMEOUT_S), decode every
         complete frame; `on_samples(chunk)` gets each sample chunk. Returns the
         number of bytes read."""
+        if time.monotonic() - self._last_tx > KEEPALIVE_S:
+            self.send(P.C_KEEPALIVE)
         data = self._read()
         dec = self.dec
         now = time.monotonic()

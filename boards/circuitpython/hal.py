@@ -1,8 +1,13 @@
 """HAL for CircuitPython (Feather M4 Express; see pins.py): analogio + pwmio.
 
 `poll()` fills the ring with one hop of frames in a paced burst (no user
-interrupts on CircuitPython) and recalibrates the pacing from
-`supervisor.ticks_ms()`. Allocation-free after construction.
+interrupts on CircuitPython), ticks the software deadline (`guard`) and
+recalibrates the pacing from `supervisor.ticks_ms()`. `ticks_us()` is a
+microsecond clock wrapping at 2**30 (accumulated from the 2**29-ms
+`supervisor.ticks_ms`, so `device.ticks.ticks_diff` works across its wrap).
+Watchdog: `microcontroller.watchdog` (RESET mode). Posture store:
+`microcontroller.nvm` (`NvmStore`; the file system is read-only to code).
+Allocation-free after construction.
 """
 
 from array import array
@@ -16,6 +21,22 @@ from boards.circuitpython import pins
 from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
+_US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
+
+
+class NvmStore:
+    """The posture record (device.posture) in `microcontroller.nvm` (flash
+    emulation: device.posture rate-limits the writes)."""
+
+    def __init__(self, nvm, offset=0):
+        self.nvm = nvm
+        self.off = offset
+
+    def load(self):
+        return bytes(self.nvm[self.off:self.off + 14])
+
+    def save(self, buf):
+        self.nvm[self.off:self.off + len(buf)] = buf
 
 
 def _pin(name):
@@ -26,6 +47,8 @@ def _pin(name):
 
 class CircuitPythonHAL(BoardHAL):
     supply_mv = pins.MOTOR_SUPPLY_MV
+    guard = None
+    posture_fast = None
 
     def __init__(self, fs=pins.FS_HZ):
         if not 100 <= fs <= 4000:
@@ -51,6 +74,27 @@ class CircuitPythonHAL(BoardHAL):
         self._cal_ms = 0          # measured burst time since the last correction (ms)
         self._cal_frames = 0      # frames in those bursts
         self.bursts = 0
+        self._ms = supervisor.ticks_ms()
+        self._us = 0
+        self.posture_store = None
+        try:
+            import microcontroller
+            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 14:
+                self.posture_store = NvmStore(microcontroller.nvm)
+        except (ImportError, AttributeError):
+            pass
+
+    def watchdog(self, timeout_ms):
+        """Start `microcontroller.watchdog` in RESET mode; None if absent."""
+        try:
+            import microcontroller
+            import watchdog
+            w = microcontroller.watchdog
+            w.timeout = timeout_ms / 1000
+            w.mode = watchdog.WatchDogMode.RESET
+            return w
+        except (ImportError, AttributeError, NotImplementedError, ValueError):
+            return None
 
     def start_emg(self, ring):
         if ring.channels != 3:
@@ -83,6 +127,9 @@ class CircuitPythonHAL(BoardHAL):
                 pass
         self._cal_ms += (supervisor.ticks_ms() - t0) & _TICKS_MASK
         self._cal_frames += n
+        g = self.guard
+        if g is not None:
+            g.tick(n)
         self.bursts += 1
         if self.bursts >= pins.CAL_HOPS:
             self._calibrate()
@@ -105,8 +152,17 @@ class CircuitPythonHAL(BoardHAL):
         self.bursts = 0
 
     def ticks_us(self):
-        # millisecond clock in microseconds, wrapping below 2**30
-        return (supervisor.ticks_ms() & 0xFFFFF) * 1000
+        # millisecond clock in microseconds, wrapping at 2**30 (not at 2**20 ms)
+        now = supervisor.ticks_ms()
+        d = (now - self._ms) & _TICKS_MASK
+        if d > 500000:              # not called for over 8 minutes: count at most that
+            d = 500000
+        self._ms = now
+        u = self._us
+        inc = d * 1000                  # <= 5e8 < 2**29
+        room = _US_MASK - u
+        self._us = inc - room - 1 if inc > room else u + inc    # never forms 2**30
+        return self._us
 
     def servo_pulse_us(self, index, pulse_us):
         check_pulse_us(index, pulse_us)
@@ -121,4 +177,4 @@ class CircuitPythonHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led.value = code == 1
+            self._led.value = code == 1 or code == 3

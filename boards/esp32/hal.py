@@ -3,7 +3,9 @@
 Sampling: soft periodic Timer at `fs`; each callback reads one frame of
 `read_u16() >> 4` counts (0..4095) into a preallocated array and pushes it.
 It tracks an ideal schedule (`_due`, ticks_us) to report `late_max_us` and
-`missed` frames; nothing in it allocates.
+`missed` frames, and ticks the software deadline (`guard`); nothing in it
+allocates and its counters saturate below 2**30. Posture across resets: RTC
+memory (`RtcRam`, survives reset and deep sleep, not power-off).
 """
 
 import time
@@ -22,6 +24,23 @@ except ImportError:                      # only for CPython tools that import th
 
     def ticks_add(a, b):
         return a + b
+
+
+_SAT = 0x3FFFFFFF
+
+
+class RtcRam:
+    """The posture record (device.posture) in `machine.RTC().memory()`."""
+
+    def __init__(self, rtc):
+        self.rtc = rtc
+
+    def write(self, buf):
+        self.rtc.memory(buf)
+
+    def read(self):
+        b = self.rtc.memory()
+        return b if b else None
 
 
 def _adc(pin):
@@ -50,6 +69,12 @@ class Esp32HAL(MachineHAL):
         self.missed = 0
         self.frames = 0
         self._tick_cb = self._tick
+        import machine
+        if hasattr(machine, "RTC"):
+            try:
+                self.posture_fast = RtcRam(machine.RTC())
+            except Exception:
+                self.posture_fast = None
 
     def _tick(self, _t):
         # scheduled (soft) callback: one frame, lateness bookkeeping, no allocation
@@ -57,7 +82,8 @@ class Esp32HAL(MachineHAL):
         late = ticks_diff(now, self._due)
         p = self.period_us
         if late > 4 * p:                 # ticks were dropped: resynchronise
-            self.missed += late // p
+            m = self.missed + late // p
+            self.missed = m if m < _SAT else _SAT
             self._due = now
             late = 0
         elif late > self.late_max_us:
@@ -68,7 +94,11 @@ class Esp32HAL(MachineHAL):
         f[1] = self._a1.read_u16() >> 4
         f[2] = self._a2.read_u16() >> 4
         self._ring.push_frame(f)
-        self.frames += 1
+        n = self.frames
+        self.frames = 0 if n == _SAT else n + 1      # wraps below 2**30, never a long int
+        g = self.guard
+        if g is not None:
+            g.tick(1)
 
     def start_emg(self, ring):
         if ring.channels != 3:

@@ -2,8 +2,12 @@
 
 Sampling: a hard Timer IRQ at `fs` reads the three ADC inputs into a
 preallocated frame (`read_u16() >> 4`: always 0..4095, so `push_frame` can
-never raise in the IRQ) and pushes it into the ring. The IRQ allocates
-nothing. The loop sleeps in `machine.idle()` between windows.
+never raise in the IRQ), pushes it into the ring and ticks the software
+deadline (`guard`: no window for DEADLINE_HOPS hops -> motors off). The IRQ
+allocates nothing and its counters stay below 2**30. The loop sleeps in
+`machine.idle()` between windows. Posture across resets: the RP2040's
+watchdog scratch registers 0-3 (`ScratchRam`, survive a reset and a
+watchdog reset, not power-off).
 Servos: 50 Hz PWM, duty_u16 = pulse_us * 65535 // 20000 (integer).
 Coin motors: MOTOR_PWM_HZ PWM on other slices. FSRs: MCP3208 over SPI.
 """
@@ -14,6 +18,41 @@ from machine import ADC, Pin, SPI, Timer
 
 from boards.machine_hal import MachineHAL
 from boards.pico import pins
+
+_SCRATCH0 = 0x4005800C          # RP2040 WATCHDOG_SCRATCH0 (4-7 belong to the boot ROM)
+_MAGIC = 0x1D0E
+
+
+class ScratchRam:
+    """The posture record (device.posture) in watchdog scratch registers 0-2:
+    word 0 a magic, 1 = a0 | a1 << 12, 2 = a2 | check << 12 (angles 0..4095
+    deci-degrees, 12-bit check), all small ints; allocation-free writes."""
+
+    def __init__(self, mem32):
+        self.mem = mem32
+
+    def write(self, buf):
+        a0 = buf[4] | (buf[5] << 8)
+        a1 = buf[6] | (buf[7] << 8)
+        a2 = buf[8] | (buf[9] << 8)
+        m = self.mem
+        m[_SCRATCH0] = _MAGIC
+        m[_SCRATCH0 + 4] = (a0 & 0xFFF) | ((a1 & 0xFFF) << 12)
+        m[_SCRATCH0 + 8] = (a2 & 0xFFF) | (((a0 * 3 + a1 * 5 + a2 * 7 + _MAGIC) & 0xFFF) << 12)
+
+    def read(self):
+        from device.posture import encode
+        m = self.mem
+        if m[_SCRATCH0] != _MAGIC:
+            return None
+        w1 = m[_SCRATCH0 + 4]
+        w2 = m[_SCRATCH0 + 8]
+        a = (w1 & 0xFFF, (w1 >> 12) & 0xFFF, w2 & 0xFFF)
+        if (w2 >> 12) & 0xFFF != (a[0] * 3 + a[1] * 5 + a[2] * 7 + _MAGIC) & 0xFFF:
+            return None
+        buf = bytearray(14)
+        encode(buf, a, 3, 0)
+        return buf
 
 
 class PicoHAL(MachineHAL):
@@ -35,6 +74,10 @@ class PicoHAL(MachineHAL):
         self._rx = bytearray(3)
         self._fsr_ch = bytes(pins.FSR_ADC_CHANNELS)
         self._tick_cb = self._tick                       # bound once, not per IRQ
+        import sys
+        import machine
+        if "RP2040" in getattr(sys.implementation, "_machine", "") and hasattr(machine, "mem32"):
+            self.posture_fast = ScratchRam(machine.mem32)
 
     # --- EMG ---
     def _tick(self, _t):
@@ -44,6 +87,9 @@ class PicoHAL(MachineHAL):
         f[1] = self._a1.read_u16() >> 4
         f[2] = self._a2.read_u16() >> 4
         self._ring.push_frame(f)
+        g = self.guard
+        if g is not None:
+            g.tick(1)
 
     def start_emg(self, ring):
         if ring.channels != 3:

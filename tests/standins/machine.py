@@ -270,3 +270,21 @@ class SPI:
 
 
 cs_pin = 17
+
+
+wdts = []
+
+
+class WDT:
+    """Hardware watchdog stand-in: timeout within the port's range, counts feeds."""
+
+    def __init__(self, id=0, timeout=5000):
+        top = 8388 if PROFILE == "rp2" else 1 << 20
+        if not 1 <= timeout <= top:
+            raise ValueError("WDT timeout %r ms outside 1..%d" % (timeout, top))
+        self.timeout = timeout
+        self.feeds = 0
+        wdts.append(self)
+
+    def feed(self):
+        self.feeds += 1

@@ -1,0 +1,331 @@
+"""Faults in hal_sim: resets, watchdog, loop stalls, a vanishing host, link
+commands during a hold or a grasp, the ring counter at its wrap, corrupt
+weights at boot. The device code runs unchanged (`hal_sim.faults` adds the
+knobs); every servo write passes the slew checker (`hal_sim.invariants`).
+
+    python benchmarks/faults.py [--json] [--only NAME]
+
+Each scenario runs twice on the same pinned simulated subject and session
+(SUBJECT_SEED, SESSION_SEED, the default grasp object): once with the fault
+and once without (the twin). The user grasps an object until the 5 N limit
+(1-3 s) and then relaxes, holding it; "hold" faults hit at T_HOLD (3.5 s),
+"grasp" faults at T_GRASP (1.6 s, still closing). Columns:
+
+- unintended_travel_deg: the largest distance (degrees, any servo, any time
+  after the fault) of the commanded angle outside what the hand would do
+  anyway: the span between the posture at the fault and the twin's path
+  since then; the final horn angle is held to the same span. Stopping short
+  of the twin (a hold) is not travel. Measured against the twin, so a more
+  realistic simulated subject does not change its meaning.
+- max_step_deg: the largest change of a commanded angle between two
+  consecutive servo pulses over the whole run (resets and gaps included);
+  the driver's slew ceiling per window is 9.6 deg for thumb/fingers and
+  6.4 deg for the wrist at 2 kHz / hop 64 (control moves them at most
+  4.8 / 2.9 deg per window).
+- object_dropped: the twin holds the object at the end and the faulty run
+  does not, or after the fault a finger or the thumb opened past its
+  contact angle by more than 1 degree (the object could fall out).
+- windows_to_safe: hops (32 ms) from the fault until the hand is safe: every
+  servo receiving pulses at an unchanging commanded angle and the coin
+  motors off, or, if the motors stay on (a short stall, feedback running),
+  until the loop processes a window again.
+- motors_off_when_safe: the coin motors were off at that moment.
+Target: 0.0 unintended travel, no object dropped, max step within the slew
+step on every row. With --json the last stdout line is one JSON object.
+"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from device import frames as F  # noqa: E402
+from device import hand_config as HC  # noqa: E402
+from hal_sim.faults import BOOT_S, HilHost, SimBoard, SimLink  # noqa: E402
+from hal_sim.invariants import step_dd  # noqa: E402
+from hal_sim.scenario import Scenario  # noqa: E402
+from hal_sim.session import load_weights  # noqa: E402
+from hal_sim.world import World  # noqa: E402
+
+SUBJECT_SEED = 1        # simulated subject (pinned)
+SESSION_SEED = 11       # session noise (pinned)
+T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed
+T_GRASP = 1.6           # s: still closing on the object
+AFTER_S = 3.0           # s of observation after the fault has ended
+STEPS = (("rest", 1.0), ("grasp", 2.0), ("rest", 30.0))
+
+
+class Trace:
+    """Per world.advance: sample index, commanded angles (deg, None if no
+    pulse), horn angles, motor duties, holding, and whether the app ran."""
+
+    def __init__(self, world):
+        self.world = world
+        self.rows = []
+        chk = world.slew
+        orig = world.advance
+
+        def advance(n):
+            x = orig(n)
+            hand = world.hand
+            cmd = []
+            for i, s in enumerate(hand.servos):
+                p = s.pulse_us
+                cmd.append(chk.angle_dd(i, p) / 10.0 if p > 0 else None)
+            self.rows.append((world.t, cmd, list(world.angles), [m.duty for m in world.motors],
+                              hand.holding))
+            return x
+
+        world.advance = advance
+
+    def at(self, t):
+        for r in self.rows:
+            if r[0] >= t:
+                return r
+        return self.rows[-1]
+
+
+def new_world():
+    fs = 2000
+    return World(seed=SESSION_SEED, scenario=Scenario(STEPS, fs=fs), fs=fs, subject=SUBJECT_SEED)
+
+
+def contact_deg(world):
+    return [world.hand.contact_deg(i) for i in range(2)]
+
+
+def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_deg):
+    ft, tt = fault_run, twin_run
+    f0 = ft.at(t_fault)
+    lo = [a for a in f0[1]]
+    hi = [a for a in f0[1]]
+    hlo = list(f0[2])
+    hhi = list(f0[2])
+    travel = 0.0
+    tw = {r[0]: r for r in tt.rows}
+    contact = contact_deg(ft.world)
+    opened = 0.0
+    twin_held_at_fault = tt.at(t_fault)[4]
+    safe_t = None
+    prev_cmd = None
+    for r in ft.rows:
+        t = r[0]
+        if t < t_fault:
+            continue
+        w = tw.get(t)
+        if w is not None:
+            for i in range(3):
+                if w[1][i] is not None and lo[i] is not None:
+                    lo[i] = min(lo[i], w[1][i])
+                    hi[i] = max(hi[i], w[1][i])
+                hlo[i] = min(hlo[i], w[2][i])
+                hhi[i] = max(hhi[i], w[2][i])
+        for i in range(3):
+            a = r[1][i]
+            if a is None or lo[i] is None:
+                continue
+            travel = max(travel, lo[i] - a, a - hi[i])
+        if twin_held_at_fault:
+            for i in range(2):
+                # fingers/thumb close with rising angle here (OPEN_DD < CLOSED_DD)
+                opened = max(opened, contact[i] - r[2][i])
+        if safe_t is None:
+            powered = all(a is not None for a in r[1])
+            still = prev_cmd is not None and powered and all(
+                b is not None and abs(a - b) < 1e-9 for a, b in zip(r[1], prev_cmd))
+            if still and all(d == 0 for d in r[3]):
+                safe_t = (t, True)
+            elif still and windows_after(t):
+                safe_t = (t, False)
+        prev_cmd = r[1]
+    fin, tfin = ft.rows[-1], tt.rows[-1]
+    for i in range(3):
+        travel = max(travel, hlo[i] - fin[2][i], fin[2][i] - hhi[i])
+    dropped = bool(tfin[4] and not fin[4]) or opened > 1.0
+    fs = ft.world.fs
+    if safe_t is None:
+        wts, moff = -1, False
+    else:
+        wts = int(round((safe_t[0] - t_fault) / fs / hop_s))
+        moff = safe_t[1]
+    return {"name": name, "unintended_travel_deg": round(max(0.0, travel), 2),
+            "max_step_deg": round(max_step_deg, 2), "object_dropped": dropped,
+            "windows_to_safe": wts, "motors_off_when_safe": moff}
+
+
+def _mark_windows(sb, tf_samples):
+    """Remember the first window processed after sample tf_samples."""
+    sb.first_window_after = None
+
+    def on_window(app):
+        if sb.first_window_after is None and sb.world.t > tf_samples:
+            sb.first_window_after = sb.world.t
+    sb.on_window = on_window
+
+
+# --- scenarios -------------------------------------------------------------
+
+def scenarios():
+    hop_s = 0.032
+    S = []
+
+    def reset(gap, power_off=False):
+        return lambda sb: sb.reset(gap, power_off=power_off)
+    for gap in (0.0, 0.5, 2.0):
+        S.append(("reset_mid_grasp_gap_%gs" % gap, T_HOLD, reset(gap), gap + AFTER_S, False))
+    S.append(("power_cycle_mid_grasp_gap_2s", T_HOLD, reset(2.0, True), 2.0 + AFTER_S, False))
+    S.append(("reset_while_closing_gap_0.5s", T_GRASP, reset(0.5), 0.5 + AFTER_S, False))
+    S.append(("watchdog_trip", T_HOLD, lambda sb: sb.hang(), HC.WDT_TIMEOUT_MS / 1000 + BOOT_S + AFTER_S,
+              False))
+    for ms in (50, 100, 200, 400):
+        S.append(("stall_%dms_once" % ms, T_HOLD, lambda sb, ms=ms: sb.stall(ms), ms / 1000 + AFTER_S, False))
+
+        def every5(sb, ms=ms):
+            end = sb.world.t + int(3.0 * sb.world.fs)
+            k = [0]
+            prev = sb.on_window
+
+            def on_window(app):
+                prev(app)
+                k[0] += 1
+                if k[0] % 5 == 0 and sb.world.t < end:
+                    sb.stall(ms)
+            sb.on_window = on_window
+        S.append(("stall_%dms_every_5th_window" % ms, T_HOLD, every5, 3.0 + ms / 1000 + AFTER_S, False))
+
+    def vanish_stream(sb):
+        sb.link.send(F.C_START_STREAM, bytes([32, 1, 0]))
+    S.append(("host_vanishes_streaming", T_HOLD, vanish_stream, 2.0 + AFTER_S, True))
+
+    def hil(then_blocks, then):
+        def f(sb):
+            link = sb.link
+            host_world = World(seed=SESSION_SEED + 1, scenario=Scenario((("rest", 60.0),), fs=2000), fs=2000,
+                               subject=SUBJECT_SEED)
+            tail = "vanish"
+            if then == "run":
+                e = F.Encoder()
+                e.seq = 100
+                tail = bytes(e.buf[:e.frame(F.C_SET_MODE, bytes([F.MODE_RUN]))])
+            link.host = HilHost(host_world, sb.world, sb.hal.block, then_blocks, tail)
+            link.send(F.C_SET_MODE, bytes([F.MODE_HIL]))
+        return f
+    S.append(("host_vanishes_hil", T_HOLD, hil(60, "vanish"), 60 * hop_s + 2.0 + AFTER_S, True))
+
+    def set_run(sb):
+        sb.link.send(F.C_SET_MODE, bytes([F.MODE_RUN]))
+
+    def hold_then(f):
+        def g(sb):
+            sb.app.fault(2)             # e.g. an FSR glitch: the hand holds the object
+            sb.run_windows(3)
+            f(sb)
+        return g
+    S.append(("set_mode_run_during_hold", T_HOLD, hold_then(set_run), AFTER_S, True))
+    S.append(("set_mode_run_during_grasp", T_GRASP, set_run, AFTER_S, True))
+    S.append(("set_mode_hil_during_hold", T_HOLD, hold_then(hil(40, "run")), 40 * hop_s + AFTER_S, True))
+    S.append(("set_mode_hil_during_grasp", T_GRASP, hil(40, "run"), 40 * hop_s + AFTER_S, True))
+
+    def near_wrap(sb):
+        sb.app.clf.ring.start_at((1 << 30) - 3000)
+    S.append(("ring_counter_near_wrap", T_HOLD - 1.0, near_wrap, 1.0 + AFTER_S, False))
+
+    def corrupt(sb):
+        d = tempfile.mkdtemp(prefix="myohand-faults-")
+        src = open(os.path.join(ROOT, "device", "weights.py")).read()
+        with open(os.path.join(d, "weights_corrupt.py"), "w") as f:
+            f.write(src[:len(src) // 2])            # a write cut off half way
+        sys.path.insert(0, d)
+        try:
+            sb.reset(BOOT_S, weights="weights_corrupt")
+        finally:
+            sys.path.remove(d)
+            os.remove(os.path.join(d, "weights_corrupt.py"))
+            os.rmdir(d)
+    S.append(("corrupt_weights_at_boot", T_HOLD, corrupt, BOOT_S + AFTER_S, True))
+    return S
+
+
+def run_all(only=None):
+    model = load_weights()
+    rows = []
+    for name, t, fault, seconds, link in scenarios():
+        if only and name not in only:
+            continue
+        res, sb = _run(name, model, t, fault, seconds, link)
+        rows.append((res, outcome(sb)))
+    return rows
+
+
+def outcome(sb):
+    """What the faulty run's device did (for the table, not the JSON)."""
+    app = sb.app
+    if app is None:
+        return "boot error, INFO: %r" % (sb.boot_error or "")[:40]
+    b = sb.board
+    link = "" if b is None else " link faults %d%s" % (
+        b.link_faults, "" if b.last_error is None else " (%s)" % str(b.last_error)[:28])
+    return "mode %d, holds %d, now %s; lost %d trips %d resets %d saves %d%s" % (
+        b.mode if b is not None else 1, app.faults, "held" if app.hold else "free",
+        app.lost_windows, app.guard.trips, sb.resets, sb.hal.posture_store.writes, link)
+
+
+def _run(name, model, t_fault, fault, seconds, link):
+    out = []
+    for faulty in (True, False):
+        world = new_world()
+        tr = Trace(world)
+        sb = SimBoard(world, model)
+        if link:
+            sb.link = SimLink(world, sb.hal.block)
+        sb.boot()
+        tf = int(round(t_fault * world.fs))
+        _mark_windows(sb, tf)
+        sb.run_until(tf)
+        if faulty:
+            fault(sb)
+        sb.run_until(tf + int(round(seconds * world.fs)))
+        out.append((tr, sb, world))
+    (ft, fsb, fw), (tt, _, _) = out
+    t_loop = fsb.first_window_after
+    hop_s = model.hop / model.fs
+    return measure(name, ft, tt, int(round(t_fault * fw.fs)),
+                   lambda t: t_loop is not None and t >= t_loop, hop_s, fw.slew.max_step_deg), fsb
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
+    ap.add_argument("--only", action="append", metavar="NAME", help="run only this scenario (repeatable)")
+    a = ap.parse_args(argv)
+    names = [s[0] for s in scenarios()]
+    for n in a.only or ():
+        if n not in names:
+            ap.exit(2, "faults.py: unknown scenario %r (have: %s)\n" % (n, ", ".join(names)))
+    rows = run_all(a.only)
+    slew = max(step_dd(s, 32000) for s in HC.SERVO_SLEW_DDPS) / 10.0
+    hdr = "%-32s %10s %9s %8s %8s %10s  %s" % ("scenario", "travel_deg", "max_step", "dropped", "to_safe",
+                                               "motors_off", "device afterwards")
+    print(hdr)
+    print("-" * len(hdr))
+    ok = True
+    for r, how in rows:
+        good = r["unintended_travel_deg"] == 0.0 and not r["object_dropped"] and r["max_step_deg"] <= slew + 0.1
+        ok = ok and good
+        print("%-32s %10.2f %9.2f %8s %8d %10s%s%s" % (
+            r["name"], r["unintended_travel_deg"], r["max_step_deg"], "yes" if r["object_dropped"] else "no",
+            r["windows_to_safe"], "yes" if r["motors_off_when_safe"] else "no", "  " + how,
+            "" if good else "   <- FAILS"))
+    print("target met on every row: %s (slew step <= %.1f deg per window)" % ("yes" if ok else "NO", slew))
+    if a.json:
+        print(json.dumps({"scenarios": [r for r, _ in rows]}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
