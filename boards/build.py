@@ -5,9 +5,10 @@ precompiled .mpy builds.
     python -m boards.build mpy pico              # build/pico/: .mpy for armv6m + main.py
     python -m boards.build mpy pico --arch armv7emsp --out build/pico2
 
-A board gets every `device/*.py`, `boards/__init__.py`, the shared board
-modules it imports (SHARED) and its own `boards/<board>/*.py` under the mip
-target (default /lib); `main.py` is
+A board gets every `device/*.py` except the desktop-only ones (HOST_ONLY:
+the host's protocol parsers and the HIL subprocess entry point),
+`boards/__init__.py`, the shared board modules it imports (SHARED) and its
+own `boards/<board>/*.py` under the mip target (default /lib); `main.py` is
 copied separately to the board's root, where the firmware runs it at boot.
 """
 
@@ -36,6 +37,11 @@ SHARED = {
 }
 
 
+# device/ modules a board never imports (the board loop uses device.frames,
+# device.payloads, device.board_loop, device.links and, on demand, device.hil)
+HOST_ONLY = ("protocol.py", "link_main.py")
+
+
 def files(board):
     """[(destination under the target, path relative to the repo)] for `board`."""
     if board not in BOARDS:
@@ -47,7 +53,8 @@ def files(board):
         if p.name not in ("main.py", "boot.py"):    # these go to the root
             out.append(("boards/%s/%s" % (board, p.name), "boards/%s/%s" % (board, p.name)))
     for p in sorted((ROOT / "device").glob("*.py")):
-        out.append(("device/" + p.name, "device/" + p.name))
+        if p.name not in HOST_ONLY:
+            out.append(("device/" + p.name, "device/" + p.name))
     return out
 
 

@@ -48,9 +48,10 @@ from device.watchdog import Guard
 FAULT_NONE = 0
 FAULT_EXCEPTION = 1
 FAULT_PIPELINE = 2
-FAULT_SIGNAL = 4        # (3 is link_main's FAULT_LINK)
+FAULT_SIGNAL = 4        # (3 is board_loop's FAULT_LINK)
 FAULT_STALL = 5         # the software deadline tripped (loop stalled)
 FAULT_OVERRUN = 6       # sustained window loss
+FAULT_FSR = 7           # an FSR reads as disconnected (hand_config FSR_OPEN_MAX_COUNTS)
 _SAT = 0x3FFFFFFF       # counters saturate here (small ints on a 32-bit port)
 
 
@@ -111,6 +112,7 @@ class App:
         self.started = False
         self.lost_windows = 0
         self._loss = 0
+        self._fsr_open = -1
         self.loss_weight = cfg.LOSS_WEIGHT
         self.loss_hold = cfg.LOSS_HOLD_SCORE
         if posture is None:
@@ -301,6 +303,10 @@ class App:
         self._losses()
         tac = self.tactile
         tac.sense()
+        o = tac.open_region
+        if o >= 0 and self._fsr_open < 0:
+            self.fault(FAULT_FSR)           # once per disconnection; closing stays blocked
+        self._fsr_open = o
         bad = self._bad_signal()
         if bad >= 0:
             self.bad_channel = bad
@@ -324,6 +330,8 @@ class App:
                 self.hal.status(1)
         else:
             a = self.actions[d]
+            if a == hand_config.ACTION_CLOSE and tac.open_region >= 0:
+                a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
             self.action = a
             self.hand.update(a, tac.forces, clf.activity)
             self.servos.update()

@@ -6,8 +6,16 @@ it runs on. Methods are called from the application loop, never from an IRQ,
 except where noted. None of them may allocate on the per-window path.
 
 Units: pulse widths in microseconds, ADC counts as the board delivers them,
-PWM duty as 0..65535 of the supply, time in microseconds (wrapping like
-`time.ticks_us`, compare with `ticks_diff`).
+PWM duty as 0..65535 of the supply, time in microseconds (wrapping at 2**30
+like `time.ticks_us`, compare with `device.ticks.ticks_diff`).
+
+Optional members (safety, see README "Safety"): `guard` (attribute the App
+sets to its `device.watchdog.Guard`; the sampling path calls
+`guard.tick(n)` for every n samples taken, from an IRQ if need be),
+`watchdog(timeout_ms)` (starts the hardware watchdog, returns an object with
+`feed()` or None), `posture_store` (non-volatile `load()`/`save(buf)`) and
+`posture_fast` (reset-surviving RAM `read()`/`write(buf)`) for
+`device.posture`, `missed` (samples the sampling timer could not take).
 """
 
 
@@ -64,5 +72,6 @@ class HAL:
         raise NotImplementedError
 
     def status(self, code):
-        """Optional status LED/buzzer: 0 off, 1 running, 2 hold/fault."""
+        """Optional status LED/buzzer: 0 off, 1 running, 2 hold/fault, 3 the
+        on phase of the boot-error blink (device.board_main)."""
         return None

@@ -115,6 +115,14 @@ HOST_TIMEOUT_MS = 2000             # streaming / HIL host silent this long: back
 POSTURE_SETTLE_WINDOWS = 8         # posture unchanged this many windows = settled (256 ms)
 POSTURE_SAVE_MIN_DD = 10           # saved only if a servo moved >= 1 degree since the last save
 POSTURE_SAVE_MIN_S = 2             # at most one flash write per this many seconds
+# An unplugged or broken FSR reads like "no force" on the stock divider (the
+# open film is > 1 MOhm): it cannot be told apart in software. With a 1 MOhm
+# resistor soldered across each FSR (baseline ~45 counts at no force, 0 when
+# the cable is cut) set FSR_OPEN_MAX_COUNTS = 20: a region reading at or below
+# it for FSR_OPEN_WINDOWS windows is a sensor fault: hold, and no closing
+# (the grip limit cannot be enforced) until it reads again. -1: off.
+FSR_OPEN_MAX_COUNTS = -1
+FSR_OPEN_WINDOWS = 4
 
 _TUPLES = ("SERVO_NAMES", "SERVO_PULSE_0_US", "SERVO_PULSE_180_US", "SERVO_MIN_DD",
            "SERVO_MAX_DD", "SERVO_SLEW_DDPS", "OPEN_DD", "CLOSED_DD", "SAFE_POSTURE_DD",
@@ -268,4 +276,6 @@ def check(cfg):
     _int(cfg, "POSTURE_SETTLE_WINDOWS", 1, 1000)
     _int(cfg, "POSTURE_SAVE_MIN_DD", 1, 1800)
     _int(cfg, "POSTURE_SAVE_MIN_S", 0, 3600)
+    _int(cfg, "FSR_OPEN_MAX_COUNTS", -1, 4095)
+    _int(cfg, "FSR_OPEN_WINDOWS", 1, 1000)
     return cfg

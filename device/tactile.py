@@ -1,7 +1,9 @@
 """Tactile feedback: FSR reading -> force (mN) -> coin-motor PWM duty.
 
 Per region r (FSR r, motor r of the HAL):
-- `sense()` reads the FSR divider (counts 0..hal.fsr_max), rescales it to the
+- `sense()` reads the FSR divider (and, with FSR_OPEN_MAX_COUNTS >= 0, sets
+  `open_region` to a region reading as disconnected for FSR_OPEN_WINDOWS
+  windows; see hand_config), (counts 0..hal.fsr_max), rescales it to the
   calibration's 12-bit scale and interpolates the table FSR_CAL_COUNTS ->
   FSR_CAL_MN (piecewise linear, clamped at both ends): `forces[r]` in mN.
 - `drive()` maps force to motor voltage: contact starts at FORCE_CONTACT_MN
@@ -54,6 +56,10 @@ class Tactile:
         self.raw = array("i", bytes(4 * n))
         self._on = bytearray(n)
         self._kick = bytearray(n)
+        self.open_max = cfg.FSR_OPEN_MAX_COUNTS
+        self.open_windows = cfg.FSR_OPEN_WINDOWS
+        self._open_run = array("i", bytes(4 * n))
+        self.open_region = -1       # region whose FSR reads as disconnected, -1 none
 
     def force_of(self, counts):
         """Force (mN) for a reading on the calibration's scale (0..FSR_CAL_FULL_SCALE)."""
@@ -82,6 +88,18 @@ class Tactile:
                 raise ValueError("FSR region %d: reading %r outside 0..%d counts" % (r, v, fmax))
             self.raw[r] = v
             self.forces[r] = self.force_of(v * self.full // fmax)
+        if self.open_max >= 0:
+            bad = -1
+            for r in range(self.n):
+                if self.raw[r] <= self.open_max:
+                    k = self._open_run[r]
+                    if k < self.open_windows:
+                        self._open_run[r] = k + 1
+                    if k + 1 >= self.open_windows:
+                        bad = r
+                else:
+                    self._open_run[r] = 0
+            self.open_region = bad
 
     def mv_of(self, force_mn, on):
         """Motor voltage (mV) for `force_mn`; `on` is whether it was in contact."""

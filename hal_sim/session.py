@@ -131,6 +131,7 @@ def summarize(world, log, class_names, wall_s, rest=config.REST):
         "wall_seconds": round(wall_s, 3),
         "speed_x_realtime": round(sim_s / wall_s, 1) if wall_s > 0 else None,
         "servo_limit_violations": int(world.servo_limit_violations),
+        "slew_violations": len(world.slew.violations),      # hal_sim.invariants: must be 0
         "motor_overvolt_ms": round(1000 * world.motor_overvolt_s, 1),
         "hold_windows": int(a["hold"].sum()) if len(log) else 0,
         "final": {

@@ -45,7 +45,7 @@ def test_default_session_decisions_follow_the_script(default_run):
     world, app, a, res = default_run
     assert res["decision_accuracy"] >= 0.9, res
     assert res["onsets_missed"] <= 1, res
-    assert res["servo_limit_violations"] == 0
+    assert res["servo_limit_violations"] == 0 and res["slew_violations"] == 0
     assert res["motor_overvolt_ms"] == 0
     assert res["hold_windows"] == 0
     # every scripted gesture was decided at some point
@@ -165,7 +165,7 @@ def test_cli_json_and_plot(tmp_path):
                 "servo_limit_violations"):
         assert key in res
     assert res["sim_seconds"] == pytest.approx(8.0, abs=0.05)
-    assert res["servo_limit_violations"] == 0
+    assert res["servo_limit_violations"] == 0 and res["slew_violations"] == 0   # no jumps, ever
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000
 

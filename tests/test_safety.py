@@ -1,0 +1,515 @@
+"""Issue 10 invariants: nothing moves unless the user means it. Posture
+persistence, resets without jumps, watchdog/deadline, overruns, link commands
+during a hold, a host that vanishes, boot failures, the signed ADC range on
+the wire, small-int counters, and the faults benchmark's target."""
+
+import json
+import os
+import subprocess
+import sys
+from array import array
+from pathlib import Path
+
+import pytest
+
+STANDINS = Path(__file__).resolve().parent / "standins"
+if "handfakes" not in sys.modules:
+    import importlib.util
+    _spec = importlib.util.spec_from_file_location("handfakes", STANDINS / "handfakes.py")
+    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules["handfakes"])
+
+from device import frames as F  # noqa: E402
+from device import hand_config as hc  # noqa: E402
+from device import posture as PO  # noqa: E402
+from device import protocol as P  # noqa: E402
+from device.app import FAULT_FSR, FAULT_OVERRUN, FAULT_STALL, App  # noqa: E402
+from device.ringbuf import RingBuffer, wrap_add, wrap_diff  # noqa: E402
+from device.watchdog import Guard  # noqa: E402
+from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
+from mpy import ROOT, run_micropython  # noqa: E402
+
+REST, OPEN, GRASP, CW, CCW = range(5)
+
+
+def fake_app(script, hal=None, cfg=None):
+    hal = hal or FakeHAL()
+    app = App(hal, cfg=cfg, classifier=ScriptedClassifier(bytes(script)))
+    app.start()
+    return app, hal
+
+
+def windows(app, n):
+    end = app.windows + n
+    while app.windows < end:
+        app.step()
+
+
+# --- posture persistence -------------------------------------------------------
+
+def test_posture_record_round_trip_and_corruption_is_refused():
+    buf = bytearray(PO.record_len(3))
+    PO.encode(buf, [1234, 50, 1800], 3, 7)
+    out = array("i", [0, 0, 0])
+    assert PO.decode(bytes(buf), 3, out) == 7 and list(out) == [1234, 50, 1800]
+    for i in range(len(buf)):
+        bad = bytearray(buf)
+        bad[i] ^= 0x10
+        assert PO.decode(bytes(bad), 3, out) == -1, i
+    assert PO.decode(bytes(buf[:-1]), 3, out) == -1 and PO.decode(None, 3, out) == -1
+
+
+def test_file_store_writes_by_rename_and_a_torn_temp_file_is_harmless(tmp_path):
+    path = str(tmp_path / "posture.bin")
+    st = PO.FileStore(path)
+    assert st.load() is None
+    buf = bytearray(PO.record_len(3))
+    PO.encode(buf, [600, 700, 800], 3, 1)
+    st.save(buf)
+    assert not os.path.exists(path + ".tmp") and st.load() == bytes(buf)
+    with open(path + ".tmp", "wb") as f:           # a power cut during the next write
+        f.write(b"MH\x01")
+    out = array("i", [0, 0, 0])
+    assert PO.decode(st.load(), 3, out) == 1 and list(out) == [600, 700, 800]
+
+
+class StoreHAL(FakeHAL):
+    def __init__(self):
+        super().__init__()
+        self.posture_store = PO.MemStore()
+        self.posture_fast = PO.SimRtc()
+
+
+def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
+    hal = StoreHAL()
+    app, _ = fake_app([REST] * 5 + [CW] * 30 + [REST] * 200, hal)
+    assert list(app.angles) == list(hc.SAFE_POSTURE_DD) and hal.posture_store.writes == 1
+    windows(app, 150)                                  # turned, then rested: settled, saved
+    moved = list(app.angles)
+    assert moved[2] > hc.SAFE_POSTURE_DD[2]
+    assert hal.posture_store.writes == 2               # one write for the settled posture
+    pulses = list(hal.pulse)
+    app2, _ = fake_app([REST], hal)                    # reset: a new App on the same board
+    assert list(app2.angles) == moved and list(hal.pulse) == pulses
+    assert app2.posture.source == "fast"
+    hal.posture_fast.power_off()                       # power cycle: the flash record
+    app3, _ = fake_app([REST], hal)
+    assert list(app3.angles) == moved and app3.posture.source == "store"
+
+
+def test_posture_writes_are_rate_limited_and_only_after_settling():
+    hal = StoreHAL()
+    # wrist back and forth, each movement 8 windows, no pause: never settled
+    script = [REST] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
+    app, _ = fake_app(script, hal)
+    windows(app, 3 + 16 * 20)
+    assert hal.posture_store.writes == 1               # only the first-boot record
+    assert hal.posture_fast.writes > 100               # the reset-surviving RAM follows every change
+    windows(app, 100)
+    assert hal.posture_store.writes == 2
+
+
+def test_a_failing_store_never_stops_the_hand():
+    hal = StoreHAL()
+    hal.posture_store.fail = True
+    app, _ = fake_app([REST] * 3 + [CW] * 20 + [REST] * 100, hal)
+    windows(app, 120)
+    assert not app.hold and app.posture.errors >= 1 and app.angles[2] > hc.SAFE_POSTURE_DD[2]
+
+
+def test_a_restored_posture_outside_the_travel_is_clamped():
+    hal = StoreHAL()
+    buf = bytearray(PO.record_len(3))
+    PO.encode(buf, [0, 1790, 900], 3, 3)
+    hal.posture_store.save(buf)
+    app, _ = fake_app([REST], hal)
+    assert list(app.angles) == [hc.SERVO_MIN_DD[0], hc.SERVO_MAX_DD[1], 900]
+
+
+# --- overruns, deadline, counters ---------------------------------------------
+
+def test_reader_takes_the_newest_complete_window_and_counts_the_skipped():
+    r = RingBuffer(1, 8, 4, 0, 4095, capacity=16)
+    f = array("H", [0])
+    for i in range(40):
+        f[0] = i
+        r.push_frame(f)
+    s = r.next_window()
+    newest = [r.buf[s + k] for k in range(8)]
+    assert newest == list(range(32, 40))               # not the oldest surviving one
+    assert r.intact() and r.take_lost() == 8 and r.take_lost() == 0 and r.overruns == 8
+
+
+def test_a_window_overwritten_while_it_is_read_is_torn():
+    r = RingBuffer(1, 8, 4, 0, 4095, capacity=12)
+    f = array("H", [1])
+    for _ in range(8):
+        r.push_frame(f)
+    assert r.next_window() >= 0
+    for _ in range(4):                                  # the writer reaches the window's first slot
+        r.push_frame(f)
+    assert r.intact()
+    r.push_frame(f)
+    assert not r.intact() and r.overruns == 1
+
+
+def test_counters_wrap_below_2_30_without_forming_it():
+    m = (1 << 30) - 1
+    assert wrap_add(m, 1) == 0 and wrap_add(m - 5, 10) == 4 and wrap_add(3, 4) == 7
+    assert wrap_diff(2, m) == 3 and wrap_diff(m, 2) == -3
+    r = RingBuffer(3, 128, 64)
+    r.start_at(m - 10)
+    f = array("H", [5, 5, 5])
+    for _ in range(200):
+        r.push_frame(f)
+    assert r.written == 189 and r.next_window() >= 0
+
+
+def test_sustained_loss_holds_the_hand_and_single_losses_do_not():
+    app, hal = fake_app([REST] * 5 + [GRASP] * 400)
+    windows(app, 20)
+    for _ in range(6):                                  # one window lost every 5th window
+        app.clf.ring.lost += 1
+        windows(app, 5)
+    assert not app.hold and app.lost_windows == 6
+    app.clf.ring.lost += 4                              # 4 lost at once: score 16
+    windows(app, 1)
+    assert app.hold and app.hold_reason == FAULT_OVERRUN and list(hal.duty) == [0, 0, 0]
+
+
+def test_software_deadline_turns_the_motors_off_and_the_app_holds():
+    app, hal = fake_app([REST] * 3 + [GRASP] * 200)
+    hal.contact_dd[1] = 700
+    windows(app, 60)
+    assert max(hal.duty) > 0
+    held = list(hal.pulse)
+    limit = hc.DEADLINE_HOPS * 64
+    app.guard.tick(limit - 1)
+    assert max(hal.duty) > 0
+    app.guard.tick(1)                                   # the loop stalled DEADLINE_HOPS hops
+    assert list(hal.duty) == [0, 0, 0] and list(hal.pulse) == held
+    windows(app, 1)
+    assert app.hold and app.hold_reason == FAULT_STALL and app.guard.trips == 1
+
+
+def test_watchdog_is_fed_only_by_processed_windows():
+    class WDT:
+        feeds = 0
+
+        def feed(self):
+            self.feeds += 1
+    app, hal = fake_app([REST] * 20)
+    app.guard.wdt = w = WDT()
+    windows(app, 10)
+    assert w.feeds == 10
+    app.clf.raise_at = app.clf.i                        # the classifier fails: no feed
+    windows(app, 1)
+    assert w.feeds == 10 and app.hold
+
+
+def test_guard_rejects_limits_that_could_leave_small_ints():
+    with pytest.raises(ValueError):
+        Guard(FakeHAL(), 1 << 29)
+
+
+def test_a_disconnected_fsr_holds_and_blocks_closing():
+    cfg = hc.Config(FSR_OPEN_MAX_COUNTS=20)
+    hal = FakeHAL()
+    for r in range(3):
+        hal.fsr[r] = 45                                  # 1 MOhm across each FSR: baseline
+    app, _ = fake_app([REST] * 5 + [GRASP] * 100, hal, cfg)
+    windows(app, 10)
+    assert not app.hold and app.tactile.open_region < 0
+    hal.fsr[1] = 0                                       # the fingers' FSR cable is cut
+    windows(app, hc.FSR_OPEN_WINDOWS)
+    assert app.hold and app.hold_reason == FAULT_FSR
+    a = list(app.angles)
+    windows(app, 40)
+    assert list(app.angles) == a                         # grasp decided, nothing closes
+
+
+# --- the link: commands never clear a hold or move the hand --------------------
+
+class MemLink:
+    repl_escape = False
+
+    def __init__(self):
+        self.inbox = bytearray()
+        self.outbox = bytearray()
+        self.enc = F.Encoder()
+
+    def send(self, t, payload=b""):
+        self.inbox += self.enc.buf[:self.enc.frame(t, payload)]
+
+    def write(self, buf, n):
+        self.outbox += buf[:n]
+
+    def read_available(self, buf):
+        k = min(len(buf), len(self.inbox))
+        buf[:k] = self.inbox[:k]
+        del self.inbox[:k]
+        return k
+
+    def readinto(self, buf, n):
+        return self.read_available(memoryview(buf)[:n])
+
+    def close(self):
+        pass
+
+    def frames(self):
+        dec = F.Decoder()
+        out = []
+        dec.feed(self.outbox, 0, len(self.outbox))
+        while True:
+            t = dec.poll()
+            if t == F.NONE:
+                return out
+            out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
+
+
+def sim_board(link=None):
+    from hal_sim.faults import SimBoard, SimLink
+    from hal_sim.session import load_weights
+    from hal_sim.world import World
+    world = World(seed=4)
+    world.set_gesture("rest")
+    sb = SimBoard(world, load_weights())
+    sb.link = link or SimLink(world, 64)
+    sb.boot()
+    return sb
+
+
+def test_set_mode_run_in_hold_keeps_the_hold_and_the_posture():
+    sb = sim_board()
+    sb.run_windows(10)
+    sb.app.fault(2)
+    a = list(sb.app.angles)
+    sb.link.send(F.C_SET_MODE, bytes([F.MODE_RUN]))
+    sb.run_windows(5)
+    assert sb.app.hold and list(sb.app.angles) == a and sb.board.mode == F.MODE_RUN
+
+
+def test_streaming_host_that_vanishes_returns_to_run_on_hold():
+    sb = sim_board()
+    sb.run_windows(5)
+    sb.link.send(F.C_START_STREAM, bytes([32, 1, 0]))
+    t0 = sb.world.t
+    while sb.board.mode != F.MODE_STREAM:
+        sb.step()
+    for _ in range(4):                                   # keepalives keep it streaming
+        end = sb.world.t + sb.world.fs // 2
+        sb.run_until(end)
+        sb.link.send(F.C_KEEPALIVE)
+    assert sb.board.mode == F.MODE_STREAM and sb.board.link_faults == 0
+    while sb.board.mode == F.MODE_STREAM:                # now silence
+        sb.step()
+    silent = (sb.world.t - t0) / sb.world.fs - 2.0
+    assert 1.9 <= silent <= 2.2, silent
+    assert sb.board.mode == F.MODE_RUN and sb.app.hold and sb.board.link_faults == 1
+
+
+def test_hil_starts_from_the_board_posture_and_keeps_its_hold():
+    from hal_sim.faults import HilHost
+    from hal_sim.world import World
+    sb = sim_board()
+    sb.run_windows(5)
+    sb.app.fault(2)
+    a = list(sb.app.angles)
+    host = World(seed=8)
+    host.set_gesture("grasp")                            # the host's subject grasps
+    sb.link.host = HilHost(host, sb.world, 64, 30)
+    sb.link.send(F.C_SET_MODE, bytes([F.MODE_HIL]))
+    sb.step()                                            # the whole HIL run, then the host vanishes
+    assert sb.board.mode == F.MODE_RUN and sb.app.hold and list(sb.app.angles) == a
+
+
+def test_boot_failure_is_visible_and_keeps_the_grip(tmp_path, capsys):
+    from device import board_main
+    sb = sim_board()
+    sb.run_windows(40)
+    a = list(sb.app.angles)
+    pulses = [s.pulse_us for s in sb.world.hand.servos]
+    (tmp_path / "weights_bad.py").write_text("CHANNELS = (\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        sb.reset(0.5, weights="weights_bad")
+    finally:
+        sys.path.remove(str(tmp_path))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and err[-1].startswith("myohand: cannot start: weights_bad.py: SyntaxError")
+    b = sb.board
+    assert sb.app is None and b.flags & F.IF_BOOT_ERROR
+    assert list(b.restored) == a and all(m.duty == 0 for m in sb.world.motors)
+    assert [s.pulse_us for s in sb.world.hand.servos] == pulses    # commanded again, no jump
+    sb.link.send(F.C_GET_INFO)
+    sb.link.send(F.C_SET_MODE, bytes([F.MODE_RUN]))
+    for _ in range(20):
+        b.step()
+        board_main.blink(b)
+    got = MemLink.frames(sb.link)
+    info = [P.parse_info(p, 0, len(p)) for t, p in got if t == F.T_INFO][0]
+    assert info["error"].startswith("myohand: cannot start: weights_bad.py")
+    naks = [P.parse_reply(t, p) for t, p in got if t == F.T_NAK]
+    assert naks and naks[0][0] == F.C_SET_MODE and naks[0][2] == F.ERR_BOOT
+    assert sb.hal.status_code in (0, board_main.STATUS_BOOT_ERROR)
+
+
+def test_bad_weights_name_the_file_and_the_problem():
+    from device import board_main
+    with pytest.raises(ValueError, match=r"^device/weights_nope.py: \w*Error: "):
+        board_main.load_weights("device.weights_nope")
+
+
+# --- protocol v2 ---------------------------------------------------------------
+
+def test_signed_adc_range_survives_info_and_samples():
+    b = P.info_payload(3, 1000, -32768, 32767, 3, 3, 1, 0, 128, 64, "fw", ("rest", "open"))
+    d = P.parse_info(b, 0, len(b))
+    assert (d["adc_min"], d["adc_max"], d["error"]) == (-32768, 32767, "")
+    buf = bytearray(64)
+    n = P.put_samples_header(buf, 0, 5, 3, 2, P.ENC_S16)
+    vals = [-32768, -1, 0, 1, 32767, -200]
+    for j, v in enumerate(vals):
+        P.put_value(buf, P.SAMPLE_HEADER, j, v, P.ENC_S16)
+    assert P.check_samples(buf, 0, n, 3) == 2
+    assert [P.get_value(buf, P.SAMPLE_HEADER, j, P.ENC_S16) for j in range(6)] == vals
+
+
+def test_info_and_signed_samples_identical_under_micropython():
+    code = r"""
+from device import protocol as P
+b = P.info_payload(3, 1000, -32768, 32767, 3, 3, 1, 0, 128, 64, "fw", ("rest",), "boot error")
+print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
+"""
+    got = run_micropython(code).split()
+    b = P.info_payload(3, 1000, -32768, 32767, 3, 3, 1, 0, 128, 64, "fw", ("rest",), "boot error")
+    assert got == [b.hex(), "-32768"]
+
+
+def test_stream_mode_sends_signed_counts_for_a_signed_adc():
+    from device.stream_mode import StreamMode
+
+    class SignedHAL(FakeHAL):
+        adc_min = -32768
+        adc_max = 32767
+    sm = StreamMode(SignedHAL(), MemLink(), F.Encoder())
+    assert sm.kind == F.ENC_S16
+
+
+# --- the simulator's slew checker is not vacuous ---------------------------------
+
+def test_slew_checker_flags_a_jump_and_exempts_only_the_first_pulse():
+    from hal_sim import invariants
+    chk = invariants.SlewChecker()
+    chk.write(1, 1200)                                  # first boot
+    chk.write(1, 1220)                                  # 2 degrees: fine
+    chk.write(1, 0)                                     # a reset: no pulses
+    chk.write(1, 1600)                                  # ... then a jump of 40 degrees
+    assert chk.violations and chk.violations[0][0] == 1
+    chk.violations.clear()                              # (this test's jump was on purpose)
+
+
+# --- CircuitPython clock, UART timeout ---------------------------------------------
+
+def test_ticks_diff_wraps_at_2_30():
+    from device.ticks import ticks_diff as td
+    assert td(5, (1 << 30) - 5) == 10 and td((1 << 30) - 5, 5) == -10 and td(100, 40) == 60
+    assert td(5 + (1 << 62), (1 << 62) - 5) == 10          # the 64-bit unix port's period
+
+
+def test_uart_link_read_times_out():
+    out = run_micropython(r"""
+from device.links import UartLink
+class U:
+    def any(self):
+        return 0
+l = UartLink(U(), timeout_ms=50)
+print("GOT", l.readinto(bytearray(4), 4))
+""")
+    assert "GOT 0" in out
+
+
+# --- the benchmark ------------------------------------------------------------------
+
+def test_faults_benchmark_meets_its_target_on_every_row():
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "faults.py"), "--json"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout.strip().splitlines()[-1])["scenarios"]
+    assert len(rows) >= 20
+    keys = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped", "windows_to_safe",
+            "motors_off_when_safe"}
+    for r in rows:
+        assert set(r) == keys
+        assert r["unintended_travel_deg"] == 0.0 and not r["object_dropped"], r
+        assert r["max_step_deg"] <= 9.6, r
+
+
+def test_stream_with_classification_allocates_nothing_per_frame():
+    """stream_mode used to bind `push_frame` per frame (an allocation)."""
+    out = run_micropython(r"""
+import micropython
+from array import array
+from handfakes import FakeHAL, ScriptedClassifier
+from device.app import App
+from device import frames as F
+from device.stream_mode import StreamMode
+class Sink:
+    n = 0
+    def write(self, buf, n):
+        self.n += n
+hal = FakeHAL()
+app = App(hal, classifier=ScriptedClassifier(bytes([0] * 50)))
+app.start()
+sm = StreamMode(hal, Sink(), F.Encoder(), app)
+sm.start(32, 1, F.SF_CLASSIFY)
+f = array("H", [2048, 2000, 2100])
+def frames(k):
+    sent = 0
+    for i in range(k):
+        for s in range(32):
+            f[0] = (i * 32 + s) & 4095
+            sm.ring.push_frame(f)
+        sent += sm.poll()
+    return sent
+frames(2)
+micropython.heap_lock()
+try:
+    n = frames(20)
+finally:
+    micropython.heap_unlock()
+print("SENT", n, app.clf.i > 5)
+""", extra_path=[STANDINS])
+    assert "SENT 20 True" in out
+
+
+def test_board_counters_and_clocks_stay_small_across_their_wraps():
+    out = run_micropython(r"""
+import machine
+machine.configure("esp32")
+from boards.esp32.hal import Esp32HAL
+from device.ringbuf import RingBuffer
+hal = Esp32HAL()
+ring = RingBuffer(3, 128, 64)
+hal.start_emg(ring)
+hal.frames = (1 << 30) - 2
+machine.idle()
+machine.idle()
+print("ESP32", hal.frames)
+import supervisor
+T = [(1 << 29) - 3]
+supervisor.ticks_ms = lambda: T[0]
+from boards.circuitpython.hal import CircuitPythonHAL
+from device.ticks import ticks_diff
+cp = CircuitPythonHAL()
+a = cp.ticks_us()
+T[0] = 4                    # ticks_ms wrapped at 2**29: 7 ms later
+b = cp.ticks_us()
+cp._us = (1 << 30) - 1000   # and the microsecond clock near its own wrap
+c = cp.ticks_us()
+T[0] = 6
+d = cp.ticks_us()
+print("CP", ticks_diff(b, a), ticks_diff(d, c), d < (1 << 30))
+""", extra_path=[STANDINS])
+    assert "ESP32 0" in out and "CP 7000 2000 True" in out
