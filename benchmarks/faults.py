@@ -201,6 +201,8 @@ def scenarios():
     def vanish_stream(sb):
         sb.link.send(F.C_START_STREAM, bytes([32, 1, 0]))
     S.append(("host_vanishes_streaming", T_HOLD, vanish_stream, 2.0 + AFTER_S, True))
+    S.append(("host_vanishes_board_idle", T_HOLD, lambda sb: sb.link.send(F.C_SET_MODE, bytes([F.MODE_IDLE])),
+              2.0 + AFTER_S, True))
 
     def hil(then_blocks, then):
         def f(sb):

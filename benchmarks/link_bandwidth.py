@@ -68,7 +68,7 @@ def main():
                                                                   for _, c in LINKS)))
     print("fallback at 115200: decim 2 (1000 Hz), N=32: %d B/s (%.0f %%)"
           % (P.stream_bytes_per_s(3, 2000, 32, P.ENC_12, 2), 100.0 * P.stream_bytes_per_s(3, 2000, 32, P.ENC_12, 2) / 11520))
-    state = P.OVERHEAD + 32
+    state = P.OVERHEAD + P.put_state(bytearray(64), 0, 0, 0, 0, 0, 0, [0] * 3, [0] * 3, [0] * 3, 0, 0)
     print("T_STATE per window: %d bytes x %.2f/s = %.0f B/s" % (state, 2000 / 64, state * 2000 / 64))
 
     print("\ncodec, one 32-sample frame (us): build (pack + CRC) / pure-Python CRC only / decode")

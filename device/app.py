@@ -17,7 +17,10 @@ hand_config CLIP_MAX_PCT / FLAT_MAD_Q4; `app.bad_channel` names it) and on
 for DEADLINE_HOPS hops) and on sustained window loss (LOSS_WEIGHT per lost
 window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
 HOLD_EXIT_REST_WINDOWS confident rest windows in a row with a clean signal
-(the user's muscles), never by a link command.
+(the user's muscles), never by a link command. Opt-in: an FSR that reads
+as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
+The watchdog (`guard.fed()`) is fed after every window that came out of
+the classifier; a classifier that raises does not feed it.
 
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
@@ -184,6 +187,14 @@ class App:
         self.hal.start_emg(self.clf.ring)
         self.started = True
         self.hal.status(2 if self.hold else 1)
+
+    def take_posture(self, pos):
+        """Adopt `pos` (deci-degrees) as the commanded posture without moving:
+        another App (a HIL run) drove these servos there; `resume()` follows."""
+        s = self.servos
+        for i in range(s.n):
+            s.pos[i] = pos[i]
+            s.target[i] = pos[i]
 
     def still(self):
         """Stop motion where it is (servos refreshed at their commanded angle,

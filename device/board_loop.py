@@ -16,8 +16,9 @@ Safety: no command moves the hand or clears a hold. SET_MODE RUN resumes from
 where the hand is (`App.resume`: no posture change, hold kept until the
 user's muscles leave it); streaming and idle hold the hand still
 (`App.still`); a HIL run starts from the board's posture and hold state.
-A host silent for more than HOST_TIMEOUT_MS while streaming (or in HIL:
-the link's read timeout) is a link fault.
+A host silent for more than HOST_TIMEOUT_MS while streaming or with the
+board left idle (in HIL: the link's read timeout) is a link fault: the
+board runs the hand again (RUN) from where it is, on hold.
 
 A board (boards/*/main.py via `device.board_main`) has home mode RUN: with
 no host the app runs exactly as `app.run()`; STOP_STREAM and the end of a
@@ -147,6 +148,8 @@ class Board:
         dec.reset_seq()
         t = dec.type
         seq = dec.seq
+        if self.hal is not None:
+            self._rx_t = self.hal.ticks_us()     # a command (also one inside a HIL run)
         try:
             r = self.handle(dec)
             self._fault_run = 0
@@ -380,7 +383,7 @@ class Board:
             if self.stream.poll():
                 self._link_due = True
                 self._feed()
-            if self.standalone and ticks_diff(self.hal.ticks_us(), self._rx_t) > self.host_timeout_us:
+            if self.standalone and self._silent():
                 self.link_fault(LinkStop("host silent for more than %d ms while streaming"
                                          % (self.host_timeout_us // 1000)))
                 return
@@ -392,7 +395,15 @@ class Board:
                     send_state(self.link, self.enc, self.app, 0, self.app.decision)
         elif self.hal is not None:
             self._feed()                # idle: the loop runs, the hand is held
+            if self.standalone and self._silent():
+                # a host that left the board idle and went away gives the hand back
+                self.link_fault(LinkStop("host silent for more than %d ms in idle mode"
+                                         % (self.host_timeout_us // 1000)))
+                return
             self.hal.poll()
+
+    def _silent(self):
+        return ticks_diff(self.hal.ticks_us(), self._rx_t) > self.host_timeout_us
 
     def _now(self):
         return self.hal.ticks_us() if self.hal is not None else 0

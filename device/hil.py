@@ -70,9 +70,6 @@ def adopt(board):
     board._hil_app = None
     if h is None or app is None or board.hal is None or not h.servos.started:
         return
-    s = app.servos
-    for i in range(s.n):
-        s.pos[i] = h.servos.pos[i]
-        s.target[i] = s.pos[i]
+    app.take_posture(h.servos.pos)
     if h.hold and not app.hold:
         app.fault(h.hold_reason)

@@ -59,7 +59,7 @@ header per packet of N samples; bytes/s = 2000 * (4.5 + 19 / N)):
     USB CDC full speed (12 Mbit) ~1,000,000 practical   ~1 %
 
 115200 baud carries full rate only packed and with N >= 32, with ~12 %
-headroom: STATE frames at every window (44 bytes x 31.25/s = +1,375 B/s)
+headroom: STATE frames at every window (48 bytes x 31.25/s = +1,500 B/s)
 push it over the line, and a UART without flow control has no slack for
 jitter. Use USB CDC or 921600 baud for full
 rate. Fallback at 115200: START_STREAM with decim=2 (1000 Hz, 5,094 B/s, 44 %)

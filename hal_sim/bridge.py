@@ -222,6 +222,8 @@ class Bridge:
         info = P.parse_info(p, 0, len(p))
         if info["version"] != P.VERSION:
             raise P.VersionError(P.version_message(info["version"], "the device (%s)" % self.io.name))
+        if info["flags"] & P.IF_BOOT_ERROR:
+            raise BridgeError("the device (%s) did not start: %s" % (self.io.name, info.get("error")))
         w = self.world
         for key, have in (("channels", w.channels), ("fs", w.fs), ("adc_min", w.adc_min),
                           ("adc_max", w.adc_max)):

@@ -308,6 +308,20 @@ def test_streaming_host_that_vanishes_returns_to_run_on_hold():
     assert sb.board.mode == F.MODE_RUN and sb.app.hold and sb.board.link_faults == 1
 
 
+def test_a_host_that_leaves_the_board_idle_gives_the_hand_back():
+    sb = sim_board()
+    sb.run_windows(5)
+    sb.link.send(F.C_SET_MODE, bytes([F.MODE_IDLE]))
+    while sb.board.mode != F.MODE_IDLE:
+        sb.step()
+    t0 = sb.world.t
+    a = list(sb.app.angles)
+    while sb.board.mode == F.MODE_IDLE:
+        sb.step()
+    assert 1.9 <= (sb.world.t - t0) / sb.world.fs <= 2.2
+    assert sb.board.mode == F.MODE_RUN and sb.app.hold and list(sb.app.angles) == a
+
+
 def test_hil_starts_from_the_board_posture_and_keeps_its_hold():
     from hal_sim.faults import HilHost
     from hal_sim.world import World
@@ -513,3 +527,50 @@ d = cp.ticks_us()
 print("CP", ticks_diff(b, a), ticks_diff(d, c), d < (1 << 30))
 """, extra_path=[STANDINS])
     assert "ESP32 0" in out and "CP 7000 2000 True" in out
+
+
+def test_trainer_link_reports_a_board_that_did_not_start():
+    from trainer.link import Link, LinkError
+    from hal_sim.faults import SimBoard, SimLink
+    from hal_sim.session import load_weights
+    from hal_sim.world import World
+    world = World(seed=2)
+    sb = SimBoard(world, load_weights())
+    sb.link = SimLink(world, 64)
+    sb.boot(weights="device.weights_that_do_not_exist")
+
+    class Ser:
+        """pyserial-shaped: writes go to the board, reads run the board loop."""
+        in_waiting = 0
+
+        def write(self, data):
+            sb.link.inbox += data
+
+        def flush(self):
+            pass
+
+        def read(self, n):
+            for _ in range(5):
+                sb.board.step()
+            d = bytes(sb.link.outbox[:n])
+            del sb.link.outbox[:n]
+            return d
+
+        def close(self):
+            pass
+    link = Link("sim", ser=Ser())
+    with pytest.raises(LinkError, match="did not start: myohand: cannot start: "
+                                        "device/weights_that_do_not_exist.py: \\w+Error"):
+        link.hello()
+
+
+def test_micropython_names_the_weights_file_of_a_syntax_error(tmp_path):
+    (tmp_path / "weights_cut.py").write_text("FORMAT = 'myohand-weights'\nW1 = (1, 2,\n")
+    out = run_micropython(r"""
+from device import board_main
+try:
+    board_main.load_weights("weights_cut")
+except ValueError as e:
+    print("ERR", e)
+""", extra_path=[tmp_path])
+    assert out.startswith("ERR weights_cut.py: SyntaxError")

@@ -227,7 +227,9 @@ class Link:
                         "running the link firmware?)" % (self.port, P.TYPE_NAMES.get(cmd, cmd), timeout))
 
     def hello(self, timeout=REPLY_TIMEOUT_S, tries=3):
-        """GET_INFO -> dict (see `device.protocol.parse_info`); checks the version."""
+        """GET_INFO -> dict (see `device.protocol.parse_info`); checks the version.
+        A board whose application did not start (IF_BOOT_ERROR) raises
+        LinkError with the board's own error text."""
         last = None
         for _ in range(tries):
             try:
@@ -244,6 +246,9 @@ class Link:
         info = P.parse_info(p, 0, len(p))
         if info["version"] != P.VERSION:
             raise VersionError(P.version_message(info["version"], "the board on %s" % self.port))
+        if info["flags"] & P.IF_BOOT_ERROR:
+            raise LinkError("the board on %s did not start: %s (fix its weights/configuration and reset it)"
+                            % (self.port, info.get("error") or "no reason given"))
         self.info = info
         self.channels = info["channels"]
         return info
