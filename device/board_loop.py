@@ -278,8 +278,10 @@ class Board:
         board goes on standalone; after MAX_LINK_FAULTS in a row (no good
         frame between them) it stops reading the link."""
         self.last_error = e
-        self.link_faults += 1
-        self._fault_run += 1
+        if self.link_faults < 0x3FFFFFFF:
+            self.link_faults += 1
+        if self._fault_run < MAX_LINK_FAULTS:
+            self._fault_run += 1
         self.state_every_window = False
         self._pending_hil = False
         app = self.app

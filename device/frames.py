@@ -30,6 +30,7 @@ OVERHEAD = HEADER + CRC_LEN        # bytes of framing per frame
 MAX_PAYLOAD = 1024                 # bytes
 SEQ_MOD = 1 << 16
 INDEX_MASK = (1 << 30) - 1         # sample indices wrap at 2**30
+_SAT = 0x3FFFFFFF                  # statistics counters saturate here (small ints)
 
 # --- frame types, board -> host ---
 T_INFO = 0x01       # reply to C_GET_INFO (see `info_payload`)
@@ -302,7 +303,7 @@ class Decoder:
         self.version = VERSION
         self.peer_version = VERSION
         self.expect = -1
-        # statistics (counts)
+        # statistics (counts, saturating below 2**30)
         self.frames = 0         # good frames handed out
         self.lost = 0           # frames missing according to the sequence numbers
         self.dups = 0           # duplicate/stale frames dropped
@@ -384,7 +385,8 @@ class Decoder:
         if self.n == self.r:
             return False
         self.r += 1
-        self.skipped += 1
+        if self.skipped < _SAT:
+            self.skipped += 1
         return True
 
     def poll(self):
@@ -401,21 +403,25 @@ class Decoder:
                 return NONE
             if b[r] != SYNC0:
                 r += 1
-                self.skipped += 1
+                if self.skipped < _SAT:
+                    self.skipped += 1
                 continue
             if avail < 2:
                 break
             if b[r + 1] != SYNC1:
                 r += 1
-                self.skipped += 1
+                if self.skipped < _SAT:
+                    self.skipped += 1
                 continue
             if avail < HEADER:
                 break
             length = b[r + 6] | (b[r + 7] << 8)
             if length > maxp:
-                self.bad_headers += 1
+                if self.bad_headers < _SAT:
+                    self.bad_headers += 1
                 r += 1
-                self.skipped += 1
+                if self.skipped < _SAT:
+                    self.skipped += 1
                 continue
             total = OVERHEAD + length
             if avail < total:
@@ -424,9 +430,11 @@ class Decoder:
             c = self._crc
             crc32_into(b, r + 2, end, c, 0)
             if c[0] != b[end] or c[1] != b[end + 1] or c[2] != b[end + 2] or c[3] != b[end + 3]:
-                self.crc_errors += 1
+                if self.crc_errors < _SAT:
+                    self.crc_errors += 1
                 r += 1
-                self.skipped += 1
+                if self.skipped < _SAT:
+                    self.skipped += 1
                 continue
             ver = b[r + 2]
             self.r = r
@@ -436,28 +444,33 @@ class Decoder:
             self.seq = b[r + 4] | (b[r + 5] << 8)
             self.version = ver
             if ver != VERSION:
-                self.version_errors += 1
+                if self.version_errors < _SAT:
+                    self.version_errors += 1
                 self.peer_version = ver
                 self.type = b[r + 3]
                 return BAD_VERSION
             t = b[r + 3]
             if not _KNOWN[t]:
                 self._ready = 0
-                self.bad_headers += 1
+                if self.bad_headers < _SAT:
+                    self.bad_headers += 1
                 r += 1
-                self.skipped += 1
+                if self.skipped < _SAT:
+                    self.skipped += 1
                 continue
             s = self.seq
             if self.expect >= 0:
                 d = (s - self.expect) & 0xFFFF
                 if d >= 0x8000:
-                    self.dups += 1
+                    if self.dups < _SAT:
+                        self.dups += 1
                     r += total
                     self._ready = 0
                     continue
-                self.lost += d
+                self.lost = self.lost + d if self.lost < _SAT - d else _SAT
             self.expect = (s + 1) & 0xFFFF
-            self.frames += 1
+            if self.frames < _SAT:
+                self.frames += 1
             self.type = t
             return t
         self.r = r

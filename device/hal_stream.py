@@ -168,7 +168,7 @@ class StreamHAL:
         if self._expect >= 0:
             gap = _pl.sample_gap(index, self._expect)
             if gap > 0:
-                self.lost += gap
+                self.lost = self.lost + gap if self.lost < _SMALL - gap else _SMALL
         self._expect = (index + n) & P.INDEX_MASK
         kind = b[p + P.S_ENC]
         data = p + P.SAMPLE_HEADER

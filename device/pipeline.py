@@ -78,5 +78,6 @@ class Classifier:
             return -1
         c = self._mlp(self.model, self.feats, self.out)
         self.confidence = self.out[self._n_out]
-        self.windows += 1
+        w = self.windows
+        self.windows = 0 if w == 0x3FFFFFFF else w + 1     # wraps below 2**30
         return c
