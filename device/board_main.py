@@ -22,7 +22,10 @@ text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
 The watchdog is not started then (a reset would not help).
 
 `run` stops the motors and closes the link on any exit (the servos keep
-their last position).
+their last position). The hardware watchdog cannot be stopped once it runs:
+after Enter + Ctrl-C (mpremote) the board resets WDT_TIMEOUT_MS later. To
+work at the REPL, create the file NO_WATCHDOG_FILE on the board
+(`mpremote fs touch :nowdt`) and reset; delete it for use.
 """
 
 import gc
@@ -34,6 +37,7 @@ from device.app import App
 from device.board_loop import Board
 
 POSTURE_FILE = "posture.bin"        # in the board's working directory (/ on a board)
+NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
 STATUS_BOOT_ERROR = 3               # hal.status code: LED on phase of the boot-error blink
 BLINK_PERIOD_US = 2000000           # three 150 ms blinks, 150 ms apart, every 2 s
 BLINK_ON_US = 150000
@@ -59,6 +63,15 @@ def load_weights(name="device.weights"):
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
 
 
+def _exists(path):
+    import os
+    try:
+        os.stat(path)
+        return True
+    except OSError:
+        return False
+
+
 def _stores(hal):
     if getattr(hal, "posture_store", None) is None:
         from device.posture import FileStore
@@ -74,7 +87,7 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         app = App(hal, model, cfg)
     except Exception as e:
         return boot_failure(hal, open_link, e, cfg)
-    if wdt and hasattr(hal, "watchdog"):
+    if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
         app.guard.wdt = hal.watchdog(c.WDT_TIMEOUT_MS)
     link = open_link()
@@ -155,6 +168,12 @@ def run(board, max_windows=None, max_steps=None):
         return None
     try:
         board.run(max_windows, max_steps)
+    except KeyboardInterrupt:
+        if app.guard.wdt is not None:
+            sys.stderr.write("myohand: stopped; the watchdog resets the board in %d ms "
+                             "(create '%s' to keep the REPL)\n" % (hand_config.WDT_TIMEOUT_MS,
+                                                                  NO_WATCHDOG_FILE))
+        raise
     finally:
         app.stop()
         board.link.close()

@@ -87,11 +87,16 @@ class FileStore:
         self.writes = 0
 
     def load(self):
-        try:
-            with open(self.path, "rb") as f:
-                return f.read()
-        except OSError:
-            return None
+        """The record, or None. If the file is missing (a power cut between
+        the remove and the rename of a file system whose rename does not
+        replace), the complete temporary file stands in for it."""
+        for p in (self.path, self.tmp):
+            try:
+                with open(p, "rb") as f:
+                    return f.read()
+            except OSError:
+                pass
+        return None
 
     def save(self, buf):
         import os

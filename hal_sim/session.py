@@ -165,8 +165,9 @@ def format_summary(res, class_names):
     lines.append("final forces %s N, vibration %s (1 = rated), object held: %s"
                  % (" / ".join("%.2f" % x for x in f["forces_n"]),
                     " / ".join("%.2f" % x for x in f["vibration"]), "yes" if f["holding_object"] else "no"))
-    lines.append("servo limit violations %d, motor over-voltage %.0f ms, hold windows %d"
-                 % (res["servo_limit_violations"], res["motor_overvolt_ms"], res["hold_windows"]))
+    lines.append("servo limit violations %d, slew violations %d, motor over-voltage %.0f ms, hold windows %d"
+                 % (res["servo_limit_violations"], res.get("slew_violations", 0), res["motor_overvolt_ms"],
+                    res["hold_windows"]))
     lines.append("simulated %.1f s in %.2f s wall (%.0fx real time)"
                  % (res["sim_seconds"], res["wall_seconds"], res["speed_x_realtime"] or 0))
     return "\n".join(lines)

@@ -71,6 +71,11 @@ def test_file_store_writes_by_rename_and_a_torn_temp_file_is_harmless(tmp_path):
         f.write(b"MH\x01")
     out = array("i", [0, 0, 0])
     assert PO.decode(st.load(), 3, out) == 1 and list(out) == [600, 700, 800]
+    os.remove(path)                                    # cut between remove and rename (FAT)
+    PO.encode(buf, [610, 700, 800], 3, 2)
+    with open(path + ".tmp", "wb") as f:
+        f.write(buf)
+    assert PO.decode(st.load(), 3, out) == 2 and list(out) == [610, 700, 800]
 
 
 class StoreHAL(FakeHAL):
@@ -574,3 +579,35 @@ except ValueError as e:
     print("ERR", e)
 """, extra_path=[tmp_path])
     assert out.startswith("ERR weights_cut.py: SyntaxError")
+
+
+def test_pico_board_starts_and_feeds_its_watchdog_unless_nowdt_exists(tmp_path):
+    code = r"""
+import machine, os
+machine.configure("rp2")
+from boards.pico.hal import PicoHAL
+from device import board_main
+class L:
+    repl_escape = False
+    def write(self, b, n): pass
+    def read_available(self, b): return 0
+    def readinto(self, b, n): return 0
+    def close(self): pass
+b = board_main.build(PicoHAL(), L)
+b.run(20)
+w = machine.wdts
+print("WDT", len(w), w[0].timeout if w else 0, w[0].feeds if w else 0, b.app.windows)
+open(board_main.NO_WATCHDOG_FILE, "w").close()
+machine.configure("rp2")
+del machine.wdts[:]
+b = board_main.build(PicoHAL(), L)
+b.run(5)
+print("NOWDT", len(machine.wdts), b.app.guard.wdt is None)
+"""
+    import subprocess as sp
+    from mpy import micropython_exe, mpy_env
+    p = sp.run([micropython_exe(), "-c", code], capture_output=True, text=True, cwd=tmp_path,
+               env=mpy_env([STANDINS]), timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "WDT 1 %d 20 20" % hc.WDT_TIMEOUT_MS in p.stdout and "NOWDT 0 True" in p.stdout
+    assert (tmp_path / "posture.bin").exists()           # the first-boot record, written by rename
