@@ -57,7 +57,9 @@ def ring_commit():
     return got, r.written, r.take_lost()
 
 def app_loop():
+    from device.posture import SimRtc
     hal = FakeHAL()
+    hal.posture_fast = SimRtc()         # reset-surviving RAM, written whenever the posture changes
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 20 + [3] * 30)))
     app.start()
     app.clf.ring.start_at(START)
@@ -68,7 +70,8 @@ def app_loop():
             app.step()
     finally:
         micropython.heap_unlock()
-    return app.windows - n, app.hold, app.faults, app.lost_windows, app.clf.ring.written
+    return (app.windows - n, app.hold, app.faults, app.lost_windows, app.clf.ring.written,
+            hal.posture_fast.writes > 10, app.guard.feeds >= 60)
 
 print("PUSH", *ring_push())
 print("COMMIT", *ring_commit())
@@ -90,6 +93,6 @@ def test_counters_wrap_at_2_30_on_a_32_bit_port_under_heap_lock(tmp_path):
     # 3000 frames from 2**30 - 700: 45 intact windows, written wrapped to 2300, nothing lost
     assert out["PUSH"] == ["45", "2300", "0"]
     assert out["COMMIT"] == ["49", "2500", "0"]
-    windows, hold, faults, lost, written = out["APP"]
-    assert (windows, hold, faults, lost) == ("60", "False", "0", "0")
+    windows, hold, faults, lost, written, fast, fed = out["APP"]
+    assert (windows, hold, faults, lost, fast, fed) == ("60", "False", "0", "0", "True", "True")
     assert int(written) < 700 * 8          # the App's ring wrapped past 2**30 too

@@ -611,3 +611,34 @@ print("NOWDT", len(machine.wdts), b.app.guard.wdt is None)
     assert p.returncode == 0, p.stderr
     assert "WDT 1 %d 20 20" % hc.WDT_TIMEOUT_MS in p.stdout and "NOWDT 0 True" in p.stdout
     assert (tmp_path / "posture.bin").exists()           # the first-boot record, written by rename
+
+
+def test_pico_scratch_ram_keeps_the_posture_allocation_free():
+    out = run_micropython(r"""
+import machine, micropython
+machine.configure("rp2")
+from array import array
+from boards.pico.hal import ScratchRam
+from device import posture as PO
+class Mem:
+    def __init__(self):
+        self.w = array("i", [0] * 4)
+    def __setitem__(self, a, v):
+        self.w[(a - 0x4005800C) >> 2] = v
+    def __getitem__(self, a):
+        return self.w[(a - 0x4005800C) >> 2]
+ram = ScratchRam(Mem())
+print("EMPTY", ram.read())
+buf = bytearray(PO.record_len(3))
+PO.encode(buf, [1500, 1650, 900], 3, 0)
+micropython.heap_lock()
+try:
+    ram.write(buf)
+finally:
+    micropython.heap_unlock()
+out = array("i", [0, 0, 0])
+print("BACK", PO.decode(ram.read(), 3, out), list(out))
+ram.mem.w[2] ^= 1 << 3
+print("CORRUPT", ram.read())
+""", extra_path=[STANDINS])
+    assert "EMPTY None" in out and "BACK 0 [1500, 1650, 900]" in out and "CORRUPT None" in out

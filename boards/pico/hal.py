@@ -30,23 +30,28 @@ class ScratchRam:
 
     def __init__(self, mem32):
         self.mem = mem32
+        # addresses above 2**30 are long ints on the board: computed once here,
+        # so a write per window does no long-int arithmetic (no allocation)
+        self.a0 = _SCRATCH0
+        self.a1 = _SCRATCH0 + 4
+        self.a2 = _SCRATCH0 + 8
 
     def write(self, buf):
         a0 = buf[4] | (buf[5] << 8)
         a1 = buf[6] | (buf[7] << 8)
         a2 = buf[8] | (buf[9] << 8)
         m = self.mem
-        m[_SCRATCH0] = _MAGIC
-        m[_SCRATCH0 + 4] = (a0 & 0xFFF) | ((a1 & 0xFFF) << 12)
-        m[_SCRATCH0 + 8] = (a2 & 0xFFF) | (((a0 * 3 + a1 * 5 + a2 * 7 + _MAGIC) & 0xFFF) << 12)
+        m[self.a0] = _MAGIC
+        m[self.a1] = (a0 & 0xFFF) | ((a1 & 0xFFF) << 12)
+        m[self.a2] = (a2 & 0xFFF) | (((a0 * 3 + a1 * 5 + a2 * 7 + _MAGIC) & 0xFFF) << 12)
 
     def read(self):
         from device.posture import encode
         m = self.mem
-        if m[_SCRATCH0] != _MAGIC:
+        if m[self.a0] != _MAGIC:
             return None
-        w1 = m[_SCRATCH0 + 4]
-        w2 = m[_SCRATCH0 + 8]
+        w1 = m[self.a1]
+        w2 = m[self.a2]
         a = (w1 & 0xFFF, (w1 >> 12) & 0xFFF, w2 & 0xFFF)
         if (w2 >> 12) & 0xFFF != (a[0] * 3 + a[1] * 5 + a[2] * 7 + _MAGIC) & 0xFFF:
             return None
