@@ -411,6 +411,7 @@ w = attach([(10 * 64, GA), (20 * 64, frame(P.C_GET_INFO)),
             (T1 + 40 * 64, frame(P.C_STOP_STREAM))])
 board = m.build()
 board.stale_us = 20000
+board.host_timeout_us = 600 * 1000000   # not about silence: no keepalives needed here
 app = board.app
 board.run(N)
 print("RUN", state(app))
@@ -631,6 +632,7 @@ def test_pico_main_on_real_stdio_pipes_streams_to_trainer_link():
 import sys
 m.open_link = lambda: StdioLink(timeout_ms=100)       # the real sys.stdin/stdout.buffer
 board = m.build()
+board.host_timeout_us = 600 * 1000000   # this host sends no keepalives: a loaded CI machine is slow
 app = board.app
 board.run(2)
 locked(board.run, 80)
