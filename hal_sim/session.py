@@ -131,6 +131,7 @@ def summarize(world, log, class_names, wall_s, rest=config.REST):
         "wall_seconds": round(wall_s, 3),
         "speed_x_realtime": round(sim_s / wall_s, 1) if wall_s > 0 else None,
         "servo_limit_violations": int(world.servo_limit_violations),
+        "slew_violations": len(world.slew.violations),      # hal_sim.invariants: must be 0
         "motor_overvolt_ms": round(1000 * world.motor_overvolt_s, 1),
         "hold_windows": int(a["hold"].sum()) if len(log) else 0,
         "final": {
@@ -164,8 +165,9 @@ def format_summary(res, class_names):
     lines.append("final forces %s N, vibration %s (1 = rated), object held: %s"
                  % (" / ".join("%.2f" % x for x in f["forces_n"]),
                     " / ".join("%.2f" % x for x in f["vibration"]), "yes" if f["holding_object"] else "no"))
-    lines.append("servo limit violations %d, motor over-voltage %.0f ms, hold windows %d"
-                 % (res["servo_limit_violations"], res["motor_overvolt_ms"], res["hold_windows"]))
+    lines.append("servo limit violations %d, slew violations %d, motor over-voltage %.0f ms, hold windows %d"
+                 % (res["servo_limit_violations"], res.get("slew_violations", 0), res["motor_overvolt_ms"],
+                    res["hold_windows"]))
     lines.append("simulated %.1f s in %.2f s wall (%.0fx real time)"
                  % (res["sim_seconds"], res["wall_seconds"], res["speed_x_realtime"] or 0))
     return "\n".join(lines)

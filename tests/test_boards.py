@@ -261,7 +261,7 @@ def test_main_entry_point_imports_and_names_its_hal(board):
     src = (ROOT / "boards" / board / "main.py").read_text()
     assert "board_main.build(" in src and "board_main.run(" in src
     common = (ROOT / "device" / "board_main.py").read_text()
-    assert "App(hal)" in common and "app.stop()" in common
+    assert "App(hal, model, cfg)" in common and "app.stop()" in common
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
     out = mp(prefix + "import boards.%s.main as m\nprint('MAIN', callable(m.main))" % board)
@@ -305,9 +305,11 @@ def test_mip_install_from_package_json_gives_a_working_tree(board, tmp_path, cap
     lib = tmp_path / "lib"
     assert (lib / "device" / "app.py").read_text() == (ROOT / "device" / "app.py").read_text()
     assert (lib / "boards" / board / "hal.py").is_file() and not (lib / "main.py").exists()
+    assert not (lib / "device" / "protocol.py").exists()        # desktop-only parsers stay home
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
-    code = prefix + "import boards.%s.hal, device.app, device.pipeline\nprint(device.app.__file__)" % board
+    code = prefix + ("import boards.%s.hal, device.app, device.pipeline, device.board_main, device.hil\n"
+                     "print(device.app.__file__)" % board)
     import subprocess
     from mpy import micropython_exe
     env = {"MICROPYPATH": "%s:%s" % (STANDINS, lib), "PATH": "/usr/bin:/bin"}
