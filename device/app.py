@@ -11,8 +11,10 @@ loop calls `hal.poll()`.
 
 Hold state (`app.hold`): motion stops, servos keep their last position
 refreshed, coin motors off. Entered on any exception in the per-window path,
-on a bad electrode signal (a channel saturated at an ADC rail or flat, see
-hand_config CLIP_MAX_PCT / FLAT_MAD_Q4; `app.bad_channel` names it) and on
+on a bad electrode signal (`device.quality`: saturated, contact lost, dropout,
+mains, baseline step, motion artefact or drift, against the user's limits;
+`app.bad_channel` and `app.bad_reason` name it; tactile feedback keeps
+running in a signal hold, the FSRs do not depend on the EMG) and on
 `app.fault(code)`; left only after HOLD_EXIT_REST_WINDOWS confident rest
 windows in a row with a clean signal, or by a reset.
 
@@ -26,6 +28,7 @@ deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 
 from device import hand_config
 from device.control import Smoother, Hand, actions_for
+from device.quality import Quality, REASON_OK
 from device.servo import Servos
 from device.tactile import Tactile
 
@@ -81,10 +84,10 @@ class App:
         self.duty = self.tactile.duty
         self.forces = self.tactile.forces
         self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
-        # samples per window at a rail that mark a channel saturated
-        self.clip_max = (model.window * cfg.CLIP_MAX_PCT + 99) // 100
-        self.flat_q4 = cfg.FLAT_MAD_Q4
+        # per-channel signal quality against the user's limits (device.quality)
+        self.quality = Quality(model, cfg)
         self.bad_channel = -1       # channel of the last signal fault, -1 none
+        self.bad_reason = REASON_OK  # its device.quality REASON_* code
         self.decision = rest
         self.raw_class = rest
         self.confidence = 0
@@ -106,6 +109,7 @@ class App:
         self.smoother.reset()
         self.hand.stop()
         self.clf.reset()
+        self.quality.reset()
         self.hal.start_emg(self.clf.ring)
         self.started = True
         self.hal.status(2 if self.hold else 1)
@@ -140,7 +144,8 @@ class App:
         except Exception:
             pass
         try:
-            self.tactile.off()
+            if code != FAULT_SIGNAL:     # FSR feedback does not depend on the EMG
+                self.tactile.off()
         except Exception:
             pass
         try:
@@ -172,14 +177,10 @@ class App:
         return True
 
     def _bad_signal(self):
-        """Index of a saturated or flat channel in this window, or -1."""
+        """Index of a channel with a bad signal in this window, or -1
+        (device.quality: rail, contact, dropout, mains, step, motion, drift)."""
         clf = self.clf
-        clipped = clf.clipped
-        act = clf.activity
-        for ch in range(len(act)):
-            if clipped[ch] >= self.clip_max or act[ch] < self.flat_q4:
-                return ch
-        return -1
+        return self.quality.check(clf.ring.buf, clf.base, clf.clipped)
 
     def _window(self, c):
         t0 = self.hal.ticks_us()
@@ -194,6 +195,7 @@ class App:
         bad = self._bad_signal()
         if bad >= 0:
             self.bad_channel = bad
+            self.bad_reason = self.quality.reason
             if not self.hold:
                 self.fault(FAULT_SIGNAL)
         if self.hold:
@@ -204,7 +206,10 @@ class App:
             self.action = hand_config.ACTION_STOP
             self.hand.stop()
             self.servos.update()
-            tac.off()
+            if self.hold_reason == FAULT_SIGNAL:
+                tac.drive()             # an object may be gripped: keep the feedback
+            else:
+                tac.off()
             if self._rest_run >= self.hold_exit:
                 self.hold = False
                 self.hold_reason = FAULT_NONE

@@ -17,6 +17,8 @@ Fields (all required):
   N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
   PRE, OFF, MUL (N_IN each), W1 (N_HIDDEN*N_IN), B1 (N_HIDDEN), W2 (N_OUT*N_HIDDEN), B2 (N_OUT)
   CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
+Optional block (signal quality, see `load_quality`): QUALITY_* per-channel
+  limits and QUALITY_CHECKSUM.
 See `device.network` for what the numbers mean.
 """
 
@@ -25,6 +27,7 @@ from array import array
 from device import config
 from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
+from device.quality import LIMIT_FIELDS
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 1
@@ -49,9 +52,9 @@ class WeightsError(ValueError):
     """A weights module is corrupt, inconsistent, or for another configuration."""
 
 
-def _stream(get):
+def _stream(get, fields=FIELDS):
     # canonical integer stream of all fields (names included) for the checksum
-    for name, kind in FIELDS:
+    for name, kind in fields:
         for ch in name:
             yield ord(ch)
         v = get(name)
@@ -73,11 +76,11 @@ def _stream(get):
                     yield ord(ch)
 
 
-def checksum_of(get):
+def checksum_of(get, fields=FIELDS):
     """Adler-32 over each value's low 32 bits (4 bytes, little-endian)."""
     a = 1
     b = 0
-    for v in _stream(get):
+    for v in _stream(get, fields):
         v &= 0xFFFFFFFF
         for _ in range(4):
             a = (a + (v & 0xFF)) % 65521
@@ -177,7 +180,55 @@ def load_model(module, expect=None):
                 _fail(where, "trained for %s=%r but this device runs %s=%r"
                       % (k, f[k], k, expect[k]))
     _check(f, where)
-    return Model(f, where)
+    m = Model(f, where)
+    m.quality = load_quality(module, where, f)
+    return m
+
+
+# --- signal-quality limits (device.quality; written by trainer.quality) ---
+#: per-channel limits, one tuple of CHANNELS ints each, then QUALITY_CHECKSUM
+#: (`checksum_of(get, QUALITY_FIELDS)`). Optional as a block: a module without
+#: them (older weights) gets `quality = None`, and the device then keeps only
+#: the rail and flat rules of hand_config.
+QUALITY_FIELDS = tuple((n, "t") for n in LIMIT_FIELDS)
+
+
+def load_quality(module, where, f):
+    """Validated QUALITY_* limits of `module` as one flat tuple (channel-major,
+    `device.quality` L_* order), or None if the module has none. `f`: the
+    already validated main fields."""
+    if not hasattr(module, "QUALITY_CHECKSUM"):
+        for n, _ in QUALITY_FIELDS:
+            if hasattr(module, n):
+                _fail(where, "has %s but no QUALITY_CHECKSUM" % n)
+        return None
+    q = {}
+    for n, kind in QUALITY_FIELDS:
+        q[n] = _get(module, where, n, kind)
+    stored = _get(module, where, "QUALITY_CHECKSUM", "i")
+    got = checksum_of(lambda n: q[n], QUALITY_FIELDS)
+    if got != stored:
+        _fail(where, "QUALITY_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
+              % (stored, got))
+    ch, n, hop = f["CHANNELS"], f["WINDOW"], f["HOP"]
+    span = f["ADC_MAX"] - f["ADC_MIN"]
+    if 16 * hop * span >= config.SMALL_INT:
+        _fail(where, "HOP %d x %d-count span: the hop mean (Q4) would pass 2**30" % (hop, span))
+    top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 12,
+           "QUALITY_MAINS_ABS": n * span, "QUALITY_STEP_Q4": 1 << 24, "QUALITY_RANGE_Q4": 1 << 24,
+           "QUALITY_LEVEL_Q4": 16 * span, "QUALITY_DRIFT_Q4": 16 * span, "QUALITY_COH_Q4": 1 << 20}
+    for name, _ in QUALITY_FIELDS:
+        v = q[name]
+        if len(v) != ch:
+            _fail(where, "%s has %d values for %d channels" % (name, len(v), ch))
+        for x in v:
+            if not 0 <= x <= top[name]:
+                _fail(where, "%s value %d outside 0..%d" % (name, x, top[name]))
+    out = []
+    for c in range(ch):
+        for name, _ in QUALITY_FIELDS:
+            out.append(q[name][c])
+    return tuple(out)
 
 
 def _check(f, where):

@@ -60,6 +60,7 @@ class Classifier:
         self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
         self.confidence = 0
         self.windows = 0
+        self.base = 0
 
     def reset(self):
         """Drop buffered samples (after a stall, a fault or a mode change)."""
@@ -70,6 +71,7 @@ class Classifier:
         s = self.ring.next_window()
         if s < 0:
             return -1
+        self.base = s               # the window's first slot (device.quality reads it)
         self._feature(self._buf, s, self.params, self.feats)
         c = self._mlp(self.model, self.feats, self.out)
         self.confidence = self.out[self._n_out]

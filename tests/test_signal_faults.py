@@ -4,6 +4,7 @@ Kernel clip counts under CPython and MicroPython; the app on a fake HAL; the
 whole loop in hal_sim with an electrode that saturates mid-grasp."""
 
 import json
+from array import array
 import sys
 from pathlib import Path
 
@@ -91,16 +92,32 @@ def test_bad_electrode_mid_grasp_holds_the_hand_where_it_is(kind):
     assert not app.hold and app.action != hc.ACTION_STOP
     if kind == "saturated":
         clf.clipped[1] = (app.model.window * hc.CLIP_MAX_PCT + 99) // 100
+        run_windows(app, 1)
     else:
-        clf.activity[2] = hc.FLAT_MAD_Q4 - 1
-    run_windows(app, 1)
+        hal.amp = 0                                   # every channel flat at mid-scale
+        run_windows(app, 3)
     assert app.hold and app.hold_reason == FAULT_SIGNAL
-    assert app.bad_channel == (1 if kind == "saturated" else 2)
+    assert app.bad_channel == (1 if kind == "saturated" else 0)
     frozen = list(app.angles)
     pulses = list(hal.pulse)
     run_windows(app, 30)                              # grasp still decided: no motion
     assert list(app.angles) == frozen and list(hal.pulse) == pulses
-    assert list(hal.duty) == [0, 0, 0] and app.hold
+    assert app.hold
+
+
+def test_tactile_feedback_keeps_running_in_a_signal_hold_with_an_object_gripped():
+    app, hal, clf = make([REST] * 3 + [GRASP] * 400)
+    hal.contact_dd[:] = array("i", [300, 300, 300])     # an object in the fingers
+    run_windows(app, 150)
+    assert max(hal.duty) > 0 and not app.hold        # gripping: vibration on
+    clf.clipped[0] = app.model.window                # electrode saturates
+    run_windows(app, 1)
+    assert app.hold and app.hold_reason == FAULT_SIGNAL
+    run_windows(app, 10)
+    assert max(hal.duty) > 0                         # FSR feedback still running
+    app.fault()                                      # any other fault cuts it
+    run_windows(app, 1)
+    assert list(hal.duty) == [0, 0, 0]
 
 
 def test_hold_is_left_only_with_a_clean_signal_and_rest():
@@ -121,7 +138,7 @@ def test_hold_is_left_only_with_a_clean_signal_and_rest():
 def test_just_below_the_thresholds_is_not_a_fault():
     app, hal, clf = make([REST] * 3 + [GRASP] * 50)
     clf.clipped[0] = (app.model.window * hc.CLIP_MAX_PCT + 99) // 100 - 1
-    clf.activity[1] = hc.FLAT_MAD_Q4
+    hal.amp = 1                                       # +/-1 count: above the flat rule
     run_windows(app, 30)
     assert not app.hold and app.faults == 0
 
@@ -159,7 +176,6 @@ def test_saturating_electrode_in_the_simulator_stops_the_grasp():
     assert before[-1] > before[0]                          # the grasp was closing
     assert all(h for t, h, _ in holds if t > world.t_fault_us + 100_000)
     assert len(set(after)) == 1                            # stopped where it was
-    assert all(d == [0, 0, 0] for t, h, d in holds if t > world.t_fault_us + 100_000)
     assert app.bad_channel == 0 and app.hold_reason == FAULT_SIGNAL
     # the simulated finger servo itself stays put too
     assert max(horn) - min(horn) < 0.5

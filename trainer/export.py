@@ -126,6 +126,10 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
         "W2": tuple(int(v) for v in w2q.ravel()), "B2": tuple(int(v) for v in b2q),
     }
     fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
+    if meta.get("quality"):          # signal-quality limits (trainer.quality)
+        for name, _ in dmodel.QUALITY_FIELDS:
+            fields[name] = tuple(int(v) for v in meta["quality"][name])
+        fields["QUALITY_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.QUALITY_FIELDS)
     return QuantModel(fields, dict(meta))
 
 
@@ -152,6 +156,10 @@ def render(qm, header=""):
             lines.append("%s = 0x%08x" % (name, v))
         else:
             lines.append("%s = %r" % (name, v))
+    if "QUALITY_CHECKSUM" in qm.fields:
+        for name, _ in dmodel.QUALITY_FIELDS:
+            lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
+        lines.append("QUALITY_CHECKSUM = 0x%08x" % qm.fields["QUALITY_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -191,6 +199,10 @@ def from_module(mod):
     m = dmodel.load_model(mod)
     fields = {name: getattr(mod, name) for name, _ in dmodel.FIELDS}
     fields["CHECKSUM"] = mod.CHECKSUM
+    if m.quality is not None:
+        for name, _ in dmodel.QUALITY_FIELDS:
+            fields[name] = getattr(mod, name)
+        fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,

@@ -29,6 +29,7 @@ from device import config, network
 from device import model as dmodel
 from trainer import channels as chsel
 from trainer import export, features, lda, metrics, model, windows
+from trainer import quality as tquality
 from trainer.recording import RecordingError, load_recordings
 
 WINDOW = config.WINDOW          # default window (samples)
@@ -247,6 +248,8 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
             "fs": int(round(ref.fs)), "window": window, "hop": hop, "adc_min": ref.adc_min,
             "adc_max": ref.adc_max, "feature_set": feature_set, "feature_params": params,
             "transform": transform, "class_names": class_names}
+    # the user's signal-quality limits, from the training recording (trainer.quality)
+    meta["quality"], quality_report = tquality.fit_limits(tr_recs, chs, window, hop, ref.fs, ref.adc_min, ref.adc_max)
 
     def build(sel):
         """Net, LDA and quantised net trained on the training windows `sel`."""
@@ -299,6 +302,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         "weight_decay": weight_decay, "n_train": int(len(win_tr)), "validation": val_desc,
         "n_test": int(len(y_ev)) if te_recs else 0, "n_evaluated": int(len(y_ev)),
         "evaluated_on": ev_name, "epochs": int(epochs), "early_stopping_accuracy": val_acc,
+        "signal_quality": quality_report,
     }
     if out:
         header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"

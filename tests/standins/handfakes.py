@@ -130,6 +130,7 @@ class ScriptedClassifier:
         self.activity = array("i", [16 * 150] * m.channels)
         self.clipped = array("i", [0] * m.channels)     # samples at an ADC rail
         self.raise_at = -1
+        self.base = 0
 
     def reset(self):
         self.ring.clear()
@@ -138,6 +139,7 @@ class ScriptedClassifier:
         s = self.ring.next_window()
         if s < 0:
             return -1
+        self.base = s
         i = self.i
         if i == self.raise_at:
             self.i = i + 1
