@@ -50,6 +50,9 @@ def build_parser():
                    help="samples per simulation step (default: the weights' hop)")
     p.add_argument("--push", choices=simhal.PUSH_MODES, default="dma",
                    help="how samples enter the ring: dma (block write) or frame (push_frame per sample)")
+    p.add_argument("--fault", action="append", default=[], metavar="TYPE:chN@T+D",
+                   help="inject an electrode fault, e.g. liftoff-mains50:ch1@3.0s+1.3s (repeatable; "
+                        "types: see hal_sim.signal_faults)")
     p.add_argument("--plot", metavar="FILE.png", help="write a timeline plot (matplotlib)")
     p.add_argument("--json", action="store_true", help="last stdout line: one JSON object of the figures")
     p.add_argument("--quiet", action="store_true", help="no live progress line")
@@ -96,6 +99,8 @@ def make_world(args, model):
         sc = sc.fitted(args.seconds)
     world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=args.subject, obj=obj,
                   record_emg=bool(args.plot))
+    from hal_sim import signal_faults
+    world.signal_faults = signal_faults.apply(world, args.fault, seed=args.seed)
     if world.channels != model.channels:
         raise ValueError("the simulated subject has %d EMG channels but the weights need %d"
                          % (world.channels, model.channels))
@@ -130,6 +135,7 @@ def main(argv=None):
     if not 1 <= block <= model.hop:
         return _fail("--block must be 1..%d (the weights' hop), got %d" % (model.hop, block))
     t0 = time.perf_counter()
+    app_state = {}
     try:
         if args.interpreter == "micropython":
             try:
@@ -139,7 +145,7 @@ def main(argv=None):
             log = bridge.run_session(world, seconds, weights=args.weights, block=block,
                                      pacer=pacer, progress=progress)
         else:
-            _, log = session.run_inprocess(world, seconds, model=model, block=block, pacer=pacer,
+            app_state["app"], log = session.run_inprocess(world, seconds, model=model, block=block, pacer=pacer,
                                            progress=progress, push=args.push)
     except KeyboardInterrupt:
         if progress:
@@ -150,6 +156,19 @@ def main(argv=None):
     if progress:
         progress.close()
     res = session.summarize(world, log, model.class_names, wall)
+    faults = getattr(world, "signal_faults", [])
+    if faults:
+        from hal_sim import signal_faults
+        a = log.arrays()
+        rows = [(int(t), bool(h), None, None) for t, h in zip(a["t"], a["hold"])]
+        res["faults"] = signal_faults.detection(faults, rows, world.fs, model.hop)
+        for f in res["faults"]:
+            del f["bad_channel"], f["reason"]
+    if app_state.get("app") is not None:
+        from device.quality import REASON_NAMES
+        app = app_state["app"]
+        res["bad_channel"] = app.bad_channel
+        res["bad_reason"] = REASON_NAMES[app.bad_reason]
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
                 "interpreter": args.interpreter, "replay": args.replay,
                 "weights": args.weights or "device/weights.py", "fast": bool(args.fast)})
@@ -168,7 +187,8 @@ def main(argv=None):
             timeline.plot(args.plot, log, world.fs, model.class_names, emg=emg,
                           transitions=world.transitions, title=title,
                           emg_names=getattr(world.emg, "channel_names", None),
-                          servo_names=world.hand.cfg.SERVO_NAMES, region_names=world.hand.cfg.REGION_NAMES)
+                          servo_names=world.hand.cfg.SERVO_NAMES, region_names=world.hand.cfg.REGION_NAMES,
+                          faults=[(f.start_s, f.seconds, f.spec) for f in faults])
         except ImportError as e:
             return _fail("--plot needs matplotlib (pip install -e '.[sim]'): %s" % e)
         except OSError as e:

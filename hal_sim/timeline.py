@@ -48,8 +48,9 @@ class WindowLog:
 
 
 def plot(path, log, fs, class_names, emg=None, transitions=(), title="", servo_names=None,
-         region_names=None, emg_names=None):
-    """Write a timeline PNG: EMG, script vs decisions, angles, forces, vibration."""
+         region_names=None, emg_names=None, faults=()):
+    """Write a timeline PNG: EMG, script vs decisions, angles, forces, vibration;
+    `faults`: (start s, seconds, label) of injected electrode faults, shaded."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -110,6 +111,11 @@ def plot(path, log, fs, class_names, emg=None, transitions=(), title="", servo_n
         if s > 0:
             for axis in ax:
                 axis.axvline(s / fs, color="0.7", lw=0.6, zorder=0)
+    for f0, fd, label in faults:
+        for axis in ax:
+            axis.axvspan(f0, f0 + fd, color="tab:red", alpha=0.08, zorder=0)
+        ax[0].text(f0, 1.0, label, transform=ax[0].get_xaxis_transform(), fontsize=7,
+                   color="tab:red", va="bottom")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

@@ -179,3 +179,122 @@ def test_saturating_electrode_in_the_simulator_stops_the_grasp():
     assert app.bad_channel == 0 and app.hold_reason == FAULT_SIGNAL
     # the simulated finger servo itself stays put too
     assert max(horn) - min(horn) < 0.5
+
+
+QUALITY_SCRIPT = r"""
+import json, math
+from array import array
+from device import hand_config, weights
+from device.model import load_model
+from device.quality import Quality
+from device.ringbuf import RingBuffer
+
+m = load_model(weights)
+FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail")
+
+def run(kind, heap_check):
+    ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
+    q = Quality(m, hand_config)
+    clipped = array("i", [0] * m.channels)
+    f = array("i", [0] * m.channels)
+    seed = 7
+    got = []
+    for t in range(64 * 40):
+        for c in range(m.channels):
+            seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
+            v = 2048 + ((seed >> 8) % 61) - 30             # EMG-like noise, +/-30 counts
+            if c == 1 and t >= 64 * 20:
+                n = (seed >> 4) % 3 - 1
+                if kind == "liftoff": v = 2048 + n
+                elif kind == "flat": v = 2048
+                elif kind == "mains50": v = 2048 + int(1000 * math.sin(2 * math.pi * 50 * t / m.fs)) + n
+                elif kind == "mains60": v = 2048 + int(1000 * math.sin(2 * math.pi * 60 * t / m.fs)) + n
+                elif kind == "offset": v += 1500
+                elif kind == "dropout" and (t // 200) % 2 == 0: v = 2048 + n
+                elif kind == "rail": v = 4095
+            f[c] = v
+        ring.push_frame(f)
+        s = ring.next_window()
+        if s >= 0:
+            for c in range(m.channels):
+                r = 0
+                for i in range(s + c * ring.stride, s + c * ring.stride + m.window):
+                    if ring.buf[i] == 0 or ring.buf[i] == ring.span:
+                        r += 1
+                clipped[c] = r
+            if heap_check:
+                import micropython
+                micropython.heap_lock()
+                bad = q.check(ring.buf, s, clipped)
+                micropython.heap_unlock()
+            else:
+                bad = q.check(ring.buf, s, clipped)
+            got.append([bad, q.reason])
+    return got
+
+import sys
+heap = sys.implementation.name == "micropython"
+print(json.dumps({k: run(k, heap) for k in FAULTS}))
+"""
+
+
+def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch_each_fault():
+    """Shipped weights' limits; channel 1 goes bad at sample 1280 (the 20th hop):
+    the first window whose newest hop holds it is window 19 (0-based), so the
+    check must fire at window 19 or 20 (mains: by 21). MicroPython runs `check` under heap_lock."""
+    import subprocess
+    from mpy import ROOT, mpy_env
+    from device import quality as dq
+    mp = json.loads(run_micropython(QUALITY_SCRIPT).strip().splitlines()[-1])
+    env = dict(mpy_env())
+    env["PYTHONPATH"] = str(ROOT)
+    cp = json.loads(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
+                                   text=True, cwd=ROOT, env=env, check=True).stdout.strip().splitlines()[-1])
+    assert mp == cp
+    assert all(b == -1 for b, _ in cp["none"])                  # clean signal: never a fault
+    want = {"liftoff": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "flat": (dq.REASON_CONTACT, dq.REASON_DROPOUT),
+            "mains50": (dq.REASON_MAINS, dq.REASON_MOTION, dq.REASON_STEP),
+            "mains60": (dq.REASON_MAINS, dq.REASON_MOTION, dq.REASON_STEP),
+            "offset": (dq.REASON_STEP, dq.REASON_MOTION, dq.REASON_DRIFT),
+            "dropout": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "rail": (dq.REASON_RAIL,)}
+    for kind, rows in cp.items():
+        if kind == "none":
+            continue
+        assert all(b == -1 for b, _ in rows[:19]), kind         # nothing before the fault
+        first = next(i for i, (b, _) in enumerate(rows) if b >= 0)
+        # mains needs two windows of a steady phasor: up to one more window (see README)
+        assert first in ((19, 20, 21) if kind.startswith("mains") else (19, 20)), (kind, first)
+        assert rows[first][0] == 1 and rows[first][1] in want[kind], (kind, rows[first])
+
+
+def test_weights_quality_fields_are_validated():
+    from device import model as dmodel
+    import device.weights as W
+
+    class Mod:
+        pass
+    m = Mod()
+    for k in dir(W):
+        if k.isupper():
+            setattr(m, k, getattr(W, k))
+    m.__name__ = "edited"
+    assert dmodel.load_model(m).quality is not None
+    m.QUALITY_RUN_MAX = (999,) + W.QUALITY_RUN_MAX[1:]
+    with pytest.raises(dmodel.WeightsError, match="QUALITY_CHECKSUM"):
+        dmodel.load_model(m)
+    m.QUALITY_CHECKSUM = dmodel.checksum_of(lambda n: getattr(m, n), dmodel.QUALITY_FIELDS)
+    with pytest.raises(dmodel.WeightsError, match="QUALITY_RUN_MAX value 999 outside"):
+        dmodel.load_model(m)
+    del m.QUALITY_CHECKSUM
+    with pytest.raises(dmodel.WeightsError, match="no QUALITY_CHECKSUM"):
+        dmodel.load_model(m)
+
+
+@pytest.mark.parametrize("kind", ["liftoff", "flat", "liftoff-mains50", "offset1500", "dropout", "rail"])
+def test_injected_fault_at_rest_holds_within_two_windows(kind):
+    """hal_sim, shipped weights, fault on the extensor electrode at rest."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    r = bench.run_fault(session.load_weights(None), kind, 1, "rest", 11)
+    assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
+    assert r["bad_channel"] == 1 and r["travel_after_onset_deg"] < 5.0, r
