@@ -214,9 +214,10 @@ def load_quality(module, where, f):
     span = f["ADC_MAX"] - f["ADC_MIN"]
     if 16 * hop * span >= config.SMALL_INT:
         _fail(where, "HOP %d x %d-count span: the hop mean (Q4) would pass 2**30" % (hop, span))
-    top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 12,
-           "QUALITY_MAINS_ABS": n * span, "QUALITY_STEP_Q4": 1 << 24, "QUALITY_RANGE_Q4": 1 << 24,
-           "QUALITY_LEVEL_Q4": 16 * span, "QUALITY_DRIFT_Q4": 16 * span, "QUALITY_COH_Q4": 1 << 20}
+    top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 16,
+           "QUALITY_MAINS_DIFF": hop * span, "QUALITY_STEP_Q4": 16 * span, "QUALITY_STEP_R_Q4": 1 << 24,
+           "QUALITY_RANGE_MAX": span, "QUALITY_RANGE_R_Q4": 1 << 24,
+           "QUALITY_LEVEL_Q4": 16 * span, "QUALITY_DRIFT_Q4": 16 * span}
     for name, _ in QUALITY_FIELDS:
         v = q[name]
         if len(v) != ch:

@@ -1,19 +1,21 @@
 """The user's own signal-quality limits, measured on the training recording.
 
 `fit_limits(recs, chs, window, hop, fs, adc_min, adc_max)` runs the device's
-own check (`device.quality.Quality`, no limits) over every window of every
-recorded segment, window after window as the device sees them, and picks one
-limit per channel and figure (the QUALITY_* fields, see `device.quality`):
+own check (`device.quality.Quality`) over every window of every recorded
+segment, window after window as the device sees them, and picks one limit per
+channel and figure (the QUALITY_* fields, see `device.quality`):
 
-  upper limits (RUN, MAINS, STEP, RANGE, DRIFT): limit = max over training x m
-  lower limit (DIFF): limit = min over training / m
+  upper limits (RUN, STEP, STEP_R, RANGE, RANGE_R, DRIFT): max over training x m + floor
+  lower limits (DIFF, MAINS): min over training / m
+  STEP and RANGE (counts) over the quiet windows (S_DIFF below the rest
+  median x QUIET_X), STEP_R and RANGE_R (ratios) over the active ones
 
 with the margin m chosen by cross-validation over repetitions (or recordings):
-m = SAFETY x the largest factor by which one held-out group's extreme exceeds
+m = SAFETY x the largest factor by which one held-out group's extreme passes
 the extreme of all the other groups (>= 1). The mains limit is judged on the
-windows whose sum(|d|) exceeds MAINS_ABS (the user's rest level x
-MAINS_ABS_X), the level above which a mains-dominated signal is a fault.
-FLOORS keep every limit clear of quantisation (1 count, 1 sample).
+windows whose S_DIFF exceeds MAINS_DIFF (the user's rest median x MAINS_X),
+the level above which a mains-dominated signal is a fault. LEVEL is the median
+hop mean, DRIFT the baseline's distance from it (at least span / DRIFT_FLOOR_DIV).
 """
 
 from array import array
@@ -25,20 +27,10 @@ from device import quality as dq
 
 SAFETY = 1.5             # on top of the cross-validated margin
 DRIFT_FLOOR_DIV = 16     # drift limit >= span / this (counts): a smaller offset is harmless
-MAINS_ABS_PCT = 50.0     # rest-window percentile of sum(|d|) ...
-MAINS_ABS_X = 4.0        # ... times this = MAINS_ABS
-MAINS_MIN_Q8 = 128       # mains-dominated: the 50/60 Hz phasor carries >= half of sum(|d|)
-COH_CAP_Q4 = 800         # coherence limit never above this (a steady tone reads >= 900)
+MAINS_X = 4.0            # mains gate: S_DIFF above the rest median x this
 REST_LABEL = 0
 
-#: limit -> (figure, "max" or "min", floor added (max) / lower bound)
-RULES = {
-    dq.L_DIFF_MIN: (dq.S_DIFF, "min", 1),
-    dq.L_RUN_MAX: (dq.S_RUN, "max", 4),
-    dq.L_STEP_Q4: (dq.S_STEP, "max", 16),
-    dq.L_RANGE_Q4: (dq.S_RANGE, "max", 4),
-    dq.L_DRIFT_Q4: (dq.S_DRIFT, "max", 16),
-}
+QUIET_X = 4.0            # quiet window: mean |step| below the rest median x this
 
 
 class _Spec:
@@ -82,7 +74,7 @@ def segments(rec):
             zip(rec.segment_starts, rec.segment_lengths, rec.segment_repetition)]
 
 
-def collect(recs, chs, window, hop, fs, adc_min, adc_max):
+def collect(recs, chs, window, hop, fs, adc_min, adc_max, limits=None):
     """Figures of all training windows: dict with stats [W, C, NSTAT],
     baseline [W, C], group [W] (repetition, or recording if any has only one),
     rest [W] (bool: the window's labels are all rest)."""
@@ -92,7 +84,8 @@ def collect(recs, chs, window, hop, fs, adc_min, adc_max):
         for s, n, rep in segments(r):
             if n < window:
                 continue
-            st, bl, _, _ = segment_stats(r.emg[s:s + n][:, chs], window, hop, fs, adc_min, adc_max)
+            st, bl, _, _ = segment_stats(r.emg[s:s + n][:, chs], window, hop, fs, adc_min, adc_max,
+                                         limits)
             lab = r.labels[s:s + n]
             starts = np.arange(0, n - window + 1, hop)
             out["stats"].append(st)
@@ -124,53 +117,63 @@ def _margin(v, g, kind):
     return m
 
 
+def _limit(v, g, kind, floor=0):
+    """(limit, training extreme, margin) of figure v [W] with groups g [W]."""
+    if not len(v):
+        return None, None, None
+    m = SAFETY * _margin(v, g, kind)
+    if kind == "max":
+        return int(np.ceil(v.max() * m)) + floor, int(v.max()), round(m, 3)
+    return max(0, int(np.floor(v.min() / m))), int(v.min()), round(m, 3)
+
+
 def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
     """QUALITY_* fields (dict name -> tuple, one int per channel) and a report
-    dict (per channel: training extreme, margin, limit)."""
+    dict (per channel and field: training extreme, margin, limit)."""
+    ch = len(chs)
+    span = adc_max - adc_min
     d = collect(recs, chs, window, hop, fs, adc_min, adc_max)
     st, g, rest = d["stats"], d["group"], d["rest"]
-    ch = len(chs)
+    sel = rest if rest.any() else np.ones(len(rest), dtype=bool)
     lim = np.zeros((ch, dq.NLIM), dtype=np.int64)
     rep = []
     for c in range(ch):
         row = {}
-        for L, (S, kind, floor) in RULES.items():
-            v = st[:, c, S]
-            m = SAFETY * _margin(v, g, kind)
-            if kind == "max":
-                val = int(np.ceil(v.max() * m)) + floor
-            else:
-                val = max(0, int(np.floor(v.min() / m)))
+        x = st[:, c, :]
+        rest_diff = float(np.median(x[sel, dq.S_DIFF]))
+        quiet = x[:, dq.S_DIFF] < rest_diff * QUIET_X
+        active = ~quiet
+        if not quiet.any() or not active.any():
+            quiet = active = np.ones(len(x), dtype=bool)
+        level = int(np.median(x[:, dq.S_MEAN]))
+        drift = np.abs(d["baseline"][:, c] - level)
+        mains_gate = int(np.ceil(rest_diff * MAINS_X))
+        gated = x[:, dq.S_DIFF] > mains_gate
+        plan = (
+            (dq.L_DIFF_MIN, x[:, dq.S_DIFF], g, "min", 0, "all windows"),
+            (dq.L_RUN_MAX, x[:, dq.S_RUN], g, "max", 4, "all windows"),
+            (dq.L_MAINS_Q8, x[gated, dq.S_MAINS], g[gated], "min", 0, "windows above the mains gate"),
+            (dq.L_STEP_Q4, x[quiet, dq.S_STEP], g[quiet], "max", 16, "quiet windows"),
+            (dq.L_STEP_R_Q4, x[active, dq.S_STEP_R], g[active], "max", 4, "active windows"),
+            (dq.L_RANGE_MAX, x[quiet, dq.S_RANGE], g[quiet], "max", 4, "quiet windows"),
+            (dq.L_RANGE_R_Q4, x[active, dq.S_RANGE_R], g[active], "max", 4, "active windows"),
+            (dq.L_DRIFT_Q4, drift, g, "max", 16, "all windows"),
+        )
+        for L, v, gg, kind, floor, where in plan:
+            val, ext, m = _limit(v, gg, kind, floor)
+            if val is None:              # nothing above the mains gate: mains check off
+                val = 0
             lim[c, L] = val
-            row[dq.LIMIT_FIELDS[L]] = {"train": int(v.max() if kind == "max" else v.min()),
-                                       "margin": round(m, 3), "limit": val}
-        ab = st[:, c, dq.S_ABS]
-        ref = ab[rest] if rest.any() else ab
-        lim[c, dq.L_MAINS_ABS] = int(np.ceil(np.percentile(ref, MAINS_ABS_PCT) * MAINS_ABS_X))
-        act = ab > lim[c, dq.L_MAINS_ABS]
-        coh = st[:, c, dq.S_COH]
-        lim[c, dq.L_MAINS_Q8] = MAINS_MIN_Q8
-        if act.any():
-            m = SAFETY * _margin(coh[act], g[act], "max")
-            lim[c, dq.L_COH_Q4] = min(COH_CAP_Q4, int(np.ceil(coh[act].max() * m)) + 16)
-        else:
-            m = None
-            lim[c, dq.L_COH_Q4] = COH_CAP_Q4
-        row["QUALITY_COH_Q4"] = {"train": int(coh[act].max()) if act.any() else None,
-                                 "margin": None if m is None else round(m, 3),
-                                 "limit": int(lim[c, dq.L_COH_Q4])}
-        row["QUALITY_MAINS_ABS"] = {"limit": int(lim[c, dq.L_MAINS_ABS])}
-        lim[c, dq.L_LEVEL_Q4] = int(np.median(st[:, c, dq.S_MEAN]))
-        row["QUALITY_LEVEL_Q4"] = {"limit": int(lim[c, dq.L_LEVEL_Q4])}
+            row[dq.LIMIT_FIELDS[L]] = {"train": ext, "margin": m, "limit": val, "over": where}
+        lim[c, dq.L_MAINS_DIFF] = mains_gate
+        lim[c, dq.L_LEVEL_Q4] = level
+        lim[c, dq.L_RANGE_MAX] = min(lim[c, dq.L_RANGE_MAX], span)
+        lim[c, dq.L_STEP_Q4] = min(lim[c, dq.L_STEP_Q4], 16 * span)
+        lim[c, dq.L_DRIFT_Q4] = min(max(lim[c, dq.L_DRIFT_Q4], 16 * span // DRIFT_FLOOR_DIV), 16 * span)
+        for L in (dq.L_MAINS_DIFF, dq.L_LEVEL_Q4):
+            row[dq.LIMIT_FIELDS[L]] = {"limit": int(lim[c, L])}
+        row[dq.LIMIT_FIELDS[dq.L_DRIFT_Q4]]["limit"] = int(lim[c, dq.L_DRIFT_Q4])
         rep.append(row)
-    # drift is measured from the level just chosen: recompute from the baselines
-    for c in range(ch):
-        dr = np.abs(d["baseline"][:, c] - lim[c, dq.L_LEVEL_Q4])
-        m = SAFETY * _margin(dr, g, "max")
-        lim[c, dq.L_DRIFT_Q4] = max(int(np.ceil(dr.max() * m)) + RULES[dq.L_DRIFT_Q4][2],
-                                    16 * (adc_max - adc_min) // DRIFT_FLOOR_DIV)
-        rep[c]["QUALITY_DRIFT_Q4"] = {"train": int(dr.max()), "margin": round(m, 3),
-                                      "limit": int(lim[c, dq.L_DRIFT_Q4])}
     fields = {name: tuple(int(v) for v in lim[:, L]) for L, name in enumerate(dq.LIMIT_FIELDS)}
     return fields, {"windows": int(len(st)), "channels": rep}
 
