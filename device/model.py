@@ -216,7 +216,6 @@ def load_quality(module, where, f):
         _fail(where, "HOP %d x %d-count span: the hop mean (Q4) would pass 2**30" % (hop, span))
     top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 16,
            "QUALITY_MAINS_DIFF": hop * span, "QUALITY_STEP_Q4": 16 * span, "QUALITY_STEP_R_Q4": 1 << 24,
-           "QUALITY_RANGE_MAX": span, "QUALITY_RANGE_R_Q4": 1 << 24,
            "QUALITY_LEVEL_Q4": 16 * span, "QUALITY_DRIFT_Q4": 16 * span}
     for name, _ in QUALITY_FIELDS:
         v = q[name]

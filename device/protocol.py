@@ -54,7 +54,7 @@ header per packet of N samples; bytes/s = 2000 * (4.5 + 19 / N)):
     USB CDC full speed (12 Mbit) ~1,000,000 practical   ~1 %
 
 115200 baud carries full rate only packed and with N >= 32, with ~12 %
-headroom: STATE frames at every window (44 bytes x 31.25/s = +1,375 B/s)
+headroom: STATE frames at every window (46 bytes x 31.25/s = +1,438 B/s)
 push it over the line, and a UART without flow control has no slack for
 jitter. Use USB CDC or 921600 baud for full
 rate. Fallback at 115200: START_STREAM with decim=2 (1000 Hz, 5,094 B/s, 44 %)
@@ -595,10 +595,12 @@ def _s16(v):
 
 
 def put_state(b, off, windows, decision, raw_class, confidence, flags,
-              angles, duty, forces, faults):
+              angles, duty, forces, faults, signal_reason=0, bad_channel=-1):
     """T_STATE payload at b[off]; returns its length. `angles` (int16 each,
     deci-degrees), `duty` (0..65535) and `forces` (mN) are sequences, clamped
-    to their field; flags: bit0 hold, bit1 streaming, bit2 HIL."""
+    to their field; flags: bit0 hold, bit1 streaming, bit2 HIL. Last two
+    bytes (signal quality, issue 11): `signal_reason` (u8, device.quality
+    REASON_* of the last signal fault, 0 none) and `bad_channel` (s8, -1 none)."""
     put_u32(b, off, windows & INDEX_MASK)
     b[off + 4] = decision & 0xFF
     b[off + 5] = raw_class & 0xFF
@@ -623,7 +625,9 @@ def put_state(b, off, windows, decision, raw_class, confidence, flags,
         put_u16(b, p, _u16(forces[i]))
         p += 2
     put_u16(b, p, _u16(faults))
-    return p + 2 - off
+    b[p + 2] = signal_reason & 0xFF
+    b[p + 3] = bad_channel & 0xFF
+    return p + 4 - off
 
 
 def parse_state(b, off, length):
@@ -645,7 +649,9 @@ def parse_state(b, off, length):
         d["forces"] = [get_u16(b, p + 2 * i) for i in range(rf)]
         p += 2 * rf
         d["faults"] = get_u16(b, p)
-        p += 2
+        d["signal_reason"] = b[p + 2]
+        d["bad_channel"] = get_s8(b, p + 3)
+        p += 4
     except IndexError:
         raise ProtocolError("STATE payload of %d bytes is truncated" % length)
     if p - off != length:

@@ -27,14 +27,14 @@ m the window's floor mean, g[i] = |x[i] - x[i-1]|):
            user's limit while S_DIFF is above the user's rest level (at rest a
            small residual mains pickup may dominate harmlessly)
   S_ABS    sum of |d| over the window (counts)
-  S_RANGE  max - min over the newest hop (counts)
   S_MEAN   mean of the newest hop, Q4 counts
   S_STEP   |S_MEAN - baseline| (Q4 counts), baseline = slow mean of the
            previous hops (EMA, 1/2**BASE_SHIFT per window)
   S_DRIFT  |baseline - the user's trained level| (Q4 counts)
-  S_STEP_R, S_RANGE_R  S_STEP and S_RANGE per mean g of the newest hop, Q4
-           ratios ((v << 4) // (mean g in Q4 + 16), S_RANGE in counts << 4)
-A step (or a motion burst) must be large in counts AND large against the
+  S_STEP_R S_STEP per mean g of the newest hop, Q4 ratio:
+           (S_STEP << 4) // (mean g in Q4 + 16)
+A step or a motion-artefact burst (both low-frequency excursions of the hop
+mean) must be large in counts AND large against the
 hop's own activity: the count limit comes from the user's quiet windows (where
 wander and small artefacts give large ratios), the ratio limit from the
 active ones (where EMG moves the hop mean by many counts, but never by many
@@ -42,8 +42,10 @@ times its own mean step), so no training window trips both.
 
 Reasons, checked in this order (the first that fires names the fault):
 REASON_RAIL (CLIP_MAX_PCT % of the window at a rail, hand_config),
-REASON_CONTACT, REASON_DROPOUT, REASON_MAINS, REASON_STEP, REASON_MOTION,
-REASON_DRIFT. Without QUALITY_* limits (a stand-in model or older
+REASON_CONTACT, REASON_DROPOUT, REASON_MAINS, REASON_STEP (step or motion
+burst), REASON_DRIFT. (A spread-of-the-hop rule for motion bursts was tried
+and dropped: it fired on the isolated spikes of real dry-electrode data, and
+the bursts it was for already trip REASON_STEP.) Without QUALITY_* limits (a stand-in model or older
 weights) only the rail and hand_config's FLAT_MAD_Q4 rules apply.
 
 Bounds (checked at load, `device.model.load_quality`): span <= 65535, H <= N
@@ -59,23 +61,20 @@ REASON_RAIL = 1
 REASON_CONTACT = 2
 REASON_DROPOUT = 3
 REASON_MAINS = 4
-REASON_STEP = 5
-REASON_MOTION = 6
-REASON_DRIFT = 7
-REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "motion", "drift")
+REASON_STEP = 5         # baseline step or motion-artefact burst (low-frequency excursion)
+REASON_DRIFT = 6
+REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift")
 
 S_DIFF = 0
 S_RUN = 1
 S_MAINS = 2
 S_ABS = 3
-S_RANGE = 4
-S_MEAN = 5
-S_STEP = 6
-S_DRIFT = 7
-S_STEP_R = 8
-S_RANGE_R = 9
-NSTAT = 10
-STAT_NAMES = ("diff", "run", "mains", "abs", "range", "mean", "step", "drift", "step_r", "range_r")
+S_MEAN = 4
+S_STEP = 5
+S_DRIFT = 6
+S_STEP_R = 7
+NSTAT = 8
+STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r")
 
 MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
 K_Q = 12                # notch coefficients in Q12
@@ -97,16 +96,13 @@ L_RUN_MAX = 1       # S_RUN above: dropout
 L_MAINS_Q8 = 2      # S_MAINS below (with S_DIFF above L_MAINS_DIFF): mains
 L_MAINS_DIFF = 3
 L_STEP_Q4 = 4       # S_STEP above (Q4 counts) and ...
-L_STEP_R_Q4 = 5     # ... S_STEP_R above: baseline step
-L_RANGE_MAX = 6     # S_RANGE above (counts) and ...
-L_RANGE_R_Q4 = 7    # ... S_RANGE_R above: motion-artefact burst
-L_LEVEL_Q4 = 8      # the user's baseline (Q4 counts) ...
-L_DRIFT_Q4 = 9      # ... S_DRIFT above: drift
-NLIM = 10
+L_STEP_R_Q4 = 5     # ... S_STEP_R above: baseline step or motion burst
+L_LEVEL_Q4 = 6      # the user's baseline (Q4 counts) ...
+L_DRIFT_Q4 = 7      # ... S_DRIFT above: drift
+NLIM = 8
 #: weights-module field of each limit, in L_* order (one value per channel each)
 LIMIT_FIELDS = ("QUALITY_DIFF_MIN", "QUALITY_RUN_MAX", "QUALITY_MAINS_Q8", "QUALITY_MAINS_DIFF",
-                "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_RANGE_MAX", "QUALITY_RANGE_R_Q4",
-                "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4")
+                "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4")
 
 
 def notch_k(f, fs):
@@ -137,8 +133,6 @@ def measure(buf, base, p, st):
         best = 0
         dif = 0
         hs = 0
-        lo = 65535
-        hi = 0
         r50 = 0
         r60 = 0
         p2 = buf[b] - m
@@ -162,10 +156,6 @@ def measure(buf, base, p, st):
             if i >= hb:
                 dif += g
                 hs += x
-                if x < lo:
-                    lo = x
-                if x > hi:
-                    hi = x
                 q = d + p2
                 r = q - ((k50 * p1) >> 12)
                 if r < 0:
@@ -187,7 +177,6 @@ def measure(buf, base, p, st):
         else:
             st[o + S_MAINS] = r50 // ((dif >> 8) + 1)
         st[o + S_ABS] = ab
-        st[o + S_RANGE] = hi - lo               # counts here; Quality makes it a ratio
         st[o + S_MEAN] = (hs << 4) // hn
         o += NSTAT
 
@@ -253,7 +242,6 @@ class Quality:
             md = ((st[o + S_DIFF] << 4) // hn) + 16
             st[o + S_STEP] = step
             st[o + S_STEP_R] = (step << 4) // md
-            st[o + S_RANGE_R] = (st[o + S_RANGE] << 8) // md
             r = REASON_OK
             if clipped[c] >= self.clip_max:
                 r = REASON_RAIL
@@ -273,8 +261,6 @@ class Quality:
                     r = REASON_MAINS
                 elif step > lim[k + L_STEP_Q4] and st[o + S_STEP_R] > lim[k + L_STEP_R_Q4]:
                     r = REASON_STEP
-                elif st[o + S_RANGE] > lim[k + L_RANGE_MAX] and st[o + S_RANGE_R] > lim[k + L_RANGE_R_Q4]:
-                    r = REASON_MOTION
                 elif dr > lim[k + L_DRIFT_Q4]:
                     r = REASON_DRIFT
             if r != REASON_OK and bad < 0:

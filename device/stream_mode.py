@@ -192,5 +192,6 @@ def send_state(link, enc, app, flags, decision):
     if app.hold:
         flags |= 1
     n = P.put_state(enc.buf, P.HEADER, app.windows, decision, app.raw_class, app.confidence,
-                    flags, app.angles, app.duty, app.forces, app.faults)
+                    flags, app.angles, app.duty, app.forces, app.faults,
+                    app.bad_reason, app.bad_channel)
     link.write(enc.buf, enc.finish(P.T_STATE, n))

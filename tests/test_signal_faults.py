@@ -253,9 +253,9 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
     assert mp == cp
     assert all(b == -1 for b, _ in cp["none"])                  # clean signal: never a fault
     want = {"liftoff": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "flat": (dq.REASON_CONTACT, dq.REASON_DROPOUT),
-            "mains50": (dq.REASON_MAINS, dq.REASON_MOTION, dq.REASON_STEP),
-            "mains60": (dq.REASON_MAINS, dq.REASON_MOTION, dq.REASON_STEP),
-            "offset": (dq.REASON_STEP, dq.REASON_MOTION, dq.REASON_DRIFT),
+            "mains50": (dq.REASON_MAINS, dq.REASON_STEP),
+            "mains60": (dq.REASON_MAINS, dq.REASON_STEP),
+            "offset": (dq.REASON_STEP, dq.REASON_DRIFT),
             "dropout": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "rail": (dq.REASON_RAIL,)}
     for kind, rows in cp.items():
         if kind == "none":
@@ -298,3 +298,31 @@ def test_injected_fault_at_rest_holds_within_two_windows(kind):
     r = bench.run_fault(session.load_weights(None), kind, 1, "rest", 11)
     assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
     assert r["bad_channel"] == 1 and r["travel_after_onset_deg"] < 5.0, r
+
+
+def test_state_frame_carries_the_signal_reason_and_channel():
+    from device import protocol as P
+    from device import quality as dq
+    b = bytearray(100)
+    n = P.put_state(b, 2, 9, 0, 0, 100, 1, [0, 0, 0], [0, 0, 0], [0, 0, 0], 1, dq.REASON_MAINS, 2)
+    d = P.parse_state(b, 2, n)
+    assert (d["signal_reason"], d["bad_channel"], d["faults"], d["hold"]) == (dq.REASON_MAINS, 2, 1, 1)
+    n = P.put_state(b, 0, 9, 0, 0, 100, 0, [0], [0], [0], 0)
+    d = P.parse_state(b, 0, n)
+    assert (d["signal_reason"], d["bad_channel"]) == (dq.REASON_OK, -1)
+
+
+def test_hal_sim_names_an_injected_fault_in_its_json():
+    import subprocess
+    from mpy import ROOT
+    out = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--json", "--script", "rest:2.5",
+                          "--fault", "liftoff-mains60:ch2@1.0s+1.0s"], capture_output=True, text=True,
+                         cwd=ROOT, check=True).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    (f,) = res["faults"]
+    assert (f["fault"], f["channel"], f["start_s"], f["seconds"]) == ("liftoff-mains60", 2, 1.0, 1.0)
+    assert f["windows_to_hold"] is not None and f["windows_to_hold"] <= 2
+    assert res["bad_channel"] == 2 and res["bad_reason"] == "mains"
+    bad = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--fault", "liftoff:ch9@1s+1s"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "channel 9" in bad.stderr and "Traceback" not in bad.stderr

@@ -5,10 +5,10 @@ own check (`device.quality.Quality`) over every window of every recorded
 segment, window after window as the device sees them, and picks one limit per
 channel and figure (the QUALITY_* fields, see `device.quality`):
 
-  upper limits (RUN, STEP, STEP_R, RANGE, RANGE_R, DRIFT): max over training x m + floor
+  upper limits (RUN, STEP, STEP_R, DRIFT): max over training x m + floor
   lower limits (DIFF, MAINS): min over training / m
-  STEP and RANGE (counts) over the quiet windows (S_DIFF below the rest
-  median x QUIET_X), STEP_R and RANGE_R (ratios) over the active ones
+  STEP (counts) over the quiet windows (S_DIFF below the rest median x
+  QUIET_X), STEP_R (ratio) over the active ones
 
 with the margin m chosen by cross-validation over repetitions (or recordings):
 m = SAFETY x the largest factor by which one held-out group's extreme passes
@@ -155,8 +155,6 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
             (dq.L_MAINS_Q8, x[gated, dq.S_MAINS], g[gated], "min", 0, "windows above the mains gate"),
             (dq.L_STEP_Q4, x[quiet, dq.S_STEP], g[quiet], "max", 16, "quiet windows"),
             (dq.L_STEP_R_Q4, x[active, dq.S_STEP_R], g[active], "max", 4, "active windows"),
-            (dq.L_RANGE_MAX, x[quiet, dq.S_RANGE], g[quiet], "max", 4, "quiet windows"),
-            (dq.L_RANGE_R_Q4, x[active, dq.S_RANGE_R], g[active], "max", 4, "active windows"),
             (dq.L_DRIFT_Q4, drift, g, "max", 16, "all windows"),
         )
         for L, v, gg, kind, floor, where in plan:
@@ -167,7 +165,6 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
             row[dq.LIMIT_FIELDS[L]] = {"train": ext, "margin": m, "limit": val, "over": where}
         lim[c, dq.L_MAINS_DIFF] = mains_gate
         lim[c, dq.L_LEVEL_Q4] = level
-        lim[c, dq.L_RANGE_MAX] = min(lim[c, dq.L_RANGE_MAX], span)
         lim[c, dq.L_STEP_Q4] = min(lim[c, dq.L_STEP_Q4], 16 * span)
         lim[c, dq.L_DRIFT_Q4] = min(max(lim[c, dq.L_DRIFT_Q4], 16 * span // DRIFT_FLOOR_DIV), 16 * span)
         for L in (dq.L_MAINS_DIFF, dq.L_LEVEL_Q4):
