@@ -3,7 +3,10 @@ kernel implementation, on the shipped default weights.
 
 Run from the repo root: `micropython device/bench.py` (or `python device/bench.py`),
 on a board: `mpremote run device/bench.py` (with `device/` copied to the board).
-Prints one line per pipeline and implementation, then one JSON line:
+Prints one line per pipeline and implementation, one for the signal-quality
+check per implementation (`device.quality`; "quality": {impl: {"quality_us",
+"alloc_bytes"}} in the JSON),
+then one JSON line:
 {"channels": 3, "window": 128, "impls": {"viper": {"features_us": .., "network_us": ..,
  "window_us": .., "alloc_bytes": 0}, "python": {...}},
  "pipelines": {"td3": {"n_in": 9, "impls": {...}}, "fd8": {"n_in": 24, "impls": {...}}}}
@@ -25,6 +28,8 @@ from array import array
 from device import kernels, weights, weights_fd
 from device.model import load_model
 from device.pipeline import Classifier
+from device import quality as _quality
+from device import hand_config
 
 try:
     from time import ticks_diff, ticks_us
@@ -90,6 +95,25 @@ def bench(impl, model, reps=REPS):
     }
 
 
+def bench_quality(model, impl, reps=REPS):
+    """Per-window cost of the signal-quality check (device.quality, `impl`
+    measure kernel) on the same noise: us per window, heap growth (bytes)."""
+    clf = Classifier(model, capacity=model.window + reps * model.hop)
+    _fill(clf, model.window + (reps - 1) * model.hop)
+    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
+    buf, clipped = clf.ring.buf, clf.clipped
+    hop = model.hop
+    gc.collect()
+    m0 = _mem()
+    t0 = ticks_us()
+    for i in range(reps):
+        q.check(buf, i * hop, clipped)
+    t1 = ticks_us()
+    m1 = _mem()
+    return {"quality_us": round(ticks_diff(t1, t0) / reps, 2),
+            "alloc_bytes": None if m0 is None else m1 - m0}
+
+
 def main():
     pipelines = {}
     for mod in (weights, weights_fd):
@@ -102,7 +126,12 @@ def main():
                      r["alloc_bytes"]))
         pipelines[model.features] = {"n_in": model.n_in, "impls": res}
     model = load_model(weights)
-    print(json.dumps({"channels": model.channels, "window": model.window,
+    qb = {}
+    for impl in _quality.IMPLS:
+        qb[impl] = r = bench_quality(model, impl)
+        print("quality %-6s check (device.quality, %d ch) %8.2f us  alloc %s bytes"
+              % (impl, model.channels, r["quality_us"], r["alloc_bytes"]))
+    print(json.dumps({"channels": model.channels, "quality": qb, "window": model.window,
                       "features": model.features, "platform": sys.platform,
                       "implementation": sys.implementation.name,
                       "impls": pipelines[model.features]["impls"], "pipelines": pipelines}))

@@ -189,6 +189,7 @@ class Quality:
     After `check`: `channel` (first bad channel or -1), `reason`, `stats`."""
 
     def __init__(self, model, cfg, measure_fn=None):
+        # measure_fn: a `measure` implementation (default: the fastest, IMPLS[DEFAULT])
         ch = model.channels
         n = model.window
         self.channels = ch
@@ -206,7 +207,7 @@ class Quality:
         q = getattr(model, "quality", None)
         self.lim = None if q is None else array("i", q)
         self.baseline = array("i", bytes(4 * ch))
-        self._measure = measure if measure_fn is None else measure_fn
+        self._measure = IMPLS[DEFAULT] if measure_fn is None else measure_fn
         self.channel = -1
         self.reason = REASON_OK
         self._fresh = True
@@ -271,3 +272,15 @@ class Quality:
         self.channel = bad
         self.reason = why
         return bad
+
+
+#: implementations of `measure` (the viper twin only where MicroPython has viper)
+IMPLS = {"python": measure}
+DEFAULT = "python"
+try:
+    from device.quality_viper import measure as _measure_viper
+except (ImportError, SyntaxError):
+    pass
+else:
+    IMPLS["viper"] = _measure_viper
+    DEFAULT = "viper"

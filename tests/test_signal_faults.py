@@ -186,15 +186,16 @@ import json, math
 from array import array
 from device import hand_config, weights
 from device.model import load_model
-from device.quality import Quality
+from device import quality as Q
 from device.ringbuf import RingBuffer
 
 m = load_model(weights)
 FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail")
 
-def run(kind, heap_check):
+def run(kind, heap_check, impl):
     ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
-    q = Quality(m, hand_config)
+    q = Q.Quality(m, hand_config, Q.IMPLS[impl])
+    stats = []
     clipped = array("i", [0] * m.channels)
     f = array("i", [0] * m.channels)
     seed = 7
@@ -230,11 +231,12 @@ def run(kind, heap_check):
             else:
                 bad = q.check(ring.buf, s, clipped)
             got.append([bad, q.reason])
-    return got
+            stats.append(list(q.stats))
+    return got, stats
 
 import sys
 heap = sys.implementation.name == "micropython"
-print(json.dumps({k: run(k, heap) for k in FAULTS}))
+print(json.dumps({impl: {k: run(k, heap, impl) for k in FAULTS} for impl in sorted(Q.IMPLS)}))
 """
 
 
@@ -250,7 +252,9 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
     env["PYTHONPATH"] = str(ROOT)
     cp = json.loads(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
                                    text=True, cwd=ROOT, env=env, check=True).stdout.strip().splitlines()[-1])
-    assert mp == cp
+    assert sorted(mp) == ["python", "viper"] and sorted(cp) == ["python"]
+    assert mp["python"] == cp["python"] and mp["viper"] == cp["python"]   # every figure, every window
+    cp = {k: v[0] for k, v in cp["python"].items()}
     assert all(b == -1 for b, _ in cp["none"])                  # clean signal: never a fault
     want = {"liftoff": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "flat": (dq.REASON_CONTACT, dq.REASON_DROPOUT),
             "mains50": (dq.REASON_MAINS, dq.REASON_STEP),
