@@ -330,3 +330,48 @@ def test_hal_sim_names_an_injected_fault_in_its_json():
     bad = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--fault", "liftoff:ch9@1s+1s"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "channel 9" in bad.stderr and "Traceback" not in bad.stderr
+
+
+DATA_3DC = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "3dc"
+
+
+def test_trainer_limits_never_trip_on_their_own_training_windows():
+    """By construction (max/min over all training windows, margin >= 1), the
+    fitted limits pass every training window; each figure gets one limit per channel."""
+    import glob
+    import numpy as np
+    from hal_sim import recordings
+    from trainer import quality as tq
+    from trainer.recording import load_recording
+    from device import quality as dq
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        recordings.main(["--out", tmp, "--subject-seed", "2", "--train-sessions", "2",
+                         "--test-sessions", "0", "--reps", "2"])
+        recs = [load_recording(p) for p in sorted(glob.glob(tmp + "/train/*.npz"))]
+    r = recs[0]
+    fields, rep = tq.fit_limits(recs, [0, 1, 2], 128, 64, r.fs, r.adc_min, r.adc_max)
+    assert sorted(fields) == sorted(dq.LIMIT_FIELDS) and all(len(v) == 3 for v in fields.values())
+    lim = tq.flat(fields)
+    for rec in recs:
+        for s, n, _ in tq.segments(rec):
+            _, _, bad, why = tq.segment_stats(rec.emg[s:s + n], 128, 64, rec.fs, rec.adc_min,
+                                              rec.adc_max, limits=lim)
+            assert np.all(bad == -1), [dq.REASON_NAMES[w] for w in why[bad >= 0]]
+    assert all(ch["QUALITY_STEP_Q4"]["margin"] >= tq.SAFETY for ch in rep["channels"])
+
+
+@pytest.mark.skipif(not DATA_3DC.is_dir(), reason="3DC data not present")
+def test_3dc_participant_1_test_streams_raise_no_false_hold():
+    import numpy as np
+    from trainer import quality as tq
+    from trainer.recording import load_recording
+    tr = load_recording(DATA_3DC / "p01_train.npz")
+    te = load_recording(DATA_3DC / "p01_test.npz")
+    fields, _ = tq.fit_limits([tr], [0, 3, 7], 128, 64, tr.fs, tr.adc_min, tr.adc_max)
+    bad_windows = 0
+    for s, n, _ in tq.segments(te):
+        _, _, bad, _ = tq.segment_stats(te.emg[s:s + n][:, [0, 3, 7]], 128, 64, te.fs, te.adc_min,
+                                        te.adc_max, limits=tq.flat(fields))
+        bad_windows += int(np.sum(bad >= 0))
+    assert bad_windows == 0
