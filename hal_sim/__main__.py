@@ -2,7 +2,7 @@
 
     python -m hal_sim [--fast] [--seed N] [--seconds S] [--plot FILE.png] [--json]
                       [--replay FILE [--replay-channels 0,1,2] [--replay-offset N]]
-                      [--interpreter cpython|micropython] [--board-pty]
+                      [--interpreter cpython|micropython] [--board-pty] [--fault TYPE:chN@T+D ...]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
 line of stdout is one JSON object. Exit status 0 after a completed run, 2 on
@@ -175,6 +175,11 @@ def main(argv=None):
     if args.replay:
         res["unscored_classes"] = list(world.emg.unmapped)
     print(session.format_summary(res, model.class_names))
+    for f in res.get("faults", []):
+        print("fault %s: %s" % (f["spec"], "hold after %d window(s)" % f["windows_to_hold"]
+                                if f["windows_to_hold"] is not None else "never held"))
+    if res.get("bad_reason") not in (None, "ok"):
+        print("last signal fault: channel %d, %s" % (res["bad_channel"], res["bad_reason"]))
     if args.plot:
         import numpy as np
         from hal_sim import timeline
