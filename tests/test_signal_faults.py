@@ -375,3 +375,14 @@ def test_3dc_participant_1_test_streams_raise_no_false_hold():
                                         te.adc_max, limits=tq.flat(fields))
         bad_windows += int(np.sum(bad >= 0))
     assert bad_windows == 0
+
+
+@pytest.mark.parametrize("kind", ["liftoff-mains60", "offset600", "motion", "dropout"])
+@pytest.mark.parametrize("phase", ["closing", "holding"])
+def test_injected_fault_on_the_busiest_electrode_while_gripping_holds_within_two_windows(kind, phase):
+    """The flexor (channel 0) carries the grasp's EMG: the hardest channel to judge."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    r = bench.run_fault(session.load_weights(None), kind, 0, phase, 12)
+    assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
+    assert r["bad_channel"] == 0 and r["travel_after_onset_deg"] < 5.0, r
