@@ -13,7 +13,9 @@
    file is one stream; a hold is counted when a fault starts outside a hold,
    and a hold ends after HOLD_EXIT_REST_WINDOWS clean windows, rest or not:
    an upper bound), and over long fault-free hal_sim sessions (the whole App).
-With --json the last line is one object (see the issue for its shape).
+With --json the last line is one object: {"faults": [{"fault", "channel",
+"phase", "windows_to_hold", "travel_after_onset_deg"}, ...], "false_holds_per_min":
+{"3dc", "sim"}, "minutes": {"3dc", "sim"}} (seeds and reasons: the table).
 """
 
 import argparse
@@ -147,16 +149,17 @@ def main(argv=None):
     sh, sm = false_sim(model, seconds=a.sim_seconds)
     data = Path(a.data)
     if data.is_dir():
-        th, tm, per = false_3dc(data)
+        th, tm, _ = false_3dc(data)
     else:
         print("3DC data not found at %s: 3DC false alarms skipped" % data)
-        th, tm, per = 0, 0.0, {}
+        th, tm = 0, 0.0
     fr = {"3dc": round(th / tm, 3) if tm else None, "sim": round(sh / sm, 3) if sm else None}
     print("false holds per minute: 3DC %s (%d in %.1f min), sim %s (%d in %.1f min)"
           % (fr["3dc"], th, tm, fr["sim"], sh, sm))
     if a.json:
-        print(json.dumps({"faults": rows, "false_holds_per_min": fr,
-                          "minutes": {"3dc": round(tm, 2), "sim": round(sm, 2)}, "3dc_participants": per}))
+        keys = ("fault", "channel", "phase", "windows_to_hold", "travel_after_onset_deg")
+        print(json.dumps({"faults": [{k: r[k] for k in keys} for r in rows], "false_holds_per_min": fr,
+                          "minutes": {"3dc": round(tm, 2), "sim": round(sm, 2)}}))
     return 0
 
 
