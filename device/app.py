@@ -178,7 +178,7 @@ class App:
 
     def _bad_signal(self):
         """Index of a channel with a bad signal in this window, or -1
-        (device.quality: rail, contact, dropout, mains, step, motion, drift)."""
+        (device.quality: rail, contact, dropout, mains, step or motion burst, drift)."""
         clf = self.clf
         return self.quality.check(clf.ring.buf, clf.base, clf.clipped)
 
