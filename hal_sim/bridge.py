@@ -222,6 +222,8 @@ class Bridge:
         info = P.parse_info(p, 0, len(p))
         if info["version"] != P.VERSION:
             raise P.VersionError(P.version_message(info["version"], "the device (%s)" % self.io.name))
+        if info["flags"] & P.IF_BOOT_ERROR:
+            raise BridgeError("the device (%s) did not start: %s" % (self.io.name, info.get("error")))
         w = self.world
         for key, have in (("channels", w.channels), ("fs", w.fs), ("adc_min", w.adc_min),
                           ("adc_max", w.adc_max)):
@@ -247,6 +249,7 @@ class Bridge:
             elif t == P.T_ACTUATORS:
                 _, pulses, duty = P.parse_actuators(p, 0, len(p))
                 for i, us in pulses.items():
+                    w.slew.write(i, us)
                     w.set_servo_pulse(i, us)
                 for i, d in duty.items():
                     w.set_motor_duty(i, d)

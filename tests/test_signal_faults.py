@@ -120,6 +120,31 @@ def test_tactile_feedback_keeps_running_in_a_signal_hold_with_an_object_gripped(
     assert list(hal.duty) == [0, 0, 0]
 
 
+@pytest.mark.parametrize("other", ["stall", "overrun", "link"])
+def test_a_non_signal_fault_during_a_signal_hold_turns_the_motors_off(other):
+    """The issue-10 paths (deadline trip, window loss, link fault) take over a
+    signal hold, whose coin motors were still running for the gripped object."""
+    from device.app import FAULT_OVERRUN, FAULT_STALL
+    from device.board_loop import FAULT_LINK
+    app, hal, clf = make([REST] * 3 + [GRASP] * 400)
+    hal.contact_dd[:] = array("i", [300, 300, 300])
+    run_windows(app, 150)
+    clf.clipped[0] = app.model.window
+    run_windows(app, 3)
+    assert app.hold_reason == FAULT_SIGNAL and max(hal.duty) > 0
+    if other == "stall":
+        app.guard.tick(app.guard.limit)                 # the loop stalled: IRQ cuts the motors
+        want = FAULT_STALL
+    elif other == "overrun":
+        app.clf.ring.lost += 4                          # 4 windows lost at once
+        want = FAULT_OVERRUN
+    else:
+        app.fault(FAULT_LINK)
+        want = FAULT_LINK
+    run_windows(app, 5)
+    assert app.hold and app.hold_reason == want and list(hal.duty) == [0, 0, 0]
+
+
 def test_hold_is_left_only_with_a_clean_signal_and_rest():
     app, hal, clf = make([REST] * 3 + [GRASP] * 10 + [REST] * 400)
     run_windows(app, 8)
@@ -308,9 +333,11 @@ def test_state_frame_carries_the_signal_reason_and_channel():
     from device import protocol as P
     from device import quality as dq
     b = bytearray(100)
-    n = P.put_state(b, 2, 9, 0, 0, 100, 1, [0, 0, 0], [0, 0, 0], [0, 0, 0], 1, dq.REASON_MAINS, 2)
+    n = P.put_state(b, 2, 9, 0, 0, 100, 1, [0, 0, 0], [0, 0, 0], [0, 0, 0], 1, 7, dq.REASON_MAINS, 2)
+    assert n == 38                      # v2: ... faults u16, lost u32, reason u8, channel s8
     d = P.parse_state(b, 2, n)
-    assert (d["signal_reason"], d["bad_channel"], d["faults"], d["hold"]) == (dq.REASON_MAINS, 2, 1, 1)
+    assert (d["signal_reason"], d["bad_channel"], d["faults"], d["lost"], d["hold"]) == (
+        dq.REASON_MAINS, 2, 1, 7, 1)
     n = P.put_state(b, 0, 9, 0, 0, 100, 0, [0], [0], [0], 0)
     d = P.parse_state(b, 0, n)
     assert (d["signal_reason"], d["bad_channel"]) == (dq.REASON_OK, -1)
