@@ -33,12 +33,19 @@ m the window's floor mean, g[i] = |x[i] - x[i-1]|):
   S_DRIFT  |baseline - the user's trained level| (Q4 counts)
   S_STEP_R S_STEP per mean g of the newest hop, Q4 ratio:
            (S_STEP << 4) // (mean g in Q4 + 16)
+  S_TREND  least-squares slope of the newest hop (hn samples), counts per
+           hop (signed): 6 t // (hn^2 - 1) with t = sum (2j - hn + 1) x_j =
+           2 sum j x_j - (hn - 1) sum x_j (magnitude divided, sign kept)
+  S_TREND_R |S_TREND| per mean g, Q4 ratio like S_STEP_R
 A step or a motion-artefact burst (both low-frequency excursions of the hop
 mean) must be large in counts AND large against the
 hop's own activity: the count limit comes from the user's quiet windows (where
 wander and small artefacts give large ratios), the ratio limit from the
 active ones (where EMG moves the hop mean by many counts, but never by many
-times its own mean step), so no training window trips both.
+times its own mean step), so no training window trips both. A drift is a level far from the
+trained one (S_DRIFT) or a ramp (S_TREND and S_TREND_R, the same two-limit
+rule as the step): a ramp shows its whole slope in the first hop it fills,
+where the hop mean has moved only half a hop's rise.
 
 Reasons, checked in this order (the first that fires names the fault):
 REASON_RAIL (CLIP_MAX_PCT % of the window at a rail, hand_config),
@@ -49,8 +56,14 @@ the bursts it was for already trip REASON_STEP.) Without QUALITY_* limits (a sta
 weights) only the rail and hand_config's FLAT_MAD_Q4 rules apply.
 
 Bounds (checked at load, `device.model.load_quality`): span <= 65535, H <= N
-<= 1024 and 16 * H * span < 2**30: S_DIFF, |residual| sums <= 4 * H * span
-< 2**28 (<< 5 only below 2**24, else a coarser divide), S_ABS <= N * span.
+<= 1024, 16 * H * span < 2**30 and 2 * H * H * span < 2**30: S_DIFF,
+|residual| sums <= 4 * H * span < 2**28 (<< 5 only below 2**24, else a coarser
+divide), S_ABS <= N * span. Trend (hn = samples of the newest hop <= H, j =
+0..hn-1 its sample index, 0 <= x_j <= span): sj = sum j x_j <= span hn (hn-1) / 2,
+so 2 sj < hn^2 span and (hn - 1) hs <= (hn - 1) hn span, both < 2**29;
+t = 2 sj - (hn - 1) hs = sum (2j - hn + 1) x_j, whose positive coefficients sum
+to <= hn^2 / 4, so |t| <= hn^2 span / 4 and 6 |t| <= 1.5 hn^2 span < 2**30.
+|S_TREND| <= 6 |t| / (hn^2 - 1) <= 2 span (hn >= 2), S_TREND_R <= 32 span.
 """
 
 from array import array
@@ -73,8 +86,10 @@ S_MEAN = 4
 S_STEP = 5
 S_DRIFT = 6
 S_STEP_R = 7
-NSTAT = 8
-STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r")
+S_TREND = 8
+S_TREND_R = 9
+NSTAT = 10
+STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", "trend", "trend_r")
 
 MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
 K_Q = 12                # notch coefficients in Q12
@@ -88,7 +103,8 @@ P_CH = 2
 P_HOP = 3
 P_K50 = 4
 P_K60 = 5
-P_SIZE = 6
+P_TDEN = 6      # hn * hn - 1 (>= 1), hn = samples in the newest hop
+P_SIZE = 7
 
 # per-channel limits in Quality.lim[c*NLIM + L_*] (the QUALITY_* fields)
 L_DIFF_MIN = 0      # S_DIFF below: contact lost
@@ -99,10 +115,13 @@ L_STEP_Q4 = 4       # S_STEP above (Q4 counts) and ...
 L_STEP_R_Q4 = 5     # ... S_STEP_R above: baseline step or motion burst
 L_LEVEL_Q4 = 6      # the user's baseline (Q4 counts) ...
 L_DRIFT_Q4 = 7      # ... S_DRIFT above: drift
-NLIM = 8
+L_TREND = 8         # |S_TREND| above (counts per hop) and ...
+L_TREND_R_Q4 = 9    # ... S_TREND_R above: drift (a ramp, seen within one hop)
+NLIM = 10
 #: weights-module field of each limit, in L_* order (one value per channel each)
 LIMIT_FIELDS = ("QUALITY_DIFF_MIN", "QUALITY_RUN_MAX", "QUALITY_MAINS_Q8", "QUALITY_MAINS_DIFF",
-                "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4")
+                "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4",
+                "QUALITY_TREND", "QUALITY_TREND_R_Q4")
 
 
 def notch_k(f, fs):
@@ -117,6 +136,7 @@ def measure(buf, base, p, st):
     h = p[P_HOP]
     k50 = p[P_K50]
     k60 = p[P_K60]
+    tden = p[P_TDEN]
     o = 0
     for c in range(p[P_CH]):
         b = base + c * p[P_STRIDE]
@@ -133,6 +153,7 @@ def measure(buf, base, p, st):
         best = 0
         dif = 0
         hs = 0
+        sj = 0
         r50 = 0
         r60 = 0
         p2 = buf[b] - m
@@ -156,6 +177,7 @@ def measure(buf, base, p, st):
             if i >= hb:
                 dif += g
                 hs += x
+                sj += (i - hb) * x
                 q = d + p2
                 r = q - ((k50 * p1) >> 12)
                 if r < 0:
@@ -178,6 +200,11 @@ def measure(buf, base, p, st):
             st[o + S_MAINS] = r50 // ((dif >> 8) + 1)
         st[o + S_ABS] = ab
         st[o + S_MEAN] = (hs << 4) // hn
+        t = 2 * sj - (hn - 1) * hs
+        if t < 0:
+            st[o + S_TREND] = -((6 * -t) // tden)
+        else:
+            st[o + S_TREND] = (6 * t) // tden
         o += NSTAT
 
 
@@ -200,6 +227,7 @@ class Quality:
         self.p[P_K50] = notch_k(MAINS_HZ[0], model.fs)
         self.p[P_K60] = notch_k(MAINS_HZ[1], model.fs)
         self.hop_n = model.hop if model.hop < n - 1 else n - 2
+        self.p[P_TDEN] = self.hop_n * self.hop_n - 1 if self.hop_n > 1 else 1
         self.stats = array("i", bytes(4 * NSTAT * ch))
         self.clip_max = (n * cfg.CLIP_MAX_PCT + 99) // 100
         # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4
@@ -243,6 +271,10 @@ class Quality:
             md = ((st[o + S_DIFF] << 4) // hn) + 16
             st[o + S_STEP] = step
             st[o + S_STEP_R] = (step << 4) // md
+            tr = st[o + S_TREND]
+            if tr < 0:
+                tr = -tr
+            st[o + S_TREND_R] = (tr << 4) // md
             r = REASON_OK
             if clipped[c] >= self.clip_max:
                 r = REASON_RAIL
@@ -263,6 +295,8 @@ class Quality:
                 elif step > lim[k + L_STEP_Q4] and st[o + S_STEP_R] > lim[k + L_STEP_R_Q4]:
                     r = REASON_STEP
                 elif dr > lim[k + L_DRIFT_Q4]:
+                    r = REASON_DRIFT
+                elif tr > lim[k + L_TREND] and st[o + S_TREND_R] > lim[k + L_TREND_R_Q4]:
                     r = REASON_DRIFT
             if r != REASON_OK and bad < 0:
                 bad = c

@@ -20,6 +20,7 @@ def measure(buf, base: int, p, st):
     h = int(q[3])
     k50 = int(q[4])
     k60 = int(q[5])
+    tden = int(q[6])
     o = 0
     c = 0
     while c < ch:
@@ -39,6 +40,7 @@ def measure(buf, base: int, p, st):
         best = 0
         dif = 0
         hs = 0
+        sj = 0
         r50 = 0
         r60 = 0
         p2 = int(s16[b]) - m
@@ -61,6 +63,7 @@ def measure(buf, base: int, p, st):
             if i >= hb:
                 dif += g
                 hs += x
+                sj += (i - hb) * x
                 w = d + p2
                 r = w - ((k50 * p1) >> 12)
                 t = r >> 30
@@ -85,5 +88,10 @@ def measure(buf, base: int, p, st):
             o32[o + 2] = r50 // ((dif >> 8) + 1)
         o32[o + 3] = ab
         o32[o + 4] = (hs << 4) // hn
-        o += 8                              # NSTAT
+        t = 2 * sj - (hn - 1) * hs
+        if t < 0:
+            o32[o + 8] = 0 - (6 * (0 - t)) // tden
+        else:
+            o32[o + 8] = (6 * t) // tden
+        o += 10                             # NSTAT
         c += 1

@@ -215,7 +215,7 @@ from device import quality as Q
 from device.ringbuf import RingBuffer
 
 m = load_model(weights)
-FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail")
+FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail", "ramp")
 
 def run(kind, heap_check, impl):
     ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
@@ -238,6 +238,7 @@ def run(kind, heap_check, impl):
                 elif kind == "offset": v += 1500
                 elif kind == "dropout" and (t // 200) % 2 == 0: v = 2048 + n
                 elif kind == "rail": v = 4095
+                elif kind == "ramp": v += min(4 * (t - 64 * 20), 1900)  # 8000 counts/s, below the rail
             f[c] = v
         ring.push_frame(f)
         s = ring.next_window()
@@ -285,7 +286,8 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
             "mains50": (dq.REASON_MAINS, dq.REASON_STEP),
             "mains60": (dq.REASON_MAINS, dq.REASON_STEP),
             "offset": (dq.REASON_STEP, dq.REASON_DRIFT),
-            "dropout": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "rail": (dq.REASON_RAIL,)}
+            "dropout": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "rail": (dq.REASON_RAIL,),
+            "ramp": (dq.REASON_STEP, dq.REASON_DRIFT)}
     for kind, rows in cp.items():
         if kind == "none":
             continue
@@ -317,6 +319,32 @@ def test_weights_quality_fields_are_validated():
     del m.QUALITY_CHECKSUM
     with pytest.raises(dmodel.WeightsError, match="no QUALITY_CHECKSUM"):
         dmodel.load_model(m)
+    m.QUALITY_RUN_MAX = W.QUALITY_RUN_MAX
+    m.QUALITY_CHECKSUM = W.QUALITY_CHECKSUM
+    f = {"CHANNELS": 3, "WINDOW": 128, "HOP": 64, "ADC_MIN": 0, "ADC_MAX": 4095}
+    assert len(dmodel.load_quality(m, "edited", f)) == 3 * len(dmodel.QUALITY_FIELDS)
+    f["HOP"], f["ADC_MAX"] = 128, 40000          # 2 * 128**2 * 40000 >= 2**30: the trend sum
+    with pytest.raises(dmodel.WeightsError, match="trend sum would pass 2"):
+        dmodel.load_quality(m, "edited", f)
+
+
+def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_trend():
+    """The 4000 counts/s ramp: in the first hop it fills, the hop mean has moved
+    less than the user's quiet limit, its slope is already the whole ramp."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    from device import quality as dq
+    model = session.load_weights(None)
+    for seed in (11, 12):
+        r = bench.run_fault(model, "drift", 0, "rest", seed)
+        assert r["windows_to_hold"] == 2 and r["reason"] == "drift" and r["bad_channel"] == 0, r
+    # without the trend limits the same run takes 3 windows (the level rules only)
+    q = list(model.quality)
+    for c in range(model.channels):
+        q[c * dq.NLIM + dq.L_TREND] = 2 * (model.adc_max - model.adc_min)
+    model.quality = tuple(q)
+    r = bench.run_fault(model, "drift", 0, "rest", 11)
+    assert r["windows_to_hold"] == 3, r
 
 
 @pytest.mark.parametrize("kind", ["liftoff", "flat", "liftoff-mains50", "offset1500", "dropout", "rail"])
