@@ -21,7 +21,7 @@ resynchronisation allocate nothing (checked under `micropython.heap_lock`).
 from array import array
 
 VERSION = 2          # 2: signed ADC range in INFO (s32), boot error text, ENC_S16,
-                     #    C_KEEPALIVE, lost windows in STATE
+                     #    C_KEEPALIVE, lost windows + signal reason/channel in STATE
 SYNC0 = 0xA5
 SYNC1 = 0x5A
 HEADER = 8

@@ -70,6 +70,8 @@ def adopt(board):
     board._hil_app = None
     if h is None or app is None or board.hal is None or not h.servos.started:
         return
+    from device.app import FAULT_SIGNAL
     app.take_posture(h.servos.pos)
-    if h.hold and not app.hold:
-        app.fault(h.hold_reason)
+    if h.hold and (not app.hold or (app.hold_reason == FAULT_SIGNAL
+                                     and h.hold_reason != FAULT_SIGNAL)):
+        app.fault(h.hold_reason)        # a non-signal fault replaces a signal hold

@@ -106,11 +106,13 @@ def _s16(v):
 
 
 def put_state(b, off, windows, decision, raw_class, confidence, flags,
-              angles, duty, forces, faults, lost=0):
+              angles, duty, forces, faults, lost=0, signal_reason=0, bad_channel=-1):
     """T_STATE payload at b[off]; returns its length. `angles` (int16 each,
     deci-degrees), `duty` (0..65535) and `forces` (mN) are sequences, clamped
     to their field; flags: bit0 hold, bit1 streaming, bit2 HIL; `faults`
-    u16 (saturating), `lost` u32 windows lost to overruns (< 2**30)."""
+    u16 (saturating), `lost` u32 windows lost to overruns (< 2**30),
+    `signal_reason` u8 (device.quality REASON_* of the last signal fault,
+    0 none) and `bad_channel` s8 (its channel, -1 none)."""
     put_u32(b, off, windows & INDEX_MASK)
     b[off + 4] = decision & 0xFF
     b[off + 5] = raw_class & 0xFF
@@ -136,7 +138,9 @@ def put_state(b, off, windows, decision, raw_class, confidence, flags,
         p += 2
     put_u16(b, p, _u16(faults))
     put_u32(b, p + 2, lost & INDEX_MASK)
-    return p + 6 - off
+    b[p + 6] = signal_reason & 0xFF
+    b[p + 7] = bad_channel & 0xFF
+    return p + 8 - off
 
 
 def put_actuators(b, off, consumed, pulses, smask, duty, dmask):

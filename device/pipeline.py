@@ -60,6 +60,7 @@ class Classifier:
         self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
         self.confidence = 0
         self.windows = 0
+        self.base = 0
 
     def reset(self):
         """Drop buffered samples (after a stall, a fault or a mode change)."""
@@ -73,6 +74,7 @@ class Classifier:
         s = ring.next_window()
         if s < 0:
             return -1
+        self.base = s               # the window's first slot (device.quality reads it)
         self._feature(self._buf, s, self.params, self.feats)
         if not ring.intact():
             return -1

@@ -6,7 +6,8 @@ the payloads a board builds and reads in `device.payloads` (a board imports
 only those two), and the desktop-only parsers (`parse_*`) here, so the
 format exists in one place. Runs unchanged on MicroPython and CPython.
 Version 2: INFO carries a signed ADC range (s32) and a boot error text,
-ENC_S16 for signed samples, C_KEEPALIVE, STATE ends with lost windows (u32).
+ENC_S16 for signed samples, C_KEEPALIVE, STATE ends with lost windows (u32),
+the last signal fault's reason (u8) and channel (s8).
 `Encoder` and `Decoder` work in
 preallocated bytearrays; framing, CRC, sample packing and the decoder's
 resynchronisation allocate nothing (checked under `micropython.heap_lock`).
@@ -59,7 +60,7 @@ header per packet of N samples; bytes/s = 2000 * (4.5 + 19 / N)):
     USB CDC full speed (12 Mbit) ~1,000,000 practical   ~1 %
 
 115200 baud carries full rate only packed and with N >= 32, with ~12 %
-headroom: STATE frames at every window (48 bytes x 31.25/s = +1,500 B/s)
+headroom: STATE frames at every window (50 bytes x 31.25/s = +1,563 B/s)
 push it over the line, and a UART without flow control has no slack for
 jitter. Use USB CDC or 921600 baud for full
 rate. Fallback at 115200: START_STREAM with decim=2 (1000 Hz, 5,094 B/s, 44 %)
@@ -109,7 +110,9 @@ def parse_state(b, off, length):
         p += 2 * rf
         d["faults"] = get_u16(b, p)
         d["lost"] = get_u32(b, p + 2)
-        p += 6
+        d["signal_reason"] = b[p + 6]
+        d["bad_channel"] = get_s8(b, p + 7)
+        p += 8
     except IndexError:
         raise ProtocolError("STATE payload of %d bytes is truncated" % length)
     if p - off != length:

@@ -4,6 +4,7 @@ Kernel clip counts under CPython and MicroPython; the app on a fake HAL; the
 whole loop in hal_sim with an electrode that saturates mid-grasp."""
 
 import json
+from array import array
 import sys
 from pathlib import Path
 
@@ -91,16 +92,57 @@ def test_bad_electrode_mid_grasp_holds_the_hand_where_it_is(kind):
     assert not app.hold and app.action != hc.ACTION_STOP
     if kind == "saturated":
         clf.clipped[1] = (app.model.window * hc.CLIP_MAX_PCT + 99) // 100
+        run_windows(app, 1)
     else:
-        clf.activity[2] = hc.FLAT_MAD_Q4 - 1
-    run_windows(app, 1)
+        hal.amp = 0                                   # every channel flat at mid-scale
+        run_windows(app, 3)
     assert app.hold and app.hold_reason == FAULT_SIGNAL
-    assert app.bad_channel == (1 if kind == "saturated" else 2)
+    assert app.bad_channel == (1 if kind == "saturated" else 0)
     frozen = list(app.angles)
     pulses = list(hal.pulse)
     run_windows(app, 30)                              # grasp still decided: no motion
     assert list(app.angles) == frozen and list(hal.pulse) == pulses
-    assert list(hal.duty) == [0, 0, 0] and app.hold
+    assert app.hold
+
+
+def test_tactile_feedback_keeps_running_in_a_signal_hold_with_an_object_gripped():
+    app, hal, clf = make([REST] * 3 + [GRASP] * 400)
+    hal.contact_dd[:] = array("i", [300, 300, 300])     # an object in the fingers
+    run_windows(app, 150)
+    assert max(hal.duty) > 0 and not app.hold        # gripping: vibration on
+    clf.clipped[0] = app.model.window                # electrode saturates
+    run_windows(app, 1)
+    assert app.hold and app.hold_reason == FAULT_SIGNAL
+    run_windows(app, 10)
+    assert max(hal.duty) > 0                         # FSR feedback still running
+    app.fault()                                      # any other fault cuts it
+    run_windows(app, 1)
+    assert list(hal.duty) == [0, 0, 0]
+
+
+@pytest.mark.parametrize("other", ["stall", "overrun", "link"])
+def test_a_non_signal_fault_during_a_signal_hold_turns_the_motors_off(other):
+    """The issue-10 paths (deadline trip, window loss, link fault) take over a
+    signal hold, whose coin motors were still running for the gripped object."""
+    from device.app import FAULT_OVERRUN, FAULT_STALL
+    from device.board_loop import FAULT_LINK
+    app, hal, clf = make([REST] * 3 + [GRASP] * 400)
+    hal.contact_dd[:] = array("i", [300, 300, 300])
+    run_windows(app, 150)
+    clf.clipped[0] = app.model.window
+    run_windows(app, 3)
+    assert app.hold_reason == FAULT_SIGNAL and max(hal.duty) > 0
+    if other == "stall":
+        app.guard.tick(app.guard.limit)                 # the loop stalled: IRQ cuts the motors
+        want = FAULT_STALL
+    elif other == "overrun":
+        app.clf.ring.lost += 4                          # 4 windows lost at once
+        want = FAULT_OVERRUN
+    else:
+        app.fault(FAULT_LINK)
+        want = FAULT_LINK
+    run_windows(app, 5)
+    assert app.hold and app.hold_reason == want and list(hal.duty) == [0, 0, 0]
 
 
 def test_hold_is_left_only_with_a_clean_signal_and_rest():
@@ -121,7 +163,7 @@ def test_hold_is_left_only_with_a_clean_signal_and_rest():
 def test_just_below_the_thresholds_is_not_a_fault():
     app, hal, clf = make([REST] * 3 + [GRASP] * 50)
     clf.clipped[0] = (app.model.window * hc.CLIP_MAX_PCT + 99) // 100 - 1
-    clf.activity[1] = hc.FLAT_MAD_Q4
+    hal.amp = 1                                       # +/-1 count: above the flat rule
     run_windows(app, 30)
     assert not app.hold and app.faults == 0
 
@@ -159,7 +201,243 @@ def test_saturating_electrode_in_the_simulator_stops_the_grasp():
     assert before[-1] > before[0]                          # the grasp was closing
     assert all(h for t, h, _ in holds if t > world.t_fault_us + 100_000)
     assert len(set(after)) == 1                            # stopped where it was
-    assert all(d == [0, 0, 0] for t, h, d in holds if t > world.t_fault_us + 100_000)
     assert app.bad_channel == 0 and app.hold_reason == FAULT_SIGNAL
     # the simulated finger servo itself stays put too
     assert max(horn) - min(horn) < 0.5
+
+
+QUALITY_SCRIPT = r"""
+import json, math
+from array import array
+from device import hand_config, weights
+from device.model import load_model
+from device import quality as Q
+from device.ringbuf import RingBuffer
+
+m = load_model(weights)
+FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail", "ramp")
+
+def run(kind, heap_check, impl):
+    ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
+    q = Q.Quality(m, hand_config, Q.IMPLS[impl])
+    stats = []
+    clipped = array("i", [0] * m.channels)
+    f = array("i", [0] * m.channels)
+    seed = 7
+    got = []
+    for t in range(64 * 40):
+        for c in range(m.channels):
+            seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
+            v = 2048 + ((seed >> 8) % 61) - 30             # EMG-like noise, +/-30 counts
+            if c == 1 and t >= 64 * 20:
+                n = (seed >> 4) % 3 - 1
+                if kind == "liftoff": v = 2048 + n
+                elif kind == "flat": v = 2048
+                elif kind == "mains50": v = 2048 + int(1000 * math.sin(2 * math.pi * 50 * t / m.fs)) + n
+                elif kind == "mains60": v = 2048 + int(1000 * math.sin(2 * math.pi * 60 * t / m.fs)) + n
+                elif kind == "offset": v += 1500
+                elif kind == "dropout" and (t // 200) % 2 == 0: v = 2048 + n
+                elif kind == "rail": v = 4095
+                elif kind == "ramp": v += min(4 * (t - 64 * 20), 1900)  # 8000 counts/s, below the rail
+            f[c] = v
+        ring.push_frame(f)
+        s = ring.next_window()
+        if s >= 0:
+            for c in range(m.channels):
+                r = 0
+                for i in range(s + c * ring.stride, s + c * ring.stride + m.window):
+                    if ring.buf[i] == 0 or ring.buf[i] == ring.span:
+                        r += 1
+                clipped[c] = r
+            if heap_check:
+                import micropython
+                micropython.heap_lock()
+                bad = q.check(ring.buf, s, clipped)
+                micropython.heap_unlock()
+            else:
+                bad = q.check(ring.buf, s, clipped)
+            got.append([bad, q.reason])
+            stats.append(list(q.stats))
+    return got, stats
+
+import sys
+heap = sys.implementation.name == "micropython"
+print(json.dumps({impl: {k: run(k, heap, impl) for k in FAULTS} for impl in sorted(Q.IMPLS)}))
+"""
+
+
+def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch_each_fault():
+    """Shipped weights' limits; channel 1 goes bad at sample 1280 (the 20th hop):
+    the first window whose newest hop holds it is window 19 (0-based), so the
+    check must fire at window 19 or 20 (mains: by 21). MicroPython runs `check` under heap_lock."""
+    import subprocess
+    from mpy import ROOT, mpy_env
+    from device import quality as dq
+    mp = json.loads(run_micropython(QUALITY_SCRIPT).strip().splitlines()[-1])
+    env = dict(mpy_env())
+    env["PYTHONPATH"] = str(ROOT)
+    cp = json.loads(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
+                                   text=True, cwd=ROOT, env=env, check=True).stdout.strip().splitlines()[-1])
+    assert sorted(mp) == ["python", "viper"] and sorted(cp) == ["python"]
+    assert mp["python"] == cp["python"] and mp["viper"] == cp["python"]   # every figure, every window
+    cp = {k: v[0] for k, v in cp["python"].items()}
+    assert all(b == -1 for b, _ in cp["none"])                  # clean signal: never a fault
+    want = {"liftoff": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "flat": (dq.REASON_CONTACT, dq.REASON_DROPOUT),
+            "mains50": (dq.REASON_MAINS, dq.REASON_STEP),
+            "mains60": (dq.REASON_MAINS, dq.REASON_STEP),
+            "offset": (dq.REASON_STEP, dq.REASON_DRIFT),
+            "dropout": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "rail": (dq.REASON_RAIL,),
+            "ramp": (dq.REASON_STEP, dq.REASON_DRIFT)}
+    for kind, rows in cp.items():
+        if kind == "none":
+            continue
+        assert all(b == -1 for b, _ in rows[:19]), kind         # nothing before the fault
+        first = next(i for i, (b, _) in enumerate(rows) if b >= 0)
+        # mains needs two windows of a steady phasor: up to one more window (see README)
+        assert first in ((19, 20, 21) if kind.startswith("mains") else (19, 20)), (kind, first)
+        assert rows[first][0] == 1 and rows[first][1] in want[kind], (kind, rows[first])
+
+
+def test_weights_quality_fields_are_validated():
+    from device import model as dmodel
+    import device.weights as W
+
+    class Mod:
+        pass
+    m = Mod()
+    for k in dir(W):
+        if k.isupper():
+            setattr(m, k, getattr(W, k))
+    m.__name__ = "edited"
+    assert dmodel.load_model(m).quality is not None
+    m.QUALITY_RUN_MAX = (999,) + W.QUALITY_RUN_MAX[1:]
+    with pytest.raises(dmodel.WeightsError, match="QUALITY_CHECKSUM"):
+        dmodel.load_model(m)
+    m.QUALITY_CHECKSUM = dmodel.checksum_of(lambda n: getattr(m, n), dmodel.QUALITY_FIELDS)
+    with pytest.raises(dmodel.WeightsError, match="QUALITY_RUN_MAX value 999 outside"):
+        dmodel.load_model(m)
+    del m.QUALITY_CHECKSUM
+    with pytest.raises(dmodel.WeightsError, match="no QUALITY_CHECKSUM"):
+        dmodel.load_model(m)
+    m.QUALITY_RUN_MAX = W.QUALITY_RUN_MAX
+    m.QUALITY_CHECKSUM = W.QUALITY_CHECKSUM
+    f = {"CHANNELS": 3, "WINDOW": 128, "HOP": 64, "ADC_MIN": 0, "ADC_MAX": 4095}
+    assert len(dmodel.load_quality(m, "edited", f)) == 3 * len(dmodel.QUALITY_FIELDS)
+    f["HOP"], f["ADC_MAX"] = 128, 40000          # 2 * 128**2 * 40000 >= 2**30: the trend sum
+    with pytest.raises(dmodel.WeightsError, match="trend sum would pass 2"):
+        dmodel.load_quality(m, "edited", f)
+
+
+def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_trend():
+    """The 4000 counts/s ramp: in the first hop it fills, the hop mean has moved
+    less than the user's quiet limit, its slope is already the whole ramp."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    from device import quality as dq
+    model = session.load_weights(None)
+    for seed in (11, 12):
+        r = bench.run_fault(model, "drift", 0, "rest", seed)
+        assert r["windows_to_hold"] == 2 and r["reason"] == "drift" and r["bad_channel"] == 0, r
+    # without the trend limits the same run takes 3 windows (the level rules only)
+    q = list(model.quality)
+    for c in range(model.channels):
+        q[c * dq.NLIM + dq.L_TREND] = 2 * (model.adc_max - model.adc_min)
+    model.quality = tuple(q)
+    r = bench.run_fault(model, "drift", 0, "rest", 11)
+    assert r["windows_to_hold"] == 3, r
+
+
+@pytest.mark.parametrize("kind", ["liftoff", "flat", "liftoff-mains50", "offset1500", "dropout", "rail"])
+def test_injected_fault_at_rest_holds_within_two_windows(kind):
+    """hal_sim, shipped weights, fault on the extensor electrode at rest."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    r = bench.run_fault(session.load_weights(None), kind, 1, "rest", 11)
+    assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
+    assert r["bad_channel"] == 1 and r["travel_after_onset_deg"] < 5.0, r
+
+
+def test_state_frame_carries_the_signal_reason_and_channel():
+    from device import protocol as P
+    from device import quality as dq
+    b = bytearray(100)
+    n = P.put_state(b, 2, 9, 0, 0, 100, 1, [0, 0, 0], [0, 0, 0], [0, 0, 0], 1, 7, dq.REASON_MAINS, 2)
+    assert n == 38                      # v2: ... faults u16, lost u32, reason u8, channel s8
+    d = P.parse_state(b, 2, n)
+    assert (d["signal_reason"], d["bad_channel"], d["faults"], d["lost"], d["hold"]) == (
+        dq.REASON_MAINS, 2, 1, 7, 1)
+    n = P.put_state(b, 0, 9, 0, 0, 100, 0, [0], [0], [0], 0)
+    d = P.parse_state(b, 0, n)
+    assert (d["signal_reason"], d["bad_channel"]) == (dq.REASON_OK, -1)
+
+
+def test_hal_sim_names_an_injected_fault_in_its_json():
+    import subprocess
+    from mpy import ROOT
+    out = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--json", "--script", "rest:2.5",
+                          "--fault", "liftoff-mains60:ch2@1.0s+1.0s"], capture_output=True, text=True,
+                         cwd=ROOT, check=True).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    (f,) = res["faults"]
+    assert (f["fault"], f["channel"], f["start_s"], f["seconds"]) == ("liftoff-mains60", 2, 1.0, 1.0)
+    assert f["windows_to_hold"] is not None and f["windows_to_hold"] <= 2
+    assert res["bad_channel"] == 2 and res["bad_reason"] == "mains"
+    bad = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--fault", "liftoff:ch9@1s+1s"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "channel 9" in bad.stderr and "Traceback" not in bad.stderr
+
+
+DATA_3DC = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "3dc"
+
+
+def test_trainer_limits_never_trip_on_their_own_training_windows():
+    """By construction (max/min over all training windows, margin >= 1), the
+    fitted limits pass every training window; each figure gets one limit per channel."""
+    import glob
+    import numpy as np
+    from hal_sim import recordings
+    from trainer import quality as tq
+    from trainer.recording import load_recording
+    from device import quality as dq
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        recordings.main(["--out", tmp, "--subject-seed", "2", "--train-sessions", "2",
+                         "--test-sessions", "0", "--reps", "2"])
+        recs = [load_recording(p) for p in sorted(glob.glob(tmp + "/train/*.npz"))]
+    r = recs[0]
+    fields, rep = tq.fit_limits(recs, [0, 1, 2], 128, 64, r.fs, r.adc_min, r.adc_max)
+    assert sorted(fields) == sorted(dq.LIMIT_FIELDS) and all(len(v) == 3 for v in fields.values())
+    lim = tq.flat(fields)
+    for rec in recs:
+        for s, n, _ in tq.segments(rec):
+            _, _, bad, why = tq.segment_stats(rec.emg[s:s + n], 128, 64, rec.fs, rec.adc_min,
+                                              rec.adc_max, limits=lim)
+            assert np.all(bad == -1), [dq.REASON_NAMES[w] for w in why[bad >= 0]]
+    assert all(ch["QUALITY_STEP_Q4"]["margin"] >= tq.SAFETY for ch in rep["channels"])
+
+
+@pytest.mark.skipif(not DATA_3DC.is_dir(), reason="3DC data not present")
+def test_3dc_participant_1_test_streams_raise_no_false_hold():
+    import numpy as np
+    from trainer import quality as tq
+    from trainer.recording import load_recording
+    tr = load_recording(DATA_3DC / "p01_train.npz")
+    te = load_recording(DATA_3DC / "p01_test.npz")
+    fields, _ = tq.fit_limits([tr], [0, 3, 7], 128, 64, tr.fs, tr.adc_min, tr.adc_max)
+    bad_windows = 0
+    for s, n, _ in tq.segments(te):
+        _, _, bad, _ = tq.segment_stats(te.emg[s:s + n][:, [0, 3, 7]], 128, 64, te.fs, te.adc_min,
+                                        te.adc_max, limits=tq.flat(fields))
+        bad_windows += int(np.sum(bad >= 0))
+    assert bad_windows == 0
+
+
+@pytest.mark.parametrize("kind", ["liftoff-mains60", "offset600", "motion", "dropout"])
+@pytest.mark.parametrize("phase", ["closing", "holding"])
+def test_injected_fault_on_the_busiest_electrode_while_gripping_holds_within_two_windows(kind, phase):
+    """The flexor (channel 0) carries the grasp's EMG: the hardest channel to judge."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    r = bench.run_fault(session.load_weights(None), kind, 0, phase, 12)
+    assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
+    assert r["bad_channel"] == 0 and r["travel_after_onset_deg"] < 5.0, r
