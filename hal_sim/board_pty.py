@@ -11,9 +11,12 @@ It runs the device's own board loop (`device.link_main.Board`, with
 paced to the wall clock (`--speed`, default real time). The simulated
 subject rests until told otherwise and follows the prompts of
 `trainer record`: the recorder sends C_SIM_GESTURE with the prompted
-gesture's name whenever the prompt changes; this board calls
-`world.set_gesture(name)` (an empty name returns to the scenario), while a
-real board's `Board.on_sim_gesture` ignores the command. INFO flags carry
+gesture's name, as "name@INDEX" with the stream sample index at which the
+prompt starts (sent ahead, so the subject follows the prompts by sample time
+whatever the load on the desktop), or as a plain name meaning "now"; this
+board calls `world.schedule_gesture` / `world.set_gesture(name)` (an empty
+name returns to the scenario), while a real board's `Board.on_sim_gesture`
+ignores the command. INFO flags carry
 IF_SIMULATED so the desktop can tell.
 
 Output for a host that does not read is queued up to OUT_LIMIT bytes; beyond
@@ -103,14 +106,31 @@ class SimBoard(Board):
         self.world = world
         self.log = log
         self.prompts = []           # (world sample, gesture name)
+        self.stream_t0 = 0          # world sample of stream index 0
 
-    def on_sim_gesture(self, name):
+    def handle(self, dec):
+        start = dec.type == P.C_START_STREAM
+        t = self.world.t
+        r = super().handle(dec)
+        if start and self.mode == P.MODE_STREAM:
+            self.stream_t0 = t
+        return r
+
+    def on_sim_gesture(self, text):
+        name, at, index = text.partition("@")
         try:
-            self.world.set_gesture(name if name else None)
+            if at:
+                sample = self.stream_t0 + int(index)
+                if name and self.world.subject is not None:
+                    self.world.subject.gesture_index(name)     # an unknown name is refused now
+                self.world.schedule_gesture(sample, name if name else None)
+            else:
+                sample = self.world.t
+                self.world.set_gesture(name if name else None)
         except (ValueError, KeyError) as e:
-            self.log.write("board_pty: ignoring gesture %r: %s\n" % (name, e))
+            self.log.write("board_pty: ignoring gesture %r: %s\n" % (text, e))
             return
-        self.prompts.append((self.world.t, name))
+        self.prompts.append((sample, name))
 
 
 def build_parser():

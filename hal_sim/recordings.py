@@ -52,7 +52,7 @@ def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=con
 def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, rest_s=REST_S,
                        fs=config.FS_HZ, session=None):
     """One simulated session of `subject` (seed or Subject) -> trainer Recording."""
-    from trainer.recording import Recording
+    from host.recording import Recording
     subj = subject if isinstance(subject, Subject) else Subject.from_seed(subject)
     steps, rep_of = session_steps(seed, reps, hold_s, rest_s, subj.class_names)
     sc = Scenario(steps, fs=fs, class_names=subj.class_names)
@@ -74,7 +74,7 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
 
 def write_set(out_dir, subject, seeds, **kw):
     """Simulate one recording per seed into `out_dir`; returns the paths."""
-    from trainer.recording import save_recording
+    from host.recording import save_recording
     os.makedirs(out_dir, exist_ok=True)
     paths = []
     for s in seeds:

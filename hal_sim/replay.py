@@ -110,7 +110,7 @@ class ReplayEMG:
 
 def open_replay(path, model, channels=None, offset=0):
     """ReplayEMG of the file at `path` checked against `model` (device.model.Model)."""
-    from trainer.recording import load_recording
+    from host.recording import load_recording
     rec = load_recording(path)
     if channels is None and rec.n_channels != model.channels:
         el = tuple(getattr(model, "electrodes", ()))

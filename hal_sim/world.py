@@ -10,6 +10,8 @@ EMG source: `SimEMG` (simulated subject following `scenario`, or a gesture
 set with `set_gesture`) or a replayed recording (`hal_sim.replay`).
 """
 
+import numpy as np
+
 from device import config
 from hal_sim import clock, fsr
 from hal_sim.emg import SimEMG
@@ -50,6 +52,7 @@ class World:
         self.hand = Hand(obj=obj, **kw)
         self.motors = [CoinMotor(n) for n in self.hand.cfg.REGION_NAMES]
         self.t = 0
+        self.schedule = []          # [(sample, gesture name or None)] still to come, in order
         self.record_emg = record_emg
         self.emg_blocks = []
 
@@ -65,7 +68,7 @@ class World:
     def advance(self, n):
         """Next `n` EMG samples (int32 [n, C] counts); the hand and motors run
         for the same time."""
-        x = self.emg.read(n)
+        x = self._read(n) if self.schedule else self.emg.read(n)
         t0 = self.t_us
         self.t += n
         t1 = self.t_us
@@ -77,7 +80,26 @@ class World:
             self.emg_blocks.append(x)
         return x
 
+    def _read(self, n):
+        """emg.read(n), applying the scheduled gesture changes at their sample."""
+        parts = []
+        t, end = self.t, self.t + n
+        while self.schedule and self.schedule[0][0] < end:
+            at, name = self.schedule.pop(0)
+            if at > t:
+                parts.append(self.emg.read(at - t))
+                t = at
+            self.emg.set_gesture(name)
+        parts.append(self.emg.read(end - t))
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
     # --- the user ---
+    def schedule_gesture(self, sample, name):
+        """Make gesture `name` from sample `sample` on (None: the scenario); a
+        sample already past takes effect now. Changes apply in sample order."""
+        self.schedule.append((max(int(sample), self.t), name))
+        self.schedule.sort(key=lambda e: e[0])
+
     def set_gesture(self, name):
         """Make gesture `name` from now on (None: follow the scenario again)."""
         self.emg.set_gesture(name)

@@ -666,7 +666,7 @@ def test_trainer_record_against_the_pico_main_over_a_pty(tmp_path):
     pty (stand-in ADC), the recorder on the other; afterwards the board is back
     in RUN."""
     from trainer.link import Link
-    from trainer.recording import load_recording
+    from host.recording import load_recording
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)

@@ -179,7 +179,7 @@ def test_cli_progress_and_summary_without_json():
 
 def test_cli_replays_a_recording(tmp_path):
     from hal_sim.recordings import simulate_recording
-    from trainer.recording import save_recording
+    from host.recording import save_recording
     f = tmp_path / "rec.npz"
     save_recording(f, simulate_recording(2002, reps=1, hold_s=1.5, rest_s=1.0))
     p = _cli("--fast", "--json", "--replay", str(f), *_w())

@@ -9,7 +9,7 @@ from device import config
 from hal_sim import recordings
 from hal_sim.replay import ReplayEMG, ReplayError, open_replay
 from hal_sim.session import load_weights
-from trainer.recording import Recording, load_recording, save_recording
+from host.recording import Recording, load_recording, save_recording
 
 SHARED_3DC = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "datasets", "3dc")
 

@@ -14,7 +14,7 @@ import pytest
 from device import protocol as P
 from trainer import link as L
 from trainer.record import Session, make_plan
-from trainer.recording import load_recording
+from host.recording import load_recording
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")

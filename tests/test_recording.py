@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trainer.recording import (FORMAT, FORMAT_VERSION, Recording, RecordingError, expand_paths,
+from host.recording import (FORMAT, FORMAT_VERSION, Recording, RecordingError, expand_paths,
                                load_recording, load_recordings, save_recording)
 
 DATA_3DC = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "3dc"

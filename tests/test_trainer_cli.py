@@ -13,7 +13,7 @@ from device import config
 from device import model as dmodel
 from mpy import run_micropython
 from trainer import bench, cli, export, features
-from trainer.recording import Recording, load_recording, save_recording
+from host.recording import Recording, load_recording, save_recording
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA_3DC = ROOT.parent / "shared" / "datasets" / "3dc"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from device.ringbuf import RingBuffer
-from trainer.recording import Recording
+from host.recording import Recording
 from trainer.windows import cut, cut_all, runs
 
 

@@ -1,41 +1,161 @@
-"""`trainer` console script: one subcommand per module.
+"""`trainer` console script: one subcommand per module, imported only when used.
 
-Each module in SUBCOMMANDS that exists defines `add_parser(subparsers)`,
-registering its subcommand(s) with `set_defaults(func=handler)`; a handler
-takes the parsed args and returns the exit status. `fit`/`eval` live in
-`trainer.fit`; `record` and `compare` are picked up from `trainer.record`
-and `trainer.compare` once those modules exist.
+    trainer fit | eval | compare | record | monitor | convert  [options]
+
+COMMANDS names each subcommand's module (which defines `add_parser(sub)`
+registering it with `set_defaults(func=handler)`) and its one-line help. Only
+the module of the command given is imported, so `trainer --help`, `record`,
+`eval`, `monitor` and `convert` never import torch (only `fit` and `compare`,
+which train nets, do). Before the handler runs, CHECKS[command] validates the
+arguments (`host.checks`), so a mistake is reported before any long work.
+
+Every user mistake ends in one line on stderr, `trainer CMD: error: ...`, and
+exit status 2; Ctrl-C at any moment ends in one line and status 130.
 """
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
-SUBCOMMANDS = ("trainer.fit", "trainer.record", "trainer.compare")
+from host import checks
+from host.checks import EXIT_INTERRUPTED, EXIT_USAGE, UsageError
+
+# name: (module, one-line help)
+COMMANDS = {
+    "fit": ("trainer.fit", "train on recordings and write a weights module"),
+    "eval": ("trainer.evaluate", "score a weights module on recordings"),
+    "compare": ("trainer.compare", "time- vs frequency-domain pipeline (the paper's Table 1)"),
+    "record": ("trainer.record", "guided recording session from a board over serial"),
+    "monitor": ("trainer.monitor", "live view of a board: EMG, decision, angles, forces, vibration"),
+    "convert": ("trainer.convert", "CSV/TSV files or per-gesture folders -> a recording (.npz)"),
+}
 
 
-def build_parser():
-    parser = argparse.ArgumentParser(prog="trainer", description="myohand desktop trainer")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line (UsageError), not usage + error."""
+
+    def error(self, message):
+        raise UsageError("%s: error: %s (see %s --help)" % (self.prog, message, self.prog))
+
+
+def build_parser(command=None, full=False):
+    """The parser; with `command` only that subcommand's module is imported
+    (the others are listed by name and help); `full` imports them all."""
+    parser = Parser(prog="trainer", description="myohand desktop trainer")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for name in SUBCOMMANDS:
-        if importlib.util.find_spec(name) is not None:
-            importlib.import_module(name).add_parser(sub)
+    done = set()
+    for name, (module, text) in COMMANDS.items():
+        if name in done:
+            continue
+        if full or name == command:
+            before = set(sub.choices)
+            importlib.import_module(module).add_parser(sub)
+            done.update(set(sub.choices) - before)
+        else:
+            sub.add_parser(name, help=text, add_help=False)
     return parser
 
 
+def _command_of(argv):
+    for a in argv:
+        if not a.startswith("-"):
+            return a if a in COMMANDS else None
+    return None
+
+
+# --- argument checks per command (before any work) ---
+
+def _check_fit(a):
+    checks.data_paths(a.train, "TRAIN")
+    checks.data_paths(a.test, "--test")
+    checks.out_file(a.out, "--out", exts=(".py",))
+    checks.plot_file(a.plot)
+    checks.window_hop(a.window, a.hop, a.features)
+    checks.at_least(a.trim_ms, 0, "--trim-ms")
+    checks.at_least(a.hidden, 1, "--hidden")
+    checks.at_least(a.patience, 1, "--patience")
+    checks.at_least(a.weight_decay, 0, "--weight-decay")
+    checks.positive(a.lr, "--lr")
+    _check_channels_syntax(a.channels)
+
+
+def _check_channels_syntax(spec):
+    """What can be checked of --channels before the recordings are read."""
+    s = (spec or "").strip()
+    if not s:
+        raise UsageError("--channels is empty (all, 0,3,7, names, or auto:K)")
+    if s.startswith("auto:"):
+        try:
+            k = int(s[5:])
+        except ValueError:
+            raise UsageError("--channels %r: auto:K needs an integer K" % spec) from None
+        if k < 1:
+            raise UsageError("--channels %r: K must be >= 1" % spec)
+    elif any(not t.strip() for t in s.split(",")):
+        raise UsageError("--channels %r has an empty entry" % spec)
+
+
+def _check_eval(a):
+    checks.weights_file(a.weights, "WEIGHTS")
+    checks.data_paths(a.data, "DATA")
+    checks.plot_file(a.plot)
+
+
+def _check_compare(a):
+    checks.data_paths(a.train, "TRAIN")
+    checks.data_paths(a.test, "--test")
+    checks.window_hop(a.window, a.hop, None)    # both pipelines run, fd8 included
+    _check_channels_syntax(a.channels)
+
+
+CHECKS = {"fit": _check_fit, "eval": _check_eval, "compare": _check_compare}
+
+
+def _user_errors():
+    """Exception types that are the user's input problems (one line, status 2)."""
+    from host.recording import RecordingError
+    from device.model import WeightsError
+    types = [UsageError, RecordingError, WeightsError]
+    for module, name in (("trainer.evaluate", "FitError"), ("trainer.record", "RecordError"),
+                         ("trainer.convert", "ConvertError"), ("trainer.monitor", "MonitorError")):
+        mod = sys.modules.get(module)
+        if mod is not None:
+            types.append(getattr(mod, name))
+    return tuple(types)
+
+
 def main(argv=None):
-    """Entry point; returns (and exits with) the status: 0 ok, 2 bad input."""
-    args = build_parser().parse_args(argv)
-    from trainer.fit import FitError
-    from trainer.recording import RecordingError
+    """Entry point; returns (and exits with) the status: 0 ok, 2 bad input, 130 Ctrl-C."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    prog = "trainer"
     try:
-        status = args.func(args)
-    except (FitError, RecordingError) as e:
-        print("trainer %s: error: %s" % (args.command, e), file=sys.stderr)
-        status = 2
-    return status
+        command = _command_of(argv)
+        if command is not None:
+            prog = "trainer " + command
+        args = build_parser(command).parse_args(argv)
+        check = CHECKS.get(args.command)
+        if check is not None:
+            check(args)
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("%s: interrupted (Ctrl-C)" % prog, file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except SystemExit as e:          # --help (0) or a handler's sys.exit
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_USAGE)
+    except BrokenPipeError:          # `trainer ... | head`
+        return 0
+    except Exception as e:
+        if isinstance(e, _user_errors()):
+            msg = str(e)
+            if not msg.startswith(prog):
+                msg = "%s: error: %s" % (prog, msg)
+            print(msg.replace("\n", " "), file=sys.stderr)
+            return EXIT_USAGE
+        if isinstance(e, OSError):
+            print("%s: error: %s" % (prog, e), file=sys.stderr)
+            return EXIT_USAGE
+        raise
 
 
 if __name__ == "__main__":

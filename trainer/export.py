@@ -17,6 +17,7 @@ import numpy as np
 from device import config
 from device import model as dmodel
 from device.luts import EXP_Q14, TANH_Q12
+from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
 
 _TANH = np.asarray(TANH_Q12, dtype=np.int64)
@@ -161,6 +162,7 @@ def write_weights_module(path, qm, header=""):
     text = render(qm, header)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent or ".")
     try:
+        give_umask_mode(fd)         # not mkstemp's 0600
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
         os.replace(tmp, path)

@@ -16,8 +16,11 @@ reaction time lands in the first few hundred ms of each segment, which
 repetition is the cycle index, so `trainer fit` validates on the last cycle.
 
 Prompts also go to the board as C_SIM_GESTURE: a simulated board
-(`python -m hal_sim --board-pty`) makes its subject perform the prompted
-gesture, a real board ignores it.
+(`python -m hal_sim --board-pty`, INFO flag IF_SIMULATED) gets all of them
+when streaming starts, each as "name@index" with the stream sample index
+where its segment starts, so its subject performs the prompted gesture at
+exactly the labelled samples whatever the load on the desktop; a real board
+ignores the command.
 
 Lost frames are never filled in: the recording's `sample_counter` jumps over
 them (so no window straddles a gap) and the report lists every gap. The file
@@ -27,7 +30,6 @@ last segment is cut short) and exits 130 (Ctrl-C) or 1 (link lost).
 """
 
 import datetime
-import os
 import sys
 import time
 
@@ -35,7 +37,7 @@ import numpy as np
 
 from device import config
 from device import protocol as P
-from trainer.recording import COUNTER_MOD, Recording, save_recording
+from host.recording import COUNTER_MOD, Recording, save_recording
 
 REST = config.CLASS_NAMES[config.REST]
 SAMPLES_PER_FRAME = 32          # see the bandwidth budget in device/protocol.py
@@ -227,35 +229,39 @@ class Screen:
 
 
 def _check_args(args):
-    if args.reps < 1:
-        raise RecordError("--reps must be >= 1, got %d" % args.reps)
-    if not args.seconds > 0:
-        raise RecordError("--seconds must be > 0, got %r" % args.seconds)
-    if not 1 <= args.samples_per_frame <= 255:
-        raise RecordError("--samples-per-frame must be 1..255, got %d" % args.samples_per_frame)
-    if args.rest_seconds is not None and args.rest_seconds < 0:
-        raise RecordError("--rest-seconds must be >= 0, got %r" % args.rest_seconds)
-    folder = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(folder):
-        raise RecordError("--out %s: folder %s does not exist" % (args.out, folder))
-    if not os.access(folder, os.W_OK):
-        raise RecordError("--out %s: folder %s is not writable" % (args.out, folder))
-    if os.path.isdir(args.out):
-        raise RecordError("--out %s is a folder; give a file name" % args.out)
+    """Every option checked before the port is opened (RecordError naming it)."""
+    from host import checks
+    try:
+        checks.at_least(args.reps, 1, "--reps")
+        checks.positive(args.seconds, "--seconds")
+        checks.int_range(args.samples_per_frame, 1, 255, "--samples-per-frame")
+        checks.at_least(args.rest_seconds, 0, "--rest-seconds")
+        checks.positive(args.baud, "--baud")
+        checks.out_file(args.out, "--out", force=args.force)
+        if not args.port:
+            checks.fail("--port is empty (e.g. /dev/ttyACM0, COM3, or a pty of hal_sim --board-pty)")
+    except checks.UsageError as e:
+        raise RecordError(str(e)) from None
+    if args.gestures is not None:
+        _gesture_list(args.gestures)
 
 
-def _gestures(args, info):
-    board = [c for c in info["class_names"] if c != REST]
-    if args.gestures:
-        names = [g.strip() for g in args.gestures.split(",") if g.strip()]
-    else:
-        names = board
-    if not names:
-        raise RecordError("no gestures to prompt (the board names none; give --gestures)")
+def _gesture_list(text):
+    names = [g.strip() for g in text.split(",")]
+    if not text.strip() or any(not g for g in names):
+        raise RecordError("--gestures %r: give comma-separated gesture names, e.g. open,grasp" % text)
     if REST in names:
         raise RecordError("--gestures must not list %r: rest is recorded between gestures" % REST)
     if len(set(names)) != len(names):
         raise RecordError("--gestures lists a gesture twice: %s" % ",".join(names))
+    return names
+
+
+def _gestures(args, info):
+    board = [c for c in info["class_names"] if c != REST]
+    names = _gesture_list(args.gestures) if args.gestures else board
+    if not names:
+        raise RecordError("no gestures to prompt (the board names none; give --gestures)")
     if info["flags"] & P.IF_SIMULATED:
         unknown = [g for g in names if g not in board]
         if unknown:
@@ -277,6 +283,16 @@ def _gap_report(session, link, fs):
     if len(session.gaps) > 10:
         lines.append("  ... %d more gaps" % (len(session.gaps) - 10))
     return lines
+
+
+def schedule_prompts(link, plan, first):
+    """Tell a simulated board every prompt ahead, as "name@index" (the stream
+    sample index where its segment starts), so the subject follows the
+    prompts by board sample time, however late the desktop reads."""
+    at = first
+    for seg in plan:
+        link.sim_gesture("%s@%d" % (seg.name, at))
+        at += seg.n
 
 
 def run_record(args, out=sys.stdout):
@@ -304,16 +320,21 @@ def run_record(args, out=sys.stdout):
     session = Session(plan, fs, info["channels"])
     screen = Screen(session, args.reps, quiet=args.quiet, out=out)
 
+    simulated = bool(info["flags"] & P.IF_SIMULATED)
+
     def on_segment(seg, i):
         screen.prompt(seg, i)
-        link.sim_gesture(seg.name)
+        if not simulated:
+            link.sim_gesture(seg.name)      # a real board ignores it
 
     session.on_segment = on_segment
     status = EXIT_OK
     reason = "complete"
     t0 = time.monotonic()
     try:
-        link.start_stream(args.samples_per_frame)
+        first = link.start_stream(args.samples_per_frame)
+        if simulated:
+            schedule_prompts(link, plan, first)
         session.begin()
         while not session.done:
             for chunk in link.poll():
@@ -387,4 +408,5 @@ def add_parser(subparsers):
     p.add_argument("--subject", default="", help="subject id stored in the recording")
     p.add_argument("--session", default="", help="session id stored in the recording")
     p.add_argument("--quiet", action="store_true", help="no progress bar (prompts still printed)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists (default: refuse)")
     p.set_defaults(func=_cmd_record)

@@ -14,7 +14,7 @@ first or last `trim_ms` of a run); evaluation uses every window (trim 0).
 
 import numpy as np
 
-from trainer.recording import UNLABELLED
+from host.recording import UNLABELLED
 
 
 class Windows:
