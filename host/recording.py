@@ -298,7 +298,12 @@ def _read_npz(path):
         raise RecordingError(path, "no such file") from None
     except IsADirectoryError:
         raise RecordingError(path, "is a folder, not a recording file") from None
-    except (zipfile.BadZipFile, EOFError, zlib.error, OSError, ValueError, KeyError) as e:
+    except ValueError as e:
+        if "pickle" in str(e):          # np.load's advice to allow pickles is wrong here
+            raise RecordingError(path, "not an .npz recording (a text or pickle file?); CSV/TSV "
+                                 "tables: `trainer convert FILE --fs HZ --out FILE.npz`") from None
+        raise RecordingError(path, "unreadable .npz (truncated or corrupt?): %s" % e) from None
+    except (zipfile.BadZipFile, EOFError, zlib.error, OSError, KeyError) as e:
         raise RecordingError(path, "unreadable .npz (truncated or corrupt?): %s: %s"
                              % (type(e).__name__, e)) from None
 
@@ -436,6 +441,9 @@ def _load_shared(path, data):
 def load_recording(path):
     """Read one recording (.npz, own format or the shared layout) -> Recording."""
     path = os.fspath(path)
+    if path.lower().endswith((".csv", ".tsv", ".txt")) and os.path.isfile(path):
+        raise RecordingError(path, "a text table, not a recording: convert it first with "
+                             "`trainer convert %s --fs HZ --out FILE.npz` (see host.tabular)" % path)
     data = _read_npz(path)
     if "format" in data:
         fmt = _str(path, data, "format")
@@ -454,7 +462,10 @@ def expand_paths(paths):
             found = sorted(os.path.join(p, f) for f in os.listdir(p)
                            if f.endswith(".npz") and os.path.isfile(os.path.join(p, f)))
             if not found:
-                raise RecordingError(p, "folder holds no .npz recordings")
+                tables = [f for f in os.listdir(p) if f.lower().endswith((".csv", ".tsv"))]
+                raise RecordingError(p, "folder holds no .npz recordings%s" % (
+                    "; its %d CSV/TSV files: `trainer convert %s --fs HZ --out FILE.npz` first"
+                    % (len(tables), p) if tables else ""))
             out.extend(found)
         elif os.path.exists(p):
             out.append(p)
