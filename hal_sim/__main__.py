@@ -3,10 +3,14 @@
     python -m hal_sim [--fast] [--seed N] [--seconds S] [--plot FILE.png] [--json]
                       [--replay FILE [--replay-channels 0,1,2] [--replay-offset N]]
                       [--interpreter cpython|micropython] [--board-pty]
+                      [--live [--snapshot FILE.png]]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
-line of stdout is one JSON object. Exit status 0 after a completed run, 2 on
-bad input (the message names the problem).
+line of stdout is one JSON object. `--live` shows the session in the live
+view `trainer monitor` shows for a board (`hal_sim.live`); `--snapshot
+FILE.png` runs it headless and writes the view. Exit status 0 after a
+completed run, 2 on bad input (one line naming the problem, checked before
+the session starts: `hal_sim.cli_checks`), 130 on Ctrl-C.
 """
 
 import argparse
@@ -22,7 +26,7 @@ EXIT_BAD_INPUT = 2
 def build_parser():
     from hal_sim import hal as simhal
     from hal_sim.subjects import DEFAULT_SUBJECT
-    p = argparse.ArgumentParser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
+    p = _Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
     p.add_argument("--subject", type=int, default=DEFAULT_SUBJECT,
@@ -53,7 +57,19 @@ def build_parser():
     p.add_argument("--plot", metavar="FILE.png", help="write a timeline plot (matplotlib)")
     p.add_argument("--json", action="store_true", help="last stdout line: one JSON object of the figures")
     p.add_argument("--quiet", action="store_true", help="no live progress line")
+    p.add_argument("--live", action="store_true",
+                   help="show the session in a live window (EMG, probabilities, decision, angles, forces)")
+    p.add_argument("--snapshot", metavar="FILE.png", default=None,
+                   help="with --live: no window, write the live view at the end to FILE.png")
+    p.add_argument("--any-electrodes", action="store_true",
+                   help="allow --replay-channels other than the electrodes the weights were trained on")
     return p
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        from host.checks import UsageError
+        raise UsageError(message)
 
 
 def _fail(msg):
@@ -103,13 +119,28 @@ def make_world(args, model):
 
 
 def main(argv=None):
+    from host.checks import EXIT_INTERRUPTED, UsageError
+    try:
+        return _main(argv)
+    except UsageError as e:
+        return _fail(str(e))
+    except KeyboardInterrupt:
+        print("python -m hal_sim: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv=None):
+    from hal_sim import cli_checks
+    from hal_sim import emg as sim_emg
     args = build_parser().parse_args(argv)
+    cli_checks.check_args(args)
     from hal_sim import session
     from hal_sim.clock import Pacer
     try:
         model = session.load_weights(args.weights)
     except Exception as e:           # WeightsError, FileNotFoundError, syntax errors in the file
         return _fail("cannot load weights%s: %s" % (" " + args.weights if args.weights else "", e))
+    cli_checks.check_model(args, model, world_adc=(sim_emg.ADC_MIN, sim_emg.ADC_MAX))
     if args.board_pty:
         try:
             board_pty = _optional("hal_sim.board_pty", "--board-pty")
@@ -127,11 +158,18 @@ def main(argv=None):
     if not (args.quiet or args.json):
         progress = session.Progress(sys.stderr, model.class_names, world.fs, seconds)
     block = args.block or model.hop
-    if not 1 <= block <= model.hop:
-        return _fail("--block must be 1..%d (the weights' hop), got %d" % (model.hop, block))
     t0 = time.perf_counter()
     try:
-        if args.interpreter == "micropython":
+        if args.live or args.snapshot:
+            from hal_sim import live
+            if progress:
+                progress.close()
+            progress = None
+            _, log, _ = live.run_live(world, seconds, model, block=block, pacer=pacer,
+                                      snapshot=args.snapshot)
+            if args.snapshot:
+                print("live view snapshot written to %s" % args.snapshot)
+        elif args.interpreter == "micropython":
             try:
                 bridge = _optional("hal_sim.bridge", "--interpreter micropython")
             except RuntimeError as e:

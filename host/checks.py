@@ -92,7 +92,7 @@ def weights_file(path, option="WEIGHTS"):
     in_file(path, option, "weights module")
     if not path.endswith(".py"):
         hint = ""
-        if path.lower().endswith(RECORDING_EXTS + TABULAR_EXTS):
+        if option == "WEIGHTS" and path.lower().endswith(RECORDING_EXTS + TABULAR_EXTS):
             hint = " (it looks like a recording; the weights module comes first)"
         fail("%s %s is not a weights module (.py file written by `trainer fit --out`)%s"
              % (option, path, hint))

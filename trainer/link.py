@@ -240,9 +240,12 @@ class Link:
         self.channels = info["channels"]
         return info
 
-    def start_stream(self, samples_per_packet=32, decim=1, state=False):
-        """Board -> MODE_STREAM; returns the index its first sample will carry."""
-        payload = bytes([samples_per_packet, decim, P.SF_STATE if state else 0])
+    def start_stream(self, samples_per_packet=32, decim=1, state=False, classify=False):
+        """Board -> MODE_STREAM; returns the index its first sample will carry.
+        `state`: a T_STATE frame per classified window; `classify`: the board
+        keeps classifying the streamed samples (reported, never acted on)."""
+        payload = bytes([samples_per_packet, decim,
+                         (P.SF_STATE if state else 0) | (P.SF_CLASSIFY if classify else 0)])
         self._gate = self.enc.seq
         del self.pending[:]
         try:
