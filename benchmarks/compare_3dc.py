@@ -17,25 +17,56 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from trainer import compare  # noqa: E402
+from host import checks  # noqa: E402
+from host.checks import UsageError  # noqa: E402
+from host.recording import load_recording  # noqa: E402
+from trainer import channels as chsel  # noqa: E402
+from trainer import compare, fit  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "datasets" / "3dc"
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = _Parser(prog="benchmarks/compare_3dc.py", description=__doc__,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DATA))
     ap.add_argument("--channels", default="0,3,7")
-    ap.add_argument("--participants", default="1-12")
+    ap.add_argument("--participants", default="1-12", help="e.g. 1-12, 3 or 1,4,7")
     ap.add_argument("--json", action="store_true")
-    a = ap.parse_args(argv)
-    data = Path(a.data)
-    if not data.is_dir():
-        print("3DC data not found at %s: skipped" % data)
-        return 0
-    lo, hi = (int(v) for v in a.participants.split("-"))
+    try:
+        a = ap.parse_args(argv)
+        data = Path(a.data)
+        if not data.is_dir():
+            print("3DC data not found at %s: skipped" % data)
+            return 0
+        parts = checks.int_span(a.participants, 1, 12, "--participants")
+        missing = [p for p in parts if not (data / ("p%02d_train.npz" % p)).is_file()
+                   or not (data / ("p%02d_test.npz" % p)).is_file()]
+        if missing:
+            checks.fail("--participants: no p%02d_train.npz / p%02d_test.npz in %s"
+                        % (missing[0], missing[0], data))
+        names = load_recording(data / ("p%02d_train.npz" % parts[0])).channel_names
+        try:
+            chsel.parse(a.channels, names)
+        except ValueError as e:
+            checks.fail(str(e))
+        return _run(a, data, parts)
+    except (UsageError, fit.FitError) as e:
+        print("benchmarks/compare_3dc.py: error: %s" % e, file=sys.stderr)
+        return checks.EXIT_USAGE
+    except KeyboardInterrupt:
+        print("benchmarks/compare_3dc.py: interrupted (Ctrl-C)", file=sys.stderr)
+        return checks.EXIT_INTERRUPTED
+
+
+def _run(a, data, parts):
     per = {}
-    for p in range(lo, hi + 1):
+    for p in parts:
         tr, te = data / ("p%02d_train.npz" % p), data / ("p%02d_test.npz" % p)
         res = compare.compare([tr], [te], channels=a.channels, bench=False)
         per["p%02d" % p] = res["pipelines"]

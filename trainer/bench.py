@@ -66,17 +66,50 @@ def table(rows):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m trainer.bench", description=__doc__.split("\n\n")[0])
+    from host.checks import UsageError
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise UsageError(message)
+
+    p = Parser(prog="python -m trainer.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=DATA, help="folder of pNN_{train,test}.npz (default %(default)s)")
     p.add_argument("--channels", default="0,3,7")
     p.add_argument("--window", type=int, default=128)
     p.add_argument("--hop", type=int, default=64)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="also print one JSON object (last line)")
-    a = p.parse_args(argv)
-    if not os.path.isdir(a.data) or not subjects(a.data):
-        print("trainer.bench: no 3DC recordings in %s; skipped" % a.data)
-        return 0
+    from host.checks import EXIT_INTERRUPTED
+    try:
+        a = p.parse_args(argv)
+        if not os.path.isdir(a.data) or not subjects(a.data):
+            print("trainer.bench: no 3DC recordings in %s; skipped" % a.data)
+            return 0
+        check_args(a)
+        return _run(a)
+    except (UsageError, fit.FitError) as e:
+        print("python -m trainer.bench: error: %s" % e, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("python -m trainer.bench: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def check_args(a):
+    """Options against the first subject's file, before any fit (UsageError)."""
+    from host import checks
+    from host.recording import load_recording
+    from trainer import channels as chsel
+    checks.window_hop(a.window, a.hop, "td3")
+    checks.at_least(a.seed, 0, "--seed")
+    names = load_recording(subjects(a.data)[0][1]).channel_names
+    try:
+        chsel.parse(a.channels, names)
+    except ValueError as e:
+        raise checks.UsageError(str(e)) from None
+
+
+def _run(a):
 
     def progress(r):
         print("p%02d: float %.2f%%  device %.2f%%  LDA %.2f%%  (%d epochs, %.1f s)"

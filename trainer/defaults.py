@@ -1,39 +1,110 @@
 """Regenerate the shipped default weights from simulated recordings:
 
     python -m trainer.defaults            # writes device/weights.py and device/weights_fd.py
+    python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
     python -m hal_sim.recordings --out build/simrec --subject-seed 1 --train-sessions 4 --test-sessions 1 --reps 4
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
-Deterministic: the same tree writes the same bytes.
+
+Reproducible on one machine (fixed seeds, one thread, float64: the same tree
+writes the same bytes there), not across CPUs: torch's and numpy's float
+kernels round differently on other x86 CPUs (SIMD width, fused multiply-add),
+and L-BFGS amplifies that, so another machine may write other bytes (seen:
+fd8 97.45 % there vs 97.33 % here). `--check` says what holds: it regenerates
+into a temporary folder, scores the committed modules and the regenerated ones
+with the device kernel on the regenerated test session, and passes (exit 0)
+when each pair is within TOLERANCE_PP percentage points; it also reports
+whether the bytes are identical.
 """
 
 import argparse
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 from hal_sim import recordings
-from trainer import fit
+from trainer import evaluate, fit
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = (("td3", "weights.py"), ("fd8", "weights_fd.py"))
+TOLERANCE_PP = 1.0      # --check: committed vs regenerated test accuracy, percentage points
+REC_ARGS = ["--subject-seed", "1", "--train-sessions", "4", "--test-sessions", "1", "--reps", "4"]
+
+
+def regenerate(rec_dir, out_dir, quiet=False):
+    """Simulate the recordings into `rec_dir`, fit both modules into `out_dir`;
+    returns {name: fit result}."""
+    rec = Path(rec_dir)
+    recordings.main(["--out", str(rec)] + REC_ARGS)
+    res = {}
+    for feature_set, name in TARGETS:
+        r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(out_dir) / name),
+                        feature_set=feature_set)
+        res[name] = r
+        if not quiet:
+            print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"
+                  % (name, feature_set, 100 * r["test_accuracy_device"], 100 * r["test_accuracy_float"],
+                     100 * r["test_accuracy_lda"], r["checksum"]))
+    return res
+
+
+def check(committed_dir, tolerance=TOLERANCE_PP):
+    """Regenerate in a temp folder and compare with the modules in
+    `committed_dir`; returns (ok, lines)."""
+    lines, ok = [], True
+    with tempfile.TemporaryDirectory() as tmp:
+        res = regenerate(os.path.join(tmp, "simrec"), tmp, quiet=True)
+        test = os.path.join(tmp, "simrec", "test")
+        for feature_set, name in TARGETS:
+            mine = Path(committed_dir) / name
+            new = Path(tmp) / name
+            a = evaluate.run_eval(str(mine), [test])["test_accuracy_device"]
+            b = res[name]["test_accuracy_device"]
+            same = mine.read_bytes() == new.read_bytes()
+            good = abs(a - b) * 100 <= tolerance
+            ok &= good
+            lines.append("%s (%s): committed %.2f%%, regenerated %.2f%% on the regenerated test "
+                         "session: %+.2f points (tolerance %.2f) %s; bytes %s"
+                         % (name, feature_set, 100 * a, 100 * b, 100 * (b - a), tolerance,
+                            "ok" if good else "FAIL", "identical" if same else "differ"))
+    return ok, lines
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from host.checks import UsageError, at_least
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise UsageError(message)
+
+    ap = Parser(prog="python -m trainer.defaults", description=__doc__,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--recordings", default=str(ROOT / "build" / "simrec"), help="where the simulated recordings go")
     ap.add_argument("--out-dir", default=str(ROOT / "device"), help="where the weights modules go")
-    a = ap.parse_args(argv)
-    rec = Path(a.recordings)
-    recordings.main(["--out", str(rec), "--subject-seed", "1", "--train-sessions", "4",
-                     "--test-sessions", "1", "--reps", "4"])
-    for feature_set, name in TARGETS:
-        r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(a.out_dir) / name),
-                        feature_set=feature_set)
-        print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"
-              % (name, feature_set, 100 * r["test_accuracy_device"], 100 * r["test_accuracy_float"],
-                 100 * r["test_accuracy_lda"], r["checksum"]))
+    ap.add_argument("--check", action="store_true",
+                    help="regenerate in a temp folder and compare with the modules in --out-dir (exit 1 if off)")
+    ap.add_argument("--tolerance", type=float, default=TOLERANCE_PP,
+                    help="--check: allowed accuracy difference, percentage points (default %(default)s)")
+    try:
+        a = ap.parse_args(argv)
+        at_least(a.tolerance, 0, "--tolerance")
+        if not os.path.isdir(a.out_dir):
+            raise UsageError("--out-dir %s is not a folder" % a.out_dir)
+    except UsageError as e:
+        print("python -m trainer.defaults: error: %s" % e, file=sys.stderr)
+        return 2
+    try:
+        if a.check:
+            ok, lines = check(a.out_dir, a.tolerance)
+            print("\n".join(lines))
+            return 0 if ok else 1
+        regenerate(a.recordings, a.out_dir)
+    except KeyboardInterrupt:
+        print("python -m trainer.defaults: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
     return 0
 
 

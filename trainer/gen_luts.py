@@ -1,12 +1,15 @@
 """Generate `device/luts.py`: the integer lookup tables of the device network.
 
-Run `python -m trainer.gen_luts` to rewrite it; a test checks the committed file
+Run `python -m trainer.gen_luts` to rewrite it (`--check`: compare only, exit
+1 if the file differs; `--out FILE`: write elsewhere); a test checks the committed file
 equals this output, so the tables have one definition (this file) and are
 plain integer literals on the board (no float maths at import, so every
 interpreter, single- or double-precision, loads identical tables).
 """
 
+import argparse
 import math
+import sys
 from pathlib import Path
 
 TANH_STEP_LOG2 = 7      # tansig LUT step: 2**7 Q12 units = 1/32
@@ -48,11 +51,41 @@ def render():
     return "\n".join(out)
 
 
-def main():
-    path = Path(__file__).resolve().parent.parent / "device" / "luts.py"
-    path.write_text(render())
-    print("wrote", path)
+LUTS = Path(__file__).resolve().parent.parent / "device" / "luts.py"
+
+
+def main(argv=None):
+    from host.checks import UsageError, out_file
+    from host.files import atomic_open
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise UsageError(message)
+
+    ap = Parser(prog="python -m trainer.gen_luts", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(LUTS), help="file to write (default %(default)s)")
+    ap.add_argument("--check", action="store_true", help="only compare with --out; exit 1 if it differs")
+    try:
+        a = ap.parse_args(argv)
+        if not a.check:
+            out_file(a.out, "--out", exts=(".py",))
+    except UsageError as e:
+        print("python -m trainer.gen_luts: error: %s" % e, file=sys.stderr)
+        return 2
+    text = render()
+    if a.check:
+        try:
+            same = Path(a.out).read_text() == text
+        except OSError as e:
+            print("python -m trainer.gen_luts: error: %s" % e, file=sys.stderr)
+            return 2
+        print("%s %s" % (a.out, "matches the generator" if same else "DIFFERS from the generator"))
+        return 0 if same else 1
+    with atomic_open(a.out, "w") as fh:
+        fh.write(text)
+    print("wrote", a.out)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
