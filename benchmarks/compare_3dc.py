@@ -40,11 +40,11 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     try:
         a = ap.parse_args(argv)
+        parts = checks.int_span(a.participants, 1, 12, "--participants")
         data = Path(a.data)
         if not data.is_dir():
             print("3DC data not found at %s: skipped" % data)
             return 0
-        parts = checks.int_span(a.participants, 1, 12, "--participants")
         missing = [p for p in parts if not (data / ("p%02d_train.npz" % p)).is_file()
                    or not (data / ("p%02d_test.npz" % p)).is_file()]
         if missing:

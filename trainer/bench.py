@@ -82,6 +82,9 @@ def main(argv=None):
     from host.checks import EXIT_INTERRUPTED
     try:
         a = p.parse_args(argv)
+        from host import checks
+        checks.window_hop(a.window, a.hop, "td3")
+        checks.at_least(a.seed, 0, "--seed")
         if not os.path.isdir(a.data) or not subjects(a.data):
             print("trainer.bench: no 3DC recordings in %s; skipped" % a.data)
             return 0
@@ -100,8 +103,6 @@ def check_args(a):
     from host import checks
     from host.recording import load_recording
     from trainer import channels as chsel
-    checks.window_hop(a.window, a.hop, "td3")
-    checks.at_least(a.seed, 0, "--seed")
     names = load_recording(subjects(a.data)[0][1]).channel_names
     try:
         chsel.parse(a.channels, names)
