@@ -8,6 +8,10 @@ delimiter comes from the extension (.tsv: tab) or the first data line
 (comma, semicolon, tab, spaces). A first row with any non-numeric cell is the
 header (column names); without one, columns are named by index (0, 1, ...).
 
+Classes: `class_names` if given (needed when labels are numbers), else the
+names found, in the device's order (`device.config.CLASS_NAMES`) when they
+are among its names, else sorted with rest first.
+
 Labels, in order of precedence: `label` (one gesture for the whole file), the
 label column (`label_column`, or the header's `label`/`class`/`gesture`/
 `labels` column), or, for files in a folder, the file's name: LibEMG-style
@@ -266,7 +270,7 @@ def convert(paths, fs=None, label_column=None, label=None, class_names=None, cha
                                % (",".join(map(str, sorted(set(ints)))), ",".join(config.CLASS_NAMES)))
         uniq = list(dict.fromkeys(strs))
         if set(uniq) <= set(config.CLASS_NAMES):
-            class_names = list(config.CLASS_NAMES)
+            class_names = [c for c in config.CLASS_NAMES if c in uniq]     # the device's order
         else:
             class_names = sorted(uniq, key=lambda c: (c != "rest", c))
             notes.append("classes (sorted by name, rest first): %s" % ",".join(class_names))

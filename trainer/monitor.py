@@ -43,7 +43,8 @@ def _check(args):
         checks.fail("--port is empty (e.g. /dev/ttyACM0, or the pty of python -m hal_sim --board-pty)")
 
 
-def run_monitor(args, out=sys.stdout):
+def run_monitor(args, out=None):
+    out = out or sys.stdout
     from host.liveview import LiveData, LiveView
     from trainer.link import Link, LinkError
     _check(args)
