@@ -168,3 +168,50 @@ def test_world_follows_scheduled_gestures_by_sample():
     trans = [(t, g) for t, g in w.transitions if t > 0]
     names = config.CLASS_NAMES
     assert [(t, names[g]) for t, g in trans] == [(10, "open"), (1000, "grasp"), (1500, "rest")]
+
+
+def test_recorder_schedules_every_prompt_by_sample_index():
+    """A simulated board gets each prompt ahead with the sample index where its
+    segment starts, so the subject's timing does not depend on the desktop's."""
+    from trainer.record import make_plan, schedule_prompts
+
+    class FakeLink:
+        sent = []
+
+        def sim_gesture(self, text):
+            self.sent.append(text)
+
+    classes = ["rest", "open", "grasp"]
+    plan = make_plan(["open", "grasp"], 2, 1.0, 0.5, 2000, classes)
+    link = FakeLink()
+    schedule_prompts(link, plan, 7)
+    assert link.sent == ["rest@7", "open@1007", "rest@3007", "grasp@4007", "rest@6007", "open@7007",
+                         "rest@9007", "grasp@10007", "rest@12007"]
+
+
+def test_defaults_check_compares_accuracy_within_the_tolerance(tmp_path, monkeypatch):
+    """`python -m trainer.defaults --check` logic, with the regeneration stubbed
+    (the real one takes a minute: run it by hand or via readme_figures)."""
+    import shutil
+    from trainer import defaults
+
+    def fake_regenerate(rec_dir, out_dir, quiet=False):
+        test = Path(rec_dir) / "test"
+        test.mkdir(parents=True)
+        from hal_sim.recordings import simulate_recording
+        save_recording(test / "t.npz", simulate_recording(2001, reps=1))
+        res = {}
+        for fs, name in defaults.TARGETS:
+            shutil.copy(ROOT / "device" / name, Path(out_dir) / name)
+            from trainer.evaluate import run_eval
+            res[name] = run_eval(str(ROOT / "device" / name), [str(test)])
+        res["weights.py"]["test_accuracy_device"] -= shift["pp"] / 100
+        return res
+
+    shift = {"pp": 0.5}
+    monkeypatch.setattr(defaults, "regenerate", fake_regenerate)
+    ok, lines = defaults.check(ROOT / "device", tolerance=1.0)
+    assert ok and "bytes identical" in lines[0] and "-0.50 points" in lines[0]
+    shift["pp"] = 1.5
+    ok, lines = defaults.check(ROOT / "device", tolerance=1.0)
+    assert not ok and "FAIL" in lines[0] and "ok" in lines[1]
