@@ -57,7 +57,7 @@ def check_model(args, model, world_adc=None):
     """Options against the loaded weights (`device.model.Model`)."""
     if args.block is not None and not 1 <= args.block <= model.hop:
         checks.fail("--block must be 1..%d (the weights' hop), got %d" % (model.hop, args.block))
-    if args.replay is None and not args.board_pty and world_adc is not None:
+    if args.replay is None and world_adc is not None:
         lo, hi = world_adc
         if (model.adc_min, model.adc_max) != (lo, hi):
             checks.fail("the weights expect ADC counts %d..%d but the simulated front end gives "

@@ -55,6 +55,12 @@ def files(tmp_path_factory):
     save_recording(d / "rec.npz", rec)
     (d / "w.py").write_text((ROOT / "device" / "weights.py").read_text())
     (d / "syntax.py").write_text("N_IN = (\n")
+    signed = Recording(np.clip(rng.normal(0, 300, (n, 3)), -32768, 32767).astype(np.int16), 2000,
+                       labels, class_names=config.CLASS_NAMES)
+    save_recording(d / "signed.npz", signed)
+    from trainer.fit import run_fit
+    run_fit([str(d / "signed.npz")], out=str(d / "signed.py"), validation="none", max_epochs=5,
+            trim_ms=0)
     (d / "empty.py").write_text("X = 1\n")
     (d / "exists.npz").write_bytes(b"x")
     (d / "nofs.csv").write_text("a,b,label\n1,2,rest\n3,4,open\n")
@@ -157,6 +163,8 @@ CASES = [
     ("hal_sim", ["--bogus"], "unrecognized"),
     ("hal_sim", ["--weights", "{rec.npz}"], "not a weights module"),
     ("hal_sim", ["--weights", "{syntax.py}"], "cannot load weights"),
+    ("hal_sim", ["--weights", "{signed.py}"], "ADC counts -32768..32767"),
+    ("hal_sim", ["--board-pty", "--weights", "{signed.py}"], "ADC counts -32768..32767"),
     ("hal_sim", ["--replay", "{tmp}/missing.npz"], "no such recording"),
     ("hal_sim", ["--replay", "{rec.npz}", "--replay-channels", "0,0,1"], "twice"),
     ("hal_sim", ["--replay", "{rec.npz}", "--replay-channels", "0,1,"], "--replay-channels"),
