@@ -165,8 +165,11 @@ def _main(argv=None):
             if progress:
                 progress.close()
             progress = None
-            _, log, _ = live.run_live(world, seconds, model, block=block, pacer=pacer,
-                                      snapshot=args.snapshot)
+            try:
+                _, log, _ = live.run_live(world, seconds, model, block=block, pacer=pacer,
+                                          snapshot=args.snapshot)
+            except ImportError as e:
+                return _fail("--live needs matplotlib (pip install -e '.[sim]'): %s" % e)
             if args.snapshot:
                 print("live view snapshot written to %s" % args.snapshot)
         elif args.interpreter == "micropython":

@@ -63,9 +63,13 @@ def run_monitor(args, out=None):
     print("board on %s: %s, %d channels at %d Hz, mode %s%s" % (
         args.port, info["firmware"], info["channels"], fs, args.mode,
         " (simulated)" if simulated else ""), file=out)
-    view = LiveView(data, title="trainer monitor  %s  (%s mode)" % (args.port, args.mode),
-                    headless=headless,
-                    note="hand held still (streaming)" if args.mode == "stream" else "hand running")
+    try:
+        view = LiveView(data, title="trainer monitor  %s  (%s mode)" % (args.port, args.mode),
+                        headless=headless,
+                        note="hand held still (streaming)" if args.mode == "stream" else "hand running")
+    except ImportError as e:
+        link.close()
+        raise MonitorError("the live view needs matplotlib (pip install -e '.[sim]'): %s" % e) from None
     seconds = args.seconds if args.seconds is not None else (5.0 if headless else None)
     status = 0
     t_wall = time.monotonic()
@@ -80,8 +84,11 @@ def run_monitor(args, out=None):
             for chunk in link.poll():
                 data.add_emg(chunk.counter, chunk.counts)
             states, link.states[:] = link.states[:], []
-            for s in states:
-                t = data.t if args.mode == "stream" else (s["windows"] * hop) / fs
+            for i, s in enumerate(states):
+                if args.mode == "stream":       # windows of one read end one hop apart
+                    t = data.t - (len(states) - 1 - i) * hop / fs
+                else:
+                    t = (s["windows"] * hop) / fs
                 data.add_window(t, s["decision"] if s["decision"] >= 0 else s["raw_class"],
                                 s["raw_class"], s["confidence"] / 16384.0, hold=s["hold"],
                                 angles=[a / 10.0 for a in s["angles"]],
@@ -96,6 +103,7 @@ def run_monitor(args, out=None):
                 raise MonitorError("no frames from the board on %s" % args.port)
     except KeyboardInterrupt:
         status = checks.EXIT_INTERRUPTED
+        print("trainer monitor: interrupted (Ctrl-C)", file=sys.stderr)
     except LinkError as e:
         print("trainer monitor: link lost: %s" % e, file=sys.stderr)
         status = 1
