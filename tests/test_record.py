@@ -115,7 +115,10 @@ def test_gaps_are_reported_and_never_filled(tmp_path):
     lost = int(((rec.sample_counter[gaps].astype(np.int64) - rec.sample_counter[gaps - 1]) - 1).sum())
     assert len(gaps) >= 5 and lost == 32 * len(gaps)         # whole frames of 32 samples
     assert rec.n_samples + lost == 7000                       # board time is 3.5 s exactly
-    assert "%d lost (sequence gaps)" % len(gaps) in proc.stdout
+    # the link counts every dropped frame it saw, also those after the session's last sample
+    # (still streaming until STOP_STREAM is answered): at least the session's gaps
+    seq_lost = int(proc.stdout.split(" lost (sequence gaps)")[0].rsplit(" ", 1)[1])
+    assert seq_lost >= len(gaps)
     assert "%d samples received, %d lost in %d gaps" % (rec.n_samples, lost, len(gaps)) in proc.stdout
     assert proc.stdout.count("  gap: 32 samples missing") == min(10, len(gaps))
     assert rec.class_names == ("rest", "open", "grasp")
