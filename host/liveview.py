@@ -88,7 +88,7 @@ class LiveData:
 class LiveView:
     """The figure; `update()` redraws if REDRAW_S passed (or `force`)."""
 
-    def __init__(self, data, title="", headless=False, note=""):
+    def __init__(self, data, title="", headless=False, note="", prob_title="class probability"):
         import matplotlib
         if headless:
             matplotlib.use("Agg", force=True)
@@ -140,7 +140,7 @@ class LiveView:
         self.ax_prob.set_yticklabels(d.class_names, fontsize=8)
         self.ax_prob.set_xlim(0, 1)
         self.ax_prob.invert_yaxis()
-        self.ax_prob.set_title("class probability", fontsize=9)
+        self.ax_prob.set_title(prob_title, fontsize=9)
         r = len(d.region_names)
         self.vib_bars = self.ax_vib.bar(range(r), np.zeros(r), color="tab:red")
         self.ax_vib.set_xticks(range(r))

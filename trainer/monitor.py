@@ -66,7 +66,8 @@ def run_monitor(args, out=None):
     try:
         view = LiveView(data, title="trainer monitor  %s  (%s mode)" % (args.port, args.mode),
                         headless=headless,
-                        note="hand held still (streaming)" if args.mode == "stream" else "hand running")
+                        note="hand held still (streaming)" if args.mode == "stream" else "hand running",
+                        prob_title="probability of the board's class\n(its confidence; the rest unsent)")
     except ImportError as e:
         link.close()
         raise MonitorError("the live view needs matplotlib (pip install -e '.[sim]'): %s" % e) from None
