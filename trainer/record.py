@@ -275,7 +275,7 @@ def _gap_report(session, link, fs):
     lines = ["link: %d frames, %d lost (sequence gaps), %d CRC errors, %d bytes skipped; "
              "%d samples received, %d lost in %d gaps"
              % (st["frames"], st["lost_frames"], st["crc_errors"], st["bytes_skipped"],
-                session.rows, st["lost_samples"], len(session.gaps))]
+                session.rows, sum(k for _, k, _ in session.gaps if k > 0), len(session.gaps))]
     for row, lost, i in session.gaps[:10]:
         where = session.plan[min(i, len(session.plan) - 1)]
         lines.append("  gap: %d samples missing after %.3f s (during %s, rep %d)"
