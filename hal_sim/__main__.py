@@ -162,6 +162,7 @@ def _main(argv=None):
     try:
         if args.live or args.snapshot:
             from hal_sim import live
+            from host.liveview import NoDisplay
             if progress:
                 progress.close()
             progress = None
@@ -170,6 +171,8 @@ def _main(argv=None):
                                           snapshot=args.snapshot)
             except ImportError as e:
                 return _fail("--live needs matplotlib (pip install -e '.[sim]'): %s" % e)
+            except NoDisplay as e:
+                return _fail(str(e))
             if args.snapshot:
                 print("live view snapshot written to %s" % args.snapshot)
         elif args.interpreter == "micropython":

@@ -22,6 +22,13 @@ REDRAW_S = 0.1                  # wall seconds between redraws (10 per second)
 SPAN_S = 5.0                    # seconds of history shown
 
 
+NON_INTERACTIVE = ("agg", "pdf", "ps", "svg", "pgf", "cairo", "template")
+
+
+class NoDisplay(RuntimeError):
+    """A live window was asked for where none can open."""
+
+
 class LiveData:
     def __init__(self, class_names, channels, fs, span_s=SPAN_S, channel_names=None,
                  servo_names=("thumb", "fingers", "wrist"), region_names=("thumb", "index", "little")):
@@ -93,6 +100,9 @@ class LiveView:
         if headless:
             matplotlib.use("Agg", force=True)
         import matplotlib.pyplot as plt
+        if not headless and matplotlib.get_backend().lower() in NON_INTERACTIVE:
+            raise NoDisplay("no window can open here (matplotlib backend %s, no display?): "
+                            "use --snapshot FILE.png" % matplotlib.get_backend())
         self.plt = plt
         self.data = data
         self.headless = headless

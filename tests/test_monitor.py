@@ -90,3 +90,11 @@ def test_hal_sim_live_probabilities_follow_the_device_decision():
             agree += int(np.argmax(p) == app.raw_class)
             assert abs(p[app.raw_class] - app.confidence / 16384.0) < 0.02
     assert agree == total > 100
+
+
+def test_no_display_is_a_clear_error():
+    import matplotlib
+    from host.liveview import LiveView, NoDisplay
+    matplotlib.use("Agg", force=True)          # what a machine without a display gets
+    with pytest.raises(NoDisplay, match="--snapshot"):
+        LiveView(LiveData(["rest"], 1, 100), headless=False)

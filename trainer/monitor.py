@@ -45,7 +45,7 @@ def _check(args):
 
 def run_monitor(args, out=None):
     out = out or sys.stdout
-    from host.liveview import LiveData, LiveView
+    from host.liveview import LiveData, LiveView, NoDisplay
     from trainer.link import Link, LinkError
     _check(args)
     headless = args.snapshot is not None
@@ -71,6 +71,9 @@ def run_monitor(args, out=None):
     except ImportError as e:
         link.close()
         raise MonitorError("the live view needs matplotlib (pip install -e '.[sim]'): %s" % e) from None
+    except NoDisplay as e:
+        link.close()
+        raise MonitorError(str(e)) from None
     seconds = args.seconds if args.seconds is not None else (5.0 if headless else None)
     status = 0
     t_wall = time.monotonic()
