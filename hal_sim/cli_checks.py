@@ -51,6 +51,13 @@ def check_args(args):
         if args.board_pty:
             checks.fail("--live and --board-pty exclude each other (watch the pty with "
                         "`trainer monitor --port PTY`)")
+        from host.liveview import NoDisplay, check_display
+        try:
+            check_display(snapshot is not None)
+        except ImportError as e:
+            checks.fail("--live needs matplotlib (pip install -e '.[sim]'): %s" % e)
+        except NoDisplay as e:
+            checks.fail(str(e))
 
 
 def check_model(args, model, world_adc=None):

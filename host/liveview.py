@@ -29,6 +29,17 @@ class NoDisplay(RuntimeError):
     """A live window was asked for where none can open."""
 
 
+def check_display(headless):
+    """NoDisplay unless a window can open (or `headless`); ImportError without matplotlib."""
+    import matplotlib
+    if headless:
+        return
+    import matplotlib.pyplot  # noqa: F401  (picks the backend)
+    if matplotlib.get_backend().lower() in NON_INTERACTIVE:
+        raise NoDisplay("no window can open here (matplotlib backend %s, no display?): "
+                        "use --snapshot FILE.png" % matplotlib.get_backend())
+
+
 class LiveData:
     def __init__(self, class_names, channels, fs, span_s=SPAN_S, channel_names=None,
                  servo_names=("thumb", "fingers", "wrist"), region_names=("thumb", "index", "little")):
@@ -100,9 +111,7 @@ class LiveView:
         if headless:
             matplotlib.use("Agg", force=True)
         import matplotlib.pyplot as plt
-        if not headless and matplotlib.get_backend().lower() in NON_INTERACTIVE:
-            raise NoDisplay("no window can open here (matplotlib backend %s, no display?): "
-                            "use --snapshot FILE.png" % matplotlib.get_backend())
+        check_display(headless)
         self.plt = plt
         self.data = data
         self.headless = headless

@@ -41,6 +41,13 @@ def _check(args):
         checks.plot_file(args.snapshot, "--snapshot")
     if not args.port:
         checks.fail("--port is empty (e.g. /dev/ttyACM0, or the pty of python -m hal_sim --board-pty)")
+    from host.liveview import NoDisplay, check_display
+    try:
+        check_display(args.snapshot is not None)
+    except ImportError as e:
+        checks.fail("the live view needs matplotlib (pip install -e '.[sim]'): %s" % e)
+    except NoDisplay as e:
+        checks.fail(str(e))
 
 
 def run_monitor(args, out=None):
