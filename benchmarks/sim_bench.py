@@ -4,7 +4,7 @@ delay and simulation speed over seeds, under CPython and under micropython.
     python benchmarks/sim_bench.py [--seeds 1-5] [--weights FILE] [--no-micropython] [--json]
 
 For each seed: the default scenario (`hal_sim.scenario.DEFAULT_STEPS`) on the
-default subject, run as fast as possible (1) in-process under CPython with the
+default subject (prompted, as `python -m hal_sim` runs it), run as fast as possible (1) in-process under CPython with the
 DMA-style ring writes (the default of `python -m hal_sim`), (2) the same with
 one `ring.push_frame` per sample, (3) inside `micropython` through
 `hal_sim.bridge` (decisions compared with (1)). Also the world alone (EMG,
@@ -48,7 +48,7 @@ def _cpu():
 
 
 def run_cpython(model, seed, push):
-    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs)
+    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs, prompted=True)
     c0, t0 = _cpu(), time.perf_counter()
     _, log = session.run_inprocess(world, world.scenario.seconds, model=model, push=push)
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
@@ -59,7 +59,7 @@ def run_cpython(model, seed, push):
 
 def run_micropython(model, seed, weights):
     from hal_sim import bridge
-    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs)
+    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs, prompted=True)
     c0, t0 = _cpu(), time.perf_counter()
     log = bridge.run_session(world, world.scenario.seconds, weights=weights, block=model.hop)
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
@@ -69,7 +69,7 @@ def run_micropython(model, seed, weights):
 
 
 def world_only(model, seed):
-    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs)
+    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs, prompted=True)
     for i in range(3):
         world.set_servo_pulse(i, 1500)
     n = int(world.scenario.seconds * world.fs) // model.hop

@@ -25,8 +25,9 @@ def build_parser():
     p = argparse.ArgumentParser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
-    p.add_argument("--subject", type=int, default=DEFAULT_SUBJECT,
-                   help="simulated subject seed (default %(default)s, the one the shipped weights were trained on)")
+    p.add_argument("--subject", default=str(DEFAULT_SUBJECT),
+                   help="simulated subject: a seed (calibrated to 3DC; default %(default)s, the one the shipped "
+                        "weights were trained on), 'easy' (the same person, clean steady contractions) or legacyN")
     p.add_argument("--seconds", type=float, default=None,
                    help="simulated seconds (default: one pass of the script; a longer run repeats it)")
     p.add_argument("--script", default=None, metavar="STEPS",
@@ -53,6 +54,8 @@ def build_parser():
     p.add_argument("--plot", metavar="FILE.png", help="write a timeline plot (matplotlib)")
     p.add_argument("--json", action="store_true", help="last stdout line: one JSON object of the figures")
     p.add_argument("--quiet", action="store_true", help="no live progress line")
+    from hal_sim import changes
+    changes.add_arguments(p)
     return p
 
 
@@ -94,8 +97,9 @@ def make_world(args, model):
         if not args.seconds > 0:
             raise ValueError("--seconds must be > 0, got %r" % args.seconds)
         sc = sc.fitted(args.seconds)
-    world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=args.subject, obj=obj,
-                  record_emg=bool(args.plot))
+    from hal_sim import changes, subjects
+    world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=subjects.named(args.subject), obj=obj,
+                  record_emg=bool(args.plot), changes=changes.from_args(args), prompted=True)
     if world.channels != model.channels:
         raise ValueError("the simulated subject has %d EMG channels but the weights need %d"
                          % (world.channels, model.channels))
@@ -150,7 +154,9 @@ def main(argv=None):
     if progress:
         progress.close()
     res = session.summarize(world, log, model.class_names, wall)
+    ch = getattr(world, "changes", None)
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
+                "changes": ch.as_dict() if ch is not None and ch.active else None,
                 "interpreter": args.interpreter, "replay": args.replay,
                 "weights": args.weights or "device/weights.py", "fast": bool(args.fast)})
     if args.replay:
@@ -161,7 +167,8 @@ def main(argv=None):
         from hal_sim import timeline
         emg = np.concatenate(world.emg_blocks) if world.emg_blocks else None
         who = ("replay %s" % os.path.basename(args.replay)) if args.replay else \
-            "seed %d  subject %d" % (args.seed, args.subject)
+            "seed %d  subject %s%s" % (args.seed, args.subject,
+                                       "  [%s]" % ch.describe() if ch is not None and ch.active else "")
         title = ("hal_sim  %s  %s  decision accuracy %.1f %%  median onset delay %s ms"
                  % (who, args.interpreter, 100 * res["decision_accuracy"], res["median_onset_delay_ms"]))
         try:

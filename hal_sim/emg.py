@@ -63,7 +63,10 @@ WANDER_HZ = (0.1, 0.6)
 ARTIFACT_HZ = (2.0, 6.0)
 ARTIFACT_TAU_S = 0.12
 LOOKAHEAD = 1024                 # samples generated ahead (never past a scripted change)
-SESSION_GAIN_SPREAD = 0.10       # lognormal sigma of electrode gain per session (re-donning)
+SESSION_GAIN_SPREAD = subjects.SESSION_GAIN_SPREAD   # default lognormal sigma per session (re-donning)
+REACTION_LOG_SD = 0.25           # reaction time per prompt (lognormal sigma)
+EXTRA_TAU_FRAC = 0.5             # overshoot / co-contraction bump: peaks at this x the ramp, then decays
+EXTRA_SETTLE = 16.0             # ... and is taken as over after this many time constants
 
 
 def emg_psd(f, fl, fh):
@@ -162,7 +165,11 @@ class MuscleCarriers(_Chunked):
         self._nfft = nfft
         self._H = np.array([np.fft.rfft(h, nfft) for h in self._fir])
         self._tail = rng.standard_normal((m, FIR_TAPS - 1))
-        self._fluct = _sines(rng, m, FLUCT_TERMS, FLUCT_HZ, np.full(m, subjects.FLUCT_CV))
+        # fluctuation: a drive common to all muscles (share `fluct_common` of
+        # the variance, as when the effort wavers) plus each muscle's own
+        self._common = float(subject.fluct_common)
+        rows = m + 1 if self._common > 0 else m
+        self._fluct = _sines(rng, rows, FLUCT_TERMS, subject.fluct_hz or FLUCT_HZ, np.full(rows, subject.fluct_cv))
 
     def _make(self, k):
         m = self._H.shape[0]
@@ -171,12 +178,20 @@ class MuscleCarriers(_Chunked):
         y = np.fft.irfft(np.fft.rfft(w, self._nfft, axis=1) * self._H, self._nfft, axis=1)
         y = y[:, FIR_TAPS - 1:FIR_TAPS - 1 + CHUNK]
         t = (k * CHUNK + np.arange(CHUNK)) / self.fs
-        return y * (1.0 + _eval_sines(self._fluct, t))
+        f = _eval_sines(self._fluct, t)
+        if self._common > 0:
+            f = np.sqrt(self._common) * f[-1:] + np.sqrt(1.0 - self._common) * f[:-1]
+        return y * (1.0 + f)
+
+
+BURST_S = (0.15, 0.35)           # duration of a burst (Hann envelope), s
 
 
 class Background(_Chunked):
-    """[C, n] microvolts of everything that is not muscle: noise, mains,
-    baseline wander and DC offset."""
+    """[C, n] microvolts of everything that is not muscle: noise (white, or
+    low-passed at the subject's `noise_corner_hz`), mains, baseline wander,
+    DC offset and short bursts (twitches/artefacts, Poisson at the subject's
+    `bursts_per_min`, EMG-shaped)."""
 
     def __init__(self, subject, fs, seed):
         super().__init__()
@@ -191,6 +206,18 @@ class Background(_Chunked):
         self._mains_ph = rng.uniform(0, 2 * np.pi, (c, 1))
         self._h3_ph = rng.uniform(0, 2 * np.pi, (c, 1))
         self._wander = _sines(rng, c, WANDER_TERMS, WANDER_HZ, subject.wander_uv)
+        self._noise_fir = None
+        if subject.noise_corner_hz:
+            nfft = 8192
+            f = np.fft.rfftfreq(nfft, 1.0 / fs)
+            mag = np.sqrt(front_end_power(f) / (1.0 + (f / subject.noise_corner_hz) ** 2))
+            h = np.roll(np.fft.irfft(mag, nfft), FIR_TAPS // 2)[:FIR_TAPS] * np.hanning(FIR_TAPS + 2)[1:-1]
+            self._noise_fir = h / np.sqrt(np.sum(h ** 2))
+        self._burst_rate = subject.bursts_per_min / 60.0 / fs      # per sample
+        if self._burst_rate > 0:
+            self._burst_uv = subject.burst_uv[:, None]
+            self._burst_fir = shaping_fir(fs, subject.fl_hz[0], subject.fh_hz[0])
+            self._burst_rng = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, seed, 3]))
 
     def _make(self, k):
         c = self._noise.shape[0]
@@ -202,8 +229,20 @@ class Background(_Chunked):
         mains = self._mains_amp * (sa[None, :] * np.cos(self._mains_ph) + ca[None, :] * np.sin(self._mains_ph)
                                    + MAINS_H3 * (s3[None, :] * np.cos(self._h3_ph)
                                                  + c3[None, :] * np.sin(self._h3_ph)))
-        return (self._offset + self._noise * self._rng.standard_normal((c, CHUNK)) + mains
-                + _eval_sines(self._wander, t))
+        w = self._rng.standard_normal((c, CHUNK + (FIR_TAPS - 1 if self._noise_fir is not None else 0)))
+        if self._noise_fir is not None:
+            w = np.array([np.convolve(row, self._noise_fir, mode="valid") for row in w])
+        out = self._offset + self._noise * w + mains + _eval_sines(self._wander, t)
+        if self._burst_rate > 0:
+            br = self._burst_rng
+            for _ in range(br.poisson(self._burst_rate * CHUNK)):
+                a = int(br.integers(0, CHUNK))
+                n = int(br.uniform(*BURST_S) * self.fs)
+                env = np.hanning(n + 2)[1:-1] * np.sqrt(8.0 / 3.0)      # unit-RMS envelope
+                car = np.convolve(br.standard_normal(n + FIR_TAPS - 1), self._burst_fir, mode="valid")
+                k = min(n, CHUNK - a)
+                out[:, a:a + k] += self._burst_uv * (env * car)[None, :k]
+        return out
 
 
 class SimEMG:
@@ -216,21 +255,28 @@ class SimEMG:
     adc_bits = ADC_BITS
     gain = GAIN
 
-    def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ):
+    def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ, donning=None, prompted=False):
         self.subject = subject
         self.scenario = scenario
         self.fs = int(fs)
         self.seed = int(seed)
+        self.prompted = bool(prompted)   # scripted changes are prompts: the subject reacts after reaction_ms
         self.channels = subject.channels
-        self.channel_names = tuple(subject.muscles)
+        self.channel_names = tuple(subject.channel_names)
         self.class_names = subject.class_names
         self._carriers = MuscleCarriers(subject, self.fs, self.seed)
         self._background = Background(subject, self.fs, self.seed)
         self._events = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 2]))
-        session_gain = np.exp(self._events.normal(0.0, SESSION_GAIN_SPREAD, self.channels))
+        # electrode gains of this donning (a session seed; `donning` = another
+        # session's seed keeps that session's electrode placement)
+        session_gain = np.exp(self._events.normal(0.0, subject.session_gain_spread, self.channels))
+        if donning is not None:
+            don = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, int(donning), 2]))
+            session_gain = np.exp(don.normal(0.0, subject.session_gain_spread, self.channels))
         self._mix = subject.mixing_uv() * session_gain[:, None]
-        self._rep_force = subjects.REP_FORCE_RANGE
-        self._rep_jitter = subjects.REP_JITTER
+        self._rep_force = subject.rep_force_range
+        self._rep_effort_sd = subject.effort_log_sd
+        self._rep_jitter = subject.jitter_log_sd
         self._ramp_on = max(1, int(round(subject.ramp_on_ms * 1e-3 * self.fs)))
         self._ramp_off = max(1, int(round(subject.ramp_off_ms * 1e-3 * self.fs)))
         self.t = 0                               # next sample index
@@ -263,32 +309,73 @@ class SimEMG:
             return None
         return self.scenario.next_boundary(self.t)
 
-    def _segment(self, t0, a0, target, artifact):
+    def _segment(self, t_change, a0, target, artifact, scale=1.0, extra=None, delay=0):
+        """Activation from a0 to target: a raised-cosine ramp starting `delay`
+        samples after the change (reaction), plus the `extra` bump."""
+        t0 = t_change + int(delay)
         rising = target > a0
-        ramp = np.where(rising, self._ramp_on, self._ramp_off).astype(float)
+        ramp = np.maximum(1.0, np.round(np.where(rising, self._ramp_on, self._ramp_off) * scale))
         seg = {"t0": t0, "a0": a0, "d": target - a0, "ramp": ramp[:, None], "art": None,
-               "settled_at": t0 + int(ramp.max())}
+               "settled_at": t0 + int(ramp.max()), "extra": None}
+        if extra is not None and np.any(extra > 0):
+            tau = max(1.0, EXTRA_TAU_FRAC * float(ramp.max()))
+            seg["extra"] = (extra[:, None], tau)
+            seg["settled_at"] = max(seg["settled_at"], t0 + int(EXTRA_SETTLE * tau))
         if artifact:
             c = self.channels
             ev = self._events
             amp = self.subject.artifact_uv * ev.uniform(0.3, 1.0, c) * ev.choice((-1.0, 1.0), c)
             seg["art"] = (amp[:, None], ev.uniform(*ARTIFACT_HZ, c)[:, None],
                           ev.uniform(0, 2 * np.pi, c)[:, None])
-            seg["art_until"] = t0 + int(6 * ARTIFACT_TAU_S * self.fs)
+            seg["art_t0"] = t_change
+            seg["art_until"] = t_change + int(6 * ARTIFACT_TAU_S * self.fs)
         return seg
+
+    def _shape(self, r):
+        """Ramp progress 0..1 at r = 0..1 (exactly 1 at r = 1): a raised cosine,
+        or with the subject's `ramp_power` p a fast rise and slow settling,
+        1 - (1 - r)^p."""
+        p = self.subject.ramp_power
+        if p is None:
+            return 0.5 - 0.5 * np.cos(np.pi * r)
+        return 1.0 - (1.0 - r) ** p
+
+    @staticmethod
+    def _bump(tt, tau):
+        """(t / tau) exp(1 - t / tau): 0 at the change, 1 at tau, 0.41 at 3 tau."""
+        u = np.maximum(tt, 0.0) / tau
+        return u * np.exp(1.0 - u)
 
     def _activation_at(self, t):
         s = self._seg
         r = np.clip((t - s["t0"]) / s["ramp"][:, 0], 0.0, 1.0)
-        return s["a0"] + s["d"] * (0.5 - 0.5 * np.cos(np.pi * r))
+        a = s["a0"] + s["d"] * self._shape(r)
+        if s["extra"] is not None and t < s["settled_at"]:
+            amp, tau = s["extra"]
+            a = a + amp[:, 0] * self._bump(float(t - s["t0"]), tau)
+        return a
 
     def _transition(self, g):
         a_now = self._activation_at(self.t)
         pat = self.subject.patterns[g]
-        jitter = np.exp(self._events.normal(0.0, self._rep_jitter, len(pat)))
-        effort = self._events.uniform(*self._rep_force) if g != config.REST else 1.0
+        ev = self._events
+        jitter = np.exp(ev.normal(0.0, self._rep_jitter, len(pat)))
+        if self._rep_effort_sd is None:
+            effort = ev.uniform(*self._rep_force) if g != config.REST else 1.0
+        else:
+            effort = float(np.exp(ev.normal(0.0, self._rep_effort_sd))) if g != config.REST else 1.0
         target = pat * effort * jitter
-        self._seg = self._segment(self.t, a_now, target, artifact=True)
+        subj = self.subject
+        scale, extra, delay = 1.0, None, 0
+        if self.prompted and subj.reaction_ms > 0:
+            delay = int(round(subj.reaction_ms * 1e-3 * self.fs * np.exp(ev.normal(0.0, REACTION_LOG_SD))))
+        if subj.ramp_log_sd > 0 or subj.overshoot > 0 or subj.cocontraction > 0:
+            scale = float(np.exp(ev.normal(0.0, subj.ramp_log_sd)))
+            extra = subj.overshoot * np.maximum(target - a_now, 0.0)
+            if g != config.REST and self.gesture != config.REST:       # gesture to gesture
+                extra = extra + subj.cocontraction * np.maximum(a_now, target)
+        self._seg = self._segment(self.t, a_now, target, artifact=True, scale=scale, extra=extra,
+                                  delay=delay)
         self.gesture = g
         self.transitions.append((self.t, g))
 
@@ -313,8 +400,12 @@ class SimEMG:
             act = (s["a0"] + s["d"])[:, None]
         else:
             tt = np.arange(t0, t0 + n) - s["t0"]
-            r = np.minimum(tt[None, :] / s["ramp"], 1.0)
-            act = s["a0"][:, None] + s["d"][:, None] * (0.5 - 0.5 * np.cos(np.pi * r))
+            r = np.clip(tt[None, :] / s["ramp"], 0.0, 1.0)
+            act = s["a0"][:, None] + s["d"][:, None] * self._shape(r)
+            if s["extra"] is not None:
+                amp, tau = s["extra"]
+                on = tt < s["settled_at"] - s["t0"]          # exactly 0 after: block size never matters
+                act = act + amp * (self._bump(tt.astype(float), tau) * on)[None, :]
         e = act * car
         # explicit sum over muscles (not a BLAS matmul) so every sample is
         # computed the same way whatever the block length
@@ -324,7 +415,7 @@ class SimEMG:
         if s["art"] is not None and t0 < s["art_until"]:
             amp, f, ph = s["art"]
             k = min(n, s["art_until"] - t0)
-            dt = (np.arange(t0, t0 + k) - s["t0"]) / self.fs
+            dt = (np.arange(t0, t0 + k) - s["art_t0"]) / self.fs
             uv[:, :k] += amp * np.exp(-dt / ARTIFACT_TAU_S) * np.sin(2 * np.pi * f * dt + ph)
         return np.ascontiguousarray(to_counts(uv).T)
 

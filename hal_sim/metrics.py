@@ -12,6 +12,8 @@ decision was available and the true (scripted) gesture at that instant.
   change until the first window whose decision equals the new gesture, if
   that happens before the next change; otherwise the onset is "missed".
   The median is over detected onsets; missed ones are reported separately.
+- false movements: decisions that start a movement (change to a non-rest
+  class) other than the scripted gesture, per minute of the run.
 """
 
 import numpy as np
@@ -71,3 +73,14 @@ def onset_delays(t, decision, transitions, fs, rest=0, end=None):
 def median_delay(delays):
     d = [x for _, _, x in delays if x is not None]
     return float(np.median(d)) if d else float("nan")
+
+
+def false_onsets(truth, decision, rest=0):
+    """Number of windows where the decision changes to a movement that is not
+    the scripted gesture (the hand starts an unintended movement)."""
+    truth = np.asarray(truth)
+    decision = np.asarray(decision)
+    if len(decision) == 0:
+        return 0
+    prev = np.concatenate(([rest], decision[:-1]))
+    return int(np.sum((decision != rest) & (decision != prev) & (decision != truth) & (truth >= 0)))

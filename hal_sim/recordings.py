@@ -26,7 +26,7 @@ from device import config
 from hal_sim import emg as emg_mod
 from hal_sim.emg import SimEMG
 from hal_sim.scenario import Scenario
-from hal_sim.subjects import DEFAULT_SUBJECT, Subject
+from hal_sim.subjects import DEFAULT_SUBJECT, Subject, named
 
 TRAIN_SEED_BASE = 1000
 TEST_SEED_BASE = 2000
@@ -50,26 +50,32 @@ def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=con
 
 
 def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, rest_s=REST_S,
-                       fs=config.FS_HZ, session=None):
-    """One simulated session of `subject` (seed or Subject) -> trainer Recording."""
+                       fs=config.FS_HZ, session=None, changes=None, steps=None,
+                       donning=None):
+    """One simulated session of `subject` (seed, name or Subject) -> trainer
+    Recording; `changes` (hal_sim.changes.Changes) applies everyday changes;
+    `steps` ([(gesture, s)], [repetition per step]) replaces the prompted session;
+    `donning` (another session's seed) keeps that session's electrode placement."""
     from trainer.recording import Recording
-    subj = subject if isinstance(subject, Subject) else Subject.from_seed(subject)
-    steps, rep_of = session_steps(seed, reps, hold_s, rest_s, subj.class_names)
+    subj = named(subject)
+    if changes is not None:
+        subj = changes.apply(subj)
+    steps, rep_of = steps or session_steps(seed, reps, hold_s, rest_s, subj.class_names)
     sc = Scenario(steps, fs=fs, class_names=subj.class_names)
-    src = SimEMG(subj, sc, seed=seed, fs=fs)
+    src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True)
     x = src.read(sc.samples)
     labels = sc.gesture_at(np.arange(sc.samples))
     return Recording(
         x.astype(np.uint16), fs, labels.astype(np.int8),
         segment_starts=sc.starts, segment_lengths=sc.ends - sc.starts,
         segment_repetition=np.array(rep_of, dtype=np.int64),
-        channel_names=subj.muscles, class_names=subj.class_names,
+        channel_names=subj.channel_names, class_names=subj.class_names,
         adc_bits=emg_mod.ADC_BITS, adc_min=emg_mod.ADC_MIN, adc_max=emg_mod.ADC_MAX,
-        gain=emg_mod.GAIN, subject="sim%d" % subj.seed,
+        gain=emg_mod.GAIN, subject="sim%s" % subj.name,
         session=session if session is not None else "seed%d" % seed,
         extra={"source": "hal_sim.recordings (simulated)",
-               "notes": "hal_sim subject %d, session seed %d, %d reps, hold %.2f s, rest %.2f s"
-                        % (subj.seed, seed, reps, hold_s, rest_s)})
+               "notes": "hal_sim subject %s, session seed %d, %d reps, hold %.2f s, rest %.2f s"
+                        % (subj.name, seed, len(set(rep_of)), hold_s, rest_s)})
 
 
 def write_set(out_dir, subject, seeds, **kw):

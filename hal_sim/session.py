@@ -126,6 +126,9 @@ def summarize(world, log, class_names, wall_s, rest=config.REST):
         "onset_delays_ms": [None if d is None else round(d, 1) for _, _, d in delays],
         "onset_gestures": [class_names[g] for _, g, _ in delays],
         "onsets_missed": sum(1 for _, _, d in delays if d is None),
+        "false_movements": metrics.false_onsets(a["truth"], a["decision"], rest),
+        "false_movements_per_min": round(60.0 * metrics.false_onsets(a["truth"], a["decision"], rest)
+                                         / max(world.t / fs, 1e-9), 2),
         "median_raw_onset_delay_ms": round(raw_med, 1) if np.isfinite(raw_med) else None,
         "sim_seconds": round(sim_s, 3),
         "wall_seconds": round(wall_s, 3),
@@ -157,6 +160,9 @@ def format_summary(res, class_names):
     lines.append("onset delay (ms): median %s, %d missed (raw classifier alone: median %s); %s"
                  % ("n/a" if med is None else "%.0f" % med, res["onsets_missed"],
                     "n/a" if raw is None else "%.0f" % raw, ", ".join(ds)))
+    if "false_movements" in res:
+        lines.append("false movements (the hand starting a movement that was not asked for): %d, %.1f/min"
+                     % (res["false_movements"], res["false_movements_per_min"]))
     f = res["final"]
     lines.append("final: thumb %.1f deg (%.0f %% closed), fingers %.1f deg (%.0f %% closed), wrist %.1f deg"
                  % (f["angles_deg"][0], f["closure_pct"][0], f["angles_deg"][1], f["closure_pct"][1],

@@ -4,9 +4,21 @@ A subject fixes everything that stays the same while the electrodes stay on:
 per-gesture activation of three forearm muscle groups, the crosstalk of each
 muscle into each electrode pair, electrode gains, the spectral shape of each
 muscle's surface EMG, onset/offset ramp times and the noise floor of the front
-end. `Subject.from_seed(n)` draws a subject from the population below; the same
-seed always gives the same subject. The default weights are trained on
-subject `DEFAULT_SUBJECT`.
+end. `Subject.from_seed(n)` draws a subject calibrated to real EMG: channel
+patterns, their spread between people, repetition-to-repetition effort and
+pattern jitter, fluctuation within a hold, rest activity, onset ramps,
+spectrum and mains share come from the 3DC recordings
+(`hal_sim/calibration.py`, written by `python benchmarks/measure_3dc.py`;
+`DEFAULT_SUBJECTS` span the 12 participants' range, some easy, some hard).
+The same seed always gives the same subject. `Subject.easy()` (`--subject
+easy`) is the default subject's anatomy with the old simulator's clean,
+steady contractions, for tests of the hand rather than of the classifier;
+`Subject.legacy(n)` is the old (pre-calibration) population. The default
+weights are trained on subject `DEFAULT_SUBJECT`.
+
+Calibrated subjects have one electrode pair per channel (channel i over
+"muscle" i, the 3DC channels 0, 3, 7 around the forearm); the patterns are
+per channel, so crosstalk is already in them (a small residual mixing stays).
 
 Muscles (and the electrode pair over each, channel i over muscle i):
   0 "flexor"   finger/wrist flexors (flexor digitorum superficialis, ventral)
@@ -19,8 +31,11 @@ Activation is a fraction of the maximal voluntary contraction (MVC, 0..1).
 import numpy as np
 
 from device import config
+from hal_sim.calibration import MEASURED
 
 DEFAULT_SUBJECT = 1
+DEFAULT_SUBJECTS = tuple(range(1, 13))   # the population `benchmarks/sim_realism.py` scores
+EASY = "easy"
 MUSCLES = ("flexor", "extensor", "rotator")
 CLASS_NAMES = config.CLASS_NAMES          # ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")
 
@@ -57,6 +72,39 @@ FLUCT_CV = 0.10                   # slow force fluctuation (0.3-3 Hz), coefficie
 MIN_PATTERN_DISTANCE = 0.55       # log-ratio distance between active gestures (see below)
 MIN_REST_RATIO = 5.0              # weakest active gesture / rest, channel RMS
 MAX_DRAWS = 200
+SESSION_GAIN_SPREAD = 0.10        # lognormal sigma of electrode gain per session (re-donning)
+
+# --- calibrated population (3DC, see hal_sim/calibration.py) ---
+M = MEASURED
+CAL_REST_UV = 15.0                # median rest RMS at the electrodes (all sources), uV
+CAL_MVC_UV = 400.0                # RMS at activation 1.0 (sets the activation scale only), uV
+CAL_NOISE_FRAC = 0.40             # share of the rest power that is amplifier/electrode noise
+CAL_WANDER_UV = (1.0, 3.0)
+CAL_LEVEL_CLIP = (-2.2, 1.2)      # subject level (log) within these x its sd (3DC: -2.5 .. +1.2)
+CAL_RESID_CLIP = 1.5              # pattern residuals within +/- this x their sd
+CAL_RATIO_MARGIN = (1.1, 0.85)    # drawn class RMS ratios within (1.1 x min, 0.85 x max) of 3DC (the measure reads higher)
+CAL_MIN_DISTANCE = 0.30           # closest two gestures (rest included), log RMS over 3 channels;
+                                  # 11 of the 12 3DC participants are at least this far apart (one: 0.24)
+CAL_SPECTRUM_SCALE = (0.88, 1.6)  # fl, fh x this (log-uniform): median frequency spread
+CAL_FL_HZ, CAL_FH_HZ = 40.0, 125.0
+CAL_RAMP_ON_MS = (300.0, 750.0)   # onset ramp, ms: fast rise, slow settling ...
+CAL_RAMP_POWER = 2.5              # ... progress 1 - (1 - t / ramp)^2.5 (82 % at half the ramp)
+CAL_RAMP_OFF_MS = (150.0, 400.0)
+CAL_REACTION_MS = (120.0, 270.0)  # from a prompt to the first change of activation (prompted sessions)
+CAL_RAMP_LOG_SD = 0.25            # ramp duration per repetition (lognormal sigma)
+CAL_FLUCT_COMMON = 0.75           # share of the fluctuation variance common to all muscles
+CAL_FLUCT_CV = (0.18, 0.28)       # force fluctuation within a hold (CV) ...
+CAL_FLUCT_HZ = (0.3, 6.0)         # ... made of sinusoids in this band (slow drift to tremor)
+CAL_NOISE_CORNER_HZ = 35.0        # electrode noise: first-order low-pass (dry-electrode noise is low-frequency)
+CAL_BURSTS_PER_MIN = (0.5, 4.0)   # rest twitches/artefacts (log-uniform), in CAL_BURST_SHARE of subjects
+CAL_BURST_SHARE = 0.3
+CAL_BURST_X = (1.5, 4.0)          # burst RMS, x the rest RMS
+CAL_SPECTRAL_SPLIT = 0.3          # the two sources' spectra: x exp(-/+ this)
+CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and channel: 0.5 + N(0, this)
+CAL_VARIATION_X = 1.15            # effort / jitter sd drawn in the 3DC range x this (the measure reads ~12 % low on sim)
+CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
+CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
+CAL_MIN_RATIO = float(np.exp(np.min(M["pattern_log_mean"]) - 2 * M["pattern_level_sd"]))
 
 
 class Subject:
@@ -64,8 +112,29 @@ class Subject:
 
     def __init__(self, seed, patterns, crosstalk, channel_gain, mvc_uv, fl_hz, fh_hz,
                  ramp_on_ms, ramp_off_ms, noise_uv, mains_uv, offset_uv, wander_uv,
-                 artifact_uv, class_names=CLASS_NAMES, muscles=MUSCLES):
+                 artifact_uv, class_names=CLASS_NAMES, muscles=MUSCLES, name=None,
+                 effort_log_sd=None, rep_force_range=REP_FORCE_RANGE, jitter_log_sd=REP_JITTER,
+                 fluct_cv=FLUCT_CV, fluct_hz=None, fluct_common=0.0, ramp_log_sd=0.0, overshoot=0.0, cocontraction=0.0,
+                 session_gain_spread=SESSION_GAIN_SPREAD, noise_corner_hz=None,
+                 bursts_per_min=0.0, burst_uv=None, reaction_ms=0.0, ramp_power=None, channel_names=None):
         self.seed = seed
+        self.name = name if name is not None else str(seed)
+        # repetition-to-repetition and within-hold variation
+        self.effort_log_sd = effort_log_sd        # lognormal effort; None: uniform rep_force_range
+        self.rep_force_range = tuple(rep_force_range)
+        self.jitter_log_sd = float(jitter_log_sd)  # per muscle per repetition
+        self.fluct_cv = float(fluct_cv)            # force fluctuation, CV ...
+        self.fluct_common = float(fluct_common)    # share of the fluctuation common to all muscles
+        self.fluct_hz = tuple(fluct_hz) if fluct_hz is not None else None   # ... band (None: 0.3-3 Hz)
+        self.ramp_log_sd = float(ramp_log_sd)      # ramp duration per repetition
+        self.overshoot = float(overshoot)          # onset overshoot, x the rise
+        self.cocontraction = float(cocontraction)  # x max(old, new) while changing gesture
+        self.session_gain_spread = float(session_gain_spread)
+        self.noise_corner_hz = noise_corner_hz     # None: white noise floor
+        self.ramp_power = ramp_power               # None: raised-cosine ramps; p: 1 - (1 - r)^p
+        self.reaction_ms = float(reaction_ms)      # after a prompt (SimEMG(prompted=True)), ms
+        self.bursts_per_min = float(bursts_per_min)  # short bursts (twitch, artefact), any gesture
+        self.burst_uv = None if burst_uv is None else np.asarray(burst_uv, dtype=float)  # [C] RMS
         self.class_names = tuple(class_names)
         self.muscles = tuple(muscles)
         self.patterns = np.asarray(patterns, dtype=float)      # [G, M] fraction of MVC
@@ -81,10 +150,27 @@ class Subject:
         self.offset_uv = np.asarray(offset_uv, dtype=float)    # [C]
         self.wander_uv = np.asarray(wander_uv, dtype=float)    # [C]
         self.artifact_uv = np.asarray(artifact_uv, dtype=float)  # [C]
+        c = self.crosstalk.shape[0]
+        if channel_names is None:
+            channel_names = self.muscles if len(self.muscles) == c else tuple("ch%d" % i for i in range(c))
+        self.channel_names = tuple(channel_names)             # [C] electrode names
         g, m = self.patterns.shape
         if g != len(self.class_names) or m != len(self.muscles):
             raise ValueError("patterns must be [%d gestures, %d muscles], got %s"
                              % (len(self.class_names), len(self.muscles), self.patterns.shape))
+
+    _ARRAYS = ("patterns", "crosstalk", "channel_gain", "mvc_uv", "fl_hz", "fh_hz", "noise_uv",
+               "mains_uv", "offset_uv", "wander_uv", "artifact_uv")
+
+    def replace(self, **changes):
+        """A copy with some attributes replaced (arrays copied)."""
+        new = object.__new__(Subject)
+        new.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()})
+        for k, v in changes.items():
+            if k not in new.__dict__:
+                raise AttributeError("Subject has no attribute %r" % k)
+            setattr(new, k, np.asarray(v, dtype=float) if k in self._ARRAYS else v)
+        return new
 
     @property
     def channels(self):
@@ -120,13 +206,104 @@ class Subject:
         ratio = float((rms[1:].mean(axis=1) / rms[0].mean()).min())
         return d, ratio
 
+    def closest_gestures(self):
+        """Smallest distance between two gestures' log channel RMS (rest
+        included; noise floor counted), as `measure_3dc` would see it."""
+        floor2 = self.noise_uv ** 2 + self.mains_uv ** 2 / 2
+        lg = 0.5 * np.log(self.channel_rms_uv() ** 2 + floor2[None, :])
+        return min(float(np.linalg.norm(lg[i] - lg[j]))
+                   for i in range(len(lg)) for j in range(i + 1, len(lg)))
+
     @classmethod
     def from_seed(cls, seed=DEFAULT_SUBJECT):
-        """Draw subject `seed` (int >= 0). Draws whose gestures are not
-        distinguishable (see `separation`) are rejected and redrawn from the
-        same seeded stream, so the result is still a function of `seed`."""
-        if not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError("subject seed must be an integer >= 0, got %r" % (seed,))
+        """Calibrated subject `seed` (int >= 0), drawn from the 3DC population:
+        log(channel RMS / rest RMS) = 3DC mean pattern + a subject level
+        (between-participant sd) + per-entry residuals (their sd); rest RMS,
+        noise, mains share, spectrum, ramps and variation within the measured
+        ranges. Draws whose weakest gesture is below CAL_MIN_RATIO x rest are
+        redrawn from the same seeded stream, and so are draws with a class's
+        RMS ratio outside the 3DC range or two gestures closer than
+        CAL_MIN_DISTANCE."""
+        _check_seed(seed)
+        rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed)]))
+        mean = np.array(M["pattern_log_mean"])           # [4 active, 3 channels]
+        resid = np.array(M["pattern_resid_log_sd"])
+        g, c = mean.shape[0] + 1, mean.shape[1]
+        # the subject level (how far gestures stand above rest, all alike) follows a
+        # low-discrepancy sequence over seeds, so any run of seeds spans the
+        # measured spread evenly (easy and hard subjects); the rest is random
+        u = (0.5 + seed * 0.6180339887498949) % 1.0
+        z = np.clip(np.log(u / (1.0 - u)) / 1.702, *CAL_LEVEL_CLIP)   # ~ normal quantile
+        for _ in range(MAX_DRAWS):
+            level = z * M["pattern_level_sd"]
+            lr = mean + level + np.clip(rng.normal(size=mean.shape), -CAL_RESID_CLIP, CAL_RESID_CLIP) * resid
+            rest_uv = CAL_REST_UV * np.exp(rng.normal(0.0, M["rest_channel_log_sd"], c))
+            mains_frac = rng.uniform(M["mains_frac"]["min"], M["mains_frac"]["max"])
+            noise_uv = np.sqrt(CAL_NOISE_FRAC) * rest_uv
+            mains_uv = np.sqrt(2.0 * mains_frac) * rest_uv          # amplitude (peak)
+            tonic = np.sqrt(np.maximum(1.0 - CAL_NOISE_FRAC - mains_frac, 0.05)) * rest_uv
+            active = rest_uv[None, :] * np.exp(lr)                  # [4, C] total RMS
+            floor2 = noise_uv ** 2 + mains_uv ** 2 / 2
+            act_emg = np.sqrt(np.maximum(active ** 2 - floor2[None, :], (0.3 * rest_uv[None, :]) ** 2))
+            pat = np.vstack([tonic[None, :], act_emg]) / CAL_MVC_UV
+            k = np.exp(rng.uniform(*np.log(CAL_SPECTRUM_SCALE)))
+            # the crosstalk is in the measured patterns; a small residual mix stays
+            xt = rng.uniform(0.0, 0.08, (c, c))
+            np.fill_diagonal(xt, 1.0)
+            # two sources under each electrode with a lower and a higher spectrum;
+            # each gesture mixes them in its own proportion, so a channel's
+            # spectrum differs between gestures as in 3DC (median frequency per
+            # channel varies across gestures with a log sd of about 0.15)
+            w = np.clip(0.5 + rng.normal(0.0, CAL_SPECTRAL_MIX_SD, (g, c)), 0.0, 1.0)
+            pat = np.clip(pat, 0.0, 0.95)
+            pat2 = np.empty((g, 2 * c))
+            pat2[:, 0::2], pat2[:, 1::2] = pat * np.sqrt(1.0 - w), pat * np.sqrt(w)
+            xt2 = np.repeat(xt, 2, axis=1)
+            base_fl = np.full(c, CAL_FL_HZ * k) * np.exp(rng.normal(0, 0.05, c))
+            base_fh = np.full(c, CAL_FH_HZ * k) * np.exp(rng.normal(0, 0.05, c))
+            split = np.tile([-CAL_SPECTRAL_SPLIT, CAL_SPECTRAL_SPLIT], c)
+            subj = cls(
+                int(seed), pat2, xt2, muscles=tuple("%s_%s" % (n, b) for n in MUSCLES for b in ("lo", "hi")),
+                channel_names=MUSCLES,
+                channel_gain=np.ones(c), mvc_uv=np.full(2 * c, CAL_MVC_UV),
+                fl_hz=np.repeat(base_fl, 2) * np.exp(split), fh_hz=np.repeat(base_fh, 2) * np.exp(split),
+                ramp_on_ms=rng.uniform(*CAL_RAMP_ON_MS), ramp_off_ms=rng.uniform(*CAL_RAMP_OFF_MS),
+                noise_uv=noise_uv, mains_uv=mains_uv,
+                offset_uv=rng.uniform(*OFFSET_UV_RANGE, c), wander_uv=rng.uniform(*CAL_WANDER_UV, c),
+                artifact_uv=rng.uniform(*ARTIFACT_UV_RANGE, c),
+                effort_log_sd=CAL_VARIATION_X * rng.uniform(M["effort_log_sd"]["min"], M["effort_log_sd"]["max"]),
+                jitter_log_sd=CAL_VARIATION_X * rng.uniform(M["jitter_log_sd"]["min"], M["jitter_log_sd"]["max"]),
+                fluct_cv=rng.uniform(*CAL_FLUCT_CV), fluct_hz=CAL_FLUCT_HZ, fluct_common=CAL_FLUCT_COMMON, ramp_log_sd=CAL_RAMP_LOG_SD,
+                overshoot=rng.uniform(*CAL_OVERSHOOT), cocontraction=rng.uniform(*CAL_COCONTRACTION),
+                noise_corner_hz=CAL_NOISE_CORNER_HZ, reaction_ms=rng.uniform(*CAL_REACTION_MS),
+                ramp_power=CAL_RAMP_POWER,
+                bursts_per_min=(np.exp(rng.uniform(*np.log(CAL_BURSTS_PER_MIN)))
+                                if rng.uniform() < CAL_BURST_SHARE else 0.0),
+                burst_uv=rest_uv * rng.uniform(*CAL_BURST_X) * np.exp(rng.normal(0, 0.3, c)))
+            ratio = np.exp(lr).mean(axis=1)                # per class, as measure_3dc reports it
+            if (np.all(ratio >= CAL_RATIO_MARGIN[0] * np.array(M["rms_ratio_min"]))
+                    and np.all(ratio <= CAL_RATIO_MARGIN[1] * np.array(M["rms_ratio_max"]))
+                    and g == len(CLASS_NAMES) and subj.closest_gestures() >= CAL_MIN_DISTANCE):
+                return subj
+        raise RuntimeError("subject %d: no draw within the measured range in %d tries" % (seed, MAX_DRAWS))
+
+    def easy(self):
+        """This subject's anatomy (patterns, electrodes, spectrum, noise) with
+        clean, steady contractions: fast ramps, little effort variation or
+        fluctuation, no overshoot or co-contraction, electrodes re-donned
+        exactly. The shipped weights classify it almost perfectly."""
+        return self.replace(name=EASY if self.seed == DEFAULT_SUBJECT else "easy%d" % self.seed,
+                            effort_log_sd=0.03, jitter_log_sd=0.02, fluct_cv=0.04, fluct_hz=None, ramp_log_sd=0.0,
+                            overshoot=0.0, cocontraction=0.0, ramp_on_ms=80.0, ramp_off_ms=90.0,
+                            bursts_per_min=0.0, reaction_ms=0.0, ramp_power=None,
+                            session_gain_spread=0.02)
+
+    @classmethod
+    def legacy(cls, seed=DEFAULT_SUBJECT):
+        """The pre-calibration population (muscle model, 100 % separable):
+        draws whose gestures are not distinguishable (see `separation`) are
+        rejected and redrawn from the same seeded stream."""
+        _check_seed(seed)
         rng = np.random.default_rng(np.random.SeedSequence([0x5B1EC7, int(seed)]))
         base = np.array([BASE_PATTERNS[n] for n in CLASS_NAMES])
         g, m = base.shape
@@ -152,14 +329,39 @@ class Subject:
                 artifact_uv=rng.uniform(*ARTIFACT_UV_RANGE, c))
             d, ratio = subj.separation()
             if d >= MIN_PATTERN_DISTANCE and ratio >= MIN_REST_RATIO:
-                return subj
+                return subj.replace(name="legacy%d" % seed)
         raise RuntimeError("subject %d: no distinguishable draw in %d tries" % (seed, MAX_DRAWS))
 
     def describe(self):
-        lines = ["subject %d: ramps on %.0f ms / off %.0f ms" % (self.seed, self.ramp_on_ms, self.ramp_off_ms)]
+        lines = ["subject %s: ramps on %.0f ms / off %.0f ms" % (self.name, self.ramp_on_ms, self.ramp_off_ms)]
         rms = self.channel_rms_uv()
         for gi, name in enumerate(self.class_names):
             lines.append("  %-10s activation %s  channel RMS %s uV" % (
                 name, np.array2string(self.patterns[gi], precision=2),
                 np.array2string(rms[gi], precision=0)))
         return "\n".join(lines)
+
+
+def _check_seed(seed):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError("subject seed must be an integer >= 0, got %r" % (seed,))
+
+
+def named(spec):
+    """Subject from a command-line name: N (calibrated seed), "easy" (the
+    default subject, clean contractions), "easyN", or "legacyN"."""
+    if isinstance(spec, Subject):
+        return spec
+    if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool):
+        return Subject.from_seed(int(spec))
+    text = str(spec).strip().lower()
+    for prefix, make in (("easy", lambda n: Subject.from_seed(n).easy()), ("legacy", Subject.legacy)):
+        if text.startswith(prefix):
+            rest = text[len(prefix):]
+            if rest == "" and prefix == "easy":
+                return make(DEFAULT_SUBJECT)
+            if rest.isdigit():
+                return make(int(rest))
+    if text.isdigit():
+        return Subject.from_seed(int(text))
+    raise ValueError("unknown subject %r (an integer seed, easy, easyN or legacyN)" % (spec,))

@@ -8,6 +8,10 @@ Commands given between two `advance` calls take effect from that instant.
 
 EMG source: `SimEMG` (simulated subject following `scenario`, or a gesture
 set with `set_gesture`) or a replayed recording (`hal_sim.replay`).
+`subject` is a Subject, a seed or a name ("easy", see `subjects.named`);
+`changes` (a `hal_sim.changes.Changes`) applies the everyday changes;
+`prompted`: the script's changes are prompts the subject reacts to (after
+the subject's reaction time), as when a user follows `python -m hal_sim`.
 """
 
 from device import config
@@ -16,7 +20,7 @@ from hal_sim.emg import SimEMG
 from hal_sim.hand import GraspObject, Hand
 from hal_sim.motor import CoinMotor
 from hal_sim.scenario import Scenario
-from hal_sim.subjects import DEFAULT_SUBJECT, Subject
+from hal_sim.subjects import DEFAULT_SUBJECT, named
 
 DEFAULT_OBJECT = "default"        # sentinel: World(obj=...) default is GraspObject()
 
@@ -25,18 +29,18 @@ class World:
     """Subject + hand + sensors on one clock (sample index `t`, `t_us`)."""
 
     def __init__(self, seed=1, scenario=None, fs=config.FS_HZ, subject=None, obj=DEFAULT_OBJECT,
-                 hand_cfg=None, emg=None, record_emg=False):
+                 hand_cfg=None, emg=None, record_emg=False, changes=None, prompted=False):
         self.seed = int(seed)
+        self.changes = changes
         if emg is None:
-            if subject is None:
-                subject = Subject.from_seed(DEFAULT_SUBJECT)
-            elif not isinstance(subject, Subject):
-                subject = Subject.from_seed(subject)
+            subject = named(DEFAULT_SUBJECT if subject is None else subject)
+            if changes is not None:
+                subject = changes.apply(subject)
             if scenario is None:
                 scenario = Scenario(fs=fs)
             elif scenario.fs != fs:
                 raise ValueError("scenario is at %d Hz but the world runs at %d Hz" % (scenario.fs, fs))
-            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs)
+            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs, prompted=prompted)
         self.emg = emg
         self.subject = getattr(emg, "subject", None)
         self.scenario = getattr(emg, "scenario", None)

@@ -38,7 +38,11 @@ def _segments(sc, x, skip_s=0.4):
 
 @pytest.fixture(scope="module")
 def subject():
-    return Subject.from_seed(1)
+    """The generator's mechanics (modulation, ramps, spectra, mains, crosstalk,
+    block independence) on the pre-calibration subject, whose clean signal
+    the thresholds below were set for; the calibrated subjects are tested in
+    test_hal_sim_realism.py."""
+    return Subject.legacy(1)
 
 
 @pytest.fixture(scope="module")

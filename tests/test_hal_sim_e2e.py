@@ -27,10 +27,13 @@ def model():
     return session.load_weights(WEIGHTS)
 
 
-def _run(model, script, seed=1, obj="default", with_log=False):
+def _run(model, script, seed=1, obj="default", with_log=False, subject="easy"):
+    """The hand's behaviour on the easy subject (the default subject's anatomy,
+    clean steady contractions): these tests are about the hand, not the
+    classifier's realism (that is test_default_subject_is_realistic_not_perfect)."""
     sc = Scenario.parse(script, fs=model.fs) if isinstance(script, str) else script
     kw = {} if obj == "default" else {"obj": obj}
-    world = World(seed=seed, scenario=sc, fs=model.fs, **kw)
+    world = World(seed=seed, scenario=sc, fs=model.fs, subject=subject, **kw)
     app, log = session.run_inprocess(world, sc.seconds, model=model)
     return (world, app, log.arrays(), log) if with_log else (world, app, log.arrays())
 
@@ -50,6 +53,22 @@ def test_default_session_decisions_follow_the_script(default_run):
     assert res["hold_windows"] == 0
     # every scripted gesture was decided at some point
     assert set(np.unique(a["decision"])) == set(range(len(NAMES)))
+
+
+def test_default_subject_is_realistic_not_perfect(model):
+    """The calibrated default subject: the hand follows most of the script,
+    but like a real user it makes mistakes (the realism figures themselves
+    are in benchmarks/sim_realism.py)."""
+    world = World(seed=1, scenario=Scenario(fs=model.fs), fs=model.fs, prompted=True)  # as python -m hal_sim
+    app, log = session.run_inprocess(world, world.scenario.seconds, model=model)
+    a = log.arrays()
+    res = session.summarize(world, log, NAMES, 1.0)
+    assert 0.6 <= res["decision_accuracy"] < 0.99, res
+    assert res["decision_accuracy_all_windows"] < 0.9, res
+    assert res["median_onset_delay_ms"] > 200                # the user reacts to the prompt first
+    assert res["raw_accuracy"] < res["decision_accuracy"] + 0.05
+    assert res["servo_limit_violations"] == 0 and res["hold_windows"] == 0
+    assert len(set(np.unique(a["decision"]))) >= 4
 
 
 def test_servos_stay_inside_their_travel(default_run):
@@ -108,7 +127,7 @@ def test_wrist_turns_to_its_limits_and_no_further(model):
 def test_set_gesture_drives_the_hand(model):
     """The pseudo-board's path: the user follows a prompt, not the script."""
     sc = Scenario([("rest", 10.0)], fs=model.fs)
-    world = World(seed=3, scenario=sc, fs=model.fs, obj=None)
+    world = World(seed=3, scenario=sc, fs=model.fs, obj=None, subject="easy")
     from device.app import App
     from hal_sim.hal import SimHAL
     app = App(SimHAL(world, block=model.hop), model=model)
@@ -181,7 +200,7 @@ def test_cli_replays_a_recording(tmp_path):
     from hal_sim.recordings import simulate_recording
     from trainer.recording import save_recording
     f = tmp_path / "rec.npz"
-    save_recording(f, simulate_recording(2002, reps=1, hold_s=1.5, rest_s=1.0))
+    save_recording(f, simulate_recording(2002, subject="easy", reps=1, hold_s=1.5, rest_s=1.0))
     p = _cli("--fast", "--json", "--replay", str(f), *_w())
     assert p.returncode == 0, p.stderr
     res = json.loads(p.stdout.strip().splitlines()[-1])

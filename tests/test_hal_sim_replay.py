@@ -16,7 +16,9 @@ SHARED_3DC = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data
 
 @pytest.fixture(scope="module")
 def rec():
-    return recordings.simulate_recording(2001, reps=1, hold_s=1.0, rest_s=0.5)
+    # the pre-calibration subject: its clean 5x contraction/rest contrast is
+    # what the labelling check below relies on (realism: test_hal_sim_realism.py)
+    return recordings.simulate_recording(2001, subject="legacy1", reps=1, hold_s=1.0, rest_s=0.5)
 
 
 @pytest.fixture(scope="module")

@@ -143,7 +143,7 @@ def test_saturating_electrode_in_the_simulator_stops_the_grasp():
                 x[:, 0] = 4095
             return x
 
-    world = Lifted(seed=3, scenario=Scenario.parse("rest:1.0,grasp:4.0"))
+    world = Lifted(seed=3, scenario=Scenario.parse("rest:1.0,grasp:4.0"), subject="easy")
     world.t_fault_us = 1_600_000
     hal = SimHAL(world)
     app = App(hal)

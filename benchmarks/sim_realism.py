@@ -1,0 +1,332 @@
+"""Realism report: the 3DC participants and the simulated subjects, side by side,
+through the same pipeline and protocol.
+
+    python benchmarks/sim_realism.py [--json] [--data ../shared/datasets/3dc]
+        [--participants 1-12] [--subjects 1-12] [--skip-real] [--changes]
+
+Protocol (both): 4 cycles of the 5 gestures, each held 5 s from a prompt, in
+the 3DC order (rest, class 3, class 4, grasp, open; each starts from rest,
+the rest between them not recorded), then after a break 4 more cycles with
+the electrodes still on; train on the
+first 4 (`trainer fit`, td3, 9-10-5 net, 128-sample windows, hop 64), test
+on the other 4. 3DC: pNN_train -> pNN_test, channels 0,3,7, 1000 Hz. Sim:
+the calibrated subjects at the same 1000 Hz (so windows last the same
+128 ms), the second block 5 minutes later (`Changes(drift_hours=5/60)`,
+the same donning).
+
+Measures (per subject; `emg_stats.py` for the signal ones):
+  raw_accuracy         device integer net, every test window inside a segment
+  error_first_0_5s     error rate of stream windows ending < 0.5 s after a change
+  error_later          ... and of the later windows
+  rest_false_onsets_per_min  movement onsets in rest (after its first 0.5 s)
+                       through device.control.Smoother with the hand_config defaults
+  rms_ratio_<class>    steady window RMS / rest RMS, mean over the 3 channels
+                       (wrist_a = 3DC wrist_flexion / sim class 3, wrist_b = class 4)
+  onset_ramp_ms        time until the channel pattern reaches its steady spread
+  median_frequency_hz  of steady active windows
+A sim median is "within tolerance" when it is within TOL_REL (25 %) of the 3DC
+median; accuracy and error rates within TOL_ABS (3, 6 and 3 points), false
+onsets within 1.5/min. With --json the last line is
+{"real": {...}, "sim": {...}} (same keys, each a list over subjects).
+With --changes: the everyday changes applied to the sim test block
+(accuracy and false onsets of nets trained without them).
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+from array import array
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+
+import numpy as np  # noqa: E402
+
+import emg_stats as st  # noqa: E402
+from device import hand_config as hc  # noqa: E402
+
+DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
+CHANNELS_3DC = "0,3,7"
+FS_SIM = 1000
+HOLD_S = 5.0
+GAP_S = 1.5                                  # unrecorded rest before each elicitation
+CYCLES = 4
+ORDER = ("rest", 3, 4, "grasp", "open")     # 3DC's stored order (labels 0, 3, 4, 2, 1)
+BREAK_HOURS = 5.0 / 60.0
+EARLY_S = 0.5
+TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
+TOL_ABS = {"raw_accuracy": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
+           "rest_false_onsets_per_min": 1.5}  # absolute tolerances (fractions, per minute)
+KEYS = ("raw_accuracy", "error_first_0_5s", "error_later", "rest_false_onsets_per_min",
+        "rms_ratio_open", "rms_ratio_grasp", "rms_ratio_wrist_a", "rms_ratio_wrist_b",
+        "onset_ramp_ms", "median_frequency_hz")
+CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
+              ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
+              ("day 2", {"day": 2}))
+
+
+def parse_range(text):
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b or a) + 1))
+    return out
+
+
+def _load_module(path):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("realism_w_%d" % abs(hash(path)), path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def stream(model, emg, labels):
+    """(window end sample, true label at it, raw class, confidence Q14) of the
+    device classifier over the continuous stream."""
+    from device.pipeline import Classifier
+    clf = Classifier(model)
+    ring = clf.ring
+    x = np.clip(emg[:, list(model.electrodes)].astype(np.int64), model.adc_min, model.adc_max)
+    frame = array("i", [0] * model.channels)
+    out = []
+    rows = x.tolist()
+    for t, row in enumerate(rows):
+        for c in range(model.channels):
+            frame[c] = row[c]
+        ring.push_frame(frame)
+        k = clf.step()
+        if k >= 0:
+            out.append((t, int(labels[t]), k, clf.confidence))
+    return out
+
+
+def stream_measures(s, seg_starts, fs, hop_s, rest=0):
+    """Early/late error and rest false onsets of one test stream."""
+    from device.control import Smoother
+    t = np.array([w[0] for w in s])
+    y = np.array([w[1] for w in s])
+    k = np.array([w[2] for w in s])
+    since = (t - seg_starts[np.searchsorted(seg_starts, t, side="right") - 1]) / fs
+    early = since < EARLY_S
+    err = k != y
+    sm = Smoother(int(max(y.max(), k.max())) + 1, rest, hc.VOTE_N, hc.ONSET_K, hc.CONF_MIN_Q14)
+    dec = np.array([sm.step(int(c), int(q)) for _, _, c, q in s])
+    prev = np.concatenate(([rest], dec[:-1]))
+    counted = (y == rest) & ~early
+    onsets = counted & (dec != rest) & (dec != prev)
+    minutes = counted.sum() * hop_s / 60.0
+    return {"error_first_0_5s": float(err[early].mean()), "error_later": float(err[~early].mean()),
+            "rest_false_onsets_per_min": float(onsets.sum() / minutes) if minutes else float("nan")}
+
+
+def evaluate(train, test, channels, tmp, tag, fit_kw=None):
+    """All measures of one subject: train/test are recording paths."""
+    from device.model import load_model
+    from trainer import fit
+    from trainer.recording import load_recording
+    out = os.path.join(tmp, "w_%s.py" % tag)
+    r = fit.run_fit([train], [test], out=out, channels=channels, **(fit_kw or {}))
+    model = load_model(_load_module(out))
+    te = load_recording(test)
+    s = stream(model, te.emg, te.labels)
+    res = {"raw_accuracy": float(r["test_accuracy_device"])}
+    res.update(stream_measures(s, np.asarray(te.segment_starts), te.fs, model.hop / te.fs))
+    res["_model"] = out
+    return res
+
+
+def signal_measures(recs, chans):
+    """rms ratios, onset ramp and median frequency over both blocks."""
+    xs, segs, off = [], [], 0
+    for b, rec in enumerate(recs):
+        x = rec.emg[:, chans].astype(float)
+        for s, n, rep in zip(rec.segment_starts, rec.segment_lengths, rec.segment_repetition):
+            segs.append(st.Seg(int(s) + off, int(n), int(rec.labels[s]), int(rep), b))
+        xs.append(x)
+        off += len(x)
+    d = st.subject_stats(np.concatenate(xs), recs[0].fs, segs)
+    names = ("open", "grasp", "wrist_a", "wrist_b")
+    res = {"rms_ratio_" + n: float(v) for n, v in zip(names, d["rms_ratio"])}
+    res["onset_ramp_ms"] = d["ramp_ms"]
+    res["median_frequency_hz"] = d["mdf_hz"]
+    res["_stats"] = d
+    return res
+
+
+def real_subject(data, pid, tmp):
+    from trainer.recording import load_recording
+    tr, te = (os.path.join(data, "p%02d_%s.npz" % (pid, b)) for b in ("train", "test"))
+    res = evaluate(tr, te, CHANNELS_3DC, tmp, "p%02d" % pid)
+    chans = [int(c) for c in CHANNELS_3DC.split(",")]
+    res.update(signal_measures([load_recording(tr), load_recording(te)], chans))
+    return res
+
+
+def protocol_steps(class_names):
+    """Steps and repetitions: before every recorded 5-s elicitation an
+    unrecorded GAP_S of rest (3DC files start from rest: the level is at rest
+    for the first ~0.3 s of every elicitation, see measure_3dc)."""
+    steps, reps = [], []
+    for r in range(CYCLES):
+        for g in ORDER:
+            steps += [("rest", GAP_S), (class_names[g] if isinstance(g, int) else g, HOLD_S)]
+            reps += [r, r]
+    return steps, reps
+
+
+def keep_segments(rec, keep):
+    """The recording with only the segments where `keep` is true, concatenated
+    (as the 3DC files are)."""
+    from trainer.recording import Recording
+    idx = np.flatnonzero(keep)
+    parts = [np.arange(rec.segment_starts[i], rec.segment_starts[i] + rec.segment_lengths[i]) for i in idx]
+    sel = np.concatenate(parts)
+    lengths = np.array([len(p) for p in parts])
+    return Recording(rec.emg[sel], rec.fs, rec.labels[sel],
+                     segment_starts=np.concatenate(([0], np.cumsum(lengths)[:-1])), segment_lengths=lengths,
+                     segment_repetition=np.asarray(rec.segment_repetition)[idx],
+                     channel_names=rec.channel_names, class_names=rec.class_names, adc_bits=rec.adc_bits,
+                     adc_min=rec.adc_min, adc_max=rec.adc_max, gain=rec.gain, subject=rec.subject,
+                     session=rec.session)
+
+
+def sim_recordings(subject, tmp, test_changes=None, seed_base=3000):
+    """(train path, test path) of the realism protocol for sim `subject`."""
+    from device import config
+    from hal_sim.changes import Changes
+    from hal_sim.recordings import simulate_recording
+    from trainer.recording import save_recording
+    steps = protocol_steps(config.CLASS_NAMES)
+    s_tr, s_te = seed_base + 2 * subject, seed_base + 2 * subject + 1
+    ch = Changes(drift_hours=BREAK_HOURS, **(test_changes or {}))
+    tr = simulate_recording(s_tr, subject=subject, fs=FS_SIM, steps=steps, session="block1")
+    te = simulate_recording(s_te, subject=subject, fs=FS_SIM, steps=steps, session="block2",
+                            changes=ch, donning=s_tr if ch.day == 1 else None)
+    paths = []
+    keep = np.arange(len(steps[0])) % 2 == 1
+    for name, rec in (("train", keep_segments(tr, keep)), ("test", keep_segments(te, keep))):
+        p = os.path.join(tmp, "sim%d_%s_%s.npz" % (subject, name, abs(hash(ch.describe()))))
+        save_recording(p, rec)
+        paths.append(p)
+    return paths
+
+
+def sim_subject(subject, tmp):
+    from trainer.recording import load_recording
+    tr, te = sim_recordings(subject, tmp)
+    res = evaluate(tr, te, "all", tmp, "sim%d" % subject)
+    res.update(signal_measures([load_recording(tr), load_recording(te)], [0, 1, 2]))
+    return res
+
+
+def within(key, real, sim):
+    lo, hi = min(real), max(real)
+    inside = all(lo - 1e-9 <= v <= hi + 1e-9 for v in sim)
+    rm, sm = statistics.median(real), statistics.median(sim)
+    tol = TOL_ABS[key] if key in TOL_ABS else TOL_REL * abs(rm)
+    return inside, abs(sm - rm) <= tol, tol
+
+
+def report(real, sim):
+    lines = ["%-27s %-24s %-8s | %-24s %-8s %s" % ("measure", "3DC range", "median", "sim range", "median",
+                                                    "in range / median ok (tol)")]
+    ok_all = True
+    for k in KEYS:
+        def fmt(v):
+            return ("%.1f" % v) if abs(v) >= 10 else ("%.3f" % v)
+        r = real.get(k)
+        s = sim.get(k)
+        if r and s:
+            inside, med_ok, tol = within(k, r, s)
+            ok_all &= inside and med_ok
+            verdict = "%s / %s (%s)" % ("yes" if inside else "NO", "yes" if med_ok else "NO", fmt(tol))
+        else:
+            verdict = ""
+        col = lambda v: ("%s .. %s" % (fmt(min(v)), fmt(max(v))) if v else "-", fmt(statistics.median(v)) if v else "-")  # noqa: E731,E501
+        rr, rm = col(r)
+        sr, sm = col(s)
+        lines.append("%-27s %-24s %-8s | %-24s %-8s %s" % (k, rr, rm, sr, sm, verdict))
+    return "\n".join(lines), ok_all
+
+
+def changes_table(subjects, tmp):
+    """Accuracy and false onsets of day-1 nets on test blocks with each change."""
+    rows = []
+    for name, kw in CHANGE_SET:
+        acc, fo = [], []
+        for subj in subjects:
+            tr, te = sim_recordings(subj, tmp, test_changes=kw)
+            r = evaluate(tr, te, "all", tmp, "chg%d" % subj)
+            acc.append(r["raw_accuracy"])
+            fo.append(r["rest_false_onsets_per_min"])
+        rows.append({"change": name, "options": kw, "raw_accuracy": acc, "rest_false_onsets_per_min": fo})
+        print("%-12s raw accuracy median %.1f %% (%.1f-%.1f), rest false onsets median %.1f/min (max %.1f)"
+              % (name, 100 * statistics.median(acc), 100 * min(acc), 100 * max(acc), statistics.median(fo),
+                 max(fo)), file=sys.stdout, flush=True)
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=DEFAULT_DATA, help="3DC folder (default %(default)s)")
+    ap.add_argument("--participants", default="1-12", help="3DC participants (default %(default)s)")
+    ap.add_argument("--subjects", default="%d-%d" % (1, 12), help="sim subjects (default %(default)s)")
+    ap.add_argument("--skip-real", action="store_true", help="simulated subjects only")
+    ap.add_argument("--changes", action="store_true", help="also the everyday-change table (sim)")
+    ap.add_argument("--change-subjects", default="1-4", help="sim subjects for --changes (default %(default)s)")
+    ap.add_argument("--json", action="store_true", help="last line: {\"real\": {...}, \"sim\": {...}}")
+    a = ap.parse_args(argv)
+    try:
+        pids, subs = parse_range(a.participants), parse_range(a.subjects)
+        parse_range(a.change_subjects)
+    except ValueError:
+        print("sim_realism: error: --participants/--subjects must be like 1-12 or 1,3,5", file=sys.stderr)
+        return 2
+    try:
+        import torch
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    real = {k: [] for k in KEYS}
+    sim = {k: [] for k in KEYS}
+    have_real = not a.skip_real and all(
+        os.path.isfile(os.path.join(a.data, "p%02d_train.npz" % p)) for p in pids)
+    if not a.skip_real and not have_real:
+        print("sim_realism: no 3DC data at %s; simulated subjects only" % a.data, file=sys.stderr)
+    import contextlib
+    import io
+    with tempfile.TemporaryDirectory() as tmp:
+        for who, items, fn, acc in ((("3DC p%02d"), pids if have_real else [], lambda p: real_subject(a.data, p, tmp), real),
+                                    (("sim %d"), subs, lambda s: sim_subject(s, tmp), sim)):
+            for it in items:
+                with contextlib.redirect_stderr(io.StringIO()):
+                    r = fn(it)
+                for k in KEYS:
+                    acc[k].append(round(float(r[k]), 4))
+                print((who % it) + ": " + "  ".join("%s %.3g" % (k, r[k]) for k in KEYS), file=sys.stderr)
+        text, ok = report(real if have_real else {}, sim)
+        print("3DC participants %s vs simulated subjects %s (%d Hz, window 128, hop 64, channels %s / all)"
+              % (a.participants if have_real else "-", a.subjects, FS_SIM, CHANNELS_3DC))
+        print(text)
+        if have_real:
+            print("every sim measure inside the 3DC range and every median within tolerance: %s"
+                  % ("yes" if ok else "NO"))
+        if a.changes:
+            csubs = parse_range(a.change_subjects)
+            print("everyday changes on the sim test block of subjects %s (nets trained without them):"
+                  % a.change_subjects)
+            with contextlib.redirect_stderr(io.StringIO()):
+                changes_table(csubs, tmp)
+    if a.json:
+        print(json.dumps({"real": real if have_real else {}, "sim": sim}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
