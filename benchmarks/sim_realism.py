@@ -203,7 +203,9 @@ def sim_recordings(subject, tmp, test_changes=None, seed_base=3000):
     from trainer.recording import save_recording
     steps = protocol_steps(config.CLASS_NAMES)
     s_tr, s_te = seed_base + 2 * subject, seed_base + 2 * subject + 1
-    ch = Changes(drift_hours=BREAK_HOURS, **(test_changes or {}))
+    kw = dict(test_changes or {})
+    kw["drift_hours"] = BREAK_HOURS + kw.get("drift_hours", 0.0)     # the 5-minute break, plus any drift
+    ch = Changes(**kw)
     tr = simulate_recording(s_tr, subject=subject, fs=FS_SIM, steps=steps, session="block1")
     te = simulate_recording(s_te, subject=subject, fs=FS_SIM, steps=steps, session="block2",
                             changes=ch, donning=s_tr if ch.day == 1 else None)
