@@ -2,7 +2,8 @@
 
     python -m hal_sim [--fast] [--seed N] [--seconds S] [--plot FILE.png] [--json]
                       [--replay FILE [--replay-channels 0,1,2] [--replay-offset N]]
-                      [--interpreter cpython|micropython] [--board-pty]
+                      [--interpreter cpython|micropython] [--board-pty] [--subject N|easy]
+                      [--shift-mm MM] [--drift-hours H] [--fatigue F] [--arm side|front|up] [--day N]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
 line of stdout is one JSON object. Exit status 0 after a completed run, 2 on

@@ -75,6 +75,14 @@ MAX_DRAWS = 200
 SESSION_GAIN_SPREAD = 0.10        # lognormal sigma of electrode gain per session (re-donning)
 
 # --- calibrated population (3DC, see hal_sim/calibration.py) ---
+# Taken from the measurements (MEASURED): patterns and their spread, subject
+# level, rest spread between channels, mains share, effort and jitter ranges.
+# Tuned so that benchmarks/sim_realism.py measures the simulated subjects like
+# the 3DC participants (the sim-side measures are what is calibrated, since
+# the physiology behind them is not observable): reaction, ramps, fluctuation,
+# spectrum scale and mix, noise share and corner, bursts, overshoot. The
+# co-contraction at direct gesture changes is not in 3DC (every elicitation
+# starts from rest) and is a guess.
 M = MEASURED
 CAL_REST_UV = 15.0                # median rest RMS at the electrodes (all sources), uV
 CAL_MVC_UV = 400.0                # RMS at activation 1.0 (sets the activation scale only), uV
@@ -104,7 +112,6 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
-CAL_MIN_RATIO = float(np.exp(np.min(M["pattern_log_mean"]) - 2 * M["pattern_level_sd"]))
 
 
 class Subject:
@@ -220,10 +227,9 @@ class Subject:
         log(channel RMS / rest RMS) = 3DC mean pattern + a subject level
         (between-participant sd) + per-entry residuals (their sd); rest RMS,
         noise, mains share, spectrum, ramps and variation within the measured
-        ranges. Draws whose weakest gesture is below CAL_MIN_RATIO x rest are
-        redrawn from the same seeded stream, and so are draws with a class's
-        RMS ratio outside the 3DC range or two gestures closer than
-        CAL_MIN_DISTANCE."""
+        ranges. Draws with a class's RMS ratio outside the 3DC range (with
+        CAL_RATIO_MARGIN) or two gestures closer than CAL_MIN_DISTANCE are
+        redrawn from the same seeded stream."""
         _check_seed(seed)
         rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed)]))
         mean = np.array(M["pattern_log_mean"])           # [4 active, 3 channels]
