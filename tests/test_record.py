@@ -67,7 +67,7 @@ def wait_for_line(proc, text, timeout=60):
 # --- end to end ---
 
 def test_record_over_pty_then_fit(tmp_path):
-    board, pty = start_board("--speed", "10", "--subject", "easy")   # a clean signal: labels, not realism
+    board, pty = start_board("--speed", "10", "--subject", "legacy1")   # the clean pre-calibration subject: labels, not realism
     out = tmp_path / "rec"
     try:
         proc = subprocess.run(record_cmd(pty, out, "--reps", "2", "--seconds", "2"), cwd=ROOT,
