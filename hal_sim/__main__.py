@@ -4,6 +4,8 @@
                       [--replay FILE [--replay-channels 0,1,2] [--replay-offset N]]
                       [--interpreter cpython|micropython] [--board-pty] [--fault TYPE:chN@T+D ...]
                       [--live [--snapshot FILE.png]]
+                      [--subject N|easy|legacyN] [--shift-mm MM] [--drift-hours H] [--fatigue F]
+                      [--arm side|front|up] [--day N]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
 line of stdout is one JSON object. `--live` shows the session in the live
@@ -29,8 +31,9 @@ def build_parser():
     p = _Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
-    p.add_argument("--subject", type=int, default=DEFAULT_SUBJECT,
-                   help="simulated subject seed (default %(default)s, the one the shipped weights were trained on)")
+    p.add_argument("--subject", default=str(DEFAULT_SUBJECT),
+                   help="simulated subject: a seed (calibrated to 3DC; default %(default)s, the one the shipped "
+                        "weights were trained on), 'easy' (the same person, clean steady contractions) or legacyN")
     p.add_argument("--seconds", type=float, default=None,
                    help="simulated seconds (default: one pass of the script; a longer run repeats it)")
     p.add_argument("--script", default=None, metavar="STEPS",
@@ -66,6 +69,8 @@ def build_parser():
                    help="with --live: no window, write the live view at the end to FILE.png")
     p.add_argument("--any-electrodes", action="store_true",
                    help="allow --replay-channels other than the electrodes the weights were trained on")
+    from hal_sim import changes
+    changes.add_arguments(p)
     return p
 
 
@@ -113,8 +118,9 @@ def make_world(args, model):
         if not args.seconds > 0:
             raise ValueError("--seconds must be > 0, got %r" % args.seconds)
         sc = sc.fitted(args.seconds)
-    world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=args.subject, obj=obj,
-                  record_emg=bool(args.plot))
+    from hal_sim import changes, subjects
+    world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=subjects.named(args.subject), obj=obj,
+                  record_emg=bool(args.plot), changes=changes.from_args(args), prompted=True)
     from hal_sim import signal_faults
     world.signal_faults = signal_faults.apply(world, args.fault, seed=args.seed)
     if world.channels != model.channels:
@@ -213,7 +219,9 @@ def _main(argv=None):
         app = app_state["app"]
         res["bad_channel"] = app.bad_channel
         res["bad_reason"] = REASON_NAMES[app.bad_reason]
+    ch = getattr(world, "changes", None)
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
+                "changes": ch.as_dict() if ch is not None and ch.active else None,
                 "interpreter": args.interpreter, "replay": args.replay,
                 "weights": args.weights or "device/weights.py", "fast": bool(args.fast)})
     if args.replay:
@@ -229,7 +237,8 @@ def _main(argv=None):
         from hal_sim import timeline
         emg = np.concatenate(world.emg_blocks) if world.emg_blocks else None
         who = ("replay %s" % os.path.basename(args.replay)) if args.replay else \
-            "seed %d  subject %d" % (args.seed, args.subject)
+            "seed %d  subject %s%s" % (args.seed, args.subject,
+                                       "  [%s]" % ch.describe() if ch is not None and ch.active else "")
         title = ("hal_sim  %s  %s  decision accuracy %.1f %%  median onset delay %s ms"
                  % (who, args.interpreter, 100 * res["decision_accuracy"], res["median_onset_delay_ms"]))
         try:

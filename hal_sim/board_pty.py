@@ -137,7 +137,7 @@ def build_parser():
     p = argparse.ArgumentParser(prog="python -m hal_sim.board_pty",
                                 description="simulated myohand board on a pseudo-terminal")
     p.add_argument("--seed", type=int, default=1, help="session seed (default 1)")
-    p.add_argument("--subject", type=int, default=None, help="simulated subject seed")
+    p.add_argument("--subject", default=None, help="simulated subject: a seed, easy, easyN or legacyN")
     p.add_argument("--speed", type=float, default=1.0, help="real-time factor (default 1)")
     p.add_argument("--fast", action="store_true", help="no pacing (as fast as the host reads)")
     p.add_argument("--weights", metavar="FILE", help="weights module for MODE_RUN")

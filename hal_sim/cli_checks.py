@@ -8,12 +8,21 @@ from host import checks
 from host.checks import UsageError
 
 
+def _check_subject(spec):
+    """--subject: an integer seed >= 0, easy, easyN or legacyN."""
+    from hal_sim.subjects import named
+    try:
+        named(spec)
+    except ValueError as e:
+        checks.fail("--subject: %s" % e)
+
+
 def check_args(args):
     checks.positive(args.seconds, "--seconds")
     if args.speed is not None:
         checks.positive(args.speed, "--speed")
     checks.at_least(args.seed, 0, "--seed")
-    checks.at_least(args.subject, 0, "--subject")
+    _check_subject(args.subject)
     if args.block is not None:
         checks.at_least(args.block, 1, "--block")
     if args.object_closure is not None and not 0 < args.object_closure < 1:
