@@ -328,23 +328,27 @@ def test_weights_quality_fields_are_validated():
         dmodel.load_quality(m, "edited", f)
 
 
-def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_trend():
+def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_shape():
     """The 4000 counts/s ramp: in the first hop it fills, the hop mean has moved
-    less than the user's quiet limit, its slope is already the whole ramp."""
+    less than the user's drift limit; the shape rules (the hop mean's step
+    against its own activity, the within-hop slope) see it at once. Which of
+    the two names it depends on the user's limits, so either reason counts."""
     import benchmarks.signal_faults as bench
     from hal_sim import session
     from device import quality as dq
     model = session.load_weights(None)
     for seed in (11, 12):
         r = bench.run_fault(model, "drift", 0, "rest", seed)
-        assert r["windows_to_hold"] == 2 and r["reason"] == "drift" and r["bad_channel"] == 0, r
-    # without the trend limits the same run takes 3 windows (the level rules only)
+        assert r["windows_to_hold"] <= 2 and r["reason"] in ("drift", "step") \
+            and r["bad_channel"] == 0, r
+    # without the step and trend limits only the level rule is left: much later
     q = list(model.quality)
     for c in range(model.channels):
         q[c * dq.NLIM + dq.L_TREND] = 2 * (model.adc_max - model.adc_min)
+        q[c * dq.NLIM + dq.L_STEP_Q4] = 2 ** 29
     model.quality = tuple(q)
     r = bench.run_fault(model, "drift", 0, "rest", 11)
-    assert r["windows_to_hold"] == 3, r
+    assert r["windows_to_hold"] > 2 and r["reason"] == "drift", r
 
 
 @pytest.mark.parametrize("kind", ["liftoff", "flat", "liftoff-mains50", "offset1500", "dropout", "rail"])
