@@ -1,0 +1,298 @@
+"""Online replay benchmark: what a user of the hand would feel, on real recordings.
+
+    python benchmarks/online_replay.py [--data DIR] [--channels 0,3,7] [--participants 1-12]
+                                       [--control calibrated|defaults|raw] [--json]
+
+For every `*_train.npz` / `*_test.npz` pair in DIR (default
+`../shared/datasets/3dc` from the repository root), fit the device weights with
+the trainer on the train file only (`trainer.fit.run_fit`, which also
+calibrates the control on it), then replay each test segment through the
+unchanged device `App` (integer features and network, gate, smoothing, hand
+control, servos) from a fresh start, and score it (`trainer.online`).
+
+--control chooses what the App runs with the fitted network:
+  calibrated  the weights module as `trainer fit` writes it (its per-user
+              control calibration; hand_config defaults where it has none)
+  defaults    the same network with the calibration removed: hand_config's
+              smoothing defaults (today's pipeline)
+  raw         the paper's plain pipeline: every window's class drives the hand
+              (no gate, no vote, no debounce, no confidence threshold)
+
+Test files are only read to replay and score; nothing is chosen on them.
+Fits are cached in build/online_replay/ by the train file's and the trainer's
+contents (`--no-cache` refits). With --json the last line is one object:
+{"pooled": {...}, "participants": [{"name": ..., ...}], "channels": [...],
+ "minutes_rest": float, "control": str}.
+"""
+
+import argparse
+import glob
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from device import hand_config  # noqa: E402
+from device.app import App  # noqa: E402
+from device.model import load_model  # noqa: E402
+from trainer import export, online  # noqa: E402
+from trainer.recording import RecordingError, load_recordings  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "datasets" / "3dc"
+CACHE = ROOT / "build" / "online_replay"
+CONTROLS = ("calibrated", "defaults", "raw")
+RAW_CFG = dict(VOTE_N=1, ONSET_K=1, CONF_MIN_Q14=0)
+
+
+class ReplayHAL:
+    """Device HAL that feeds one recorded segment, `hop` samples per poll, by
+    bulk writes into the ring (as DMA would); no FSR contact, motors ignored."""
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+
+    def __init__(self, emg, fs, adc_min, adc_max, hop):
+        self.x = np.asarray(emg, dtype=np.int64)
+        self.channels = self.x.shape[1]
+        self.fs = fs
+        self.adc_min = adc_min
+        self.adc_max = adc_max
+        self.hop = hop
+        self.pos = 0
+        self.ring = None
+        self.pulse = [0, 0, 0]
+
+    def start_emg(self, ring):
+        self.ring = ring
+        self.view = np.frombuffer(ring.buf, dtype=np.uint16).reshape(ring.channels, ring.stride)
+
+    def stop_emg(self):
+        pass
+
+    @property
+    def done(self):
+        return self.pos >= len(self.x)
+
+    def poll(self):
+        r = self.ring
+        blk = (self.x[self.pos:self.pos + self.hop] - r.adc_min).T.astype(np.uint16)
+        n = blk.shape[1]
+        w, cap = r.slot(), r.capacity
+        done = 0
+        while done < n:
+            k = min(n - done, cap - w)
+            self.view[:, w:w + k] = blk[:, done:done + k]
+            self.view[:, w + cap:w + cap + k] = blk[:, done:done + k]
+            done += k
+            w = (w + k) % cap
+        r.commit(n)
+        self.pos += n
+
+    def ticks_us(self):
+        return self.pos * 1000000 // self.fs
+
+    def servo_pulse_us(self, index, pulse_us):
+        self.pulse[index] = pulse_us
+
+    def fsr_read(self, region):
+        return 0
+
+    def motor_duty(self, region, duty_u16):
+        pass
+
+    def status(self, code):
+        pass
+
+
+def replay(model, cfg, emg, fs):
+    """Run `emg` [n, model.channels] through a fresh `App`: per window its end
+    time (ms from the segment start), raw class, decision, servo travel (deg)."""
+    hal = ReplayHAL(emg, fs, model.adc_min, model.adc_max, model.hop)
+    app = App(hal, model=model, cfg=cfg)
+    app.start()
+    t, raw, dec, trav = [], [], [], []
+    prev = list(app.angles)
+    end = model.window
+    while True:
+        if app.step():
+            a = list(app.angles)
+            trav.append(sum(abs(x - y) for x, y in zip(a, prev)) / 10.0)
+            prev = a
+            t.append(1000.0 * end / fs)
+            end += model.hop
+            raw.append(app.raw_class)
+            dec.append(app.decision)
+        elif hal.done and not app.clf.ring.ready():
+            break
+    return t, raw, dec, trav
+
+
+def pairs(data, participants=None):
+    """(name, train path, test path) of every *_train.npz with a *_test.npz in `data`,
+    optionally only those whose number (digits in the name) is in `participants`."""
+    out = []
+    for tr in sorted(glob.glob(os.path.join(data, "*_train.npz"))):
+        name = os.path.basename(tr)[:-len("_train.npz")]
+        te = os.path.join(data, name + "_test.npz")
+        if not os.path.isfile(te):
+            continue
+        digits = "".join(ch for ch in name if ch.isdigit())
+        if participants is not None and (not digits or int(digits) not in participants):
+            continue
+        out.append((name, tr, te))
+    return out
+
+
+def _code_hash():
+    h = hashlib.sha256()
+    for pat in ("trainer/*.py", "device/model.py", "device/features_td.py", "device/features_fd.py",
+                "device/config.py", "device/control.py", "device/gate.py", "device/hand_config.py"):
+        for f in sorted(ROOT.glob(pat)):
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def fit_cached(train, channels, use_cache=True):
+    """Path of the weights module `trainer fit` writes for `train` (cached)."""
+    from trainer import fit
+    h = hashlib.sha256(Path(train).read_bytes()).hexdigest()[:16]
+    key = "%s-%s-%s" % (h, channels.replace(",", "_").replace(":", "-"), _code_hash())
+    CACHE.mkdir(parents=True, exist_ok=True)
+    out = CACHE / ("w_%s.py" % key)
+    rep = CACHE / ("w_%s.json" % key)
+    if use_cache and out.is_file() and rep.is_file():
+        return out, json.loads(rep.read_text())
+    r = fit.run_fit([train], (), str(out), channels=channels, progress=False)
+    rep.write_text(json.dumps(r, default=fit._json_default))
+    return out, r
+
+
+def without_calibration(mod):
+    """The same network with the per-user control calibration removed (a
+    module object whose control fields are the device defaults, re-signed)."""
+    from device import model as dmodel
+    if not hasattr(mod, "VOTE_N"):
+        return mod
+    f = {name: getattr(mod, name) for name, _ in dmodel.FIELDS}
+    f.update(VOTE_N=0, ONSET_K=0, CONF_MIN_Q14=(), REST_GATE_Q4=())
+    f["CHECKSUM"] = dmodel.checksum_of(lambda n: f[n])
+    out = type("Weights", (), f)
+    out.__name__ = getattr(mod, "__name__", "?") + " (device defaults)"
+    return out
+
+
+def run(data, channels, participants, control, use_cache=True, log=None):
+    rows, pooled_segs, rest = [], [], None
+    for name, tr, te in pairs(data, participants):
+        wpath, fitrep = fit_cached(tr, channels, use_cache)
+        mod = export.load_weights_module(wpath)
+        cfg = hand_config
+        if control == "defaults":
+            mod = without_calibration(mod)
+        elif control == "raw":
+            mod = without_calibration(mod)
+            cfg = hand_config.Config(**RAW_CFG)
+        model = load_model(mod)
+        rec = load_recordings([te])[0]
+        if tuple(rec.class_names) != tuple(model.class_names):
+            raise RecordingError(te, "classes %r differ from the training file's %r"
+                                 % (rec.class_names, model.class_names))
+        rest = list(model.class_names).index(hand_config.REST_NAME)
+        chs = list(model.electrodes)
+        segs = []
+        for s0, n in zip(rec.segment_starts, rec.segment_lengths):
+            lab = rec.labels[s0:s0 + n]
+            if lab.min() != lab.max() or lab[0] < 0:
+                continue              # score single-gesture segments only
+            t, raw, dec, trav = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
+            segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav))
+        sc = online.score(segs, rest)
+        sc["name"] = name
+        sc["calibration"] = fitrep.get("calibration")
+        rows.append(sc)
+        pooled_segs += segs
+        if log:
+            log(sc)
+    pooled = online.score(pooled_segs, rest) if pooled_segs else {}
+    return pooled, rows
+
+
+KEYS = (("rest_onsets_per_min", "rest onsets / min", "%.2f"),
+        ("rest_travel_deg_per_min", "rest travel deg / min", "%.1f"),
+        ("wrong_first", "wrong first", "%.3f"), ("within_300ms", "correct within 300 ms", "%.3f"),
+        ("within_500ms", "correct within 500 ms", "%.3f"),
+        ("median_time_to_correct_ms", "median time to correct ms", "%s"),
+        ("steady_correct", "steady correct (>= 500 ms)", "%.3f"),
+        ("window_accuracy", "window accuracy (raw)", "%.3f"))
+
+
+def _fmt(fmt, v):
+    if v is None:
+        return "-"
+    return fmt % v if fmt != "%s" else ("%.0f" % v)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=str(DATA), help="folder of NAME_train.npz / NAME_test.npz pairs")
+    ap.add_argument("--channels", default="0,3,7", help="trainer fit --channels (default %(default)s)")
+    ap.add_argument("--participants", default=None, help="e.g. 1-12 or 2,5,7 (default: every pair)")
+    ap.add_argument("--control", default="calibrated", choices=CONTROLS)
+    ap.add_argument("--no-cache", action="store_true", help="refit even if a cached fit exists")
+    ap.add_argument("--json", action="store_true", help="last line: one JSON object")
+    a = ap.parse_args(argv)
+    parts = None
+    if a.participants:
+        try:
+            parts = set()
+            for p in a.participants.split(","):
+                lo, _, hi = p.partition("-")
+                parts.update(range(int(lo), int(hi or lo) + 1))
+        except ValueError:
+            ap.exit(2, "online_replay.py: --participants must look like 1-12 or 2,5,7, got %r\n"
+                    % a.participants)
+    if not os.path.isdir(a.data):
+        ap.exit(2, "online_replay.py: --data %s is not a folder\n" % a.data)
+    if not pairs(a.data, parts):
+        ap.exit(2, "online_replay.py: no *_train.npz / *_test.npz pairs in %s\n" % a.data)
+
+    def log(sc):
+        print("%s: rest onsets %d in %.2f min, wrong first %d/%d, within 500 ms %.2f, steady %.3f, "
+              "window %.3f" % (sc["name"], sc["rest_onsets"], sc["minutes_rest"],
+                               sc["wrong_first_segments"], sc["active_segments"], sc["within_500ms"],
+                               sc["steady_correct"], sc["window_accuracy"]), file=sys.stderr, flush=True)
+
+    try:
+        pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log)
+    except (RecordingError, ValueError) as e:
+        ap.exit(2, "online_replay.py: %s\n" % e)
+    print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
+          % (a.control, len(rows), a.channels, pooled["minutes_rest"], pooled["active_segments"]))
+    head = "| participant | " + " | ".join(k for k, _, _ in KEYS) + " |"
+    print("| participant | " + " | ".join(lbl for _, lbl, _ in KEYS) + " |")
+    print("|" + "---|" * (len(KEYS) + 1))
+    for r in rows + [dict(pooled, name="**pooled**")]:
+        print("| %s | %s |" % (r["name"], " | ".join(_fmt(f, r[k]) for k, _, f in KEYS)))
+    lo, hi = pooled["rest_onsets_ci_per_min"]
+    print("rest onsets: %d in %.2f min (Poisson 95 %% interval %.2f-%.2f / min); wrong first %d of %d"
+          % (pooled["rest_onsets"], pooled["minutes_rest"], lo, hi, pooled["wrong_first_segments"],
+             pooled["active_segments"]))
+    del head
+    if a.json:
+        print(json.dumps({"pooled": pooled, "participants": rows,
+                          "channels": [int(c) for c in a.channels.split(",")] if a.channels[0].isdigit()
+                          else a.channels,
+                          "minutes_rest": pooled["minutes_rest"], "control": a.control},
+                         default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

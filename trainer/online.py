@@ -1,0 +1,135 @@
+"""Online (user-felt) scores of per-segment decision streams: one definition,
+used by `benchmarks/online_replay.py` (test replays through the device `App`)
+and by `trainer.calibrate` (cross-validated training replays).
+
+A segment is one elicitation replayed from a fresh start: its label, its
+length in ms, and per window the window's end time from the segment start
+(ms), the raw class, the smoothed decision and the servo travel of that
+window (degrees, summed over servos; 0 where not replayed through servos).
+
+Scores (`score(segments, rest)`):
+  rest_onsets          decisions leaving rest during rest segments (count)
+  rest_onsets_per_min  ... per minute of rest segment, with an exact Poisson
+                       95 % interval (`rest_onsets_ci_per_min`)
+  rest_travel_deg_per_min  servo travel during rest segments, degrees/min
+  wrong_first          active segments where a decision other than rest and the
+                       label comes before the first correct decision (or, if it
+                       is never correct, anywhere), fraction
+  within_300ms, within_500ms  active segments whose first correct decision ends
+                       at or before 300 / 500 ms from the segment start, fraction
+  median_time_to_correct_ms  over active segments, a never-correct one counting
+                       as infinitely late (None if that is the median)
+  steady_correct       windows ending >= 500 ms into an active segment whose
+                       decision is the label, fraction
+  window_accuracy      raw classifier == label over every window, fraction
+"""
+
+import math
+
+import numpy as np
+
+STEADY_MS = 500.0
+
+
+class Segment:
+    """One replayed segment (see the module docstring); arrays per window."""
+
+    def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None):
+        self.label = int(label)
+        self.ms = float(ms)
+        self.t_ms = np.asarray(t_ms, dtype=np.float64)
+        self.raw = np.asarray(raw, dtype=np.int64)
+        self.dec = np.asarray(dec, dtype=np.int64)
+        self.travel_deg = (np.zeros(len(self.dec)) if travel_deg is None
+                           else np.asarray(travel_deg, dtype=np.float64))
+
+
+def _poisson_cdf(n, mu):
+    # P(X <= n) for X ~ Poisson(mu)
+    if mu <= 0:
+        return 1.0
+    term = math.exp(-mu)
+    tot = term
+    for k in range(1, n + 1):
+        term *= mu / k
+        tot += term
+    return min(1.0, tot)
+
+
+def poisson_ci(n, level=0.95):
+    """Exact (Garwood) interval of a Poisson mean from one count `n`."""
+    a = (1.0 - level) / 2.0
+
+    def solve(f, lo, hi):
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if f(mid):
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    top = 10.0 + 10.0 * n
+    upper = solve(lambda mu: _poisson_cdf(n, mu) > a, 0.0, top)
+    lower = 0.0 if n == 0 else solve(lambda mu: 1.0 - _poisson_cdf(n - 1, mu) < a, 0.0, top)
+    return lower, upper
+
+
+def first_correct_ms(seg):
+    """End time (ms) of the first window deciding the label, inf if none."""
+    hit = np.nonzero(seg.dec == seg.label)[0]
+    return float(seg.t_ms[hit[0]]) if hit.size else math.inf
+
+
+def wrong_first(seg, rest):
+    """True if a movement other than the label is decided before the label."""
+    hit = np.nonzero(seg.dec == seg.label)[0]
+    before = seg.dec[:hit[0]] if hit.size else seg.dec
+    return bool(np.any((before != rest) & (before != seg.label)))
+
+
+def rest_onsets(seg, rest):
+    """Windows where the decision leaves rest (the stream starts at rest)."""
+    d = seg.dec
+    prev = np.concatenate([[rest], d[:-1]])
+    return int(np.sum((d != rest) & (prev == rest)))
+
+
+def score(segments, rest):
+    """The scores of the module docstring over `segments` (pooled)."""
+    rest_segs = [s for s in segments if s.label == rest]
+    act = [s for s in segments if s.label != rest]
+    minutes = sum(s.ms for s in rest_segs) / 60000.0
+    n_on = sum(rest_onsets(s, rest) for s in rest_segs)
+    travel = sum(float(s.travel_deg.sum()) for s in rest_segs)
+    lo, hi = poisson_ci(n_on)
+    firsts = np.array([first_correct_ms(s) for s in act]) if act else np.zeros(0)
+    steady_ok = steady_n = 0
+    for s in act:
+        m = s.t_ms >= STEADY_MS
+        steady_n += int(m.sum())
+        steady_ok += int(np.sum(s.dec[m] == s.label))
+    n_win = sum(len(s.raw) for s in segments)
+    n_ok = sum(int(np.sum(s.raw == s.label)) for s in segments)
+    med = float(np.median(firsts)) if act else math.inf
+
+    def frac(a, b):
+        return a / b if b else None
+
+    return {
+        "rest_onsets": n_on,
+        "minutes_rest": minutes,
+        "rest_onsets_per_min": frac(n_on, minutes),
+        "rest_onsets_ci_per_min": [frac(lo, minutes), frac(hi, minutes)],
+        "rest_travel_deg_per_min": frac(travel, minutes),
+        "active_segments": len(act),
+        "wrong_first_segments": sum(wrong_first(s, rest) for s in act),
+        "wrong_first": frac(sum(wrong_first(s, rest) for s in act), len(act)),
+        "within_300ms": frac(int(np.sum(firsts <= 300.0)), len(act)),
+        "within_500ms": frac(int(np.sum(firsts <= 500.0)), len(act)),
+        "never_correct_segments": int(np.sum(np.isinf(firsts))),
+        "median_time_to_correct_ms": None if math.isinf(med) else med,
+        "steady_correct": frac(steady_ok, steady_n),
+        "window_accuracy": frac(n_ok, n_win),
+        "windows": n_win,
+    }
