@@ -23,6 +23,11 @@ hop 32 ms), the network is trained on the training sessions and the test
 session is the stream.
 
     python benchmarks/control_tuning.py [--source 3dc|sim] [--participants 2-7] [--data DIR] [--json]
+
+Note: this scores the 3DC *test* streams, so it must not choose settings; it
+chose hand_config's fallback defaults before that rule. Per-user settings are
+now chosen on the training recording only (`trainer/calibrate.py`) and scored
+by `benchmarks/online_replay.py`.
 """
 
 import argparse

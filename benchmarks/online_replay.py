@@ -216,6 +216,9 @@ def run(data, channels, participants, control, use_cache=True, log=None):
         sc = online.score(segs, rest)
         sc["name"] = name
         sc["calibration"] = fitrep.get("calibration")
+        sc["model"] = fitrep.get("model", "net")
+        # float vs device argmax on the fit's own scored windows (training data)
+        sc["int_float_agreement"] = fitrep.get("agreement")
         rows.append(sc)
         pooled_segs += segs
         if log:
@@ -284,6 +287,10 @@ def main(argv=None):
     print("rest onsets: %d in %.2f min (Poisson 95 %% interval %.2f-%.2f / min); wrong first %d of %d"
           % (pooled["rest_onsets"], pooled["minutes_rest"], lo, hi, pooled["wrong_first_segments"],
              pooled["active_segments"]))
+    ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
+    print("models: %s; int/float agreement (fit validation windows) min %.4f, mean %.4f"
+          % (", ".join("%s %s" % (r["name"], r["model"]) for r in rows), min(ag) if ag else float("nan"),
+             float(np.mean(ag)) if ag else float("nan")))
     del head
     if a.json:
         print(json.dumps({"pooled": pooled, "participants": rows,

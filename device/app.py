@@ -26,6 +26,7 @@ deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 
 from device import hand_config
 from device.control import Smoother, Hand, actions_for
+from device.gate import Gate, control_of
 from device.servo import Servos
 from device.tactile import Tactile
 
@@ -71,8 +72,10 @@ class App:
         self.hop_us = model.hop * 1000000 // model.fs
         self.actions, rest = actions_for(model.class_names, cfg)
         self.rest = rest
-        self.smoother = Smoother(len(model.class_names), rest, cfg.VOTE_N, cfg.ONSET_K,
-                                 cfg.CONF_MIN_Q14)
+        # the user's calibration from the weights module, hand_config where it has none
+        vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
+        self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
+        self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
         self.servos = Servos(hal, cfg, self.hop_us)
         self.hand = Hand(cfg, self.servos, self.hop_us)
         self.tactile = Tactile(hal, cfg, self.hop_us)
@@ -187,7 +190,7 @@ class App:
         self.raw_class = c
         self.confidence = clf.confidence
         sm = self.smoother
-        d = sm.step(c, clf.confidence)
+        d = sm.step(self.gate.step(c, clf.confidence, clf.activity, sm.out), clf.confidence)
         self.decision = d
         tac = self.tactile
         tac.sense()

@@ -57,7 +57,12 @@ PROP_MIN_PCT = 30                  # slowest speed, % of the full speed
 ACT_REST_Q4 = 16 * 20              # mean MAD over channels at rest (Q4 counts)
 ACT_FULL_Q4 = 16 * 300             # mean MAD at a strong contraction (Q4 counts)
 
-# --- decision smoothing (measured: benchmarks/control_tuning.py) ---
+# --- decision smoothing: device defaults for a weights module without a
+# control calibration (trainer fit writes one per user, chosen on the user's
+# training recording: VOTE_N, ONSET_K, CONF_MIN_Q14 per class, REST_GATE_Q4;
+# see device/gate.py). These defaults were chosen on 3DC *test* streams
+# (benchmarks/control_tuning.py), which flatters them; on the 3DC online
+# replay they are today's pipeline (README "Online replay"). ---
 # 3DC test streams, participants 2-9 (hop 64 ms there): false movement onsets
 # 30.0/min raw -> 6.9/min with these defaults (4.7/min with ONSET_K = 3),
 # accuracy 93.5 % raw -> 94.1 %, no gesture missed; hal_sim: 5.9/min -> 0.

@@ -16,8 +16,13 @@ Fields (all required):
   CLASS_NAMES tuple of N_OUT names
   N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
   PRE, OFF, MUL (N_IN each), W1 (N_HIDDEN*N_IN), B1 (N_HIDDEN), W2 (N_OUT*N_HIDDEN), B2 (N_OUT)
+  VOTE_N, ONSET_K, CONF_MIN_Q14 (N_OUT values, Q14), REST_GATE_Q4 (CHANNELS
+      values, Q4 counts): the user's control calibration (`device.gate`,
+      written by `trainer fit`); 0 / () = the device's hand_config default,
+      checked by `check_control`
   CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
-See `device.network` for what the numbers mean.
+See `device.network` for what the numbers mean. Version 1 modules (no control
+calibration) are refused with a message to refit them.
 """
 
 from array import array
@@ -27,7 +32,7 @@ from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
 
 FORMAT = "myohand-weights"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 #: (name, kind) in checksum order; kind: "i" int, "s" str, "t" tuple of ints, "n" tuple of str
 FIELDS = (
@@ -39,6 +44,7 @@ FIELDS = (
     ("N_IN", "i"), ("N_HIDDEN", "i"), ("N_OUT", "i"), ("F1", "i"), ("F2", "i"),
     ("PRE", "t"), ("OFF", "t"), ("MUL", "t"),
     ("W1", "t"), ("B1", "t"), ("W2", "t"), ("B2", "t"),
+    ("VOTE_N", "i"), ("ONSET_K", "i"), ("CONF_MIN_Q14", "t"), ("REST_GATE_Q4", "t"),
 )
 
 _I16 = 32767
@@ -148,6 +154,10 @@ class Model:
                 b32.append(v + config.BIAS_OFFSET)
         self.b32 = b32
         self.z16 = array("h", bytes(2 * (self.n_in + self.n_hidden)))
+        self.vote_n = f["VOTE_N"]
+        self.onset_k = f["ONSET_K"]
+        self.conf_min_q14 = f["CONF_MIN_Q14"]
+        self.rest_gate_q4 = f["REST_GATE_Q4"]
 
 
 def load_model(module, expect=None):
@@ -157,6 +167,10 @@ def load_model(module, expect=None):
     `{"FEATURES": "td3", "CHANNELS": 3, "FS": 2000}`: a mismatch raises
     WeightsError naming the field, the expected and the found value."""
     where = getattr(module, "__name__", "?")
+    ver = getattr(module, "FORMAT_VERSION", None)
+    if getattr(module, "FORMAT", None) == FORMAT and ver == 1:
+        _fail(where, "FORMAT_VERSION 1 is an older weights module without the control calibration "
+              "(version %d): refit it with `trainer fit`" % FORMAT_VERSION)
     f = {}
     for name, kind in FIELDS:
         f[name] = _get(module, where, name, kind)
@@ -177,7 +191,33 @@ def load_model(module, expect=None):
                 _fail(where, "trained for %s=%r but this device runs %s=%r"
                       % (k, f[k], k, expect[k]))
     _check(f, where)
+    check_control(f, where)
     return Model(f, where)
+
+
+def check_control(f, where):
+    """The control calibration fields of a weights module (dict `f`): VOTE_N
+    0..32 and ONSET_K 0..VOTE_N (0 = hand_config default; both or neither);
+    CONF_MIN_Q14 () or one 0..16384 per class; REST_GATE_Q4 () or one per
+    channel, 0..16 * ADC span (a MAD above the span cannot occur)."""
+    n, k = f["VOTE_N"], f["ONSET_K"]
+    if not 0 <= n <= 32:
+        _fail(where, "VOTE_N %d outside 0..32 (0 = device default)" % n)
+    if (n == 0) != (k == 0) or not 0 <= k <= n:
+        _fail(where, "ONSET_K %d must be 1..VOTE_N (%d), or both 0 (device defaults)" % (k, n))
+    conf = f["CONF_MIN_Q14"]
+    if conf and len(conf) != f["N_OUT"]:
+        _fail(where, "CONF_MIN_Q14 has %d values for %d classes" % (len(conf), f["N_OUT"]))
+    for v in conf:
+        if not 0 <= v <= config.CONF_ONE:
+            _fail(where, "CONF_MIN_Q14 value %d outside 0..%d" % (v, config.CONF_ONE))
+    gate = f["REST_GATE_Q4"]
+    if gate and len(gate) != f["CHANNELS"]:
+        _fail(where, "REST_GATE_Q4 has %d values for %d channels" % (len(gate), f["CHANNELS"]))
+    top = 16 * (f["ADC_MAX"] - f["ADC_MIN"])
+    for v in gate:
+        if not 0 <= v <= top:
+            _fail(where, "REST_GATE_Q4 value %d outside 0..%d (16 x ADC span)" % (v, top))
 
 
 def _check(f, where):

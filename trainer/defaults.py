@@ -29,8 +29,9 @@ def main(argv=None):
     recordings.main(["--out", str(rec), "--subject-seed", "1", "--train-sessions", "4",
                      "--test-sessions", "1", "--reps", "4"])
     for feature_set, name in TARGETS:
+        # the paper's network (9-10-5 / 24-10-5), with the calibrated control
         r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(a.out_dir) / name),
-                        feature_set=feature_set)
+                        feature_set=feature_set, model_kind="net")
         print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"
               % (name, feature_set, 100 * r["test_accuracy_device"], 100 * r["test_accuracy_float"],
                  100 * r["test_accuracy_lda"], r["checksum"]))

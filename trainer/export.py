@@ -124,9 +124,20 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
         "MUL": tuple(int(v) for v in mul),
         "W1": tuple(int(v) for v in w1q.ravel()), "B1": tuple(int(v) for v in b1q),
         "W2": tuple(int(v) for v in w2q.ravel()), "B2": tuple(int(v) for v in b2q),
+        "VOTE_N": 0, "ONSET_K": 0, "CONF_MIN_Q14": (), "REST_GATE_Q4": (),
     }
     fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
     return QuantModel(fields, dict(meta))
+
+
+def with_control(qm, vote_n=0, onset_k=0, conf_min_q14=(), rest_gate_q4=()):
+    """A copy of `qm` carrying this control calibration (see `device.gate`;
+    0 / () = the device's hand_config default), re-signed."""
+    fields = dict(qm.fields, VOTE_N=int(vote_n), ONSET_K=int(onset_k),
+                  CONF_MIN_Q14=tuple(int(v) for v in conf_min_q14),
+                  REST_GATE_Q4=tuple(int(v) for v in rest_gate_q4))
+    fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
+    return QuantModel(fields, qm.meta)
 
 
 def _render_tuple(vals, per_line=12):

@@ -192,6 +192,18 @@ def log2q8(v):
     return (b << 8) + _LOG2[np.where(b >= 7, hi, lo)]
 
 
+GAIN_EXPONENT = {"td3": (2, 1, 1), "hudgins4": (1, 1, 0, 0), "fd8": (2,) * BINS_PER_CHANNEL}
+
+
+def gain_shift_q8(feature_set, n_channels, gain):
+    """Change of each log2-transformed feature (Q8) when the EMG amplitude is
+    multiplied by `gain`: 256 * e * log2(gain), e = the feature's power of the
+    amplitude (VAR and bin power 2, MAD/MAV and WL 1, ZC and SSC 0). Exact for
+    large features (log2(1 + v) ~ log2 v), the training-time amplitude augmentation."""
+    e = np.tile(np.asarray(GAIN_EXPONENT[feature_set], dtype=np.float64), n_channels)
+    return np.round(256.0 * e * np.log2(gain)).astype(np.int64)
+
+
 def transform(feats, kind):
     """The device's network input transform: "log2" (log2(1+v), Q8) or "linear"."""
     if kind == "log2":

@@ -28,16 +28,29 @@ import numpy as np
 from device import config, network
 from device import model as dmodel
 from trainer import channels as chsel
+from device import hand_config
+from trainer import calibrate as calib
 from trainer import export, features, lda, metrics, model, windows
 from trainer.recording import RecordingError, load_recordings
 
 WINDOW = config.WINDOW          # default window (samples)
 HOP = config.HOP                # default hop (samples)
-TRIM_MS = 250.0                 # training drops windows within this of a run's start/end (ms)
+# Training keeps the onset ramps (0 ms dropped at a run's start): on the 3DC
+# TRAIN files only (leave one repetition out, 12 participants, channels 0,3,7,
+# calibrated control) the mean calibration cost fell from 3.67 (250 ms dropped
+# at both ends) to 2.75, correct within 500 ms 0.48 -> 0.66 at the same
+# wrong-first rate (0.03). Dropping 250 ms at the end as well (where the user
+# already relaxes under the gesture's label) scored the same (participants 1-9:
+# summed cost 28.5 vs 28.8) and keeps relaxing windows out of the movement classes.
+TRIM_MS = 0.0                   # training drops windows within this of a run's start (ms)
+TRIM_END_MS = 250.0             # ... and within this of its end (ms)
 FEATURE_SET = "td3"
 FEATURE_ALIASES = {"td": "td3", "fd": "fd8"}   # the paper's two pipelines
 TRANSFORM = "log2"
 Z_MAX = config.Z_CLAMP / config.Z_ONE   # the device clamps normalised inputs here
+# Amplitude augmentation (gains 0.7, 1.4 added to training) measured the same
+# way: mean cost no better (p01, p04, p09-p11 worse), so it is off by default.
+AUGMENT = ()                            # amplitude gains added to training (log2 features)
 STD_FLOOR = (1 << 20) / 32767.0         # smallest std the device's MUL (int16, Q20/std) holds
 
 
@@ -140,13 +153,15 @@ def _sha256(path):
 
 # --- fit ---
 VALIDATION = ("folds", "last", "none")
+MODELS = ("auto", "net", "lda")     # auto: the lower cross-validated control cost wins
 
 
 def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, seed=0,
-            trim_ms=TRIM_MS, feature_set=FEATURE_SET, transform=TRANSFORM,
+            trim_ms=TRIM_MS, trim_end_ms=TRIM_END_MS, feature_set=FEATURE_SET, transform=TRANSFORM,
             hidden=model.HIDDEN, optimizer=model.OPTIMIZER, lr=model.LR,
             weight_decay=model.WEIGHT_DECAY, max_epochs=model.MAX_EPOCHS,
-            patience=model.PATIENCE, validation="folds", plot=None, progress=False):
+            patience=model.PATIENCE, validation="folds", plot=None, progress=False,
+            calibrate=True, augment=AUGMENT, model_kind="auto"):
     """Train, quantise, evaluate and (if `out`) write the weights module. Returns
     the result dict (the `--json` object).
 
@@ -165,6 +180,8 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         raise FitError("unknown feature set %r (known: %s)" % (feature_set, ", ".join(config.FEATURE_SETS)))
     if transform not in config.INPUT_TRANSFORMS:
         raise FitError("unknown transform %r (known: %s)" % (transform, ", ".join(config.INPUT_TRANSFORMS)))
+    if model_kind not in MODELS:
+        raise FitError("model must be one of %s, got %r" % (", ".join(MODELS), model_kind))
     if validation not in VALIDATION:
         raise FitError("validation must be one of %s, got %r" % (", ".join(VALIDATION), validation))
     if not (2 <= window <= config.MAX_WINDOW and 1 <= hop <= window):
@@ -187,7 +204,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     for r in tr_recs + te_recs:
         log("  " + r.describe())
 
-    win_tr = windows.cut_all(tr_recs, window, hop, trim_ms)
+    win_tr = windows.cut_all(tr_recs, window, hop, trim_ms, trim_end_ms)
     if len(win_tr) == 0:
         raise FitError("the TRAIN recordings give no windows of %d samples" % window)
     y_tr = win_tr.labels
@@ -220,8 +237,9 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
                                           ref.adc_min, ref.adc_max), transform)
     mean, std = normaliser(u_tr)        # for choosing the epoch count
     z_tr = normalise(u_tr, mean, std)
-    log("windows: %d train, %d trimmed at run edges (%g ms), %d runs shorter than the window, "
-        "%d unlabelled samples" % (len(win_tr), win_tr.trimmed, trim_ms, win_tr.short_runs,
+    log("windows: %d train, %d trimmed at run edges (%g ms start, %g ms end), %d runs shorter "
+        "than the window, %d unlabelled samples" % (len(win_tr), win_tr.trimmed, trim_ms,
+                                                    trim_end_ms, win_tr.short_runs,
                                    win_tr.unlabelled_samples))
 
     t_train = time.perf_counter()
@@ -248,16 +266,60 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
             "adc_max": ref.adc_max, "feature_set": feature_set, "feature_params": params,
             "transform": transform, "class_names": class_names}
 
-    def build(sel):
-        """Net, LDA and quantised net trained on the training windows `sel`."""
+    def build(sel, kind="net"):
+        """(float layers, mean, std, LDA, quantised model) trained on the training
+        windows `sel`; kind "net" = the paper's network, "lda" = the LDA's
+        discriminants through the same integer kernel (`lda.as_network`)."""
         mu, sd = normaliser(u_tr[sel])
         z = normalise(u_tr[sel], mu, sd)
-        net = model.train(z, y_tr[sel], k, max_epochs=epochs, progress=progress, **kw).net
+        if kind == "lda":
+            base_ = lda.LDA().fit(z, y_tr[sel], k)
+            arrays = lda.as_network(base_, z)
+            qm_ = export.quantize(*arrays, mu, sd, dict(meta, u_max=u_tr[sel].max(axis=0)))
+            return arrays, mu, sd, base_, qm_
+        za, ya = z, y_tr[sel]
+        if augment and transform == "log2":     # the user's effort is never the same twice
+            za = np.concatenate([z] + [normalise(np.maximum(0, u_tr[sel] + features.gain_shift_q8(
+                feature_set, len(chs), g)), mu, sd) for g in augment])
+            ya = np.tile(y_tr[sel], 1 + len(augment))
+        net = model.train(za, ya, k, max_epochs=epochs, progress=progress, **kw).net
         qm = export.quantize(*net.arrays(), mu, sd, dict(meta, u_max=u_tr[sel].max(axis=0)))
         return net.arrays(), mu, sd, lda.LDA().fit(z, y_tr[sel], k), qm
 
+    kind = "net"
     weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool))
     train_seconds = time.perf_counter() - t_train
+
+    # the user's control (rest gate, confidence thresholds, smoothing), chosen
+    # by cross-validation over the validation groups of the training data
+    calibration = None
+    if calibrate and groups is not None and hand_config.REST_NAME in class_names:
+        t_cal = time.perf_counter()
+        rest_i = class_names.index(hand_config.REST_NAME)
+        defaults = (hand_config.VOTE_N, hand_config.ONSET_K, hand_config.CONF_MIN_Q14)
+        kinds = ("net", "lda") if model_kind == "auto" else (model_kind,)
+        found = {}
+        for kd in kinds:
+            st_ = calib.oof_streams(tr_recs, chs, window, hop, feature_set, params, transform,
+                                    group_kind, lambda g: build(groups != g, kd)[4], k, rest_i,
+                                    ref.fs)
+            found[kd] = (calib.search(st_, defaults), st_)
+        kind = min(kinds, key=lambda kd: (found[kd][0]["cv_cost"], kd != "net"))
+        calibration, st = found[kind]
+        calibration["model"] = kind
+        calibration["model_cv_cost"] = {kd: found[kd][0]["cv_cost"] for kd in kinds}
+        if kind != "net":
+            weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool), kind)
+        gate = calib.final_gate(st, calibration["gate_mult"])
+        calibration["rest_gate_q4"] = list(gate)
+        calibration["folds"] = "leave one %s out (%d folds)" % (group_kind, len(np.unique(groups)))
+        calibration["seconds"] = time.perf_counter() - t_cal
+        qm = export.with_control(qm, calibration["vote_n"], calibration["onset_k"],
+                                 calibration["conf_q14"], gate)
+        log("control calibration (%s): %s" % (calibration["folds"], calibration_text(calibration)))
+    elif model_kind == "lda":
+        kind = "lda"
+        weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool), kind)
 
     # scored windows: every window of the TEST recordings; without TEST, every
     # window of the last validation group, scored by nets trained without it
@@ -277,7 +339,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         f_ev = extract(tr_recs, win_ev, chs, window, feature_set, params, ref.adc_min, ref.adc_max)
         y_ev = win_ev.labels
         ev_name = "validation"
-        ev_model = build(groups != last)
+        ev_model = build(groups != last, kind)
         log("no TEST data: scoring every window of %s %d with nets trained without it"
             % (group_kind, last))
     else:
@@ -295,17 +357,24 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         "channels": list(chs), "channel_names": [ref.channel_names[c] for c in chs],
         "channel_selection": selection, "fs": ref.fs, "window": window, "hop": hop,
         "feature_set": feature_set, "transform": transform, "class_names": class_names,
-        "seed": seed, "trim_ms": trim_ms, "hidden": hidden, "optimizer": optimizer,
+        "seed": seed, "trim_ms": trim_ms, "trim_end_ms": trim_end_ms, "hidden": hidden, "optimizer": optimizer,
         "weight_decay": weight_decay, "n_train": int(len(win_tr)), "validation": val_desc,
         "n_test": int(len(y_ev)) if te_recs else 0, "n_evaluated": int(len(y_ev)),
         "evaluated_on": ev_name, "epochs": int(epochs), "early_stopping_accuracy": val_acc,
+        "calibration": calibration, "model": kind,
     }
     if out:
         header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"
-                  "features %s, transform %s; %d-%d-%d network, %d epochs, seed %d."
+                  "features %s, transform %s; %d-%d-%d network%s, %d epochs, seed %d."
                   % (", ".join(r.name for r in tr_recs), ",".join(map(str, chs)),
                      ",".join(result["channel_names"]), int(round(ref.fs)), window, hop,
-                     feature_set, transform, qm.n_in, qm.n_hidden, qm.n_out, epochs, seed))
+                     feature_set, transform, qm.n_in, qm.n_hidden, qm.n_out,
+                     " (LDA discriminants)" if kind == "lda" else "", epochs, seed))
+        if calibration:
+            header += ("\ncontrol calibrated on the training data (%s): VOTE_N %d, ONSET_K %d,\n"
+                       "CONF_MIN_Q14 %s, REST_GATE_Q4 %s."
+                       % (calibration["folds"], calibration["vote_n"], calibration["onset_k"],
+                          tuple(calibration["conf_q14"]), tuple(calibration["rest_gate_q4"])))
         export.write_weights_module(out, qm, header=header)
         dmodel.load_model(export.load_weights_module(out))    # the file reads back valid
         result["out"] = os.fspath(out)
@@ -395,6 +464,24 @@ def run_eval(weights_path, data, plot=None):
 
 
 # --- reports ---
+def calibration_text(c):
+    """One line: the chosen control and its cross-validated online scores beside
+    hand_config's defaults and the raw classifier."""
+    def sc(s):
+        return ("rest onsets %.2f/min, wrong first %.2f, within 500 ms %.2f, steady %.3f"
+                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0, s["within_500ms"] or 0,
+                   s["steady_correct"] or 0))
+    gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
+            if c["rest_gate_q4"] else "no rest gate")
+    costs = c.get("model_cv_cost", {})
+    won = ("%s (cost %s)" % (c.get("model", "net"), ", ".join(
+        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if costs else c.get("model", "net")
+    return ("model %s; VOTE_N %d, ONSET_K %d, confidence per class %s (Q14), %s; cross-validated: %s "
+            "(cost %.2f) vs defaults %s (cost %.2f) vs raw %s (cost %.2f)"
+            % (won, c["vote_n"], c["onset_k"], c["conf_q14"], gate, sc(c["cv"]), c["cv_cost"],
+               sc(c["cv_defaults"]), c["cv_defaults_cost"], sc(c["cv_raw"]), c["cv_raw_cost"]))
+
+
 def _pct(v):
     return "     -" if v is None else "%5.1f%%" % (100 * v)
 
@@ -413,6 +500,11 @@ def report_text(r):
                      % (r["epochs"], r["validation"], "" if r["early_stopping_accuracy"] is None else
                         ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
                         r["fit_seconds"], r["train_seconds"]))
+        if r.get("calibration"):
+            lines.append("control (calibrated on the training data, %s): %s"
+                         % (r["calibration"]["folds"], calibration_text(r["calibration"])))
+        else:
+            lines.append("control: hand_config defaults (no calibration)")
     else:
         lines.append("weights %s (checksum %s): channels %s, %d Hz, window %d, hop %d; %d windows"
                      % (r["weights"], r["checksum"], ",".join(map(str, r["channels"])), r["fs"],
@@ -457,11 +549,13 @@ def _json_default(o):
 # --- command line ---
 def _cmd_fit(args):
     r = run_fit(args.train, args.test or (), args.out, channels=args.channels,
-                window=args.window, hop=args.hop, seed=args.seed, trim_ms=args.trim_ms,
+                window=args.window, hop=args.hop, seed=args.seed, trim_ms=TRIM_MS if args.trim_ms is None else args.trim_ms,
+                trim_end_ms=(args.trim_end_ms if args.trim_end_ms is not None else
+                             TRIM_END_MS if args.trim_ms is None else args.trim_ms),
                 feature_set=args.features, transform=args.transform, hidden=args.hidden,
                 optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
                 patience=args.patience, validation=args.validation, plot=args.plot,
-                progress=not args.quiet)
+                progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model)
     emit(r, args.json)
     return 0
 
@@ -483,8 +577,11 @@ def add_parser(subparsers):
     p.add_argument("--window", type=int, default=WINDOW, help="samples per window (default %(default)s)")
     p.add_argument("--hop", type=int, default=HOP, help="samples between windows (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
-    p.add_argument("--trim-ms", type=float, default=TRIM_MS,
-                   help="training drops windows within this many ms of a run's start/end (default %(default)s)")
+    p.add_argument("--trim-ms", type=float, default=None,
+                   help="training drops windows within this many ms of a run's start and end "
+                   "(default: %g ms at the start, %g ms at the end)" % (TRIM_MS, TRIM_END_MS))
+    p.add_argument("--trim-end-ms", type=float, default=None,
+                   help="... but this many ms at the end (default: --trim-ms if given)")
     p.add_argument("--features", default=FEATURE_SET, type=lambda v: FEATURE_ALIASES.get(v, v),
                    choices=sorted(config.FEATURE_SETS),
                    help="td3 (the paper's time domain, alias td), fd8 (frequency domain, alias fd) "
@@ -501,6 +598,11 @@ def add_parser(subparsers):
     p.add_argument("--validation", default="folds", choices=VALIDATION,
                    help="early stopping: folds = leave one repetition out in turn (default), "
                    "last = hold out the last repetition, none = --max-epochs epochs")
+    p.add_argument("--model", default="auto", choices=MODELS,
+                   help="net = the paper's network, lda = LDA through the same integer kernel, "
+                   "auto = the lower cross-validated control cost (default)")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="write no control calibration (the device uses hand_config's defaults)")
     p.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object (last line)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -53,3 +53,31 @@ class LDA:
 
     def predict(self, x):
         return np.argmax(self.decision(x), axis=1)
+
+
+LDA_SPAN = 2.0      # 99th percentile of |centred discriminant| maps to this tanh input
+LDA_OUT = 4.0       # output scale: logits = LDA_OUT * hidden (softmax confidence)
+
+
+def as_network(lda, z, span=LDA_SPAN, out_scale=LDA_OUT):
+    """Float layers (W1 [K, F], b1 [K], W2 [K, K], b2 [K]) that run the fitted
+    `lda` through the device's F-K-K tanh network: hidden k = tanh(eps * (l_k -
+    mean_j l_j)) with l the discriminants, output k = out_scale * hidden k.
+    tanh is monotonic, so the argmax is the LDA's (up to Q12 rounding of two
+    nearly saturated units); eps maps the 99th percentile of |l_k - mean| over
+    the training inputs `z` to `span`. A class never seen in training keeps a
+    discriminant far below every other."""
+    coef = np.asarray(lda.coef, dtype=np.float64)
+    b = np.asarray(lda.intercept, dtype=np.float64).copy()
+    fin = np.isfinite(b)
+    l_fin = np.asarray(z, dtype=np.float64) @ coef[fin].T + b[fin]
+    if not fin.all():
+        coef = coef.copy()
+        coef[~fin] = 0.0
+        b[~fin] = l_fin.min() - 10.0 * (l_fin.std() + 1.0)
+    w = coef - coef.mean(axis=0)
+    b = b - b.mean()
+    l = np.asarray(z, dtype=np.float64) @ w.T + b
+    eps = span / max(float(np.percentile(np.abs(l), 99)), 1e-9)
+    k = w.shape[0]
+    return eps * w, eps * b, out_scale * np.eye(k), np.zeros(k)

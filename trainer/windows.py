@@ -60,15 +60,18 @@ def runs(rec):
     return out
 
 
-def cut(rec, window, hop, trim_ms=0.0, index=0):
+def cut(rec, window, hop, trim_ms=0.0, index=0, trim_end_ms=None):
     """Windows of recording `rec` (`window`, `hop` in samples; `trim_ms` drops
-    windows overlapping the first/last trim_ms of each run; `index` is stored
-    as the recording index)."""
+    windows overlapping the first trim_ms of each run and, unless `trim_end_ms`
+    says otherwise, the last trim_ms; `index` is stored as the recording index)."""
     if window < 2 or hop < 1:
         raise ValueError("window must be >= 2 and hop >= 1 samples, got %r/%r" % (window, hop))
-    if trim_ms < 0:
-        raise ValueError("trim_ms must be >= 0, got %r" % trim_ms)
+    if trim_end_ms is None:
+        trim_end_ms = trim_ms
+    if trim_ms < 0 or trim_end_ms < 0:
+        raise ValueError("trim_ms must be >= 0, got %r/%r" % (trim_ms, trim_end_ms))
     trim = int(round(trim_ms * rec.fs / 1000.0))
+    trim_end = int(round(trim_end_ms * rec.fs / 1000.0))
     parts = ([], [], [], [])
     unlabelled = short = trimmed = 0
     for a, b, lab, seg in runs(rec):
@@ -79,8 +82,8 @@ def cut(rec, window, hop, trim_ms=0.0, index=0):
             short += 1
             continue
         st = np.arange(a, b - window + 1, hop, dtype=np.int64)
-        if trim:
-            keep = (st >= a + trim) & (st + window <= b - trim)
+        if trim or trim_end:
+            keep = (st >= a + trim) & (st + window <= b - trim_end)
             trimmed += int((~keep).sum())
             st = st[keep]
         parts[0].append(st)
@@ -92,9 +95,9 @@ def cut(rec, window, hop, trim_ms=0.0, index=0):
                    window, hop, unlabelled, short, trimmed)
 
 
-def cut_all(recs, window, hop, trim_ms=0.0):
+def cut_all(recs, window, hop, trim_ms=0.0, trim_end_ms=None):
     """Windows of every recording in `recs`, concatenated (recording = list index)."""
-    ws = [cut(r, window, hop, trim_ms, i) for i, r in enumerate(recs)]
+    ws = [cut(r, window, hop, trim_ms, i, trim_end_ms) for i, r in enumerate(recs)]
     if not ws:
         return Windows([], [], [], [], [], window, hop)
     return Windows(np.concatenate([w.starts for w in ws]), np.concatenate([w.labels for w in ws]),

@@ -1,0 +1,267 @@
+"""Per-user control calibration from the training recording, by cross-validation.
+
+The device runs `device.gate.Gate` (rest gate per channel, confidence threshold
+per class to start or switch a movement) then `device.control.Smoother`
+(VOTE_N, ONSET_K). This module picks
+those settings for one user from their own training recording only:
+
+1. out-of-fold streams: for each validation group g (a repetition, or a
+   recording), a network trained like the final one but without g (same epoch
+   count, `build(mask)` from `trainer.fit`) classifies every window of g with
+   the device's integer arithmetic (`QuantModel.predict`), and every run of g
+   (one gesture elicitation) is replayed from a fresh start, as the device
+   would see it after a reset;
+2. the rest level of each channel is the median activity (per-channel MAD,
+   Q4 counts, the quantity the device gate reads) of the rest windows of the
+   other groups; the gate threshold is GATE_MULTS x that level;
+3. every combination of gate multiplier, one confidence threshold for all
+   classes (CONF_Q14), VOTE_N and ONSET_K (VOTE_K) is scored on the pooled
+   out-of-fold runs by `trainer.online.score` and `cost`, averaged over the
+   streams replayed at each amplitude gain in GAINS; the highest gate
+   within GATE_TOL of the best cost is kept with its best other settings;
+   then each movement class's threshold is refined in turn (two passes);
+4. the final rest level comes from every training rest window.
+
+`cost` weighs the online scores (lower is better): COST_REST per rest onset
+per minute, COST_LEAK per unit of the fraction of rest windows that leave the
+gates as a movement (`rest_leak`: a margin, since a user's training file has
+only about 20 s of rest, where a smoother can hide what a longer rest shows),
+COST_WRONG per unit of wrong_first, COST_LATE per unit of (1 - within_500ms),
+COST_STEADY per unit of (1 - steady_correct).
+"""
+
+import numpy as np
+
+from device import config
+from device.control import Smoother
+from trainer import features, online, windows
+
+GATE_MULTS = (0.0, 1.5, 2.0, 3.0, 4.0, 6.0)      # 0 = no rest gate
+CONF_Q14 = (0, 6554, 8192, 9830, 11469, 13107, 14746)   # 0, 0.40 .. 0.90
+VOTE_K = ((1, 1), (3, 2), (5, 2), (5, 3), (7, 3), (7, 4), (9, 4), (9, 5))
+# Each term is 1 at the issue's target: 0.25 rest onsets per minute, wrong
+# first 0.05, within 500 ms 0.90 (a gap of 0.10), steady correct 0.97 (a gap
+# of 0.03); a rest leak of 5 % of the rest windows counts 1.
+COST_REST = 1 / 0.25
+COST_WRONG = 1 / 0.05
+COST_LATE = 1 / 0.10
+COST_STEADY = 1 / 0.03
+COST_LEAK = 1 / 0.05
+# The rest gate chosen is the highest multiplier whose best cost is within
+# GATE_TOL of the best of all: a user's training file holds about 20 s of
+# rest, too little to show the rare false onsets a gate prevents, so at equal
+# cost the higher gate is kept.
+GATE_TOL = 0.0
+# Session-to-session amplitude change (electrode contact, effort): the cost is
+# the mean over the out-of-fold streams with the EMG scaled by each gain (the
+# features scaled exactly as the amplitude scales them, `features.GAIN_EXPONENT`),
+# the gate level staying the training one: a user's effort and electrode
+# contact never repeat exactly, so a gate or a threshold that only fits the
+# training amplitude is priced. The gains are a round +/-40 %, not fitted.
+GAINS = (1.0, 0.7, 1.4)
+
+
+def cost(sc):
+    """Scalar cost of `trainer.online.score` figures (lower is better)."""
+    return (COST_REST * (sc["rest_onsets_per_min"] or 0.0) + COST_LEAK * sc.get("rest_leak", 0.0)
+            + COST_WRONG * (sc["wrong_first"] or 0.0)
+            + COST_LATE * (1.0 - (sc["within_500ms"] if sc["within_500ms"] is not None else 1.0))
+            + COST_STEADY * (1.0 - (sc["steady_correct"] if sc["steady_correct"] is not None else 1.0)))
+
+
+def gate_numpy(raw, conf, activity, rest, conf_q14, rest_q4=None):
+    """Vectorised `device.gate.Gate.step` (onset_only False) over windows."""
+    raw = np.asarray(raw, dtype=np.int64)
+    t = np.where(np.asarray(conf) >= np.asarray(conf_q14, dtype=np.int64)[raw], raw, rest)
+    if rest_q4 is not None and len(rest_q4):
+        on = (np.asarray(activity) >= np.asarray(rest_q4, dtype=np.int64)).any(axis=1)
+        t = np.where(on, t, rest)
+    return t
+
+
+def control(raw, conf_ok, active, n_classes, rest, vote_n, onset_k, onset_only):
+    """Gate then the device's Smoother over one run from a fresh start, as
+    `device.app.App` runs them: `conf_ok` (confidence >= its class's threshold)
+    and `active` (rest gate passed) per window precomputed. Returns (gated
+    classes, decisions) as lists."""
+    sm = Smoother(n_classes, rest, vote_n, onset_k, 0)
+    full = config.CONF_ONE
+    gated, dec = [], []
+    for c, ok, on in zip(raw.tolist(), conf_ok.tolist(), active.tolist()):
+        t = c if on and (ok or (onset_only and c == sm.out)) else rest
+        gated.append(t)
+        dec.append(sm.step(t, full))
+    return gated, dec
+
+
+def activity(recs, win, chs, window):
+    """Per-channel MAD (Q4 counts) of every window, as the device kernels write it."""
+    out = np.zeros((len(win), len(chs)), dtype=np.int64)
+    for i, r in enumerate(recs):
+        sel = win.recording == i
+        if sel.any():
+            f = features.extract(r.emg[:, chs], win.starts[sel], window, "td3", r.adc_min, r.adc_max)
+            out[sel] = f[:, 1::3]
+    return out
+
+
+def run_ids(win):
+    """Run index of every window (a run: consecutive windows hop apart, one
+    recording, segment and label), and each window's end in its run (samples)."""
+    n = len(win)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    brk = np.ones(n, dtype=bool)
+    brk[1:] = ((np.diff(win.starts) != win.hop) | (np.diff(win.recording) != 0)
+               | (np.diff(win.segment) != 0) | (np.diff(win.labels) != 0))
+    rid = np.cumsum(brk) - 1
+    first = win.starts[brk][rid]
+    return rid, win.starts - first + win.window
+
+
+class Streams:
+    """Out-of-fold raw classes, confidences and activity of every training window."""
+
+    def __init__(self, labels, raw, conf, act, group, rid, end, fs, n_classes, rest,
+                 gain=1.0, rest_act=None):
+        self.labels, self.raw, self.conf, self.act = labels, raw, conf, act
+        self.gain = gain
+        # the device's gate level comes from the training recording as it was
+        self.rest_act = act if rest_act is None else rest_act
+        self.group, self.rid, self.end = group, rid, end
+        self.fs, self.n_classes, self.rest = fs, n_classes, rest
+        self.runs = [np.nonzero(rid == r)[0] for r in np.unique(rid)]
+
+    def rest_level(self, mask):
+        """Median activity per channel of the rest windows in `mask` (Q4, >= 1)."""
+        sel = mask & (self.labels == self.rest)
+        if not sel.any():
+            return None
+        return np.maximum(1, np.median(self.rest_act[sel], axis=0)).astype(np.int64)
+
+    def score(self, conf_q14, mult, vote_n, onset_k, onset_only=True):
+        """`trainer.online.score` of the out-of-fold runs under these settings."""
+        if mult > 0:
+            lv = np.zeros_like(self.act)
+            for g in np.unique(self.group):
+                base = self.rest_level(self.group != g)
+                if base is None:
+                    return None
+                lv[self.group == g] = np.round(mult * base).astype(np.int64)
+            on = (self.act >= lv).any(axis=1)
+        else:
+            on = np.ones(len(self.raw), dtype=bool)
+        ok = self.conf >= np.asarray(conf_q14, dtype=np.int64)[self.raw]
+        leak = n_rest = 0
+        segs = []
+        for idx in self.runs:
+            gated, dec = control(self.raw[idx], ok[idx], on[idx], self.n_classes, self.rest,
+                                 vote_n, onset_k, onset_only)
+            lab = self.labels[idx[0]]
+            if lab == self.rest:
+                n_rest += len(gated)
+                leak += sum(1 for t in gated if t != self.rest)
+            segs.append(online.Segment(lab, 1000.0 * (self.end[idx[-1]]) / self.fs,
+                                       1000.0 * self.end[idx] / self.fs, self.raw[idx], dec))
+        sc = online.score(segs, self.rest)
+        sc["rest_leak"] = leak / n_rest if n_rest else 0.0
+        return sc
+
+
+def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_kind, build,
+                n_classes, rest, fs, gains=None):
+    """One `Streams` per gain in `gains` (default GAINS): every training window
+    (trim 0), its features scaled as by that EMG amplitude gain, each classified
+    by a model trained without its validation group (`build(group) -> qm`,
+    groups by `group_kind`)."""
+    gains = GAINS if gains is None else gains
+    from trainer.fit import extract
+    win = windows.cut_all(recs, window, hop, 0.0)
+    f = extract(recs, win, chs, window, feature_set, params, recs[0].adc_min, recs[0].adc_max)
+    act = activity(recs, win, chs, window)
+    group = win.repetition if group_kind == "repetition" else win.recording
+    rid, end = run_ids(win)
+    expo = np.tile(np.asarray(features.GAIN_EXPONENT[feature_set], dtype=np.float64), len(chs))
+    models = {g: build(g) for g in np.unique(group)}
+    out = []
+    for gain in gains:
+        fg = np.minimum(np.round(f * gain ** expo), config.SMALL_INT - 1).astype(np.int64)
+        raw = np.zeros(len(win), dtype=np.int64)
+        conf = np.zeros(len(win), dtype=np.int64)
+        for g, qm in models.items():
+            sel = group == g
+            raw[sel], conf[sel] = qm.predict(fg[sel])
+        ag = np.round(act * gain).astype(np.int64)
+        out.append(Streams(win.labels, raw, conf, ag, group, rid, end, fs, n_classes, rest,
+                           gain, act))
+    return out
+
+
+def search(streams, defaults):
+    """Best settings on the out-of-fold `streams` (a Streams, or one per gain,
+    the first at gain 1): dict with vote_n, onset_k, conf_q14 (per class),
+    gate_mult, the gain-1 scores (`cv`) and the cost (mean over gains), and the
+    same for `defaults` ((vote_n, onset_k, conf_q14 for all)) and the raw pipeline."""
+    if isinstance(streams, Streams):
+        streams = [streams]
+    st = streams[0]
+
+    class _All:
+        def score(self, conf, mult, n, kk, onset_only=True):
+            scs = [s.score(conf, mult, n, kk, onset_only) for s in streams]
+            if any(x is None for x in scs):
+                return None
+            return dict(scs[0], cost_over_gains=float(np.mean([cost(x) for x in scs])))
+
+    return _search(_All(), st.n_classes, st.rest, defaults)
+
+
+def _cost(sc):
+    return sc["cost_over_gains"]
+
+
+def _search(st, k, rest, defaults):
+    per_mult = {}
+    for mult in GATE_MULTS:
+        for thr in CONF_Q14:
+            conf = [thr] * k
+            for n, kk in VOTE_K:
+                sc = st.score(conf, mult, n, kk)
+                if sc is None:
+                    continue
+                c = _cost(sc)
+                b = per_mult.get(mult)
+                if b is None or c < b[0] - 1e-12:
+                    per_mult[mult] = (c, mult, list(conf), n, kk, sc)
+    top = min(v[0] for v in per_mult.values())
+    # the highest rest gate within GATE_TOL of the best: insurance the short
+    # training rest cannot price (see GATE_TOL)
+    mult = max(m for m, v in per_mult.items() if v[0] <= top + GATE_TOL)
+    c0, mult, conf, n, kk, sc = per_mult[mult]
+    for _ in range(2):
+        for cls in range(k):
+            if cls == rest:
+                continue
+            for thr in CONF_Q14:
+                trial = list(conf)
+                trial[cls] = thr
+                s2 = st.score(trial, mult, n, kk)
+                c2 = _cost(s2)
+                if c2 < c0 - 1e-12:
+                    c0, conf, sc = c2, trial, s2
+    dn, dk, dthr = defaults
+    sd = st.score([dthr] * k, 0.0, dn, dk, False)
+    sr = st.score([0] * k, 0.0, 1, 1, False)
+    return {"vote_n": n, "onset_k": kk, "conf_q14": conf, "gate_mult": mult,
+            "cv": sc, "cv_cost": c0, "cv_defaults": sd, "cv_defaults_cost": _cost(sd),
+            "cv_raw": sr, "cv_raw_cost": _cost(sr)}
+
+
+def final_gate(st, mult):
+    """REST_GATE_Q4 tuple from every training rest window (() without a gate)."""
+    if mult <= 0:
+        return ()
+    if isinstance(st, (list, tuple)):
+        st = st[0]
+    base = st.rest_level(np.ones(len(st.raw), dtype=bool))
+    return tuple(int(v) for v in np.round(mult * base).astype(np.int64))
