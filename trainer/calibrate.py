@@ -27,7 +27,10 @@ per minute, COST_LEAK per unit of the fraction of rest windows that leave the
 gates as a movement (`rest_leak`: a margin, since a user's training file has
 only about 20 s of rest, where a smoother can hide what a longer rest shows),
 COST_WRONG per unit of wrong_first, COST_LATE per unit of (1 - within_500ms),
-COST_STEADY per unit of (1 - steady_correct).
+COST_STEADY per unit of (1 - steady_correct). There is no delay term: a mean
+delay term (1 per 500 ms, or 0.1 per 500 ms) let more wrong onsets and rest
+onsets through on the 3DC replay (5-6 rest onsets instead of 1), and the
+issue's responsiveness target is within_500ms, which is in the cost.
 """
 
 import numpy as np

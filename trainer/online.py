@@ -19,6 +19,7 @@ Scores (`score(segments, rest)`):
                        at or before 300 / 500 ms from the segment start, fraction
   median_time_to_correct_ms  over active segments, a never-correct one counting
                        as infinitely late (None if that is the median)
+  mean_time_to_correct_ms    the mean, a never-correct segment counting as its length
   steady_correct       windows ending >= 500 ms into an active segment whose
                        decision is the label, fraction
   window_accuracy      raw classifier == label over every window, fraction
@@ -112,6 +113,7 @@ def score(segments, rest):
     n_win = sum(len(s.raw) for s in segments)
     n_ok = sum(int(np.sum(s.raw == s.label)) for s in segments)
     med = float(np.median(firsts)) if act else math.inf
+    capped = [min(f, s.ms) for f, s in zip(firsts.tolist(), act)]
 
     def frac(a, b):
         return a / b if b else None
@@ -129,6 +131,7 @@ def score(segments, rest):
         "within_500ms": frac(int(np.sum(firsts <= 500.0)), len(act)),
         "never_correct_segments": int(np.sum(np.isinf(firsts))),
         "median_time_to_correct_ms": None if math.isinf(med) else med,
+        "mean_time_to_correct_ms": float(np.mean(capped)) if act else None,
         "steady_correct": frac(steady_ok, steady_n),
         "window_accuracy": frac(n_ok, n_win),
         "windows": n_win,
