@@ -278,7 +278,6 @@ def main(argv=None):
         ap.exit(2, "online_replay.py: %s\n" % e)
     print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
           % (a.control, len(rows), a.channels, pooled["minutes_rest"], pooled["active_segments"]))
-    head = "| participant | " + " | ".join(k for k, _, _ in KEYS) + " |"
     print("| participant | " + " | ".join(lbl for _, lbl, _ in KEYS) + " |")
     print("|" + "---|" * (len(KEYS) + 1))
     for r in rows + [dict(pooled, name="**pooled**")]:
@@ -291,7 +290,6 @@ def main(argv=None):
     print("models: %s; int/float agreement (fit validation windows) min %.4f, mean %.4f"
           % (", ".join("%s %s" % (r["name"], r["model"]) for r in rows), min(ag) if ag else float("nan"),
              float(np.mean(ag)) if ag else float("nan")))
-    del head
     if a.json:
         print(json.dumps({"pooled": pooled, "participants": rows,
                           "channels": [int(c) for c in a.channels.split(",")] if a.channels[0].isdigit()
