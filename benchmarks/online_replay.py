@@ -41,7 +41,7 @@ import numpy as np  # noqa: E402
 from device import hand_config  # noqa: E402
 from device.app import App  # noqa: E402
 from device.model import load_model  # noqa: E402
-from trainer import export, online  # noqa: E402
+from trainer import evaluate, export, online  # noqa: E402
 from trainer.recording import RecordingError, load_recordings  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "datasets" / "3dc"
@@ -170,7 +170,7 @@ def fit_cached(train, channels, use_cache=True):
     if use_cache and out.is_file() and rep.is_file():
         return out, json.loads(rep.read_text())
     r = fit.run_fit([train], (), str(out), channels=channels, progress=False)
-    rep.write_text(json.dumps(r, default=fit._json_default))
+    rep.write_text(json.dumps(r, default=evaluate._json_default))
     return out, r
 
 

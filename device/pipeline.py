@@ -60,18 +60,26 @@ class Classifier:
         self.out = array("i", bytes(4 * (2 * model.n_out + 1)))
         self.confidence = 0
         self.windows = 0
+        self.base = 0
 
     def reset(self):
         """Drop buffered samples (after a stall, a fault or a mode change)."""
         self.ring.clear()
 
     def step(self):
-        """Classify the next ready window: its class index, or -1 if none is ready."""
-        s = self.ring.next_window()
+        """Classify the next ready window: its class index, or -1 if none is
+        ready or the window was overwritten while the kernels read it (torn:
+        dropped and counted in `ring.overruns` / `ring.lost`)."""
+        ring = self.ring
+        s = ring.next_window()
         if s < 0:
             return -1
+        self.base = s               # the window's first slot (device.quality reads it)
         self._feature(self._buf, s, self.params, self.feats)
+        if not ring.intact():
+            return -1
         c = self._mlp(self.model, self.feats, self.out)
         self.confidence = self.out[self._n_out]
-        self.windows += 1
+        w = self.windows
+        self.windows = 0 if w == 0x3FFFFFFF else w + 1     # wraps below 2**30
         return c

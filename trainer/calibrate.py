@@ -178,7 +178,7 @@ def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_ki
     by a model trained without its validation group (`build(group) -> qm`,
     groups by `group_kind`)."""
     gains = GAINS if gains is None else gains
-    from trainer.fit import extract
+    from trainer.evaluate import extract
     win = windows.cut_all(recs, window, hop, 0.0)
     f = extract(recs, win, chs, window, feature_set, params, recs[0].adc_min, recs[0].adc_max)
     act = activity(recs, win, chs, window)

@@ -17,6 +17,7 @@ import numpy as np
 from device import config
 from device import model as dmodel
 from device.luts import EXP_Q14, TANH_Q12
+from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
 
 _TANH = np.asarray(TANH_Q12, dtype=np.int64)
@@ -127,6 +128,10 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
         "VOTE_N": 0, "ONSET_K": 0, "CONF_MIN_Q14": (), "REST_GATE_Q4": (),
     }
     fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
+    if meta.get("quality"):          # signal-quality limits (trainer.quality)
+        for name, _ in dmodel.QUALITY_FIELDS:
+            fields[name] = tuple(int(v) for v in meta["quality"][name])
+        fields["QUALITY_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.QUALITY_FIELDS)
     return QuantModel(fields, dict(meta))
 
 
@@ -163,6 +168,10 @@ def render(qm, header=""):
             lines.append("%s = 0x%08x" % (name, v))
         else:
             lines.append("%s = %r" % (name, v))
+    if "QUALITY_CHECKSUM" in qm.fields:
+        for name, _ in dmodel.QUALITY_FIELDS:
+            lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
+        lines.append("QUALITY_CHECKSUM = 0x%08x" % qm.fields["QUALITY_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -172,6 +181,7 @@ def write_weights_module(path, qm, header=""):
     text = render(qm, header)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent or ".")
     try:
+        give_umask_mode(fd)         # not mkstemp's 0600
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -202,6 +212,10 @@ def from_module(mod):
     m = dmodel.load_model(mod)
     fields = {name: getattr(mod, name) for name, _ in dmodel.FIELDS}
     fields["CHECKSUM"] = mod.CHECKSUM
+    if m.quality is not None:
+        for name, _ in dmodel.QUALITY_FIELDS:
+            fields[name] = getattr(mod, name)
+        fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,

@@ -1,0 +1,320 @@
+"""Per-channel EMG signal quality, judged against the user's own EMG (integer maths).
+
+Every window, `Quality.check(buf, base, clipped)` measures each channel's raw
+window (ring layout of `device.ringbuf`: counts - adc_min) with `measure` and
+compares the figures with the user's limits, which `trainer.quality` chooses
+on the training recording and the weights module carries (QUALITY_* fields,
+validated by `device.model.load_quality`). It returns the first bad channel or
+-1 and leaves the reason in `reason` (REASON_* below). Nothing is allocated
+per window; every intermediate stays inside +/-2**30 (bounds below).
+
+Most figures are taken over the newest hop (the window's last H samples):
+every sample is judged once, and a fault that starts anywhere in one window
+fills the newest hop of the next one, so any fault the figures see in one
+full hop is caught within 2 windows of its start.
+
+Figures per channel c at stats[c*NSTAT + S_*] (N window, H hop, d = x - m with
+m the window's floor mean, g[i] = |x[i] - x[i-1]|):
+  S_DIFF   sum of g over the newest hop (counts): below the user's limit =
+           contact lost to the noise floor (lift-off, stuck, flat)
+  S_RUN    longest run of steps g <= FLAT_STEP in the window (samples): above
+           the limit = a dropout (the signal sits at one level)
+  S_MAINS  notch residual of the newest hop, Q8 ratio: min over 50 and 60 Hz
+           of sum |d[i+1] + d[i-1] - K_f d[i]| * 32 // (S_DIFF // 8 + 1), with
+           K_f = 2 cos(2 pi f / fs) in Q12. A steady 50 or 60 Hz tone satisfies
+           that recurrence, so its residual is ~0 (only ADC noise is left);
+           EMG, broadband, keeps most of it. Mains-dominated = below the
+           user's limit while S_DIFF is above the user's rest level (at rest a
+           small residual mains pickup may dominate harmlessly)
+  S_ABS    sum of |d| over the window (counts)
+  S_MEAN   mean of the newest hop, Q4 counts
+  S_STEP   |S_MEAN - baseline| (Q4 counts), baseline = slow mean of the
+           previous hops (EMA, 1/2**BASE_SHIFT per window)
+  S_DRIFT  |baseline - the user's trained level| (Q4 counts)
+  S_STEP_R S_STEP per mean g of the newest hop, Q4 ratio:
+           (S_STEP << 4) // (mean g in Q4 + 16)
+  S_TREND  least-squares slope of the newest hop (hn samples), counts per
+           hop (signed): 6 t // (hn^2 - 1) with t = sum (2j - hn + 1) x_j =
+           2 sum j x_j - (hn - 1) sum x_j (magnitude divided, sign kept)
+  S_TREND_R |S_TREND| per mean g, Q4 ratio like S_STEP_R
+A step or a motion-artefact burst (both low-frequency excursions of the hop
+mean) must be large in counts AND large against the
+hop's own activity: the count limit comes from the user's quiet windows (where
+wander and small artefacts give large ratios), the ratio limit from the
+active ones (where EMG moves the hop mean by many counts, but never by many
+times its own mean step), so no training window trips both. A drift is a level far from the
+trained one (S_DRIFT) or a ramp (S_TREND and S_TREND_R, the same two-limit
+rule as the step): a ramp shows its whole slope in the first hop it fills,
+where the hop mean has moved only half a hop's rise.
+
+Reasons, checked in this order (the first that fires names the fault):
+REASON_RAIL (CLIP_MAX_PCT % of the window at a rail, hand_config),
+REASON_CONTACT, REASON_DROPOUT, REASON_MAINS, REASON_STEP (step or motion
+burst), REASON_DRIFT. (A spread-of-the-hop rule for motion bursts was tried
+and dropped: it fired on the isolated spikes of real dry-electrode data, and
+the bursts it was for already trip REASON_STEP.) Without QUALITY_* limits (a stand-in model or older
+weights) only the rail and hand_config's FLAT_MAD_Q4 rules apply.
+
+Bounds (checked at load, `device.model.load_quality`): span <= 65535, H <= N
+<= 1024, 16 * H * span < 2**30 and 2 * H * H * span < 2**30: S_DIFF,
+|residual| sums <= 4 * H * span < 2**28 (<< 5 only below 2**24, else a coarser
+divide), S_ABS <= N * span. Trend (hn = samples of the newest hop <= H, j =
+0..hn-1 its sample index, 0 <= x_j <= span): sj = sum j x_j <= span hn (hn-1) / 2,
+so 2 sj < hn^2 span and (hn - 1) hs <= (hn - 1) hn span, both < 2**29;
+t = 2 sj - (hn - 1) hs = sum (2j - hn + 1) x_j, whose positive coefficients sum
+to <= hn^2 / 4, so |t| <= hn^2 span / 4 and 6 |t| <= 1.5 hn^2 span < 2**30.
+|S_TREND| <= 6 |t| / (hn^2 - 1) <= 2 span (hn >= 2), S_TREND_R <= 32 span.
+"""
+
+from array import array
+import math
+
+REASON_OK = 0
+REASON_RAIL = 1
+REASON_CONTACT = 2
+REASON_DROPOUT = 3
+REASON_MAINS = 4
+REASON_STEP = 5         # baseline step or motion-artefact burst (low-frequency excursion)
+REASON_DRIFT = 6
+REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift")
+
+S_DIFF = 0
+S_RUN = 1
+S_MAINS = 2
+S_ABS = 3
+S_MEAN = 4
+S_STEP = 5
+S_DRIFT = 6
+S_STEP_R = 7
+S_TREND = 8
+S_TREND_R = 9
+NSTAT = 10
+STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", "trend", "trend_r")
+
+MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
+K_Q = 12                # notch coefficients in Q12
+FLAT_STEP = 2           # g <= this (counts) continues a flat run (+/-1 LSB noise stays flat)
+BASE_SHIFT = 3          # baseline EMA weight 1/8 per window
+
+# parameter slots of `measure`'s p (array('i'))
+P_N = 0
+P_STRIDE = 1
+P_CH = 2
+P_HOP = 3
+P_K50 = 4
+P_K60 = 5
+P_TDEN = 6      # hn * hn - 1 (>= 1), hn = samples in the newest hop
+P_SIZE = 7
+
+# per-channel limits in Quality.lim[c*NLIM + L_*] (the QUALITY_* fields)
+L_DIFF_MIN = 0      # S_DIFF below: contact lost
+L_RUN_MAX = 1       # S_RUN above: dropout
+L_MAINS_Q8 = 2      # S_MAINS below (with S_DIFF above L_MAINS_DIFF): mains
+L_MAINS_DIFF = 3
+L_STEP_Q4 = 4       # S_STEP above (Q4 counts) and ...
+L_STEP_R_Q4 = 5     # ... S_STEP_R above: baseline step or motion burst
+L_LEVEL_Q4 = 6      # the user's baseline (Q4 counts) ...
+L_DRIFT_Q4 = 7      # ... S_DRIFT above: drift
+L_TREND = 8         # |S_TREND| above (counts per hop) and ...
+L_TREND_R_Q4 = 9    # ... S_TREND_R above: drift (a ramp, seen within one hop)
+NLIM = 10
+#: weights-module field of each limit, in L_* order (one value per channel each)
+LIMIT_FIELDS = ("QUALITY_DIFF_MIN", "QUALITY_RUN_MAX", "QUALITY_MAINS_Q8", "QUALITY_MAINS_DIFF",
+                "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4",
+                "QUALITY_TREND", "QUALITY_TREND_R_Q4")
+
+
+def notch_k(f, fs):
+    """2 cos(2 pi f / fs) in Q12 (the tone recurrence's coefficient)."""
+    return int(math.floor((1 << K_Q) * 2 * math.cos(2 * math.pi * f / fs) + 0.5))
+
+
+def measure(buf, base, p, st):
+    """Raw figures of each channel's window into st (see the module doc);
+    S_STEP and S_DRIFT are left for `Quality` (they need its state)."""
+    n = p[P_N]
+    h = p[P_HOP]
+    k50 = p[P_K50]
+    k60 = p[P_K60]
+    tden = p[P_TDEN]
+    o = 0
+    for c in range(p[P_CH]):
+        b = base + c * p[P_STRIDE]
+        e = b + n
+        s = 0
+        for i in range(b, e):
+            s += buf[i]
+        m = s // n
+        hb = e - h
+        if hb < b + 2:
+            hb = b + 2
+        ab = 0
+        run = 0
+        best = 0
+        dif = 0
+        hs = 0
+        sj = 0
+        r50 = 0
+        r60 = 0
+        p2 = buf[b] - m
+        p1 = p2
+        for i in range(b, e):
+            x = buf[i]
+            d = x - m
+            if d < 0:
+                ab -= d
+            else:
+                ab += d
+            g = d - p1
+            if g < 0:
+                g = -g
+            if g <= FLAT_STEP:
+                run += 1
+                if run > best:
+                    best = run
+            else:
+                run = 0
+            if i >= hb:
+                dif += g
+                hs += x
+                sj += (i - hb) * x
+                q = d + p2
+                r = q - ((k50 * p1) >> 12)
+                if r < 0:
+                    r = -r
+                r50 += r
+                r = q - ((k60 * p1) >> 12)
+                if r < 0:
+                    r = -r
+                r60 += r
+            p2 = p1
+            p1 = d
+        hn = e - hb
+        if r60 < r50:
+            r50 = r60
+        st[o + S_DIFF] = dif
+        st[o + S_RUN] = best + 1 if best else 0
+        if r50 < 0x1000000:
+            st[o + S_MAINS] = (r50 << 5) // ((dif >> 3) + 1)
+        else:
+            st[o + S_MAINS] = r50 // ((dif >> 8) + 1)
+        st[o + S_ABS] = ab
+        st[o + S_MEAN] = (hs << 4) // hn
+        t = 2 * sj - (hn - 1) * hs
+        if t < 0:
+            st[o + S_TREND] = -((6 * -t) // tden)
+        else:
+            st[o + S_TREND] = (6 * t) // tden
+        o += NSTAT
+
+
+class Quality:
+    """Signal-quality check of one model's windows (see the module doc).
+
+    `model`: a `device.model.Model` (its `quality` tuple of per-channel
+    limits, or None); `cfg`: hand_config (CLIP_MAX_PCT, FLAT_MAD_Q4).
+    After `check`: `channel` (first bad channel or -1), `reason`, `stats`."""
+
+    def __init__(self, model, cfg, measure_fn=None):
+        # measure_fn: a `measure` implementation (default: the fastest, IMPLS[DEFAULT])
+        ch = model.channels
+        n = model.window
+        self.channels = ch
+        self.p = array("i", bytes(4 * P_SIZE))
+        self.p[P_N] = n
+        self.p[P_CH] = ch
+        self.p[P_HOP] = model.hop
+        self.p[P_K50] = notch_k(MAINS_HZ[0], model.fs)
+        self.p[P_K60] = notch_k(MAINS_HZ[1], model.fs)
+        self.hop_n = model.hop if model.hop < n - 1 else n - 2
+        self.p[P_TDEN] = self.hop_n * self.hop_n - 1 if self.hop_n > 1 else 1
+        self.stats = array("i", bytes(4 * NSTAT * ch))
+        self.clip_max = (n * cfg.CLIP_MAX_PCT + 99) // 100
+        # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4
+        self.flat_sum = (n * cfg.FLAT_MAD_Q4 + 15) // 16
+        q = getattr(model, "quality", None)
+        self.lim = None if q is None else array("i", q)
+        self.baseline = array("i", bytes(4 * ch))
+        self._measure = IMPLS[DEFAULT] if measure_fn is None else measure_fn
+        self.channel = -1
+        self.reason = REASON_OK
+        self._fresh = True
+
+    def reset(self):
+        """Forget the baseline (after the ring was cleared)."""
+        self._fresh = True
+
+    def check(self, buf, base, clipped):
+        """First bad channel of the window at `base` (-1: all clean); sets
+        `channel` and `reason`. `clipped`: per-channel samples at a rail."""
+        p = self.p
+        p[P_STRIDE] = len(buf) // self.channels
+        st = self.stats
+        self._measure(buf, base, p, st)
+        lim = self.lim
+        bl = self.baseline
+        fresh = self._fresh
+        self._fresh = False
+        hn = self.hop_n
+        bad = -1
+        why = REASON_OK
+        o = 0
+        k = 0
+        for c in range(self.channels):
+            mean = st[o + S_MEAN]
+            if fresh:
+                bl[c] = mean
+            step = mean - bl[c]
+            if step < 0:
+                step = -step
+            bl[c] += (mean - bl[c]) >> BASE_SHIFT
+            md = ((st[o + S_DIFF] << 4) // hn) + 16
+            st[o + S_STEP] = step
+            st[o + S_STEP_R] = (step << 4) // md
+            tr = st[o + S_TREND]
+            if tr < 0:
+                tr = -tr
+            st[o + S_TREND_R] = (tr << 4) // md
+            r = REASON_OK
+            if clipped[c] >= self.clip_max:
+                r = REASON_RAIL
+            elif lim is None:
+                if st[o + S_ABS] < self.flat_sum:
+                    r = REASON_CONTACT
+            else:
+                dr = bl[c] - lim[k + L_LEVEL_Q4]
+                if dr < 0:
+                    dr = -dr
+                st[o + S_DRIFT] = dr
+                if st[o + S_DIFF] < lim[k + L_DIFF_MIN]:
+                    r = REASON_CONTACT
+                elif st[o + S_RUN] > lim[k + L_RUN_MAX]:
+                    r = REASON_DROPOUT
+                elif st[o + S_MAINS] < lim[k + L_MAINS_Q8] and st[o + S_DIFF] > lim[k + L_MAINS_DIFF]:
+                    r = REASON_MAINS
+                elif step > lim[k + L_STEP_Q4] and st[o + S_STEP_R] > lim[k + L_STEP_R_Q4]:
+                    r = REASON_STEP
+                elif dr > lim[k + L_DRIFT_Q4]:
+                    r = REASON_DRIFT
+                elif tr > lim[k + L_TREND] and st[o + S_TREND_R] > lim[k + L_TREND_R_Q4]:
+                    r = REASON_DRIFT
+            if r != REASON_OK and bad < 0:
+                bad = c
+                why = r
+            o += NSTAT
+            k += NLIM
+        self.channel = bad
+        self.reason = why
+        return bad
+
+
+#: implementations of `measure` (the viper twin only where MicroPython has viper)
+IMPLS = {"python": measure}
+DEFAULT = "python"
+try:
+    from device.quality_viper import measure as _measure_viper
+except (ImportError, SyntaxError):
+    pass
+else:
+    IMPLS["viper"] = _measure_viper
+    DEFAULT = "viper"
