@@ -2,6 +2,10 @@
 
     python benchmarks/online_replay.py [--data DIR] [--channels 0,3,7] [--participants 1-12]
                                        [--control calibrated|defaults|raw] [--json]
+                                       [--select td3:10,td3:20,hudgins4:10,hudgins4:20]
+
+--select: `trainer fit --select` (per user, the feature set and hidden width
+with the lowest cross-validated control cost on the TRAIN file).
 
 For every `*_train.npz` / `*_test.npz` pair in DIR (default
 `../shared/datasets/3dc` from the repository root), fit the device weights with
@@ -159,17 +163,20 @@ def _code_hash():
     return h.hexdigest()[:16]
 
 
-def fit_cached(train, channels, use_cache=True):
+def fit_cached(train, channels, use_cache=True, select=""):
     """Path of the weights module `trainer fit` writes for `train` (cached)."""
     from trainer import fit
     h = hashlib.sha256(Path(train).read_bytes()).hexdigest()[:16]
     key = "%s-%s-%s" % (h, channels.replace(",", "_").replace(":", "-"), _code_hash())
+    if select:
+        key += "-" + hashlib.sha256(select.encode()).hexdigest()[:8]
     CACHE.mkdir(parents=True, exist_ok=True)
     out = CACHE / ("w_%s.py" % key)
     rep = CACHE / ("w_%s.json" % key)
     if use_cache and out.is_file() and rep.is_file():
         return out, json.loads(rep.read_text())
-    r = fit.run_fit([train], (), str(out), channels=channels, progress=False)
+    r = fit.run_fit_select([train], (), str(out), channels=channels, progress=False,
+                           candidates=fit.parse_candidates(select) if select else ())
     rep.write_text(json.dumps(r, default=evaluate._json_default))
     return out, r
 
@@ -188,10 +195,10 @@ def without_calibration(mod):
     return out
 
 
-def run(data, channels, participants, control, use_cache=True, log=None):
+def run(data, channels, participants, control, use_cache=True, log=None, select=""):
     rows, pooled_segs, rest = [], [], None
     for name, tr, te in pairs(data, participants):
-        wpath, fitrep = fit_cached(tr, channels, use_cache)
+        wpath, fitrep = fit_cached(tr, channels, use_cache, select)
         mod = export.load_weights_module(wpath)
         cfg = hand_config
         if control == "defaults":
@@ -217,6 +224,7 @@ def run(data, channels, participants, control, use_cache=True, log=None):
         sc["name"] = name
         sc["calibration"] = fitrep.get("calibration")
         sc["model"] = fitrep.get("model", "net")
+        sc["selection"] = fitrep.get("selection")
         # float vs device argmax on the fit's own scored windows (training data)
         sc["int_float_agreement"] = fitrep.get("agreement")
         rows.append(sc)
@@ -250,7 +258,15 @@ def main(argv=None):
     ap.add_argument("--control", default="calibrated", choices=CONTROLS)
     ap.add_argument("--no-cache", action="store_true", help="refit even if a cached fit exists")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
+    ap.add_argument("--select", default="", metavar="F:H,...",
+                    help="trainer fit --select candidates (default: none, td3 with 10 hidden)")
     a = ap.parse_args(argv)
+    if a.select:
+        from trainer.fit import parse_candidates
+        try:
+            parse_candidates(a.select)
+        except ValueError as e:
+            ap.exit(2, "online_replay.py: %s\n" % e)
     parts = None
     if a.participants:
         try:
@@ -273,7 +289,7 @@ def main(argv=None):
                                sc["steady_correct"], sc["window_accuracy"]), file=sys.stderr, flush=True)
 
     try:
-        pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log)
+        pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log, a.select)
     except (RecordingError, ValueError) as e:
         ap.exit(2, "online_replay.py: %s\n" % e)
     print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
@@ -288,7 +304,8 @@ def main(argv=None):
              pooled["active_segments"]))
     ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
     print("models: %s; int/float agreement (fit validation windows) min %.4f, mean %.4f"
-          % (", ".join("%s %s" % (r["name"], r["model"]) for r in rows), min(ag) if ag else float("nan"),
+          % (", ".join("%s %s%s" % (r["name"], r["model"], " " + r["selection"]["chosen"]
+                                    if r.get("selection") else "") for r in rows), min(ag) if ag else float("nan"),
              float(np.mean(ag)) if ag else float("nan")))
     if a.json:
         print(json.dumps({"pooled": pooled, "participants": rows,

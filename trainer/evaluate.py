@@ -186,6 +186,12 @@ def report_text(r):
                          % (r["calibration"]["folds"], calibration_text(r["calibration"])))
         else:
             lines.append("control: hand_config defaults (no calibration)")
+        if r.get("selection"):
+            sel = r["selection"]
+            lines.append("selected by cross-validated control cost on TRAIN: %s (%s)%s"
+                         % (sel["chosen"], ", ".join("%s %.2f" % kv for kv in zip(sel["candidates"], sel["cv_cost"])),
+                            "" if sel["paper_cv_cost"] is None else "; paper's td3:10 %.2f -> %.2f"
+                            % (sel["paper_cv_cost"], min(sel["cv_cost"]))))
     else:
         lines.append("weights %s (checksum %s): channels %s, %d Hz, window %d, hop %d; %d windows"
                      % (r["weights"], r["checksum"], ",".join(map(str, r["channels"])), r["fs"],

@@ -18,6 +18,8 @@ eval: `trainer.evaluate` (no torch), which also holds what both share.
 
 import hashlib
 import os
+import shutil
+import tempfile
 import time
 
 import numpy as np
@@ -343,16 +345,81 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     return result
 
 
+# --- per-user model selection (training data only) ---
+#: The paper's pipeline first: on equal cross-validated cost it wins.
+PAPER = ("td3", model.HIDDEN)
+
+
+def parse_candidates(spec):
+    """"td3:10,hudgins4:20" -> (("td3", 10), ("hudgins4", 20)); ValueError on bad text."""
+    out = []
+    for part in spec.split(","):
+        fs, sep, h = part.strip().partition(":")
+        fs = FEATURE_ALIASES.get(fs, fs)
+        if not sep or fs not in config.FEATURE_SETS or not h.isdigit() or not 1 <= int(h) <= 64:
+            raise ValueError("--select %r: each candidate is FEATURES:HIDDEN, FEATURES one of %s, "
+                             "HIDDEN 1..64" % (spec, ", ".join(sorted(config.FEATURE_SETS))))
+        if (fs, int(h)) not in out:
+            out.append((fs, int(h)))
+    return tuple(out)
+
+
+def run_fit_select(train, test=(), out=None, candidates=(), plot=None, **kw):
+    """`run_fit` for each (feature_set, hidden) of `candidates`; the lowest
+    cross-validated control cost on the TRAIN data (`calibration["cv_cost"]`,
+    leave one repetition out; ties go to the earlier candidate) is written to
+    `out` and returned, with `selection` naming every candidate's cost. Test
+    figures are computed for each but never compared. No candidates: `run_fit`."""
+    if not candidates:
+        return run_fit(train, test, out, plot=plot, **kw)
+    res, costs = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (fs, h) in enumerate(candidates):
+            o = os.path.join(tmp, "c%d.py" % i) if out else None
+            r = run_fit(train, test, o, feature_set=fs, hidden=h, **kw)
+            if not r.get("calibration"):
+                raise FitError("--select needs the control calibration (a rest class and repetitions "
+                               "in TRAIN, no --no-calibration)")
+            res.append(r)
+            costs.append(r["calibration"]["cv_cost"])
+            log("candidate %s:%d: cross-validated control cost %.3f" % (fs, h, costs[-1]))
+        best = min(range(len(candidates)), key=lambda i: (costs[i], i))
+        r = res[best]
+        if out:
+            shutil.copyfile(r["out"], out)
+            r["out"] = os.fspath(out)
+    names = ["%s:%d" % c for c in candidates]
+    r["selection"] = {"candidates": names, "cv_cost": costs, "chosen": names[best],
+                      "paper_cv_cost": costs[names.index("%s:%d" % PAPER)] if "%s:%d" % PAPER in names else None}
+    if plot:
+        ev = r["evaluated_on"]
+        metrics.plot_confusion(r["%s_confusion_device" % ev], r["class_names"], plot,
+                               "device net, %s windows (%.1f%%)" % (ev, 100 * r["%s_accuracy_device" % ev]))
+        r["plot"] = os.fspath(plot)
+    return r
+
+
 # --- command line ---
+def _select_arg(v):
+    import argparse
+    try:
+        return parse_candidates(v)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _cmd_fit(args):
-    r = run_fit(args.train, args.test or (), args.out, channels=args.channels,
+    sel = args.select or ()
+    feat = {} if sel else dict(feature_set=args.features, hidden=args.hidden)
+    r = run_fit_select(args.train, args.test or (), args.out, channels=args.channels,
                 window=args.window, hop=args.hop, seed=args.seed, trim_ms=TRIM_MS if args.trim_ms is None else args.trim_ms,
                 trim_end_ms=(args.trim_end_ms if args.trim_end_ms is not None else
                              TRIM_END_MS if args.trim_ms is None else args.trim_ms),
-                feature_set=args.features, transform=args.transform, hidden=args.hidden,
+                transform=args.transform, **feat,
                 optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
                 patience=args.patience, validation=args.validation, plot=args.plot,
-                progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model)
+                progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model,
+                candidates=sel)
     emit(r, args.json)
     return 0
 
@@ -394,6 +461,10 @@ def add_parser(subparsers):
     p.add_argument("--model", default="auto", choices=MODELS,
                    help="net = the paper's network, lda = LDA through the same integer kernel, "
                    "auto = the lower cross-validated control cost (default)")
+    p.add_argument("--select", type=_select_arg, metavar="F:H,...",
+                   help="per-user choice of feature set and hidden width by the cross-validated "
+                   "control cost on TRAIN, e.g. td3:10,td3:20,hudgins4:20 (overrides --features/--hidden; "
+                   "ties go to the earlier one)")
     p.add_argument("--no-calibration", action="store_true",
                    help="write no control calibration (the device uses hand_config's defaults)")
     p.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
