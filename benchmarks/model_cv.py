@@ -8,6 +8,8 @@ each feature set and hidden-layer width (FEATURES:HIDDEN) and calibrates the con
 replay of the TRAIN file only (test files are never opened); prints each
 participant's cross-validated calibration cost and online scores per width,
 and the pooled mean. Lower cost is better (`trainer.calibrate.cost`).
+--confidence-always scores the search with the confidence rule on every window
+(the device keeps its rule: a CV figure for the choice only).
 """
 
 import argparse
@@ -41,6 +43,9 @@ def main(argv=None):
     ap.add_argument("--participants", default="1-12")
     ap.add_argument("--configs", default="td3:10,td3:20,hudgins4:10,hudgins4:20",
                     help="FEATURES:HIDDEN candidates to compare (default %(default)s)")
+    ap.add_argument("--confidence-always", action="store_true",
+                    help="ablation: the calibration search scores the confidence threshold on every "
+                    "window (onset_only False) instead of only at a start or switch")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     try:
@@ -63,6 +68,13 @@ def main(argv=None):
     import torch
     torch.set_num_threads(1)
     from trainer import fit
+    if a.confidence_always:
+        from trainer import calibrate
+        real = calibrate.Streams.score
+
+        def score(self, conf_q14, mult, vote_n, onset_k, onset_only=True):
+            return real(self, conf_q14, mult, vote_n, onset_k, False)
+        calibrate.Streams.score = score
     rows = []
     for path in files:
         name = os.path.basename(path)[:-len("_train.npz")]
