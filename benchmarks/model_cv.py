@@ -35,7 +35,6 @@ def parse_ids(spec):
 
 
 def main(argv=None):
-    from host.checks import UsageError
     ap = argparse.ArgumentParser(prog="benchmarks/model_cv.py", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DATA))

@@ -56,3 +56,16 @@ def test_cli_select_bad_value_is_one_line(tmp_path, capsys, train):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--select" in err[0]
     assert not (tmp_path / "w.py").exists()
+
+
+def test_model_cv_bad_arguments_exit_2(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "model_cv.py"
+    spec = importlib.util.spec_from_file_location("model_cv", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--configs", "td3:x", "--data", str(tmp_path)]) == 2
+    assert mod.main(["--data", str(tmp_path)]) == 2          # no *_train.npz there
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(e.startswith("benchmarks/model_cv.py: error:") for e in err)
