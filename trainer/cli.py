@@ -72,7 +72,9 @@ def _check_fit(a):
     checks.out_file(a.out, "--out", exts=(".py",))
     checks.plot_file(a.plot)
     checks.window_hop(a.window, a.hop, a.features)
-    checks.at_least(a.trim_ms, 0, "--trim-ms")
+    for v, name in ((a.trim_ms, "--trim-ms"), (a.trim_end_ms, "--trim-end-ms")):
+        if v is not None:                   # None: fit's defaults
+            checks.at_least(v, 0, name)
     checks.at_least(a.hidden, 1, "--hidden")
     checks.at_least(a.patience, 1, "--patience")
     checks.at_least(a.weight_decay, 0, "--weight-decay")

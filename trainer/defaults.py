@@ -41,8 +41,9 @@ def regenerate(rec_dir, out_dir, quiet=False):
     recordings.main(["--out", str(rec)] + REC_ARGS)
     res = {}
     for feature_set, name in TARGETS:
+        # the paper's network (9-10-5 / 24-10-5), with the calibrated control
         r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(out_dir) / name),
-                        feature_set=feature_set)
+                        feature_set=feature_set, model_kind="net")
         res[name] = r
         if not quiet:
             print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"

@@ -145,6 +145,24 @@ def run_eval(weights_path, data, plot=None):
 
 
 # --- reports ---
+def calibration_text(c):
+    """One line: the chosen control and its cross-validated online scores beside
+    hand_config's defaults and the raw classifier."""
+    def sc(s):
+        return ("rest onsets %.2f/min, wrong first %.2f, within 500 ms %.2f, steady %.3f"
+                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0, s["within_500ms"] or 0,
+                   s["steady_correct"] or 0))
+    gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
+            if c["rest_gate_q4"] else "no rest gate")
+    costs = c.get("model_cv_cost", {})
+    won = ("%s (cost %s)" % (c.get("model", "net"), ", ".join(
+        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if costs else c.get("model", "net")
+    return ("model %s; VOTE_N %d, ONSET_K %d, confidence per class %s (Q14), %s; cross-validated: %s "
+            "(cost %.2f) vs defaults %s (cost %.2f) vs raw %s (cost %.2f)"
+            % (won, c["vote_n"], c["onset_k"], c["conf_q14"], gate, sc(c["cv"]), c["cv_cost"],
+               sc(c["cv_defaults"]), c["cv_defaults_cost"], sc(c["cv_raw"]), c["cv_raw_cost"]))
+
+
 def _pct(v):
     return "     -" if v is None else "%5.1f%%" % (100 * v)
 
@@ -163,6 +181,17 @@ def report_text(r):
                      % (r["epochs"], r["validation"], "" if r["early_stopping_accuracy"] is None else
                         ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
                         r["fit_seconds"], r["train_seconds"]))
+        if r.get("calibration"):
+            lines.append("control (calibrated on the training data, %s): %s"
+                         % (r["calibration"]["folds"], calibration_text(r["calibration"])))
+        else:
+            lines.append("control: hand_config defaults (no calibration)")
+        if r.get("selection"):
+            sel = r["selection"]
+            lines.append("selected by cross-validated control cost on TRAIN: %s (%s)%s"
+                         % (sel["chosen"], ", ".join("%s %.2f" % kv for kv in zip(sel["candidates"], sel["cv_cost"])),
+                            "" if sel["paper_cv_cost"] is None else "; paper's td3:10 %.2f -> %.2f"
+                            % (sel["paper_cv_cost"], min(sel["cv_cost"]))))
     else:
         lines.append("weights %s (checksum %s): channels %s, %d Hz, window %d, hop %d; %d windows"
                      % (r["weights"], r["checksum"], ",".join(map(str, r["channels"])), r["fs"],
