@@ -2,8 +2,6 @@
 
 Trained on sim_s01_k1001.npz, sim_s01_k1002.npz, sim_s01_k1003.npz, sim_s01_k1004.npz; electrodes 0,1,2 (flexor,extensor,rotator); 2000 Hz, window 128, hop 64 samples;
 features td3, transform log2; 9-10-5 network, 80 epochs, seed 0.
-control calibrated on the training data (leave one repetition out (4 folds)): VOTE_N 9, ONSET_K 5,
-CONF_MIN_Q14 (14746, 14746, 14746, 14746, 14746), REST_GATE_Q4 (984, 896, 772).
 """
 
 FORMAT = 'myohand-weights'
@@ -47,11 +45,11 @@ W2 = (
     -3083, -2927,
 )
 B2 = (91088560, 2515470, -93349553, -6284303, 17216683)
-VOTE_N = 9
-ONSET_K = 5
-CONF_MIN_Q14 = (14746, 14746, 14746, 14746, 14746)
-REST_GATE_Q4 = (984, 896, 772)
-CHECKSUM = 0x8cb8aab2
+VOTE_N = 0
+ONSET_K = 0
+CONF_MIN_Q14 = ()
+REST_GATE_Q4 = ()
+CHECKSUM = 0xdfe0a518
 QUALITY_DIFF_MIN = (126, 108, 83)
 QUALITY_RUN_MAX = (33, 35, 38)
 QUALITY_MAINS_Q8 = (75, 80, 70)

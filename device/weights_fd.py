@@ -2,8 +2,6 @@
 
 Trained on sim_s01_k1001.npz, sim_s01_k1002.npz, sim_s01_k1003.npz, sim_s01_k1004.npz; electrodes 0,1,2 (flexor,extensor,rotator); 2000 Hz, window 128, hop 64 samples;
 features fd8, transform log2; 24-10-5 network, 20 epochs, seed 0.
-control calibrated on the training data (leave one repetition out (4 folds)): VOTE_N 9, ONSET_K 5,
-CONF_MIN_Q14 (14746, 14746, 14746, 13107, 14746), REST_GATE_Q4 (492, 448, 386).
 """
 
 FORMAT = 'myohand-weights'
@@ -72,11 +70,11 @@ W2 = (
     10520, 572,
 )
 B2 = (95242331, 34825112, -107363852, -38938874, -35484132)
-VOTE_N = 9
-ONSET_K = 5
-CONF_MIN_Q14 = (14746, 14746, 14746, 13107, 14746)
-REST_GATE_Q4 = (492, 448, 386)
-CHECKSUM = 0x6b289bac
+VOTE_N = 0
+ONSET_K = 0
+CONF_MIN_Q14 = ()
+REST_GATE_Q4 = ()
+CHECKSUM = 0xc4f295b3
 QUALITY_DIFF_MIN = (126, 108, 83)
 QUALITY_RUN_MAX = (33, 35, 38)
 QUALITY_MAINS_Q8 = (75, 80, 70)

@@ -31,7 +31,9 @@ The shared layout (`../shared/datasets/3dc`, no `format` key) loads too: it
 needs `emg` (int16/uint16), `labels`, `fs`, `segment_starts`,
 `segment_lengths`; `segment_repetition`, `repetition` (per sample, checked
 against the segments), `channel_names`, `class_names`, `subject`, `session`
-are used when present, any other key is kept in `Recording.extra`. Its counts
+are used when present, any other key is kept in `Recording.extra`; with
+`segment_files` (one source file per segment) the sample counter jumps at
+every segment start, as between the files `trainer convert` joins. Its counts
 carry no ADC range, so int16 data gets -32768..32767 (uint16: 0..65535).
 
 Every problem (missing or unexpected key, wrong dtype or shape, label outside
@@ -431,11 +433,20 @@ def _load_shared(path, data):
     else:
         adc = (0, 65535)
     extra = {k: data[k] for k in data if k not in SHARED_REQUIRED + SHARED_USED}
+    counter = None
+    if "segment_files" in data and len(data["segment_files"]) == ns and ns:
+        # one source file per segment: separate acquisitions, so the counter
+        # jumps at every segment start (as `trainer convert` marks its files)
+        jump = np.zeros(n, dtype=np.int64)
+        inner = starts[(starts > 0) & (starts < n)]
+        jump[inner] = 1
+        counter = (np.arange(n, dtype=np.int64) + np.cumsum(jump)) % COUNTER_MOD
     return Recording(
         emg, _num(path, data, "fs", "iuf"), labels, segment_starts=starts,
         segment_lengths=lengths, segment_repetition=reps, adc_bits=16, adc_min=adc[0],
         adc_max=adc[1], subject=_str(path, data, "subject", ""),
-        session=_str(path, data, "session", ""), path=path, extra=extra, **kw)
+        session=_str(path, data, "session", ""), sample_counter=counter, path=path,
+        extra=extra, **kw)
 
 
 def load_recording(path):

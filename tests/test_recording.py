@@ -131,7 +131,8 @@ def test_real_3dc_file_loads():
     assert len(rec.segment_starts) == 20
     assert sorted(set(rec.segment_repetition.tolist())) == [0, 1, 2, 3]
     assert rec.class_names[0] == "rest" and len(rec.class_names) == 5
-    assert rec.gaps().size == 0
+    # one source file per segment: separate acquisitions, a counter jump at each
+    assert rec.gaps().tolist() == sorted(rec.segment_starts.tolist())[1:]
 
 
 def _corrupt(key, value):

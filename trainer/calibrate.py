@@ -122,11 +122,37 @@ def run_ids(win):
     return rid, win.starts - first + win.window
 
 
+# A rest run that follows a movement without a gap (a continuous recording, as
+# `trainer record` and hal_sim make them: the label follows the prompt, the
+# muscles follow after the user's reaction and release) is scored for rest
+# onsets only from RELEASE_MS after its start: a decision still on the
+# previous movement then is the release, not a movement from rest. The same
+# 500 ms as `trainer.online.STEADY_MS` (the settling time of active segments).
+RELEASE_MS = online.STEADY_MS
+
+
+def follows_movement(recs, win, rest):
+    """Per window: True for the first window of a run whose previous window
+    is a movement of the same recording with no acquisition gap between them
+    (the sample counter runs on: one continuous recording)."""
+    n = len(win)
+    out = np.zeros(n, dtype=bool)
+    if n < 2:
+        return out
+    cand = np.flatnonzero((win.recording[1:] == win.recording[:-1]) & (win.labels[:-1] != rest)
+                          & (win.labels[1:] != win.labels[:-1])) + 1
+    for i in cand.tolist():
+        sc = recs[int(win.recording[i])].sample_counter
+        a, b = int(win.starts[i - 1]), int(win.starts[i])
+        out[i] = (int(sc[b]) - int(sc[a])) % (1 << 32) == b - a and b - a <= win.window + win.hop
+    return out
+
+
 class Streams:
     """Out-of-fold raw classes, confidences and activity of every training window."""
 
     def __init__(self, labels, raw, conf, act, group, rid, end, fs, n_classes, rest,
-                 gain=1.0, rest_act=None):
+                 gain=1.0, rest_act=None, follows=None):
         self.labels, self.raw, self.conf, self.act = labels, raw, conf, act
         self.gain = gain
         # the device's gate level comes from the training recording as it was
@@ -134,6 +160,7 @@ class Streams:
         self.group, self.rid, self.end = group, rid, end
         self.fs, self.n_classes, self.rest = fs, n_classes, rest
         self.runs = [np.nonzero(rid == r)[0] for r in np.unique(rid)]
+        self.follows = np.zeros(len(labels), dtype=bool) if follows is None else follows
 
     def rest_level(self, mask):
         """Median activity per channel of the rest windows in `mask` (Q4, >= 1)."""
@@ -161,11 +188,18 @@ class Streams:
             gated, dec = control(self.raw[idx], ok[idx], on[idx], self.n_classes, self.rest,
                                  vote_n, onset_k, onset_only)
             lab = self.labels[idx[0]]
+            t_ms = 1000.0 * self.end[idx] / self.fs
+            if lab == self.rest and self.follows[idx[0]]:
+                keep = t_ms > RELEASE_MS        # the release of the movement before
+                gated = [g for g, k in zip(gated, keep) if k]
+                dec, idx, t_ms = [d for d, k in zip(dec, keep) if k], idx[keep], t_ms[keep]
+                if not len(idx):
+                    continue
             if lab == self.rest:
                 n_rest += len(gated)
                 leak += sum(1 for t in gated if t != self.rest)
             segs.append(online.Segment(lab, 1000.0 * (self.end[idx[-1]]) / self.fs,
-                                       1000.0 * self.end[idx] / self.fs, self.raw[idx], dec))
+                                       t_ms, self.raw[idx], dec))
         sc = online.score(segs, self.rest)
         sc["rest_leak"] = leak / n_rest if n_rest else 0.0
         return sc
@@ -196,7 +230,7 @@ def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_ki
             raw[sel], conf[sel] = qm.predict(fg[sel])
         ag = np.round(act * gain).astype(np.int64)
         out.append(Streams(win.labels, raw, conf, ag, group, rid, end, fs, n_classes, rest,
-                           gain, act))
+                           gain, act, follows_movement(recs, win, rest)))
     return out
 
 

@@ -41,9 +41,13 @@ def regenerate(rec_dir, out_dir, quiet=False):
     recordings.main(["--out", str(rec)] + REC_ARGS)
     res = {}
     for feature_set, name in TARGETS:
-        # the paper's network (9-10-5 / 24-10-5), with the calibrated control
+        # the paper's network (9-10-5 / 24-10-5) with hand_config's control: the
+        # per-user calibration (`trainer.calibrate`, on by default in `trainer fit`)
+        # sees only rest <-> gesture changes in a recording, and on hal_sim's
+        # default script, which also changes gesture to gesture, it starts more
+        # false movements (README, "Default weights")
         r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(out_dir) / name),
-                        feature_set=feature_set, model_kind="net")
+                        feature_set=feature_set, model_kind="net", calibrate=False)
         res[name] = r
         if not quiet:
             print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"
