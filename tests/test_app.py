@@ -209,6 +209,7 @@ print(out)
 """
 
 
+@pytest.mark.mcu
 def test_scenario_identical_under_micropython():
     got = run_micropython(SCENARIO, extra_path=[STANDINS]).strip()
     buf = io.StringIO()
@@ -242,6 +243,7 @@ print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
 """
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("use_model", [False, True])
 def test_loop_allocates_nothing_under_heap_lock(use_model):
     out = run_micropython(HEAP.replace("USE_MODEL", str(use_model)), extra_path=[STANDINS]).split()
@@ -251,6 +253,7 @@ def test_loop_allocates_nothing_under_heap_lock(use_model):
         assert int(out[3]) > 0                       # the grasp touched: vibration ran locked too
 
 
+@pytest.mark.mcu
 def test_hold_path_under_heap_lock_stays_in_hold():
     code = HEAP.replace("USE_MODEL", "False").replace("run(110)", "hal.fail_fsr = 1\nrun(30)\nhal.fail_fsr = -1\nrun(40)")
     out = run_micropython(code, extra_path=[STANDINS]).split()

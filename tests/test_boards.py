@@ -56,6 +56,7 @@ FS = 2000
 """
 
 
+@pytest.mark.mcu
 def test_pico_hal_runs_the_loop_with_hard_irq():
     code = PICO + LOOP.replace("WINDOWS", "120") + r"""
 t = machine.timers[0]
@@ -94,6 +95,7 @@ print("STOPPED", t.running)
     assert "STOPPED False" in out
 
 
+@pytest.mark.mcu
 def test_pico_irq_values_always_in_ring_range():
     # full-scale and zero ADC readings: read_u16() >> 4 stays inside 0..4095
     code = PICO + r"""
@@ -109,6 +111,7 @@ print("OK", ring.written, ring.overruns, max(ring.buf), min(ring.buf))
     assert "OK 300 0 4095 0" in out
 
 
+@pytest.mark.mcu
 def test_pico_pin_map_rejects_shared_slice_and_bad_adc():
     out = mp(r"""
 import machine
@@ -141,6 +144,7 @@ FS = 1000
 """
 
 
+@pytest.mark.mcu
 def test_esp32_hal_runs_the_loop_with_soft_timer():
     code = ESP32 + LOOP.replace("WINDOWS", "100") + r"""
 t = machine.timers[0]
@@ -165,6 +169,7 @@ print("ADC", sorted(machine.adcs), [machine.adcs[g].attn for g in sorted(machine
     assert adc.startswith("[32, 33, 34, 35, 36, 39]") and "[3, 3, 3, 3, 3, 3]" in adc
 
 
+@pytest.mark.mcu
 def test_esp32_rejects_hard_timer_and_adc2_pins():
     out = mp(r"""
 import machine
@@ -184,6 +189,7 @@ except ValueError as e:
     assert "E2 pins.py: GPIO4 is not an ADC1 input" in out
 
 
+@pytest.mark.mcu
 def test_esp32_counts_missed_frames():
     out = mp(ESP32 + r"""
 import time
@@ -209,6 +215,7 @@ FS = 1000
 """
 
 
+@pytest.mark.mcu
 def test_circuitpython_hal_runs_the_loop_polling():
     code = CP + LOOP.replace("WINDOWS", "60") + r"""
 for name in sorted(pwmio.outputs):
@@ -228,6 +235,7 @@ print("SPIN", hal.spin)
     assert "AIN ['A0', 'A1', 'A2', 'A3', 'A4', 'A5']" in out
 
 
+@pytest.mark.mcu
 def test_circuitpython_poll_fills_exactly_one_window():
     out = mp(CP + r"""
 from device.ringbuf import RingBuffer
@@ -243,6 +251,7 @@ print("FRAMES", a, ring.written, s1, ring.next_window() >= 0, ring.next_window()
     assert "FRAMES 64 128 -1 True -1" in out
 
 
+@pytest.mark.mcu
 def test_circuitpython_spin_calibration_converges_direction():
     out = mp(CP + r"""
 hal = HALCLASS()
@@ -256,6 +265,7 @@ print("SPIN", a, hal.spin)
     assert a < 100 and b > a
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_main_entry_point_imports_and_names_its_hal(board):
     src = (ROOT / "boards" / board / "main.py").read_text()

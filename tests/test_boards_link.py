@@ -284,6 +284,7 @@ def check_own_adc_samples(chunks):
 
 # --- (1) no host: the hand follows the App, nothing is written ------------------
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_no_host_runs_the_hand_like_app_run(board):
     out = mp(board, r"""
@@ -341,6 +342,7 @@ print("HEX", w.hexout())
 """
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_stream_mode_frames_decode_and_the_hand_holds_still(board):
     out = mp(board, STREAM_BODY)
@@ -392,6 +394,7 @@ def _garbage_script():
     return a, b
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_garbage_on_the_line_no_crash_no_motion_frames_still_decode(board):
     a, b = _garbage_script()
@@ -444,6 +447,7 @@ print("HEX", w.hexout())
 
 # --- faults in the link path hold the hand ---------------------------------------
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_link_faults_hold_the_hand_and_it_runs_on_standalone(board):
     out = mp(board, r"""
@@ -484,6 +488,7 @@ print("HEX", w.hexout())
 
 # --- the REPL escape: Enter then Ctrl-C outside a frame ----------------------------
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_enter_ctrl_c_outside_a_frame_stops_the_loop_for_the_repl(board):
     out = mp(board, r"""
@@ -507,6 +512,7 @@ print("HEX", w.hexout())
         assert one(out, "KBD") == "1"                           # link closed: Ctrl-C back on
 
 
+@pytest.mark.mcu
 def test_circuitpython_console_fallback_turns_ctrl_c_off_and_back_on():
     out = mp("circuitpython", r"""
 w = attach([], escape=True)           # no usb_cdc.data (no boot.py): the console carries the link
@@ -527,6 +533,7 @@ print("RAN", board.app.windows)
     assert one(out, "NONE") == "NullLink" and one(out, "RAN") == "5"
 
 
+@pytest.mark.mcu
 def test_circuitpython_boot_enables_the_data_port():
     out = run_micropython("import usb_cdc\nimport boards.circuitpython.boot\nprint('EN', usb_cdc.enabled)",
                           extra_path=[STANDINS])
@@ -565,6 +572,7 @@ print("HEX", w.hexout())
 """
 
 
+@pytest.mark.mcu
 def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
     out = mp("pico", HIL_BODY)
     mode, hold, reason, adc_idle, err = one(out, "HIL").split()

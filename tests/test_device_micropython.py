@@ -80,6 +80,7 @@ def hudgins_weights(tmp_path_factory):
     return d
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("weights", ["device.weights", "device.weights_fd", "hudgins_w", "wide_w"])
 def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weights):
     code = SCRIPT.format(weights=weights)
@@ -127,6 +128,7 @@ for W in (weights, weights_fd):
 """
 
 
+@pytest.mark.mcu
 def test_no_heap_allocation_per_window():
     out = run_micropython(HEAP_SCRIPT).strip().splitlines()
     # every pipeline and kernel ran 40 windows with the heap locked
@@ -134,6 +136,7 @@ def test_no_heap_allocation_per_window():
                    "fd8 python 40 40 True", "fd8 viper 40 40 True"]
 
 
+@pytest.mark.mcu
 def test_bad_frames_raise_clear_errors_under_micropython():
     out = run_micropython(r"""
 from device.ringbuf import RingBuffer
@@ -151,6 +154,7 @@ for frame in ((1, 2, 4096), (1, 2), (-1, 0, 0)):
     assert lines[2] == "ValueError: channel 0: ADC count -1 outside 0..4095"
 
 
+@pytest.mark.mcu
 def test_weights_for_another_feature_set_refused_under_micropython(hudgins_weights):
     out = run_micropython(r"""
 from device.model import load_model, WeightsError

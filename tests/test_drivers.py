@@ -279,6 +279,7 @@ print(out)
 """
 
 
+@pytest.mark.mcu
 def test_drivers_identical_under_micropython():
     standins = Path(__file__).resolve().parent / "standins"
     got = run_micropython(DRIVER_SCRIPT, extra_path=[standins]).strip()

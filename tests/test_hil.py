@@ -341,6 +341,7 @@ print(bytes(out[:slink.n]).hex())
 """
 
 
+@pytest.mark.mcu
 def test_device_link_code_allocates_nothing_under_micropython():
     lines = run_micropython(_ALLOC_SCRIPT).split("\n")
     windows, consumed, fsr0, fsr2, ticks, sent = map(int, lines[0].split())
@@ -438,6 +439,7 @@ print(res[0], app.windows, link.frames, hal.consumed)
 """
 
 
+@pytest.mark.mcu
 def test_hil_device_loop_allocates_nothing_under_micropython():
     """App + StreamHAL + T_STATE, the device side of every HIL window, under heap_lock."""
     windows, app_windows, frames, consumed = map(int, run_micropython(_HIL_LOOP_SCRIPT).split())

@@ -296,6 +296,7 @@ print('ok', res[0], res[1], dec.frames, dec.lost, dec.crc_errors > 0, dec.skippe
 """
 
 
+@pytest.mark.mcu
 def test_encode_decode_allocation_free_under_micropython():
     out = run_micropython(_MPY_SCRIPT).split()
     assert out[0] == "ok"
@@ -325,6 +326,7 @@ print(''.join('%02x' % v for r in res for v in r))
 """
 
 
+@pytest.mark.mcu
 def test_cpython_and_micropython_encode_identical_bytes():
     ns = {}
     import contextlib
@@ -341,6 +343,7 @@ def test_cpython_and_micropython_encode_identical_bytes():
     assert dec.lost == 0 and [s for s, *_ in got] == [65533, 65534, 65535, 0, 1, 2, 3]
 
 
+@pytest.mark.mcu
 def test_micropython_decoder_resyncs_like_cpython():
     rnd = random.Random(7)
     sent = encode([(rnd.choice(FRAME_TYPES), os.urandom(rnd.randint(0, 30))) for _ in range(30)])

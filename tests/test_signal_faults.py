@@ -54,6 +54,7 @@ def _clip_counts(out):
     return json.loads(out.strip().splitlines()[-1])
 
 
+@pytest.mark.mcu
 def test_kernels_count_clipped_samples_identically_everywhere():
     import subprocess
     from mpy import ROOT, mpy_env
