@@ -42,7 +42,8 @@ FIELDS = (
 )
 
 _I16 = 32767
-_B_LIMIT = config.BIAS_OFFSET      # |bias| < 2**29
+_B_LIMIT = config.BIAS_OFFSET      # biases in -2**29..2**29-1
+LOG2Q8_MAX = 30 << 8               # network.log2q8(v) for the largest feature v = 2**30 - 1
 
 
 class WeightsError(ValueError):
@@ -246,7 +247,21 @@ def _check(f, where):
     for name_ in ("F1", "F2"):
         if not 0 <= f[name_] <= 20:
             _fail(where, "%s %d outside 0..20" % (name_, f[name_]))
+    # normalisation: t = min(u >> pre, 32767) with u < 2**30 (log2: u <= LOG2Q8_MAX),
+    # so |(t - off) * mul| <= max(|off|, |t_max - off|) * |mul| must stay below 2**30
+    u_max = LOG2Q8_MAX if f["TRANSFORM"] == "log2" else config.SMALL_INT - 1
+    pre, off, mul = f["PRE"], f["OFF"], f["MUL"]
+    for i in range(ni):
+        t_max = min(u_max >> pre[i], _I16)
+        if max(abs(off[i]), abs(t_max - off[i])) * abs(mul[i]) >= config.SMALL_INT:
+            _fail(where, "input %d: (t - OFF) * MUL can reach %d, beyond 2**30 (OFF %d, MUL %d, t <= %d)"
+                  % (i, max(abs(off[i]), abs(t_max - off[i])) * abs(mul[i]), off[i], mul[i], t_max))
     w1, b1, w2, b2 = f["W1"], f["B1"], f["W2"], f["B2"]
+    for name_, bias in (("B1", b1), ("B2", b2)):
+        # stored offset-binary (value + BIAS_OFFSET) in 0..2**30-1: one reading in viper and Python
+        for v in bias:
+            if not -_B_LIMIT <= v < _B_LIMIT:
+                _fail(where, "%s value %d outside -2**29..2**29-1" % (name_, v))
     for j in range(nh):
         tot = abs(b1[j])
         for i in range(ni):

@@ -28,6 +28,8 @@ from device.luts import EXP_Q14, LOG2_Q8, TANH_Q12
 
 def log2q8(v):
     """log2(1 + v) in Q8 for 0 <= v < 2**30 (integer, table-driven)."""
+    if v >= 0x3FFFFFFF:         # 1 + v = 2**30 would be a long int (heap) on 32-bit ports
+        return 30 << 8
     x = v + 1
     b = 0                       # floor(log2 x) by binary search
     t = x
