@@ -102,11 +102,13 @@ def test_extreme_weights_keep_intermediates_in_range():
     b1 = np.full(nh, SMALL - 1 - nf * wmax * config.Z_CLAMP)
     w2 = np.full((5, nh), (config.BIAS_OFFSET - 1) // (nh * config.Z_ONE) - 1)
     b2 = np.zeros(5, dtype=np.int64)
+    # (t - OFF) * MUL < 2**30 for log2 inputs t <= LOG2Q8_MAX
+    MUL_MAX = (SMALL - 1) // (dmodel.LOG2Q8_MAX + 32767)
     fields = dict(E.quantize(np.zeros((nh, nf)), np.zeros(nh), np.zeros((5, nh)), np.zeros(5),
                              np.zeros(nf), np.ones(nf), META).fields)
     fields.update(W1=tuple(int(v) for v in w1.ravel()), B1=tuple(int(v) for v in b1),
                   W2=tuple(int(v) for v in w2.ravel()), B2=tuple(int(v) for v in b2),
-                  OFF=(-32767,) * nf, MUL=(32767,) * nf, F1=0, F2=0)
+                  OFF=(-32767,) * nf, MUL=(MUL_MAX,) * nf, F1=0, F2=0)
     fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
     load_model(as_module(fields))      # accepted: exactly at the bound
     qm = E.QuantModel(fields, META)
@@ -120,6 +122,10 @@ def test_extreme_weights_keep_intermediates_in_range():
     bad = dict(fields, B1=(fields["B1"][0] + 1,) + fields["B1"][1:])
     bad["CHECKSUM"] = dmodel.checksum_of(lambda n: bad[n])
     with pytest.raises(WeightsError, match="hidden unit 0 can reach"):
+        load_model(as_module(bad))
+    bad = dict(fields, MUL=(MUL_MAX + 1,) + fields["MUL"][1:])
+    bad["CHECKSUM"] = dmodel.checksum_of(lambda n: bad[n])
+    with pytest.raises(WeightsError, match=r"input 0: \(t - OFF\) \* MUL can reach"):
         load_model(as_module(bad))
 
 
