@@ -10,7 +10,13 @@ Prints one line per pipeline and implementation, then one JSON line:
 ("impls" is the default time-domain pipeline, `device/weights.py`; fd8 runs on
 `device/weights_fd.py`.)
 Times are means over REPS windows in microseconds; alloc_bytes is the heap
-growth over those windows (MicroPython only; null on CPython).
+growth over those windows (MicroPython only; null on CPython). Also "app":
+{"step_us": .., "step_python_us": ..} (one `App.step()` that processes a
+window: classify + smooth + control + servo/tactile drivers on `BenchHAL`, with
+the default and the pure-Python kernels) and "link": {"state_encode_us",
+"state_decode_us", "samples_encode_us", "samples_decode_us"} (one T_STATE frame,
+one T_SAMPLES frame of 32 x 3 ENC_12 samples). On the mcu-emu boards 1 us is
+1000 executed instructions (benchmarks/mcu_bench.py).
 """
 
 import sys
@@ -90,6 +96,120 @@ def bench(impl, model, reps=REPS):
     }
 
 
+class BenchHAL:
+    """A HAL that does nothing (outputs dropped, FSRs read a light touch); frames
+    come from `feed`, outside the timed step."""
+    channels = 3
+    fs = 2000
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+
+    def __init__(self):
+        self.ring = None
+        self.t = 0
+        self.frame = array("i", [0, 0, 0])
+        self.seed = 1
+
+    def start_emg(self, ring):
+        self.ring = ring
+
+    def stop_emg(self):
+        pass
+
+    def poll(self):
+        self.feed(1)
+
+    def feed(self, n):
+        """Push n frames of noise whose amplitude changes every 1024 frames."""
+        f = self.frame
+        for _ in range(n):
+            amp = 100 + 900 * ((self.t >> 10) % 3)
+            for c in range(3):
+                self.seed = (self.seed * 75 + 74) % 65537
+                f[c] = 2048 + self.seed % (2 * amp + 1) - amp
+            self.ring.push_frame(f)
+            self.t += 1
+
+    def ticks_us(self):
+        return ticks_us()
+
+    def servo_pulse_us(self, index, pulse_us):
+        pass
+
+    def fsr_read(self, region):
+        return 600 if region == 1 else 0
+
+    def motor_duty(self, region, duty_u16):
+        pass
+
+    def status(self, code):
+        pass
+
+
+def bench_app(impl, reps=REPS):
+    """Mean us of one App.step() that processes a window (frames pushed outside)."""
+    from device.app import App
+    hal = BenchHAL()
+    gc.collect()
+    app = App(hal, classifier=Classifier(load_model(weights), impl))
+    app.start()
+    hal.feed(app.model.window - app.model.hop)
+    tot = 0
+    for _ in range(reps):
+        hal.feed(app.model.hop)
+        t0 = ticks_us()
+        if not app.step():
+            raise RuntimeError("no window processed")
+        tot += ticks_diff(ticks_us(), t0)
+    return round(tot / reps, 2)
+
+
+def bench_link(reps=REPS):
+    """Mean us to encode / decode one T_STATE frame and one T_SAMPLES frame
+    (32 samples x 3 channels, ENC_12)."""
+    from device import protocol as P
+    gc.collect()
+    enc = P.Encoder()
+    dec = P.Decoder()
+    angles = array("i", [900, 450, 900])
+    duty = array("i", [0, 20000, 0])
+    forces = array("i", [0, 300, 0])
+    res = {}
+    for kind in ("state", "samples"):
+        te = 0
+        td = 0
+        for k in range(reps):
+            t0 = ticks_us()
+            off = P.HEADER
+            if kind == "state":
+                length = P.put_state(enc.buf, off, k, 2, 2, 16000, 0, angles, duty, forces, 0)
+                n = enc.finish(P.T_STATE, length)
+            else:
+                length = P.put_samples_header(enc.buf, off, k * 32, 3, 32, P.ENC_12)
+                for j in range(96):
+                    P.put_value(enc.buf, off + P.SAMPLE_HEADER, j, (j * 37 + k) & 4095, P.ENC_12)
+                n = enc.finish(P.T_SAMPLES, length)
+            t1 = ticks_us()
+            dec.feed(enc.buf, 0, n)
+            t = dec.poll()
+            if kind == "samples":
+                d = dec.pos + P.SAMPLE_HEADER
+                for j in range(96):
+                    P.get_value(dec.buf, d, j, P.ENC_12)
+            t2 = ticks_us()
+            if t != (P.T_STATE if kind == "state" else P.T_SAMPLES):
+                raise RuntimeError("link frame not decoded (%r)" % t)
+            te += ticks_diff(t1, t0)
+            td += ticks_diff(t2, t1)
+        res[kind + "_encode_us"] = round(te / reps, 2)
+        res[kind + "_decode_us"] = round(td / reps, 2)
+    return res
+
+
 def main():
     pipelines = {}
     for mod in (weights, weights_fd):
@@ -102,10 +222,16 @@ def main():
                      r["alloc_bytes"]))
         pipelines[model.features] = {"n_in": model.n_in, "impls": res}
     model = load_model(weights)
+    app = {"step_us": bench_app(kernels.DEFAULT), "step_python_us": bench_app("python")}
+    print("app   step %8.2f us (%s kernels), %8.2f us (python)" % (app["step_us"], kernels.DEFAULT, app["step_python_us"]))
+    link = bench_link()
+    print("link  " + "  ".join("%s %.2f us" % (k, link[k]) for k in sorted(link)))
     print(json.dumps({"channels": model.channels, "window": model.window,
                       "features": model.features, "platform": sys.platform,
                       "implementation": sys.implementation.name,
-                      "impls": pipelines[model.features]["impls"], "pipelines": pipelines}))
+                      "impls": pipelines[model.features]["impls"], "pipelines": pipelines,
+                      "app": app, "link": link}))
 
 
-main()
+if __name__ == "__main__":
+    main()

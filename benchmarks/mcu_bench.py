@@ -1,0 +1,156 @@
+"""Instruction counts of the device code on emulated 32-bit Cortex-M boards.
+
+    python benchmarks/mcu_bench.py [--json] [--kit DIR]
+
+Runs `device/bench.py` and a heap probe under qemu-system-arm on the mcu-emu
+kit's boards (`../shared/tools/mcu-emu` from the repo root): microbit =
+Cortex-M0, armv6m (the RP2040's instruction set) and mps2-an385 = Cortex-M3,
+armv7m. The kit's qemu clock advances 1 ns per executed instruction, so a
+`ticks_us` difference of 1 us is 1000 instructions: deterministic and
+independent of the host's load. Prints, per target: k instructions per window
+for each pipeline x kernel, for one whole `App.step()` (classify + smooth +
+control + drivers) and for one link frame encode/decode; heap bytes in use
+(`gc.mem_alloc()` after `gc.collect()`) after importing the device package and
+with the App built and running, with device/ as .py (compiled into RAM, as
+after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
+RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
+With --json the last line is one object:
+{"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
+ "python": {...}}, "fd8": {...}, "app_step_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+"""
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_KIT = ROOT.parent / "shared" / "tools" / "mcu-emu"
+TARGETS = {"armv6m": "microbit", "armv7m": "mps2-an385"}
+RP2040_MHZ = 125
+CPI = 1.3           # assumed cycles per instruction on a Cortex-M0+ running MicroPython (kit README: 1.1-1.5)
+PAPER_MS = {"td3": 26, "fd8": 198}     # the paper's Arduino Mega per-window times (TD, FD)
+
+# Heap probe: fresh interpreter, import what the App needs, build and run it.
+HEAP = r"""
+import gc
+gc.collect()
+m0 = gc.mem_alloc()
+import device.app, device.model, device.pipeline, device.weights
+gc.collect()
+m1 = gc.mem_alloc()
+import device.bench as B
+gc.collect()
+mb = gc.mem_alloc() - m1
+hal = B.BenchHAL()
+app = device.app.App(hal)
+app.start()
+for _ in range(4):
+    hal.feed(app.model.hop)
+    app.step()
+gc.collect()
+m2 = gc.mem_alloc()
+print("HEAP", m0, m1, m2 - mb, gc.mem_free())
+"""
+
+
+def fail(msg):
+    print("mcu_bench.py: " + msg, file=sys.stderr)
+    sys.exit(2)
+
+
+def run(kit, board, script, mount, mpy=False, timeout=900):
+    cmd = [sys.executable, str(kit / "run.py"), "--board", board, "--quiet", "--timeout", str(timeout),
+           "--mount", str(mount)] + (["--mpy"] if mpy else []) + [str(script)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout + 60)
+    if p.returncode != 0:
+        fail("%s on %s failed (%d):\n%s%s" % (Path(script).name, board, p.returncode, p.stdout, p.stderr))
+    return p.stdout.replace("\r\n", "\n")
+
+
+def measure(kit, arch, board, stage, heap_script):
+    out = run(kit, board, ROOT / "device" / "bench.py", stage)
+    b = json.loads(out.strip().splitlines()[-1])
+    res = {}
+    for name, pipe in b["pipelines"].items():
+        res[name] = {impl: {"kinstr_per_window": r["window_us"], "features_kinstr": r["features_us"],
+                            "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
+                     for impl, r in pipe["impls"].items()}
+    res["app_step_kinstr"] = b["app"]["step_us"]
+    res["app_step_python_kinstr"] = b["app"]["step_python_us"]
+    res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
+    for kind, mpy in (("py", False), ("mpy", True)):
+        line = [x for x in run(kit, board, heap_script, stage, mpy).splitlines() if x.startswith("HEAP")][0]
+        m0, m1, m2, free = map(int, line.split()[1:])
+        res["heap_%s" % kind] = {"base_bytes": m0, "after_import_bytes": m1, "app_running_bytes": m2,
+                                 "free_bytes": free}
+    res["heap_used_bytes"] = res["heap_py"]["app_running_bytes"]
+    res["heap_used_bytes_mpy"] = res["heap_mpy"]["app_running_bytes"]
+    res["rp2040_ms_estimate"] = {
+        "mhz": RP2040_MHZ, "cycles_per_instruction": CPI,
+        "td3_viper": round(res["td3"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
+        "td3_python": round(res["td3"]["python"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
+        "fd8_viper": round(res["fd8"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
+        "fd8_python": round(res["fd8"]["python"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
+        "app_step": round(res["app_step_kinstr"] * CPI / RP2040_MHZ, 3),
+    }
+    return res
+
+
+def report(targets):
+    print("k instructions per window (3 ch x 128 samples); 1 k instr = 1 us of the emulator's clock")
+    print("%-28s %12s %12s" % ("", *targets))
+    rows = []
+    for pipe in ("td3", "fd8"):
+        for impl in ("viper", "python"):
+            rows.append(("%s %s window" % (pipe, impl), [t[pipe][impl]["kinstr_per_window"] for t in targets.values()]))
+            rows.append(("  features", [t[pipe][impl]["features_kinstr"] for t in targets.values()]))
+            rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
+            rows.append(("  alloc bytes", [t[pipe][impl]["alloc_bytes"] for t in targets.values()]))
+    rows.append(("app step (viper)", [t["app_step_kinstr"] for t in targets.values()]))
+    rows.append(("app step (python)", [t["app_step_python_kinstr"] for t in targets.values()]))
+    for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
+        rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))
+    for kind in ("py", "mpy"):
+        for k in ("base_bytes", "after_import_bytes", "app_running_bytes"):
+            rows.append(("heap (.%s) %s" % (kind, k[:-6].replace("_", " ")), [t["heap_" + kind][k] for t in targets.values()]))
+    for name, vals in rows:
+        print("%-28s %12s %12s" % (name, *vals))
+    e = targets["armv6m"]["rp2040_ms_estimate"]
+    print("ESTIMATE, not a measurement: RP2040 at %d MHz, assuming %.1f cycles per instruction (armv6m counts)"
+          % (e["mhz"], e["cycles_per_instruction"]))
+    print("  td3 window: viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
+          % (e["td3_viper"], e["td3_python"], PAPER_MS["td3"]))
+    print("  fd8 window: viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
+          % (e["fd8_viper"], e["fd8_python"], PAPER_MS["fd8"]))
+    print("  app step (viper): %.2f ms of the 32 ms hop" % e["app_step"])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="last line: one JSON object")
+    ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or DEFAULT_KIT),
+                    help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
+    a = ap.parse_args(argv)
+    kit = a.kit.resolve()
+    if not (kit / "run.py").is_file():
+        fail("no mcu-emu kit at %s (--kit DIR)" % kit)
+    if shutil.which(os.environ.get("QEMU", "qemu-system-arm")) is None:
+        fail("qemu-system-arm not found (apt-get install qemu-system-arm)")
+    with tempfile.TemporaryDirectory(prefix="mcu-bench-") as tmp:
+        stage = Path(tmp) / "stage"
+        shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+        heap_script = Path(tmp) / "heap_probe.py"
+        heap_script.write_text(HEAP)
+        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()}
+    report(targets)
+    if a.json:
+        print(json.dumps({"targets": targets}))
+
+
+if __name__ == "__main__":
+    main()
