@@ -11,9 +11,10 @@ import micropython
 
 @micropython.viper
 def td3(buf, base: int, p, out):
-    # pass 1: sum and waveform length; pass 2: deviations from the floor mean.
+    # pass 1: sum, rail count and waveform length; pass 2: deviations from the
+    # floor mean. Both unrolled by 4 (viper spends ~6 instructions per loop
+    # test on Thumb), the remainder one by one.
     # |v| = (v ^ (v >> 30)) - (v >> 30) for |v| < 2**30 on 32- and 64-bit words.
-    s16 = ptr16(buf)
     q = ptr32(p)
     o32 = ptr32(out)
     n = int(q[0])
@@ -22,17 +23,46 @@ def td3(buf, base: int, p, out):
     vs = int(q[3])
     top = uint(int(q[6]) - 1)      # x is at a rail iff uint(x - 1) >= top (x = 0 wraps)
     a = ch * 3
+    b0 = uint(ptr16(buf))
     o = 0
     c = 0
     while c < ch:
-        b = base + c * stride
-        e = b + n
+        s16 = ptr16(b0 + uint(base + c * stride) * 2)
+        n4 = n & ~3
         s = 0
         wl = 0
         r = 0
-        prev = int(s16[b])
-        i = b
-        while i < e:
+        prev = int(s16[0])
+        i = 0
+        while i < n4:
+            x0 = int(s16[i])
+            x1 = int(s16[i + 1])
+            x2 = int(s16[i + 2])
+            x3 = int(s16[i + 3])
+            s += x0 + x1 + x2 + x3
+            if uint(x0 - 1) >= top:
+                r += 1
+            if uint(x1 - 1) >= top:
+                r += 1
+            if uint(x2 - 1) >= top:
+                r += 1
+            if uint(x3 - 1) >= top:
+                r += 1
+            d = x0 - prev
+            g = d >> 30
+            wl += (d ^ g) - g
+            d = x1 - x0
+            g = d >> 30
+            wl += (d ^ g) - g
+            d = x2 - x1
+            g = d >> 30
+            wl += (d ^ g) - g
+            d = x3 - x2
+            g = d >> 30
+            wl += (d ^ g) - g
+            prev = x3
+            i += 4
+        while i < n:
             x = int(s16[i])
             s += x
             if uint(x - 1) >= top:
@@ -45,16 +75,34 @@ def td3(buf, base: int, p, out):
         m = s // n
         sq = 0
         ab = 0
-        i = b
+        i = 0
         if vs == 0:                 # 12-bit boards: no shift in the hot loop
-            while i < e:
+            while i < n4:
+                d = int(s16[i]) - m
+                sq += d * d
+                g = d >> 30
+                ab += (d ^ g) - g
+                d = int(s16[i + 1]) - m
+                sq += d * d
+                g = d >> 30
+                ab += (d ^ g) - g
+                d = int(s16[i + 2]) - m
+                sq += d * d
+                g = d >> 30
+                ab += (d ^ g) - g
+                d = int(s16[i + 3]) - m
+                sq += d * d
+                g = d >> 30
+                ab += (d ^ g) - g
+                i += 4
+            while i < n:
                 d = int(s16[i]) - m
                 sq += d * d
                 g = d >> 30
                 ab += (d ^ g) - g
                 i += 1
         else:
-            while i < e:
+            while i < n:
                 d = int(s16[i]) - m
                 g = d >> 30
                 ab += (d ^ g) - g

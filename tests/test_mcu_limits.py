@@ -271,3 +271,51 @@ def test_ring_counters_across_the_wrap_under_heap_lock(mcu, request):
     assert int(line[1]) == ((1 << 30) - 3 * 64 - 5 + n) & 0x3FFFFFFF and line[2] == "0"
     # first window after `window` frames, then one every hop
     assert json.loads(line[3]) == list(range(127, n, 64))
+
+
+# Every window length (not only multiples of the viper unrolling) and both ADC
+# widths: the viper time-domain kernels equal their pure-Python definitions.
+KERNELS = r"""
+import micropython
+from array import array
+from device import features_td as T, features_td_viper as V
+
+def check(n, span, ch):
+    stride = n + 3
+    buf = array('H', bytes(2 * (ch * stride + 2)))
+    seed = n * 31 + span
+    for i in range(len(buf)):
+        seed = (seed * 1103 + 12345) & 0x7FFFF
+        k = seed % 7
+        buf[i] = 0 if k == 0 else span if k == 1 else (seed >> 2) % (span + 1)
+    p = array('i', [n, stride, ch, T.var_shift(n, span), 5, 5, span])
+    res = []
+    for f, g, per in ((T.td3, V.td3, 5), (T.hudgins4, V.hudgins4, 6)):
+        a = array('i', bytes(4 * per * ch))
+        b = array('i', bytes(4 * per * ch))
+        micropython.heap_lock()
+        try:
+            f(buf, 1, p, a)
+            g(buf, 1, p, b)
+        finally:
+            micropython.heap_unlock()
+        res.append(a == b)
+        res.append(sum(a) % 1000003)
+    return res
+
+for n in (2, 3, 4, 5, 6, 7, 9, 100, 129, 255, 1024):
+    for span in (4095, 65535):
+        print(n, span, *check(n, span, 2))
+"""
+
+
+@pytest.mark.mcu
+def test_viper_time_domain_kernels_equal_python_for_every_window_length(mcu):
+    lines = run_micropython(KERNELS).strip().splitlines()
+    assert len(lines) == 22
+    for line in lines:
+        n, span, eq_td3, sum_td3, eq_hud, sum_hud = line.split()
+        assert eq_td3 == "True" and eq_hud == "True", line
+    # and the same integers on every target (x86-64 is the reference)
+    if mcu != "unix-x64":
+        assert lines == run_micropython(KERNELS, target="unix-x64").strip().splitlines()
