@@ -73,7 +73,9 @@ def run(kit, board, script, mount, mpy=False, timeout=900):
 
 
 def measure(kit, arch, board, stage, heap_script):
-    out = run(kit, board, ROOT / "device" / "bench.py", stage)
+    # device/ as .mpy in ROM (as frozen code): bytecode and viper code are the same as
+    # compiled on the board, and the 143 KB heap stays free for the bench's buffers
+    out = run(kit, board, ROOT / "device" / "bench.py", stage, mpy=True)
     b = json.loads(out.strip().splitlines()[-1])
     res = {}
     for name, pipe in b["pipelines"].items():

@@ -46,17 +46,26 @@ except ImportError:     # CPython
 REPS = 200 if sys.platform in ("linux", "darwin", "win32") else 20
 
 
-def _fill(clf, frames):
-    """Push `frames` frames of deterministic noise (LCG) spanning the ADC range."""
-    ring = clf.ring
-    frame = array("i", [0] * ring.channels)
-    seed = 12345
-    span = ring.span
-    for t in range(frames):
-        for c in range(ring.channels):
-            seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
-            frame[c] = ring.adc_min + (seed >> 8) % (span + 1) // (1 + (t >> 9) % 4)
-        ring.push_frame(frame)
+class _Noise:
+    """Deterministic noise frames (LCG, small ints on 32-bit ports) spanning the
+    ADC range, with an amplitude that changes every 512 frames."""
+
+    def __init__(self, ring):
+        self.ring = ring
+        self.frame = array("i", [0] * ring.channels)
+        self.seed = 12345
+        self.t = 0
+
+    def push(self, frames):
+        ring = self.ring
+        frame = self.frame
+        span = ring.span
+        for _ in range(frames):
+            for c in range(ring.channels):
+                self.seed = (self.seed * 1103 + 12345) & 0x7FFFF
+                frame[c] = ring.adc_min + (self.seed * (span + 1) >> 19) // (1 + (self.t >> 9) % 4)
+            ring.push_frame(frame)
+            self.t += 1
 
 
 def _mem():
@@ -67,8 +76,10 @@ def _mem():
 
 
 def bench(impl, model, reps=REPS):
-    clf = Classifier(model, impl, capacity=model.window + reps * model.hop)
-    _fill(clf, model.window + (reps - 1) * model.hop)
+    gc.collect()
+    clf = Classifier(model, impl)
+    noise = _Noise(clf.ring)
+    noise.push(model.window)
     k = kernels.IMPLS[impl]
     feat, mlp = k[model.features], k["mlp"]
     buf, p, feats, out = clf.ring.buf, clf.params, clf.feats, clf.out
@@ -81,18 +92,23 @@ def bench(impl, model, reps=REPS):
     for _ in range(reps):
         mlp(model, feats, out)
     t2 = ticks_us()
-    n = 0
-    while clf.step() >= 0:
-        n += 1
-    t3 = ticks_us()
     m1 = _mem()
-    if n != reps:
-        raise RuntimeError("expected %d windows, classified %d" % (reps, n))
+    alloc = None if m0 is None else m1 - m0
+    tw = 0
+    for _ in range(reps):           # one window per step; frames pushed outside the timing
+        m0 = _mem()
+        t = ticks_us()
+        if clf.step() < 0:
+            raise RuntimeError("no window ready")
+        tw += ticks_diff(ticks_us(), t)
+        if m0 is not None:
+            alloc += _mem() - m0
+        noise.push(model.hop)
     return {
         "features_us": round(ticks_diff(t1, t0) / reps, 2),
         "network_us": round(ticks_diff(t2, t1) / reps, 2),
-        "window_us": round(ticks_diff(t3, t2) / reps, 2),
-        "alloc_bytes": None if m0 is None else m1 - m0,
+        "window_us": round(tw / reps, 2),
+        "alloc_bytes": alloc,
     }
 
 
