@@ -16,7 +16,7 @@ after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
 RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
 With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
- "python": {...}}, "fd8": {...}, "app_step_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+ "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
 """
 
 import argparse
@@ -94,6 +94,7 @@ def measure(kit, arch, board, stage, heap_script):
     res["heap_used_bytes_mpy"] = res["heap_mpy"]["app_running_bytes"]
     res["rp2040_ms_estimate"] = {
         "mhz": RP2040_MHZ, "cycles_per_instruction": CPI,
+        "td3_asm": round(res["td3"]["asm"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "td3_viper": round(res["td3"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "td3_python": round(res["td3"]["python"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "fd8_viper": round(res["fd8"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
@@ -108,12 +109,12 @@ def report(targets):
     print("%-28s %12s %12s" % ("", *targets))
     rows = []
     for pipe in ("td3", "fd8"):
-        for impl in ("viper", "python"):
+        for impl in [i for i in ("asm", "viper", "python") if i in targets["armv6m"][pipe]]:
             rows.append(("%s %s window" % (pipe, impl), [t[pipe][impl]["kinstr_per_window"] for t in targets.values()]))
             rows.append(("  features", [t[pipe][impl]["features_kinstr"] for t in targets.values()]))
             rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
             rows.append(("  alloc bytes", [t[pipe][impl]["alloc_bytes"] for t in targets.values()]))
-    rows.append(("app step (viper)", [t["app_step_kinstr"] for t in targets.values()]))
+    rows.append(("app step (default: asm)", [t["app_step_kinstr"] for t in targets.values()]))
     rows.append(("app step (python)", [t["app_step_python_kinstr"] for t in targets.values()]))
     for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
         rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))
@@ -125,11 +126,11 @@ def report(targets):
     e = targets["armv6m"]["rp2040_ms_estimate"]
     print("ESTIMATE, not a measurement: RP2040 at %d MHz, assuming %.1f cycles per instruction (armv6m counts)"
           % (e["mhz"], e["cycles_per_instruction"]))
-    print("  td3 window: viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
-          % (e["td3_viper"], e["td3_python"], PAPER_MS["td3"]))
+    print("  td3 window: asm %.2f ms, viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
+          % (e["td3_asm"], e["td3_viper"], e["td3_python"], PAPER_MS["td3"]))
     print("  fd8 window: viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
           % (e["fd8_viper"], e["fd8_python"], PAPER_MS["fd8"]))
-    print("  app step (viper): %.2f ms of the 32 ms hop" % e["app_step"])
+    print("  app step (default kernels): %.2f ms of the 32 ms hop" % e["app_step"])
 
 
 def main(argv=None):

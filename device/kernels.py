@@ -4,6 +4,9 @@
 used by `device.pipeline`. Viper exists only on MicroPython ports with the
 native emitter: on CPython importing the viper modules raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
+On ARM ports with inline Thumb assembly, "asm" is the viper set with td3
+replaced by its `asm_thumb` twin (`features_td_asm`); anywhere else importing
+that module raises ImportError, SyntaxError or AttributeError and "asm" is absent.
 """
 
 from device import features_fd, features_td, network
@@ -22,3 +25,11 @@ else:
     IMPLS["viper"] = {"td3": features_td_viper.td3, "hudgins4": features_td_viper.hudgins4,
                       "fd8": features_fd_viper.fd8, "mlp": network_viper.mlp}
     DEFAULT = "viper"
+
+try:
+    from device import features_td_asm
+except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
+    pass
+else:
+    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3)
+    DEFAULT = "asm"

@@ -87,25 +87,53 @@ class Servos:
     def update(self):
         """Move each servo toward its target by at most one slew step and
         rewrite every pulse. Call once per window."""
+        if not self.started:
+            raise RuntimeError("servos: refresh before start(): no safe posture commanded yet")
+        pos = self.pos
+        target = self.target
+        step_max = self.step_max
         for i in range(self.n):
-            p = self.pos[i]
-            d = self.target[i] - p
-            s = self.step_max[i]
+            p = pos[i]
+            d = target[i] - p
+            s = step_max[i]
             if d > s:
                 d = s
             elif d < -s:
                 d = -s
-            self.pos[i] = p + d
+            pos[i] = p + d
         self.refresh()
 
     def refresh(self):
-        """Rewrite the pulse of every servo at its commanded position."""
+        """Rewrite the pulse of every servo at its commanded position (the same
+        integers as `pulse_of`, with the per-servo tables held in locals)."""
         if not self.started:
             raise RuntimeError("servos: refresh before start(): no safe posture commanded yet")
         hal = self.hal
+        pos = self.pos
+        pulse = self.pulse
+        lo = self.lo
+        hi = self.hi
+        p0s = self.p0
+        p180s = self.p180
+        pmin = self.pmin
+        pmax = self.pmax
         for i in range(self.n):
-            p = self.pulse_of(i, self.pos[i])
-            self.pulse[i] = p
+            a = pos[i]
+            if a < lo[i]:
+                a = lo[i]
+            elif a > hi[i]:
+                a = hi[i]
+            p0 = p0s[i]
+            d = p180s[i] - p0
+            if d >= 0:
+                p = p0 + (d * a + 900) // 1800
+            else:
+                p = p0 - ((-d) * a + 900) // 1800
+            if p < pmin[i]:
+                p = pmin[i]
+            elif p > pmax[i]:
+                p = pmax[i]
+            pulse[i] = p
             hal.servo_pulse_us(i, p)
 
     def release(self):

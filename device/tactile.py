@@ -54,6 +54,21 @@ class Tactile:
         self.raw = array("i", bytes(4 * n))
         self._on = bytearray(n)
         self._kick = bytearray(n)
+        # search start per bucket of 2**_sh counts: the first segment end
+        # c[j] (j >= 1) at or above the bucket's lowest count, so `force_of`
+        # skips the segments wholly below the reading (same result as j = 1)
+        c = self.cal_c
+        sh = 0
+        while (self.full >> sh) > 63:
+            sh += 1
+        self._sh = sh
+        last = len(c) - 1
+        self._start = bytearray((self.full >> sh) + 1)
+        for b in range(len(self._start)):
+            j = 1
+            while j < last and c[j] < b << sh:
+                j += 1
+            self._start[b] = j
 
     def force_of(self, counts):
         """Force (mN) for a reading on the calibration's scale (0..FSR_CAL_FULL_SCALE)."""
@@ -64,7 +79,7 @@ class Tactile:
         last = len(c) - 1
         if counts >= c[last]:
             return f[last]
-        j = 1
+        j = self._start[counts >> self._sh]
         while counts > c[j]:
             j += 1
         c0 = c[j - 1]
@@ -76,12 +91,33 @@ class Tactile:
         ValueError naming the region."""
         hal = self.hal
         fmax = self.fsr_max
+        full = self.full
+        raw = self.raw
+        forces = self.forces
+        c = self.cal_c
+        f = self.cal_f
+        c0 = c[0]
+        last = len(c) - 1
+        clast = c[last]
+        start = self._start
+        sh = self._sh
         for r in range(self.n):
             v = hal.fsr_read(r)
             if v < 0 or v > fmax:
                 raise ValueError("FSR region %d: reading %r outside 0..%d counts" % (r, v, fmax))
-            self.raw[r] = v
-            self.forces[r] = self.force_of(v * self.full // fmax)
+            raw[r] = v
+            k = v * full // fmax            # inline `force_of(k)`
+            if k <= c0:
+                forces[r] = f[0]
+            elif k >= clast:
+                forces[r] = f[last]
+            else:
+                j = start[k >> sh]
+                while k > c[j]:
+                    j += 1
+                a = c[j - 1]
+                b = f[j - 1]
+                forces[r] = b + (f[j] - b) * (k - a) // (c[j] - a)
 
     def mv_of(self, force_mn, on):
         """Motor voltage (mV) for `force_mn`; `on` is whether it was in contact."""
@@ -97,30 +133,53 @@ class Tactile:
     def drive(self):
         """Set every motor from `forces` (call after `sense()`, once per window)."""
         hal = self.hal
+        forces = self.forces
+        on = self._on
+        kick = self._kick
+        mvs = self.mv
+        duty = self.duty
+        supply = self.supply_mv
+        f_on = self.f_on
+        f_off = self.f_off
+        f_sat = self.f_sat
+        mv_min = self.mv_min
+        mv_max = self.mv_max
         for r in range(self.n):
-            mv = self.mv_of(self.forces[r], self._on[r])
-            if mv == 0:
-                self._on[r] = 0
-                self._kick[r] = 0
+            fr = forces[r]                  # inline `mv_of(fr, on[r])`
+            if fr < (f_off if on[r] else f_on):
+                mv = 0
+            elif fr >= f_sat:
+                mv = mv_max
+            elif fr <= f_on:
+                mv = mv_min
             else:
-                if not self._on[r]:
-                    self._on[r] = 1
-                    self._kick[r] = self.kick_windows
-                if self._kick[r]:
-                    self._kick[r] -= 1
+                mv = mv_min + (mv_max - mv_min) * (fr - f_on) // (f_sat - f_on)
+            if mv == 0:
+                on[r] = 0
+                kick[r] = 0
+            else:
+                if not on[r]:
+                    on[r] = 1
+                    kick[r] = self.kick_windows
+                if kick[r]:
+                    kick[r] -= 1
                     if mv < self.mv_kick:
                         mv = self.mv_kick
-            self.mv[r] = mv
-            d = mv * _U16 // self.supply_mv
-            self.duty[r] = d
+            mvs[r] = mv
+            d = mv * _U16 // supply
+            duty[r] = d
             hal.motor_duty(r, d)
 
     def off(self):
         """All motors off (duty 0); the next contact starts with a kick again."""
         hal = self.hal
+        on = self._on
+        kick = self._kick
+        mv = self.mv
+        duty = self.duty
         for r in range(self.n):
-            self._on[r] = 0
-            self._kick[r] = 0
-            self.mv[r] = 0
-            self.duty[r] = 0
+            on[r] = 0
+            kick[r] = 0
+            mv[r] = 0
+            duty[r] = 0
             hal.motor_duty(r, 0)

@@ -70,6 +70,13 @@ def unavailable(target):
     return None
 
 
+def kernel_impls(target):
+    """Names in `device.kernels.IMPLS` on `target`: the pure-Python and viper
+    kernels everywhere, plus the inline-Thumb ("asm") set on the ARM boards."""
+    base = {"python", "viper"}
+    return base if target in UNIX else base | {"asm"}
+
+
 def board_of(target):
     """(board name, mpy?) of a board target."""
     board, kind = target.rsplit("-", 1)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from device import config
-from mpy import ROOT, micropython_exe, mpy_env, run_micropython
+from mpy import ROOT, kernel_impls, micropython_exe, mpy_env, run_micropython
 from trainer import export as E
 from trainer import features as F
 
@@ -112,8 +112,8 @@ def run(m, impl):
     try:
         while done < 40:
             for c in range(m.channels):
-                seed = (seed * 1103515245 + 12345) & 0x7fffffff
-                frame[c] = (seed >> 8) % 4096
+                seed = (seed * 1103 + 12345) & 0x7FFFF     # 19-bit LCG: small ints on 32-bit ports
+                frame[c] = (seed >> 2) % 4096
             clf.ring.push_frame(frame)
             if clf.step() >= 0:
                 done += 1
@@ -129,11 +129,10 @@ for W in (weights, weights_fd):
 
 
 @pytest.mark.mcu
-def test_no_heap_allocation_per_window():
+def test_no_heap_allocation_per_window(mcu):
     out = run_micropython(HEAP_SCRIPT).strip().splitlines()
     # every pipeline and kernel ran 40 windows with the heap locked
-    assert out == ["td3 python 40 40 True", "td3 viper 40 40 True",
-                   "fd8 python 40 40 True", "fd8 viper 40 40 True"]
+    assert out == ["%s %s 40 40 True" % (f, i) for f in ("td3", "fd8") for i in sorted(kernel_impls(mcu))]
 
 
 @pytest.mark.mcu

@@ -13,7 +13,7 @@ import pytest
 from device import config, model as dmodel, network
 from device.features_fd import fd_pre
 from device.features_td import var_shift
-from mpy import ROOT, mpy_env, run_micropython
+from mpy import ROOT, kernel_impls, mpy_env, run_micropython
 
 LIM = config.SMALL_INT          # 2**30
 Z = config.Z_CLAMP
@@ -185,8 +185,12 @@ def run(impl):     # a function: module-level names would grow the globals dict 
     return [list(log[i:i + width]) for i in range(0, w, width)]
 
 
-res = {{impl: run(impl) for impl in sorted(kernels.IMPLS)}}
-print(json.dumps(res))
+import gc
+print("{{", end="")
+for k, impl in enumerate(sorted(kernels.IMPLS)):    # streamed: 3 kernel sets' logs at once fill a board's heap
+    gc.collect()
+    print('%s"%s": %s' % (", " if k else "", impl, json.dumps(run(impl))), end="")
+print("}}")
 """
 
 
@@ -211,7 +215,7 @@ def test_worst_case_signals_at_the_weight_limits(weights, limit_weights, mcu):
         _reference[weights] = json.loads(run_cpython(code, [limit_weights]).strip().splitlines()[-1])["python"]
     want = _reference[weights]
     got = json.loads(run_micropython(code, extra_path=[limit_weights]).strip().splitlines()[-1])
-    assert set(got) == {"python", "viper"}
+    assert set(got) == kernel_impls(mcu)
     assert len(want) >= 16
     for impl, rows in got.items():
         for i, (g, w) in enumerate(zip(rows, want)):
@@ -274,11 +278,16 @@ def test_ring_counters_across_the_wrap_under_heap_lock(mcu, request):
 
 
 # Every window length (not only multiples of the viper unrolling) and both ADC
-# widths: the viper time-domain kernels equal their pure-Python definitions.
+# widths: the viper (and, on ARM, inline-Thumb) time-domain kernels equal their
+# pure-Python definitions, with the heap locked.
 KERNELS = r"""
 import micropython
 from array import array
 from device import features_td as T, features_td_viper as V
+try:
+    from device import features_td_asm as A
+except (ImportError, SyntaxError, AttributeError):
+    A = None
 
 def check(n, span, ch):
     stride = n + 3
@@ -301,6 +310,16 @@ def check(n, span, ch):
             micropython.heap_unlock()
         res.append(a == b)
         res.append(sum(a) % 1000003)
+    if A is not None:
+        a = array('i', bytes(4 * 5 * ch))
+        b = array('i', bytes(4 * 5 * ch))
+        micropython.heap_lock()
+        try:
+            T.td3(buf, 1, p, a)
+            A.td3(buf, 1, p, b)
+        finally:
+            micropython.heap_unlock()
+        res.append(a == b)
     return res
 
 for n in (2, 3, 4, 5, 6, 7, 9, 100, 129, 255, 1024):
@@ -311,11 +330,16 @@ for n in (2, 3, 4, 5, 6, 7, 9, 100, 129, 255, 1024):
 
 @pytest.mark.mcu
 def test_viper_time_domain_kernels_equal_python_for_every_window_length(mcu):
-    lines = run_micropython(KERNELS).strip().splitlines()
+    lines = [x.split() for x in run_micropython(KERNELS).strip().splitlines()]
+    asm = "asm" in kernel_impls(mcu)
     assert len(lines) == 22
-    for line in lines:
-        n, span, eq_td3, sum_td3, eq_hud, sum_hud = line.split()
-        assert eq_td3 == "True" and eq_hud == "True", line
+    for cols in lines:
+        assert len(cols) == (7 if asm else 6), cols
+        n, span, eq_td3, sum_td3, eq_hud, sum_hud = cols[:6]
+        assert eq_td3 == "True" and eq_hud == "True", cols
+        if asm:
+            assert cols[6] == "True", cols      # inline Thumb td3 == Python td3
     # and the same integers on every target (x86-64 is the reference)
     if mcu != "unix-x64":
-        assert lines == run_micropython(KERNELS, target="unix-x64").strip().splitlines()
+        ref = run_micropython(KERNELS, target="unix-x64").strip().splitlines()
+        assert [c[:6] for c in lines] == [x.split() for x in ref]

@@ -13,9 +13,17 @@ FILES = sorted(p for d in ("device", "boards") for p in (ROOT / d).rglob("*.py")
 ARCHS = ("armv6m", "armv7m", "armv7emsp", "xtensawin", "rv32imc", "x64")
 
 
+THUMB = ("armv6m", "armv7m", "armv7emsp")
+
+
 def is_native(path):
     text = path.read_text()
-    return path.name.endswith("_viper.py") or "@micropython.viper" in text or "@micropython.native" in text
+    return (path.name.endswith(("_viper.py", "_asm.py")) or "@micropython.viper" in text
+            or "@micropython.native" in text or "@micropython.asm_thumb" in text)
+
+
+def is_thumb_asm(path):
+    return "@micropython.asm_thumb" in path.read_text()
 
 
 def compile_(path, tmp_path, *args):
@@ -47,6 +55,12 @@ NATIVE = [p for p in FILES if is_native(p)]
 @pytest.mark.parametrize("arch", ARCHS)
 @pytest.mark.parametrize("path", NATIVE, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_native_per_arch(path, arch, tmp_path):
+    if is_thumb_asm(path) and arch not in THUMB:
+        # inline Thumb assembly exists only for ARM; elsewhere kernels.py falls back
+        r = subprocess.run([str(MPY_CROSS), "-march=" + arch, "-o", str(tmp_path / "x.mpy"), str(path)],
+                           capture_output=True, text=True)
+        assert r.returncode != 0 and "SyntaxError" in r.stderr
+        return
     out = compile_(path, tmp_path, "-march=" + arch).read_bytes()
     assert out[:2] == b"M\x06" and out[2] >> 2 != 0      # native code for that arch
 

@@ -55,15 +55,15 @@ def _clip_counts(out):
 
 
 @pytest.mark.mcu
-def test_kernels_count_clipped_samples_identically_everywhere():
+def test_kernels_count_clipped_samples_identically_everywhere(mcu):
     import subprocess
-    from mpy import ROOT, mpy_env
+    from mpy import ROOT, kernel_impls, mpy_env
     mp = _clip_counts(run_micropython(CLIP_SCRIPT))
     env = dict(mpy_env())
     env["PYTHONPATH"] = str(ROOT)
     cp = _clip_counts(subprocess.run([sys.executable, "-c", CLIP_SCRIPT], capture_output=True,
                                      text=True, cwd=ROOT, env=env, check=True).stdout)
-    assert set(mp) == {"td3/python", "td3/viper", "fd8/python", "fd8/viper"}
+    assert set(mp) == {"%s/%s" % (f, i) for f in ("td3", "fd8") for i in kernel_impls(mcu)}
     # windows start every 64 samples: the first covers samples 0..127 (20 at the rail on
     # channel 0, 5 on channel 2), the next 64..191 (20 and 5 again from 128..)
     for key, rows in list(mp.items()) + [("cpython " + k, v) for k, v in cp.items()]:
