@@ -7,9 +7,10 @@ raises ImportError (CPython) or SyntaxError (other MicroPython ports and archs).
 asm_thumb passes ints as machine words and arrays as the address of their data:
 r0 = &buf[0] (uint16 slots), r1 = base (slot), r2 = &p[0] (int32), r3 = &out[0].
 Per channel: pass 1 gives S = sum(x), WL and the rail count; S // N is the floor
-mean m; pass 2 gives sum(|d|) and sum((d >> vshift)**2) with d = x - m. Armv6m
-has no divide instruction, so the three floor divisions per channel are a
-shift-subtract subroutine (non-negative operands below 2**30).
+mean m; pass 2 gives sum(|d|) and sum((d >> vshift)**2) with d = x - m; both
+passes take two samples per loop. Armv6m has no divide instruction, so the three
+floor divisions per channel are a subroutine: a shift for a power of two, else
+shift-subtract (non-negative operands below 2**30).
 
 Bounds on 32-bit words (the same integers as the Python definition, none
 wraps): model load bounds WINDOW N <= 1024 and span <= 65535 (`device.config`),
@@ -29,7 +30,9 @@ def td3(r0, r1, r2, r3):
     add(r0, r0, r1)             # r0: address of channel 0's first sample
     ldr(r1, [r2, 8])            # r1: channels left
     cmp(r1, 0)
-    beq(DONE)
+    bne(START)                  # conditional branches reach +-256 bytes only
+    b(DONE)
+    label(START)
     mov(r4, 12)
     mul(r4, r1)
     add(r4, r4, r3)             # r4: &out[3 ch + c] (MAD copy)
@@ -38,8 +41,11 @@ def td3(r0, r1, r2, r3):
     # frame: sp+0 sample address, +4 channels left, +8 &p, +12 &out[3c], +16 &out[3ch+c], +20 4ch
     push({r0, r1, r2, r3, r4, r5})
     # ---- pass 1: r0 sample address, r1 end, r2 prev / scratch, r3 S, r4 WL,
-    # r5 rail count, r6 span - 1, r7 x
+    # r5 rail count, r6 span - 1, r7 x. Two samples per loop; an odd N first
+    # takes sample 0 alone.
     ldr(r1, [r2, 0])
+    mov(r7, 1)
+    and_(r7, r1)                # N & 1
     lsl(r1, r1, 1)
     add(r1, r1, r0)
     ldr(r6, [r2, 24])
@@ -48,21 +54,50 @@ def td3(r0, r1, r2, r3):
     mov(r3, 0)
     mov(r4, 0)
     mov(r5, 0)
+    cmp(r7, 0)
+    beq(P1)
+    ldrh(r7, [r0, 0])
+    add(r3, r3, r7)
+    sub(r2, r2, r7)             # prev - x
+    bpl(P1_ABS_0)
+    neg(r2, r2)
+    label(P1_ABS_0)
+    add(r4, r4, r2)
+    sub(r2, r7, 1)
+    cmp(r2, r6)
+    bcc(P1_RAIL_0)
+    add(r5, 1)
+    label(P1_RAIL_0)
+    mov(r2, r7)
+    add(r0, 2)
     label(P1)
     ldrh(r7, [r0, 0])
     add(r3, r3, r7)
     sub(r2, r2, r7)             # prev - x
-    bpl(P1_ABS)
+    bpl(P1_ABS_1)
     neg(r2, r2)
-    label(P1_ABS)
+    label(P1_ABS_1)
     add(r4, r4, r2)
     sub(r2, r7, 1)
     cmp(r2, r6)
-    bcc(P1_RAIL)
+    bcc(P1_RAIL_1)
     add(r5, 1)
-    label(P1_RAIL)
+    label(P1_RAIL_1)
     mov(r2, r7)
-    add(r0, 2)
+    ldrh(r7, [r0, 2])
+    add(r3, r3, r7)
+    sub(r2, r2, r7)             # prev - x
+    bpl(P1_ABS_2)
+    neg(r2, r2)
+    label(P1_ABS_2)
+    add(r4, r4, r2)
+    sub(r2, r7, 1)
+    cmp(r2, r6)
+    bcc(P1_RAIL_2)
+    add(r5, 1)
+    label(P1_RAIL_2)
+    mov(r2, r7)
+    add(r0, 4)
     cmp(r0, r1)
     bne(P1)
     mov(r7, sp)
@@ -77,30 +112,54 @@ def td3(r0, r1, r2, r3):
     mov(r0, r3)
     bl(DIV)                     # r0 = m = S // N
     # ---- pass 2: r0 sample address, r1 end, r2 m, r3 sum of squares,
-    # r4 sum(|d|), r5 vshift, r6 scratch, r7 d
+    # r4 sum(|d|), r5 vshift, r6 scratch, r7 d. Two samples per loop, as pass 1.
     mov(r2, r0)
     mov(r7, sp)
     ldr(r0, [r7, 0])
     ldr(r3, [r7, 8])
     ldr(r5, [r3, 12])
     ldr(r1, [r3, 0])
+    mov(r7, 1)
+    and_(r7, r1)
     lsl(r1, r1, 1)
     add(r1, r1, r0)
     mov(r3, 0)
     mov(r4, 0)
-    label(P2)
+    cmp(r7, 0)
+    beq(P2)
     ldrh(r7, [r0, 0])
-    sub(r7, r7, r2)
+    sub(r7, r7, r2)             # d = x - m
     mov(r6, r7)
-    asr(r6, r5)
+    asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
+    bpl(P2_ABS_0)
+    neg(r7, r7)
+    label(P2_ABS_0)
     mul(r6, r6)
     add(r3, r3, r6)
-    cmp(r7, 0)
-    bge(P2_ABS)
-    neg(r7, r7)
-    label(P2_ABS)
     add(r4, r4, r7)
     add(r0, 2)
+    label(P2)
+    ldrh(r7, [r0, 0])
+    sub(r7, r7, r2)             # d = x - m
+    mov(r6, r7)
+    asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
+    bpl(P2_ABS_1)
+    neg(r7, r7)
+    label(P2_ABS_1)
+    mul(r6, r6)
+    add(r3, r3, r6)
+    add(r4, r4, r7)
+    ldrh(r7, [r0, 2])
+    sub(r7, r7, r2)             # d = x - m
+    mov(r6, r7)
+    asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
+    bpl(P2_ABS_2)
+    neg(r7, r7)
+    label(P2_ABS_2)
+    mul(r6, r6)
+    add(r3, r3, r6)
+    add(r4, r4, r7)
+    add(r0, 4)
     cmp(r0, r1)
     bne(P2)
     mov(r7, sp)
@@ -128,10 +187,22 @@ def td3(r0, r1, r2, r3):
     add(r3, 12)
     add(r4, 4)
     sub(r1, 1)
-    bne(CHAN)
-    b(DONE)
-    # ---- r0 = r0 // r1 for 0 <= r0 < 2**30, r1 > 0 (shift-subtract); uses r4-r6
+    beq(DONE)
+    b(CHAN)
+    # ---- r0 = r0 // r1 for 0 <= r0 < 2**30, r1 > 0; uses r1, r4-r6. A power
+    # of two divides by shifting, anything else by shift-subtract.
     label(DIV)
+    sub(r4, r1, 1)
+    tst(r4, r1)
+    bne(DIV_ANY)
+    label(DIV_POW2)
+    lsr(r1, r1, 1)
+    beq(DIV_RET)
+    lsr(r0, r0, 1)
+    b(DIV_POW2)
+    label(DIV_RET)
+    bx(lr)
+    label(DIV_ANY)
     mov(r4, 0)                  # quotient
     mov(r5, 1)                  # quotient bit
     mov(r6, r1)                 # divisor << k
