@@ -1,0 +1,99 @@
+"""Where one App.step() spends its instructions, per call, on the emulated boards.
+
+    python benchmarks/mcu_app_profile.py [--kit DIR]
+
+Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
+as .mpy) and times each piece of `App._window` on its own, 20 windows each:
+k instructions per call (1 k instr = 1 us of the kit's clock), the timing
+pair's own cost included and also printed ("empty call"). The pieces are
+called in the order `_window` calls them, on the same App, so their state
+(smoother votes, hand motion, motor kick) is the running state. Attribute
+lookups in MicroPython go through a small global cache keyed by qstr number,
+so the same code can cost up to ~2x more or less after an unrelated import or
+`gc.collect()` shifts the numbering: compare figures from one run only.
+"""
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import mcu_bench  # noqa: E402
+
+PROFILE = r"""
+from time import ticks_us, ticks_diff
+from device import weights, kernels
+from device.model import load_model
+from device.pipeline import Classifier
+from device.app import App
+import device.bench as B
+hal = B.BenchHAL()
+app = App(hal, classifier=Classifier(load_model(weights), kernels.DEFAULT))
+app.start()
+hal.feed(app.model.window - app.model.hop)
+R = 20
+names = []
+acc = {}
+def t(name, f, *a):
+    t0 = ticks_us()
+    r = f(*a)
+    d = ticks_diff(ticks_us(), t0)
+    if name not in acc:
+        names.append(name)
+        acc[name] = 0
+    acc[name] += d
+    return r
+def nothing():
+    pass
+for _ in range(R):
+    hal.feed(app.model.hop)
+    t("empty call", nothing)
+    t("hal.ticks_us", hal.ticks_us)
+    c = t("clf.step (window)", app.clf.step)
+    clf = app.clf
+    d = t("smoother.step", app.smoother.step, c, clf.confidence)
+    t("tactile.sense", app.tactile.sense)
+    t("app._bad_signal", app._bad_signal)
+    t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
+    t("servos.update", app.servos.update)
+    t("tactile.drive", app.tactile.drive)
+    t("hand.stop (hold path)", app.hand.stop)
+    t("tactile.off (hold path)", app.tactile.off)
+    hal.feed(app.model.hop)
+    t("app.step (whole)", app.step)
+print("kernels", kernels.DEFAULT)
+for k in names:
+    print("%-26s %8.2f" % (k, acc[k] / R))
+"""
+
+
+def fail(msg):
+    print("mcu_app_profile.py: " + msg, file=sys.stderr)
+    sys.exit(2)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or mcu_bench.DEFAULT_KIT),
+                    help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
+    a = ap.parse_args(argv)
+    kit = a.kit.resolve()
+    if not (kit / "run.py").is_file():
+        fail("no mcu-emu kit at %s (--kit DIR)" % kit)
+    if shutil.which(os.environ.get("QEMU", "qemu-system-arm")) is None:
+        fail("qemu-system-arm not found (apt-get install qemu-system-arm)")
+    with tempfile.TemporaryDirectory(prefix="mcu-prof-") as tmp:
+        stage = Path(tmp) / "stage"
+        shutil.copytree(mcu_bench.ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+        script = Path(tmp) / "profile.py"
+        script.write_text(PROFILE)
+        for arch, board in mcu_bench.TARGETS.items():
+            print("== %s (%s), k instructions per call" % (arch, board))
+            print(mcu_bench.run(kit, board, script, stage, mpy=True).strip())
+
+
+if __name__ == "__main__":
+    main()
