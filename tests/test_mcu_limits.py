@@ -343,3 +343,54 @@ def test_viper_time_domain_kernels_equal_python_for_every_window_length(mcu):
     if mcu != "unix-x64":
         ref = run_micropython(KERNELS, target="unix-x64").strip().splitlines()
         assert [c[:6] for c in lines] == [x.split() for x in ref]
+
+
+# The inline-Thumb network equals the Python definition integer for integer on
+# features from 0 to 2**30 - 1 (clamped inputs, saturated log2), heap locked;
+# where asm_thumb is missing the module does not import.
+NETWORK = r"""
+import micropython
+from array import array
+from device import network, weights, weights_fd
+from device.model import load_model
+try:
+    from device import network_asm as A
+except (ImportError, SyntaxError, AttributeError):
+    A = None
+print("asm", A is not None)
+for W in (weights, weights_fd):
+    m = load_model(W)
+    if A is None:
+        break
+    nf = m.n_in
+    seed = 3
+    same = 0
+    feats = array('i', bytes(4 * (nf + 6)))
+    o1 = array('i', bytes(4 * (2 * m.n_out + 1)))
+    o2 = array('i', bytes(4 * (2 * m.n_out + 1)))
+    classes = set()
+    for rep in range(60):
+        for i in range(nf):
+            seed = (seed * 1103 + 12345) & 0x7FFFF
+            feats[i] = (seed << (rep % 12)) & 0x3FFFFFFF if rep < 50 else (0x3FFFFFFF if (rep + i) % 2 else 0)
+        c1 = network.mlp(m, feats, o1)
+        micropython.heap_lock()
+        try:
+            c2 = A.mlp(m, feats, o2)
+        finally:
+            micropython.heap_unlock()
+        classes.add(c1)
+        same += c1 == c2 and o1[:m.n_out + 1] == o2[:m.n_out + 1]
+    print(m.features, same, len(classes))
+"""
+
+
+@pytest.mark.mcu
+def test_asm_network_equals_python(mcu):
+    lines = run_micropython(NETWORK).strip().splitlines()
+    asm = "asm" in kernel_impls(mcu)
+    assert lines[0] == "asm %s" % asm
+    if asm:
+        td, fd = lines[1].split(), lines[2].split()
+        assert td[:2] == ["td3", "60"] and fd[:2] == ["fd8", "60"], lines
+        assert int(td[2]) > 1 and int(fd[2]) > 1      # more than one class won: not a constant output
