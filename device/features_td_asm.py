@@ -19,6 +19,11 @@ so x <= span, S and WL <= N * span < 2**26, sum(|d|) <= N * (span / 2 + 1) and
 sum((d >> vshift)**2) < 2**30 by the choice of vshift (`var_shift`), and each
 partial sum is of non-negative terms, so it never exceeds its final value.
 Returns 0 (no object is created: nothing is allocated per call).
+
+Labels are L0, L1, ... (the name each stands for is the comment on its
+`label` line), the same names in `features_td_asm` and `network_asm`: on a
+board that compiles device/ from .py every distinct label is a qstr in RAM,
+and with descriptive names the running App used 64.9 KB of heap, 60.2 KB so.
 """
 
 import micropython
@@ -30,14 +35,14 @@ def td3(r0, r1, r2, r3):
     add(r0, r0, r1)             # r0: address of channel 0's first sample
     ldr(r1, [r2, 8])            # r1: channels left
     cmp(r1, 0)
-    bne(START)                  # conditional branches reach +-256 bytes only
-    b(DONE)
-    label(START)
+    bne(L0)                  # conditional branches reach +-256 bytes only
+    b(L20)
+    label(L0)                   # START
     mov(r4, 12)
     mul(r4, r1)
     add(r4, r4, r3)             # r4: &out[3 ch + c] (MAD copy)
     lsl(r5, r1, 2)              # r5: 4 ch bytes (MAD copy -> rail count)
-    label(CHAN)
+    label(L1)                   # CHAN
     # frame: sp+0 sample address, +4 channels left, +8 &p, +12 &out[3c], +16 &out[3ch+c], +20 4ch
     push({r0, r1, r2, r3, r4, r5})
     # ---- pass 1: r0 sample address, r1 end, r2 prev / scratch, r3 S, r4 WL,
@@ -55,51 +60,51 @@ def td3(r0, r1, r2, r3):
     mov(r4, 0)
     mov(r5, 0)
     cmp(r7, 0)
-    beq(P1)
+    beq(L4)
     ldrh(r7, [r0, 0])
     add(r3, r3, r7)
     sub(r2, r2, r7)             # prev - x
-    bpl(P1_ABS_0)
+    bpl(L2)
     neg(r2, r2)
-    label(P1_ABS_0)
+    label(L2)                   # P1_ABS_0
     add(r4, r4, r2)
     sub(r2, r7, 1)
     cmp(r2, r6)
-    bcc(P1_RAIL_0)
+    bcc(L3)
     add(r5, 1)
-    label(P1_RAIL_0)
+    label(L3)                   # P1_RAIL_0
     mov(r2, r7)
     add(r0, 2)
-    label(P1)
+    label(L4)                   # P1
     ldrh(r7, [r0, 0])
     add(r3, r3, r7)
     sub(r2, r2, r7)             # prev - x
-    bpl(P1_ABS_1)
+    bpl(L5)
     neg(r2, r2)
-    label(P1_ABS_1)
+    label(L5)                   # P1_ABS_1
     add(r4, r4, r2)
     sub(r2, r7, 1)
     cmp(r2, r6)
-    bcc(P1_RAIL_1)
+    bcc(L6)
     add(r5, 1)
-    label(P1_RAIL_1)
+    label(L6)                   # P1_RAIL_1
     mov(r2, r7)
     ldrh(r7, [r0, 2])
     add(r3, r3, r7)
     sub(r2, r2, r7)             # prev - x
-    bpl(P1_ABS_2)
+    bpl(L7)
     neg(r2, r2)
-    label(P1_ABS_2)
+    label(L7)                   # P1_ABS_2
     add(r4, r4, r2)
     sub(r2, r7, 1)
     cmp(r2, r6)
-    bcc(P1_RAIL_2)
+    bcc(L8)
     add(r5, 1)
-    label(P1_RAIL_2)
+    label(L8)                   # P1_RAIL_2
     mov(r2, r7)
     add(r0, 4)
     cmp(r0, r1)
-    bne(P1)
+    bne(L4)
     mov(r7, sp)
     ldr(r0, [r7, 12])
     str(r4, [r0, 8])            # out[3c + 2] = WL
@@ -110,7 +115,7 @@ def td3(r0, r1, r2, r3):
     ldr(r2, [r7, 8])
     ldr(r1, [r2, 0])
     mov(r0, r3)
-    bl(DIV)                     # r0 = m = S // N
+    bl(L13)                     # r0 = m = S // N
     # ---- pass 2: r0 sample address, r1 end, r2 m, r3 sum of squares,
     # r4 sum(|d|), r5 vshift, r6 scratch, r7 d. Two samples per loop, as pass 1.
     mov(r2, r0)
@@ -126,26 +131,26 @@ def td3(r0, r1, r2, r3):
     mov(r3, 0)
     mov(r4, 0)
     cmp(r7, 0)
-    beq(P2)
+    beq(L10)
     ldrh(r7, [r0, 0])
     sub(r7, r7, r2)             # d = x - m
     mov(r6, r7)
     asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
-    bpl(P2_ABS_0)
+    bpl(L9)
     neg(r7, r7)
-    label(P2_ABS_0)
+    label(L9)                   # P2_ABS_0
     mul(r6, r6)
     add(r3, r3, r6)
     add(r4, r4, r7)
     add(r0, 2)
-    label(P2)
+    label(L10)                  # P2
     ldrh(r7, [r0, 0])
     sub(r7, r7, r2)             # d = x - m
     mov(r6, r7)
     asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
-    bpl(P2_ABS_1)
+    bpl(L11)
     neg(r7, r7)
-    label(P2_ABS_1)
+    label(L11)                  # P2_ABS_1
     mul(r6, r6)
     add(r3, r3, r6)
     add(r4, r4, r7)
@@ -153,20 +158,20 @@ def td3(r0, r1, r2, r3):
     sub(r7, r7, r2)             # d = x - m
     mov(r6, r7)
     asr(r6, r5)                 # d >> vshift; flags: N iff d < 0
-    bpl(P2_ABS_2)
+    bpl(L12)
     neg(r7, r7)
-    label(P2_ABS_2)
+    label(L12)                  # P2_ABS_2
     mul(r6, r6)
     add(r3, r3, r6)
     add(r4, r4, r7)
     add(r0, 4)
     cmp(r0, r1)
-    bne(P2)
+    bne(L10)
     mov(r7, sp)
     ldr(r2, [r7, 8])
     ldr(r1, [r2, 0])
     lsl(r0, r4, 4)
-    bl(DIV)                     # r0 = MAD = 16 sum(|d|) // N
+    bl(L13)                     # r0 = MAD = 16 sum(|d|) // N
     mov(r7, sp)
     ldr(r2, [r7, 12])
     str(r0, [r2, 4])
@@ -176,7 +181,7 @@ def td3(r0, r1, r2, r3):
     ldr(r1, [r2, 0])
     sub(r1, 1)
     mov(r0, r3)
-    bl(DIV)                     # r0 = VAR = sum of squares // (N - 1)
+    bl(L13)                     # r0 = VAR = sum of squares // (N - 1)
     mov(r7, sp)
     ldr(r2, [r7, 12])
     str(r0, [r2, 0])
@@ -187,41 +192,41 @@ def td3(r0, r1, r2, r3):
     add(r3, 12)
     add(r4, 4)
     sub(r1, 1)
-    beq(DONE)
-    b(CHAN)
+    beq(L20)
+    b(L1)
     # ---- r0 = r0 // r1 for 0 <= r0 < 2**30, r1 > 0; uses r1, r4-r6. A power
     # of two divides by shifting, anything else by shift-subtract.
-    label(DIV)
+    label(L13)                  # DIV
     sub(r4, r1, 1)
     tst(r4, r1)
-    bne(DIV_ANY)
-    label(DIV_POW2)
+    bne(L16)
+    label(L14)                  # DIV_POW2
     lsr(r1, r1, 1)
-    beq(DIV_RET)
+    beq(L15)
     lsr(r0, r0, 1)
-    b(DIV_POW2)
-    label(DIV_RET)
+    b(L14)
+    label(L15)                  # DIV_RET
     bx(lr)
-    label(DIV_ANY)
+    label(L16)                  # DIV_ANY
     mov(r4, 0)                  # quotient
     mov(r5, 1)                  # quotient bit
     mov(r6, r1)                 # divisor << k
-    label(DIV_UP)
+    label(L17)                  # DIV_UP
     cmp(r6, r0)
-    bcs(DIV_DOWN)
+    bcs(L18)
     lsl(r6, r6, 1)
     lsl(r5, r5, 1)
-    b(DIV_UP)
-    label(DIV_DOWN)
+    b(L17)
+    label(L18)                  # DIV_DOWN
     cmp(r0, r6)
-    bcc(DIV_NEXT)
+    bcc(L19)
     sub(r0, r0, r6)
     add(r4, r4, r5)
-    label(DIV_NEXT)
+    label(L19)                  # DIV_NEXT
     lsr(r6, r6, 1)
     lsr(r5, r5, 1)
-    bne(DIV_DOWN)
+    bne(L18)
     mov(r0, r4)
     bx(lr)
-    label(DONE)
+    label(L20)                  # DONE
     mov(r0, 0)

@@ -10,6 +10,11 @@ addresses of its arrays into the scratch table `_TAB` and calls `_mlp(_TAB)`.
 int16 loads are sign-extended with lsl/asr 16; products and sums are the
 same 32-bit values as in Python, inside +/-2**30 by the load-time bounds.
 Not re-entrant (one table): call it from the main loop only, as the others.
+
+Labels are L0, L1, ... (the name each stands for is the comment on its
+`label` line), the same names in `features_td_asm` and `network_asm`: on a
+board that compiles device/ from .py every distinct label is a qstr in RAM,
+and with descriptive names the running App used 64.9 KB of heap, 60.2 KB so.
 """
 
 from array import array
@@ -30,50 +35,50 @@ def _mlp(r0):
     lsl(r4, r4, 7)
     add(r4, 127)                # r4: 32767
     mov(r5, 0)                  # r5: i
-    label(IN)
+    label(L0)                   # IN
     ldr(r0, [r7, 48])
     lsl(r1, r5, 2)
     add(r0, r0, r1)
     ldr(r0, [r0, 0])            # u = feats[i]
     ldr(r1, [r7, 12])
     cmp(r1, 0)
-    beq(NOLOG)
+    beq(L8)
     add(r0, 1)                  # x = u + 1; r1: floor(log2 x) by binary search
     mov(r1, 0)
     mov(r2, r0)
     lsr(r3, r2, 16)
-    beq(L8)
-    mov(r2, r3)
-    add(r1, 16)
-    label(L8)
-    lsr(r3, r2, 8)
-    beq(L4)
-    mov(r2, r3)
-    add(r1, 8)
-    label(L4)
-    lsr(r3, r2, 4)
-    beq(L2)
-    mov(r2, r3)
-    add(r1, 4)
-    label(L2)
-    lsr(r3, r2, 2)
     beq(L1)
     mov(r2, r3)
+    add(r1, 16)
+    label(L1)                   # L8
+    lsr(r3, r2, 8)
+    beq(L2)
+    mov(r2, r3)
+    add(r1, 8)
+    label(L2)                   # L4
+    lsr(r3, r2, 4)
+    beq(L3)
+    mov(r2, r3)
+    add(r1, 4)
+    label(L3)                   # L2
+    lsr(r3, r2, 2)
+    beq(L4)
+    mov(r2, r3)
     add(r1, 2)
-    label(L1)
+    label(L4)                   # L1
     lsr(r3, r2, 1)
-    beq(L0)
+    beq(L5)
     add(r1, 1)
-    label(L0)
+    label(L5)                   # L0
     mov(r2, r1)
     sub(r2, 7)
-    bmi(LEFT)
+    bmi(L6)
     lsr(r0, r2)                 # x >> (b - 7)
-    b(MANT)
-    label(LEFT)
+    b(L7)
+    label(L6)                   # LEFT
     neg(r2, r2)
     lsl(r0, r2)                 # x << (7 - b)
-    label(MANT)
+    label(L7)                   # MANT
     mov(r2, 127)
     and_(r0, r2)
     lsl(r0, r0, 1)
@@ -82,16 +87,16 @@ def _mlp(r0):
     ldrh(r0, [r0, 0])           # LOG2_Q8[mant]
     lsl(r1, r1, 8)
     add(r0, r0, r1)             # u = 256 b + LOG2_Q8[mant]
-    label(NOLOG)
+    label(L8)                   # NOLOG
     ldr(r6, [r7, 24])
     lsl(r1, r5, 1)
     add(r6, r6, r1)             # &w[i]
     ldrh(r1, [r6, 0])
     lsr(r0, r1)                 # t = u >> pre
     cmp(r0, r4)
-    ble(T1)
+    ble(L9)
     mov(r0, r4)
-    label(T1)
+    label(L9)                   # T1
     ldr(r1, [r7, 0])
     lsl(r1, r1, 1)
     add(r2, r6, r1)             # &w[F + i]
@@ -106,14 +111,14 @@ def _mlp(r0):
     mul(r0, r3)
     asr(r0, r0, 8)
     cmp(r0, r4)
-    ble(T2)
+    ble(L10)
     mov(r0, r4)
-    label(T2)
+    label(L10)                  # T2
     neg(r3, r4)
     cmp(r0, r3)
-    bge(T3)
+    bge(L11)
     mov(r0, r3)
-    label(T3)
+    label(L11)                  # T3
     ldr(r2, [r7, 32])
     lsl(r1, r5, 1)
     add(r2, r2, r1)
@@ -121,9 +126,9 @@ def _mlp(r0):
     add(r5, 1)
     ldr(r1, [r7, 0])
     cmp(r5, r1)
-    bge(IN_DONE)                # conditional branches reach +-256 bytes only
-    b(IN)
-    label(IN_DONE)
+    bge(L12)                # conditional branches reach +-256 bytes only
+    b(L0)
+    label(L12)                  # IN_DONE
     # ---- hidden: h_j = tansig((b1_j + sum_i W1_ji z_i) >> f1); r6: weight pointer
     ldr(r6, [r7, 24])
     ldr(r1, [r7, 0])
@@ -132,7 +137,7 @@ def _mlp(r0):
     add(r2, r2, r1)
     add(r6, r6, r2)             # &w[3F]
     mov(r5, 0)                  # j
-    label(HID)
+    label(L13)                  # HID
     ldr(r0, [r7, 28])
     lsl(r1, r5, 2)
     add(r0, r0, r1)
@@ -144,7 +149,7 @@ def _mlp(r0):
     ldr(r3, [r7, 0])
     lsl(r3, r3, 1)
     add(r3, r3, r2)
-    label(MAC1)
+    label(L14)                  # MAC1
     ldrh(r1, [r6, 0])
     lsl(r1, r1, 16)
     asr(r1, r1, 16)
@@ -156,26 +161,26 @@ def _mlp(r0):
     add(r6, 2)
     add(r2, 2)
     cmp(r2, r3)
-    bne(MAC1)
+    bne(L14)
     ldr(r1, [r7, 16])
     asr(r0, r1)                 # a = acc >> f1
     mov(r4, 0)
     cmp(r0, 0)
-    bge(POS)
+    bge(L15)
     neg(r0, r0)
     mov(r4, 1)
-    label(POS)
+    label(L15)                  # POS
     lsr(r1, r0, 7)              # table index
     ldr(r2, [r7, 36])
     mov(r3, 255)
     cmp(r1, r3)
-    bls(INTERP)
+    bls(L16)
     mov(r3, 1)
     lsl(r3, r3, 9)
     add(r2, r2, r3)
     ldrh(r0, [r2, 0])           # TANH_Q12[256]
-    b(SIGN)
-    label(INTERP)
+    b(L17)
+    label(L16)                  # INTERP
     lsl(r3, r1, 1)
     add(r2, r2, r3)
     ldrh(r1, [r2, 0])           # y0
@@ -186,11 +191,11 @@ def _mlp(r0):
     mul(r3, r0)
     asr(r3, r3, 7)
     add(r0, r1, r3)
-    label(SIGN)
+    label(L17)                  # SIGN
     cmp(r4, 0)
-    beq(STORE_H)
+    beq(L18)
     neg(r0, r0)
-    label(STORE_H)
+    label(L18)                  # STORE_H
     ldr(r2, [r7, 32])
     ldr(r1, [r7, 0])
     add(r1, r1, r5)
@@ -200,12 +205,12 @@ def _mlp(r0):
     add(r5, 1)
     ldr(r1, [r7, 4])
     cmp(r5, r1)
-    bge(HID_DONE)
-    b(HID)
-    label(HID_DONE)
+    bge(L19)
+    b(L13)
+    label(L19)                  # HID_DONE
     # ---- outputs: l_k = b2_k + sum_j W2_kj h_j; first largest wins
     mov(r5, 0)                  # o
-    label(OUT)
+    label(L20)                  # OUT
     ldr(r0, [r7, 28])
     ldr(r1, [r7, 4])
     add(r1, r1, r5)
@@ -222,7 +227,7 @@ def _mlp(r0):
     ldr(r3, [r7, 4])
     lsl(r3, r3, 1)
     add(r3, r3, r2)
-    label(MAC2)
+    label(L21)                  # MAC2
     ldrh(r1, [r6, 0])
     lsl(r1, r1, 16)
     asr(r1, r1, 16)
@@ -234,7 +239,7 @@ def _mlp(r0):
     add(r6, 2)
     add(r2, 2)
     cmp(r2, r3)
-    bne(MAC2)
+    bne(L21)
     ldr(r2, [r7, 52])
     lsl(r1, r5, 2)
     add(r2, r2, r1)
@@ -252,20 +257,20 @@ def _mlp(r0):
     add(r1, r1, r2)
     str(r4, [r1, 0])            # out[K + 1 + o] = (l_o >> (8 + f2)) + BIAS
     cmp(r5, 0)
-    beq(BEST)
+    beq(L22)
     ldr(r1, [r7, 68])
     cmp(r0, r1)
-    ble(NOT_BEST)
-    label(BEST)
+    ble(L23)
+    label(L22)                  # BEST
     str(r0, [r7, 68])
     str(r5, [r7, 64])
-    label(NOT_BEST)
+    label(L23)                  # NOT_BEST
     add(r5, 1)
     ldr(r1, [r7, 8])
     cmp(r5, r1)
-    bge(OUT_DONE)
-    b(OUT)
-    label(OUT_DONE)
+    bge(L24)
+    b(L20)
+    label(L24)                  # OUT_DONE
     # ---- confidence = (EXP_Q14[0] << 14) // sum over g = q_max - q_k < 256 of EXP_Q14[g]
     ldr(r3, [r7, 20])
     add(r3, 8)
@@ -285,23 +290,23 @@ def _mlp(r0):
     mov(r4, 0)
     ldr(r6, [r7, 40])
     mov(r5, 255)
-    label(SM)
+    label(L25)                  # SM
     ldr(r1, [r2, 0])
     sub(r1, r0, r1)
     cmp(r1, r5)
-    bgt(SM_SKIP)
+    bgt(L26)
     lsl(r1, r1, 1)
     add(r1, r1, r6)
     ldrh(r1, [r1, 0])
     add(r4, r4, r1)
-    label(SM_SKIP)
+    label(L26)                  # SM_SKIP
     add(r2, 4)
     cmp(r2, r3)
-    bne(SM)
+    bne(L25)
     ldrh(r0, [r6, 0])
     lsl(r0, r0, 14)
     mov(r1, r4)
-    bl(DIV)
+    bl(L27)
     ldr(r2, [r7, 52])
     ldr(r1, [r7, 8])
     lsl(r1, r1, 2)
@@ -309,30 +314,30 @@ def _mlp(r0):
     str(r0, [r2, 0])            # out[K] = confidence
     ldr(r0, [r7, 64])           # return the winner
     pop({r1})
-    b(END)
+    b(L31)
     # ---- r0 = r0 // r1 for 0 <= r0 < 2**30, r1 > 0 (shift-subtract); uses r4-r6
-    label(DIV)
+    label(L27)                  # DIV
     mov(r4, 0)
     mov(r5, 1)
     mov(r6, r1)
-    label(DIV_UP)
+    label(L28)                  # DIV_UP
     cmp(r6, r0)
-    bcs(DIV_DOWN)
+    bcs(L29)
     lsl(r6, r6, 1)
     lsl(r5, r5, 1)
-    b(DIV_UP)
-    label(DIV_DOWN)
+    b(L28)
+    label(L29)                  # DIV_DOWN
     cmp(r0, r6)
-    bcc(DIV_NEXT)
+    bcc(L30)
     sub(r0, r0, r6)
     add(r4, r4, r5)
-    label(DIV_NEXT)
+    label(L30)                  # DIV_NEXT
     lsr(r6, r6, 1)
     lsr(r5, r5, 1)
-    bne(DIV_DOWN)
+    bne(L29)
     mov(r0, r4)
     bx(lr)
-    label(END)
+    label(L31)                  # END
 
 
 @micropython.viper
