@@ -3,7 +3,10 @@ kernel implementation, on the shipped default weights.
 
 Run from the repo root: `micropython device/bench.py` (or `python device/bench.py`),
 on a board: `mpremote run device/bench.py` (with `device/` copied to the board).
-Prints one line per pipeline and implementation, then one JSON line:
+Prints one line per pipeline and implementation, one for the signal-quality
+check per implementation (`device.quality`; "quality": {impl: {"quality_us",
+"alloc_bytes"}} in the JSON),
+then one JSON line:
 {"channels": 3, "window": 128, "impls": {"viper": {"features_us": .., "network_us": ..,
  "window_us": .., "alloc_bytes": 0}, "python": {...}},
  "pipelines": {"td3": {"n_in": 9, "impls": {...}}, "fd8": {"n_in": 24, "impls": {...}}}}
@@ -31,6 +34,8 @@ from array import array
 from device import kernels, weights, weights_fd
 from device.model import load_model
 from device.pipeline import Classifier
+from device import quality as _quality
+from device import hand_config
 
 try:
     from time import ticks_diff, ticks_us
@@ -187,7 +192,8 @@ def bench_app(impl, reps=REPS):
 def bench_link(reps=REPS):
     """Mean us to encode / decode one T_STATE frame and one T_SAMPLES frame
     (32 samples x 3 channels, ENC_12)."""
-    from device import protocol as P
+    from device import frames as P
+    from device import payloads as S
     gc.collect()
     enc = P.Encoder()
     dec = P.Decoder()
@@ -202,12 +208,12 @@ def bench_link(reps=REPS):
             t0 = ticks_us()
             off = P.HEADER
             if kind == "state":
-                length = P.put_state(enc.buf, off, k, 2, 2, 16000, 0, angles, duty, forces, 0)
+                length = S.put_state(enc.buf, off, k, 2, 2, 16000, 0, angles, duty, forces, 0)
                 n = enc.finish(P.T_STATE, length)
             else:
-                length = P.put_samples_header(enc.buf, off, k * 32, 3, 32, P.ENC_12)
+                length = S.put_samples_header(enc.buf, off, k * 32, 3, 32, S.ENC_12)
                 for j in range(96):
-                    P.put_value(enc.buf, off + P.SAMPLE_HEADER, j, (j * 37 + k) & 4095, P.ENC_12)
+                    S.put_value(enc.buf, off + P.SAMPLE_HEADER, j, (j * 37 + k) & 4095, S.ENC_12)
                 n = enc.finish(P.T_SAMPLES, length)
             t1 = ticks_us()
             dec.feed(enc.buf, 0, n)
@@ -215,7 +221,7 @@ def bench_link(reps=REPS):
             if kind == "samples":
                 d = dec.pos + P.SAMPLE_HEADER
                 for j in range(96):
-                    P.get_value(dec.buf, d, j, P.ENC_12)
+                    S.get_value(dec.buf, d, j, S.ENC_12)
             t2 = ticks_us()
             if t != (P.T_STATE if kind == "state" else P.T_SAMPLES):
                 raise RuntimeError("link frame not decoded (%r)" % t)
@@ -224,6 +230,25 @@ def bench_link(reps=REPS):
         res[kind + "_encode_us"] = round(te / reps, 2)
         res[kind + "_decode_us"] = round(td / reps, 2)
     return res
+
+
+def bench_quality(model, impl, reps=REPS):
+    """Per-window cost of the signal-quality check (device.quality, `impl`
+    measure kernel) on the same noise: us per window, heap growth (bytes)."""
+    clf = Classifier(model, capacity=model.window + reps * model.hop)
+    _Noise(clf.ring).push(model.window + (reps - 1) * model.hop)
+    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
+    buf, clipped = clf.ring.buf, clf.clipped
+    hop = model.hop
+    gc.collect()
+    m0 = _mem()
+    t0 = ticks_us()
+    for i in range(reps):
+        q.check(buf, i * hop, clipped)
+    t1 = ticks_us()
+    m1 = _mem()
+    return {"quality_us": round(ticks_diff(t1, t0) / reps, 2),
+            "alloc_bytes": None if m0 is None else m1 - m0}
 
 
 def main():
@@ -242,7 +267,12 @@ def main():
     print("app   step %8.2f us (%s kernels), %8.2f us (python)" % (app["step_us"], kernels.DEFAULT, app["step_python_us"]))
     link = bench_link()
     print("link  " + "  ".join("%s %.2f us" % (k, link[k]) for k in sorted(link)))
-    print(json.dumps({"channels": model.channels, "window": model.window,
+    qb = {}
+    for impl in _quality.IMPLS:
+        qb[impl] = r = bench_quality(model, impl)
+        print("quality %-6s check (device.quality, %d ch) %8.2f us  alloc %s bytes"
+              % (impl, model.channels, r["quality_us"], r["alloc_bytes"]))
+    print(json.dumps({"channels": model.channels, "quality": qb, "window": model.window,
                       "features": model.features, "platform": sys.platform,
                       "implementation": sys.implementation.name,
                       "impls": pipelines[model.features]["impls"], "pipelines": pipelines,

@@ -2,11 +2,15 @@
 
     python -m hal_sim [--fast] [--seed N] [--seconds S] [--plot FILE.png] [--json]
                       [--replay FILE [--replay-channels 0,1,2] [--replay-offset N]]
-                      [--interpreter cpython|micropython] [--board-pty]
+                      [--interpreter cpython|micropython] [--board-pty] [--fault TYPE:chN@T+D ...]
+                      [--live [--snapshot FILE.png]]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
-line of stdout is one JSON object. Exit status 0 after a completed run, 2 on
-bad input (the message names the problem).
+line of stdout is one JSON object. `--live` shows the session in the live
+view `trainer monitor` shows for a board (`hal_sim.live`); `--snapshot
+FILE.png` runs it headless and writes the view. Exit status 0 after a
+completed run, 2 on bad input (one line naming the problem, checked before
+the session starts: `hal_sim.cli_checks`), 130 on Ctrl-C.
 """
 
 import argparse
@@ -22,7 +26,7 @@ EXIT_BAD_INPUT = 2
 def build_parser():
     from hal_sim import hal as simhal
     from hal_sim.subjects import DEFAULT_SUBJECT
-    p = argparse.ArgumentParser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
+    p = _Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
     p.add_argument("--subject", type=int, default=DEFAULT_SUBJECT,
@@ -50,10 +54,25 @@ def build_parser():
                    help="samples per simulation step (default: the weights' hop)")
     p.add_argument("--push", choices=simhal.PUSH_MODES, default="dma",
                    help="how samples enter the ring: dma (block write) or frame (push_frame per sample)")
+    p.add_argument("--fault", action="append", default=[], metavar="TYPE:chN@T+D",
+                   help="inject an electrode fault, e.g. liftoff-mains50:ch1@3.0s+1.3s (repeatable; "
+                        "types: see hal_sim.signal_faults)")
     p.add_argument("--plot", metavar="FILE.png", help="write a timeline plot (matplotlib)")
     p.add_argument("--json", action="store_true", help="last stdout line: one JSON object of the figures")
     p.add_argument("--quiet", action="store_true", help="no live progress line")
+    p.add_argument("--live", action="store_true",
+                   help="show the session in a live window (EMG, probabilities, decision, angles, forces)")
+    p.add_argument("--snapshot", metavar="FILE.png", default=None,
+                   help="with --live: no window, write the live view at the end to FILE.png")
+    p.add_argument("--any-electrodes", action="store_true",
+                   help="allow --replay-channels other than the electrodes the weights were trained on")
     return p
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        from host.checks import UsageError
+        raise UsageError(message)
 
 
 def _fail(msg):
@@ -96,6 +115,8 @@ def make_world(args, model):
         sc = sc.fitted(args.seconds)
     world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=args.subject, obj=obj,
                   record_emg=bool(args.plot))
+    from hal_sim import signal_faults
+    world.signal_faults = signal_faults.apply(world, args.fault, seed=args.seed)
     if world.channels != model.channels:
         raise ValueError("the simulated subject has %d EMG channels but the weights need %d"
                          % (world.channels, model.channels))
@@ -103,13 +124,28 @@ def make_world(args, model):
 
 
 def main(argv=None):
+    from host.checks import EXIT_INTERRUPTED, UsageError
+    try:
+        return _main(argv)
+    except UsageError as e:
+        return _fail(str(e))
+    except KeyboardInterrupt:
+        print("python -m hal_sim: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv=None):
+    from hal_sim import cli_checks
+    from hal_sim import emg as sim_emg
     args = build_parser().parse_args(argv)
+    cli_checks.check_args(args)
     from hal_sim import session
     from hal_sim.clock import Pacer
     try:
         model = session.load_weights(args.weights)
     except Exception as e:           # WeightsError, FileNotFoundError, syntax errors in the file
         return _fail("cannot load weights%s: %s" % (" " + args.weights if args.weights else "", e))
+    cli_checks.check_model(args, model, world_adc=(sim_emg.ADC_MIN, sim_emg.ADC_MAX))
     if args.board_pty:
         try:
             board_pty = _optional("hal_sim.board_pty", "--board-pty")
@@ -127,11 +163,25 @@ def main(argv=None):
     if not (args.quiet or args.json):
         progress = session.Progress(sys.stderr, model.class_names, world.fs, seconds)
     block = args.block or model.hop
-    if not 1 <= block <= model.hop:
-        return _fail("--block must be 1..%d (the weights' hop), got %d" % (model.hop, block))
     t0 = time.perf_counter()
+    app_state = {}
     try:
-        if args.interpreter == "micropython":
+        if args.live or args.snapshot:
+            from hal_sim import live
+            from host.liveview import NoDisplay
+            if progress:
+                progress.close()
+            progress = None
+            try:
+                _, log, _ = live.run_live(world, seconds, model, block=block, pacer=pacer,
+                                          snapshot=args.snapshot)
+            except ImportError as e:
+                return _fail("--live needs matplotlib (pip install -e '.[sim]'): %s" % e)
+            except NoDisplay as e:
+                return _fail(str(e))
+            if args.snapshot:
+                print("live view snapshot written to %s" % args.snapshot)
+        elif args.interpreter == "micropython":
             try:
                 bridge = _optional("hal_sim.bridge", "--interpreter micropython")
             except RuntimeError as e:
@@ -139,7 +189,7 @@ def main(argv=None):
             log = bridge.run_session(world, seconds, weights=args.weights, block=block,
                                      pacer=pacer, progress=progress)
         else:
-            _, log = session.run_inprocess(world, seconds, model=model, block=block, pacer=pacer,
+            app_state["app"], log = session.run_inprocess(world, seconds, model=model, block=block, pacer=pacer,
                                            progress=progress, push=args.push)
     except KeyboardInterrupt:
         if progress:
@@ -150,12 +200,30 @@ def main(argv=None):
     if progress:
         progress.close()
     res = session.summarize(world, log, model.class_names, wall)
+    faults = getattr(world, "signal_faults", [])
+    if faults:
+        from hal_sim import signal_faults
+        a = log.arrays()
+        rows = [(int(t), bool(h), None, None) for t, h in zip(a["t"], a["hold"])]
+        res["faults"] = signal_faults.detection(faults, rows, world.fs, model.hop)
+        for f in res["faults"]:
+            del f["bad_channel"], f["reason"]
+    if app_state.get("app") is not None:
+        from device.quality import REASON_NAMES
+        app = app_state["app"]
+        res["bad_channel"] = app.bad_channel
+        res["bad_reason"] = REASON_NAMES[app.bad_reason]
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
                 "interpreter": args.interpreter, "replay": args.replay,
                 "weights": args.weights or "device/weights.py", "fast": bool(args.fast)})
     if args.replay:
         res["unscored_classes"] = list(world.emg.unmapped)
     print(session.format_summary(res, model.class_names))
+    for f in res.get("faults", []):
+        print("fault %s: %s" % (f["spec"], "hold after %d window(s)" % f["windows_to_hold"]
+                                if f["windows_to_hold"] is not None else "never held"))
+    if res.get("bad_reason") not in (None, "ok"):
+        print("last signal fault: channel %d, %s" % (res["bad_channel"], res["bad_reason"]))
     if args.plot:
         import numpy as np
         from hal_sim import timeline
@@ -168,7 +236,8 @@ def main(argv=None):
             timeline.plot(args.plot, log, world.fs, model.class_names, emg=emg,
                           transitions=world.transitions, title=title,
                           emg_names=getattr(world.emg, "channel_names", None),
-                          servo_names=world.hand.cfg.SERVO_NAMES, region_names=world.hand.cfg.REGION_NAMES)
+                          servo_names=world.hand.cfg.SERVO_NAMES, region_names=world.hand.cfg.REGION_NAMES,
+                          faults=[(f.start_s, f.seconds, f.spec) for f in faults])
         except ImportError as e:
             return _fail("--plot needs matplotlib (pip install -e '.[sim]'): %s" % e)
         except OSError as e:

@@ -11,8 +11,10 @@ import mpy  # noqa: E402
 # `@pytest.mark.mcu` runs the test once per MicroPython target (mpy.TARGETS);
 # `@pytest.mark.mcu(targets=mpy.UNIX)` restricts it (e.g. a test that needs
 # stdin or files). The test calls `run_micropython` as usual, or takes the
-# `mcu` fixture (the target's name). A missing kit/qemu skips the board
-# targets with the reason, unless MYOHAND_REQUIRE_MCU=1 (CI), where it fails.
+# `mcu` fixture (the target's name); either way every `run_micropython` of the
+# test body runs on that target (`_mcu_target` below instantiates the fixture
+# for marker-only tests). A missing kit/qemu skips the board targets with the
+# reason, unless MYOHAND_REQUIRE_MCU=1 (CI), where it fails.
 
 
 def pytest_generate_tests(metafunc):
@@ -20,9 +22,18 @@ def pytest_generate_tests(metafunc):
     if m is None:
         return
     targets = tuple(m.kwargs.get("targets", mpy.TARGETS))
-    if "mcu" not in metafunc.fixturenames:      # marker-only test: add the fixture
+    if "mcu" not in metafunc.fixturenames:      # marker-only test: parametrize it too
         metafunc.fixturenames.append("mcu")
     metafunc.parametrize("mcu", targets, indirect=True)
+
+
+@pytest.fixture(autouse=True)
+def _mcu_target(request):
+    """A test marked `mcu` runs on its target even when it does not name the
+    `mcu` fixture: the fixture is set up (target selected) before its body."""
+    if request.node.get_closest_marker("mcu") is not None:
+        request.getfixturevalue("mcu")
+    yield
 
 
 @pytest.fixture
@@ -35,6 +46,24 @@ def mcu(request):
             pytest.fail("MYOHAND_REQUIRE_MCU=1 but %s: %s" % (target, why))
         pytest.skip("%s: %s" % (target, why))
     mpy._current = target
-    yield target
-    mpy._current = "unix-x64"
+    try:
+        yield target
+    finally:
+        mpy._current = "unix-x64"
 
+
+@pytest.fixture(autouse=True)
+def _slew_invariant():
+    """Safety invariant over every test that runs the simulator: no servo
+    command the device gave moved by more than the slew step per window
+    (hal_sim.invariants.SlewChecker sees every write)."""
+    try:
+        from hal_sim import invariants
+    except ImportError:             # the simulator's extra is not installed
+        yield
+        return
+    invariants.forget_all()
+    yield
+    bad = [(c, c.violations[:5]) for c in invariants.live_checkers() if c.violations]
+    invariants.forget_all()
+    assert not bad, "servo commands jumped by more than the slew step: %r" % [v for _, v in bad]

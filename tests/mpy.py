@@ -33,6 +33,7 @@ KIT = Path(os.environ.get("MCU_EMU_DIR") or (ROOT.parent / "shared" / "tools" / 
 UNIX = ("unix-x64", "unix-i386")
 BOARDS = ("microbit-py", "microbit-mpy", "mps2-an385-py", "mps2-an385-mpy")
 TARGETS = UNIX + BOARDS
+MPY_BOARDS = ("microbit-mpy", "mps2-an385-mpy")     # boards with device/ precompiled (as shipped)
 MARCH = {"microbit": "armv6m", "mps2-an385": "armv7m"}
 
 _current = "unix-x64"       # set per test by tests/conftest.py for `mcu` tests

@@ -266,12 +266,33 @@ print("SPIN", a, hal.spin)
 
 
 @pytest.mark.mcu
+def test_circuitpython_calibration_after_a_long_stall_allocates_nothing():
+    # spin at its maximum, then bursts that took 20 s (a stall): spin x ms
+    # would pass 2**30 (a long int, MemoryError under heap_lock on 32 bits)
+    out = mp(CP + r"""
+import micropython
+hal = HALCLASS()
+a = 0
+micropython.heap_lock()
+try:
+    hal.spin = 100000
+    hal._cal_frames = 1024; hal._cal_ms = 20000; hal._calibrate()
+    a = hal.spin
+finally:
+    micropython.heap_unlock()
+print("SPIN", a)
+""")
+    a = int(out.split("SPIN ")[1].split()[0])
+    assert 50000 <= a < 100000                  # slowed down by at most half, as for any slow round
+
+
+@pytest.mark.mcu
 @pytest.mark.parametrize("board", BOARDS)
 def test_main_entry_point_imports_and_names_its_hal(board):
     src = (ROOT / "boards" / board / "main.py").read_text()
     assert "board_main.build(" in src and "board_main.run(" in src
     common = (ROOT / "device" / "board_main.py").read_text()
-    assert "App(hal)" in common and "app.stop()" in common
+    assert "App(hal, model, cfg)" in common and "app.stop()" in common
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
     out = mp(prefix + "import boards.%s.main as m\nprint('MAIN', callable(m.main))" % board)
@@ -315,9 +336,11 @@ def test_mip_install_from_package_json_gives_a_working_tree(board, tmp_path, cap
     lib = tmp_path / "lib"
     assert (lib / "device" / "app.py").read_text() == (ROOT / "device" / "app.py").read_text()
     assert (lib / "boards" / board / "hal.py").is_file() and not (lib / "main.py").exists()
+    assert not (lib / "device" / "protocol.py").exists()        # desktop-only parsers stay home
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
-    code = prefix + "import boards.%s.hal, device.app, device.pipeline\nprint(device.app.__file__)" % board
+    code = prefix + ("import boards.%s.hal, device.app, device.pipeline, device.board_main, device.hil\n"
+                     "print(device.app.__file__)" % board)
     import subprocess
     from mpy import micropython_exe
     env = {"MICROPYPATH": "%s:%s" % (STANDINS, lib), "PATH": "/usr/bin:/bin"}

@@ -14,6 +14,7 @@ import tty
 import pytest
 
 from device import protocol as P
+import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
 
 STANDINS = ROOT / "tests" / "standins"
@@ -113,11 +114,12 @@ class M(FakeModel):
     fs = FS
 SCRIPT = bytes([0] * 4 + [2] * 40 + [0] * 6 + [3] * 40 + [1] * 30)
 APPS = []
-def new_app(hal):
+def new_app(hal, *args):
     app = App(hal, classifier=ScriptedClassifier(SCRIPT, model=M()))
     APPS.append(app)
     return app
 board_main.App = new_app
+board_main._stores = lambda hal: None   # no posture file here: every build is a first boot
 enc = P.Encoder()
 def frame(t, payload=b"", version=P.VERSION):
     enc.version = version
@@ -189,6 +191,15 @@ def run_frames(k):
     while board.stream.frames < end:
         board.step()
 """
+
+
+# The board main loops with their link run on the unix ports (x86-64 and
+# 32-bit i386) only: the scripted host wire keeps up to 256 KB of what the
+# board sent, and the link + stand-in modules + App from source do not fit
+# the emulated boards' 143 KB heap beside it (measured: MemoryError even with a
+# 32 KB wire). The boards run the link codec and decoder (test_protocol) and
+# the HIL device loop (test_hil) instead.
+LINK_TARGETS = mpy.UNIX
 
 
 def mp(board, body, timeout=120):
@@ -284,7 +295,7 @@ def check_own_adc_samples(chunks):
 
 # --- (1) no host: the hand follows the App, nothing is written ------------------
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_no_host_runs_the_hand_like_app_run(board):
     out = mp(board, r"""
@@ -319,8 +330,10 @@ print("LOCKEDOUT", w.nout, board.mode, board.link_faults, app.faults, app.hold, 
 
 STREAM_BODY = r"""
 T1 = 70 * 64
-w = attach([(T1, frame(P.C_GET_INFO) + frame(P.C_START_STREAM, bytes([32, 1, 0]))),
-            (T1 + 90 * 64, frame(P.C_STOP_STREAM))])
+# the host keeps the stream alive (a silent host for HOST_TIMEOUT_MS ends it)
+w = attach([(T1, frame(P.C_GET_INFO) + frame(P.C_START_STREAM, bytes([32, 1, 0])))]
+           + [(T1 + k * 64 * 8, frame(P.C_KEEPALIVE)) for k in range(1, 12)]
+           + [(T1 + 90 * 64, frame(P.C_STOP_STREAM))])
 board = m.build()
 app = board.app
 board.run(2)
@@ -342,7 +355,7 @@ print("HEX", w.hexout())
 """
 
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_stream_mode_frames_decode_and_the_hand_holds_still(board):
     out = mp(board, STREAM_BODY)
@@ -394,7 +407,7 @@ def _garbage_script():
     return a, b
 
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_garbage_on_the_line_no_crash_no_motion_frames_still_decode(board):
     a, b = _garbage_script()
@@ -411,6 +424,7 @@ w = attach([(10 * 64, GA), (20 * 64, frame(P.C_GET_INFO)),
             (T1 + 40 * 64, frame(P.C_STOP_STREAM))])
 board = m.build()
 board.stale_us = 20000
+board.host_timeout_us = 600 * 1000000   # not about silence: no keepalives needed here
 app = board.app
 board.run(N)
 print("RUN", state(app))
@@ -447,7 +461,7 @@ print("HEX", w.hexout())
 
 # --- faults in the link path hold the hand ---------------------------------------
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_link_faults_hold_the_hand_and_it_runs_on_standalone(board):
     out = mp(board, r"""
@@ -488,7 +502,7 @@ print("HEX", w.hexout())
 
 # --- the REPL escape: Enter then Ctrl-C outside a frame ----------------------------
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_enter_ctrl_c_outside_a_frame_stops_the_loop_for_the_repl(board):
     out = mp(board, r"""
@@ -512,7 +526,7 @@ print("HEX", w.hexout())
         assert one(out, "KBD") == "1"                           # link closed: Ctrl-C back on
 
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_circuitpython_console_fallback_turns_ctrl_c_off_and_back_on():
     out = mp("circuitpython", r"""
 w = attach([], escape=True)           # no usb_cdc.data (no boot.py): the console carries the link
@@ -533,7 +547,7 @@ print("RAN", board.app.windows)
     assert one(out, "NONE") == "NullLink" and one(out, "RAN") == "5"
 
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_circuitpython_boot_enables_the_data_port():
     out = run_micropython("import usb_cdc\nimport boards.circuitpython.boot\nprint('EN', usb_cdc.enabled)",
                           extra_path=[STANDINS])
@@ -572,7 +586,7 @@ print("HEX", w.hexout())
 """
 
 
-@pytest.mark.mcu
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
     out = mp("pico", HIL_BODY)
     mode, hold, reason, adc_idle, err = one(out, "HIL").split()
@@ -600,16 +614,20 @@ def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
     assert windows == "10" and rng.startswith(str([(d, d) for d in servo]))   # held, ADC windows again
 
 
-def test_pico_main_under_the_hil_bridge_gives_in_process_decisions():
+def test_pico_main_under_the_hil_bridge_gives_in_process_decisions(tmp_path):
     """boards/pico/main.py (real StdioLink on a pty) with hal_sim's bridge on
-    the other end: the same decisions as the in-process simulator."""
+    the other end: the same decisions as the in-process simulator. The HIL
+    run starts from the board's posture (never its own start posture): the
+    stand-in ADC here is quiet rest-like noise, so the board is still at
+    its first-boot posture, which is the in-process run's start too."""
     from hal_sim import bridge
     from hal_sim.world import World
     master, slave = os.openpty()
     tty.setraw(slave)
-    code = PRE["pico"] + "m.main()\n"
+    quiet = "machine.adc_source = lambda g, n: (2048 + (n * 7 + g * 13) % 9 - 4) << 4\n"
+    code = PRE["pico"] + quiet + "m.main()\n"
     proc = subprocess.Popen([micropython_exe(), "-c", code], stdin=master, stdout=master,
-                            stderr=subprocess.PIPE, cwd=ROOT, env=mpy_env([STANDINS]))
+                            stderr=subprocess.PIPE, cwd=tmp_path, env=mpy_env([STANDINS]))
     try:
         ref = bridge.run_in_process(World(seed=9), max_windows=200)
         got = bridge.run(World(seed=9), port=os.ttyname(slave), max_windows=200)
@@ -632,6 +650,7 @@ def test_pico_main_on_real_stdio_pipes_streams_to_trainer_link():
 import sys
 m.open_link = lambda: StdioLink(timeout_ms=100)       # the real sys.stdin/stdout.buffer
 board = m.build()
+board.host_timeout_us = 600 * 1000000   # this host sends no keepalives: a loaded CI machine is slow
 app = board.app
 board.run(2)
 locked(board.run, 80)
@@ -674,13 +693,13 @@ def test_trainer_record_against_the_pico_main_over_a_pty(tmp_path):
     pty (stand-in ADC), the recorder on the other; afterwards the board is back
     in RUN."""
     from trainer.link import Link
-    from trainer.recording import load_recording
+    from host.recording import load_recording
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
     code = PRE["pico"] + "m.main()\n"
     board = subprocess.Popen([micropython_exe(), "-c", code], stdin=master, stdout=master,
-                             stderr=subprocess.PIPE, cwd=ROOT, env=mpy_env([STANDINS]))
+                             stderr=subprocess.PIPE, cwd=tmp_path, env=mpy_env([STANDINS]))
     out = tmp_path / "rec.npz"
     try:
         rec = subprocess.run([sys.executable, "-m", "trainer.cli", "record", "--port", path, "--out", str(out),

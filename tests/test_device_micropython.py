@@ -16,7 +16,7 @@ from trainer import features as F
 # Drives the classifier over deterministic signals: LCG noise at rising
 # amplitudes, full-scale square waves, rail-to-rail noise. Prints one JSON line.
 SCRIPT = r"""
-import json
+import gc, json
 from array import array
 from device import kernels
 from device.model import load_model
@@ -25,31 +25,43 @@ import {weights} as W
 
 m = load_model(W)
 span = m.adc_max - m.adc_min
-res = {{}}
-for impl in sorted(kernels.IMPLS):
+
+
+def run(impl):      # rows streamed out one by one: a board's (and the i386 port's) heap is small
     clf = Classifier(m, impl)
     frame = array('i', [0] * m.channels)
     seed = 12345
-    rows = []
     for t in range(m.window * 24):
         phase = t // (m.window * 4)
         for c in range(m.channels):
-            seed = (seed * 1103515245 + 12345) & 0x7fffffff
+            seed = (seed * 1103 + 12345) & 0x7FFFF      # 19-bit LCG: small ints on 32-bit ports
             if phase == 4:      # full-scale square wave, period 2 samples
                 v = span if (t + c) % 2 else 0
             elif phase == 5:    # rail-to-rail random
-                v = span if (seed >> 16) & 1 else 0
+                v = span if (seed >> 9) & 1 else 0
             else:
                 amp = (span >> (6 - phase)) >> (c + 1)
-                v = span // 2 + (seed >> 7) % (2 * amp + 1) - amp
+                v = span // 2 + (seed >> 2) % (2 * amp + 1) - amp
             frame[c] = m.adc_min + v
         clf.ring.push_frame(frame)
         k = clf.step()
         if k >= 0:
-            rows.append([k, clf.confidence] + list(clf.feats) + list(clf.out))
-    res[impl] = rows
-print(json.dumps(res))
+            print("ROW", impl, json.dumps([k, clf.confidence] + list(clf.feats) + list(clf.out)))
+
+
+for impl in sorted(kernels.IMPLS):
+    gc.collect()
+    run(impl)
 """
+
+
+def _rows(out):
+    res = {}
+    for ln in out.splitlines():
+        if ln.startswith("ROW "):
+            _, impl, row = ln.split(" ", 2)
+            res.setdefault(impl, []).append(json.loads(row))
+    return res
 
 
 def run_cpython(code, extra_path=()):
@@ -84,8 +96,8 @@ def hudgins_weights(tmp_path_factory):
 @pytest.mark.parametrize("weights", ["device.weights", "device.weights_fd", "hudgins_w", "wide_w"])
 def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weights):
     code = SCRIPT.format(weights=weights)
-    mp = json.loads(run_micropython(code, extra_path=[hudgins_weights]).strip().splitlines()[-1])
-    cp = json.loads(run_cpython(code, extra_path=[hudgins_weights]).strip().splitlines()[-1])
+    mp = _rows(run_micropython(code, extra_path=[hudgins_weights]))
+    cp = _rows(run_cpython(code, extra_path=[hudgins_weights]))
     assert "viper" in mp, "the unix port has the native emitter: the fast path must load"
     assert set(cp) == {"python"}
     assert len(cp["python"]) >= 20

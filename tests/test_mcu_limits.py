@@ -13,6 +13,7 @@ import pytest
 from device import config, model as dmodel, network
 from device.features_fd import fd_pre
 from device.features_td import var_shift
+import mpy
 from mpy import ROOT, kernel_impls, mpy_env, run_micropython
 
 LIM = config.SMALL_INT          # 2**30
@@ -182,22 +183,42 @@ def run(impl):     # a function: module-level names would grow the globals dict 
                 w += width
     finally:
         micropython.heap_unlock()
-    return [list(log[i:i + width]) for i in range(0, w, width)]
+    for i in range(0, w, width):            # streamed out row by row (a board's heap is small)
+        print("ROW", impl, json.dumps(list(log[i:i + width])))
 
 
 import gc
-print("{{", end="")
-for k, impl in enumerate(sorted(kernels.IMPLS)):    # streamed: 3 kernel sets' logs at once fill a board's heap
-    gc.collect()
-    print('%s"%s": %s' % (", " if k else "", impl, json.dumps(run(impl))), end="")
-print("}}")
+for impl in sorted(kernels.IMPLS):
+    if impl in {impls}:
+        gc.collect()
+        run(impl)
+"""
+
+
+def _rows(out):
+    res = {}
+    for ln in out.splitlines():
+        if ln.startswith("ROW "):
+            _, impl, row = ln.split(" ", 2)
+            res.setdefault(impl, []).append(json.loads(row))
+    return res
+
+
+# CPython stand-in for `micropython`: heap_lock/unlock do nothing, anything
+# else (viper, native) is missing as on a port without it (ImportError).
+_STUB = """import sys
+class _NoMicropython:
+    heap_lock = heap_unlock = staticmethod(lambda: 0)
+    def __getattr__(self, name):
+        raise ImportError("no micropython." + name + " on CPython")
+sys.modules['micropython'] = _NoMicropython()
 """
 
 
 def run_cpython(code, extra_path=()):
     env = dict(mpy_env(extra_path))
     env["PYTHONPATH"] = env["MICROPYPATH"].replace(".frozen", "")
-    code = "import sys, types\nsys.modules['micropython'] = types.SimpleNamespace(heap_lock=lambda: 0, heap_unlock=lambda: 0)\n" + code
+    code = _STUB + code
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=ROOT, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -207,14 +228,29 @@ def run_cpython(code, extra_path=()):
 _reference = {}
 
 
+LONG = "lim_td3_16"      # 1024-sample window: a 16 KB ring
+
+
 @pytest.mark.mcu
-@pytest.mark.parametrize("weights", sorted(MODELS))
+@pytest.mark.parametrize("weights", sorted(set(MODELS) - {LONG}))
 def test_worst_case_signals_at_the_weight_limits(weights, limit_weights, mcu):
-    code = WORST.format(weights=weights)
+    _worst_case(weights, limit_weights, mcu)
+
+
+# Not from .py on the boards: after compiling device/ from source the boards'
+# heap has no free 16 KB block for the long window's ring (MemoryError even
+# with one kernel set per boot); precompiled (as shipped) it runs on both.
+@pytest.mark.mcu(targets=mpy.UNIX + mpy.MPY_BOARDS)
+def test_worst_case_signals_at_the_weight_limits_long_window(limit_weights, mcu):
+    _worst_case(LONG, limit_weights, mcu)
+
+
+def _worst_case(weights, limit_weights, mcu):
+    code = WORST.format(weights=weights, impls=repr(sorted(kernel_impls(mcu))))
     if weights not in _reference:
-        _reference[weights] = json.loads(run_cpython(code, [limit_weights]).strip().splitlines()[-1])["python"]
+        _reference[weights] = _rows(run_cpython(code, [limit_weights]))["python"]
     want = _reference[weights]
-    got = json.loads(run_micropython(code, extra_path=[limit_weights]).strip().splitlines()[-1])
+    got = _rows(run_micropython(code, extra_path=[limit_weights]))
     assert set(got) == kernel_impls(mcu)
     assert len(want) >= 16
     for impl, rows in got.items():
@@ -239,8 +275,7 @@ m = load_model(weights)
 clf = Classifier(m)
 r = clf.ring
 K = (1 << 30) - 3 * m.hop - 5          # frames already written, just below the wrap
-r.written = K
-r._end = (K + m.window) & 0x3FFFFFFF
+r.start_at(K)
 frame = array('i', [2048, 2000, 2100])
 got = array('i', bytes(4 * 16))
 
@@ -266,9 +301,7 @@ print("WRAP", r.written, r.overruns, list(got[:g]))
 
 
 @pytest.mark.mcu
-def test_ring_counters_across_the_wrap_under_heap_lock(mcu, request):
-    if mcu != "unix-x64":
-        request.applymarker(pytest.mark.xfail(reason="issue 10 ring counter", strict=True))
+def test_ring_counters_across_the_wrap_under_heap_lock():
     out = run_micropython(WRAP)
     line = [x for x in out.splitlines() if x.startswith("WRAP")][0].split(" ", 3)
     n = 8 * 64

@@ -1,8 +1,13 @@
 """HAL for CircuitPython (Feather M4 Express; see pins.py): analogio + pwmio.
 
 `poll()` fills the ring with one hop of frames in a paced burst (no user
-interrupts on CircuitPython) and recalibrates the pacing from
-`supervisor.ticks_ms()`. Allocation-free after construction.
+interrupts on CircuitPython), ticks the software deadline (`guard`) and
+recalibrates the pacing from `supervisor.ticks_ms()`. `ticks_us()` is a
+microsecond clock wrapping at 2**30 (accumulated from the 2**29-ms
+`supervisor.ticks_ms`, so `device.ticks.ticks_diff` works across its wrap).
+Watchdog: `microcontroller.watchdog` (RESET mode). Posture store:
+`microcontroller.nvm` (`NvmStore`; the file system is read-only to code).
+Allocation-free after construction.
 """
 
 from array import array
@@ -16,6 +21,25 @@ from boards.circuitpython import pins
 from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
+_US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
+_CAL_MS_MAX = 1 << 28            # burst time (ms) counted per calibration at most
+_SPIN_MAX = 100000               # busy-loop iterations per frame at most
+_CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 8191 < 2**30
+
+
+class NvmStore:
+    """The posture record (device.posture) in `microcontroller.nvm` (flash
+    emulation: device.posture rate-limits the writes)."""
+
+    def __init__(self, nvm, offset=0):
+        self.nvm = nvm
+        self.off = offset
+
+    def load(self):
+        return bytes(self.nvm[self.off:self.off + 14])
+
+    def save(self, buf):
+        self.nvm[self.off:self.off + len(buf)] = buf
 
 
 def _pin(name):
@@ -26,6 +50,8 @@ def _pin(name):
 
 class CircuitPythonHAL(BoardHAL):
     supply_mv = pins.MOTOR_SUPPLY_MV
+    guard = None
+    posture_fast = None
 
     def __init__(self, fs=pins.FS_HZ):
         if not 100 <= fs <= 4000:
@@ -51,6 +77,27 @@ class CircuitPythonHAL(BoardHAL):
         self._cal_ms = 0          # measured burst time since the last correction (ms)
         self._cal_frames = 0      # frames in those bursts
         self.bursts = 0
+        self._ms = supervisor.ticks_ms()
+        self._us = 0
+        self.posture_store = None
+        try:
+            import microcontroller
+            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 14:
+                self.posture_store = NvmStore(microcontroller.nvm)
+        except (ImportError, AttributeError):
+            pass
+
+    def watchdog(self, timeout_ms):
+        """Start `microcontroller.watchdog` in RESET mode; None if absent."""
+        try:
+            import microcontroller
+            import watchdog
+            w = microcontroller.watchdog
+            w.timeout = timeout_ms / 1000
+            w.mode = watchdog.WatchDogMode.RESET
+            return w
+        except (ImportError, AttributeError, NotImplementedError, ValueError):
+            return None
 
     def start_emg(self, ring):
         if ring.channels != 3:
@@ -81,8 +128,12 @@ class CircuitPythonHAL(BoardHAL):
             n += 1
             for _ in range(spin):
                 pass
-        self._cal_ms += (supervisor.ticks_ms() - t0) & _TICKS_MASK
+        ms = self._cal_ms + ((supervisor.ticks_ms() - t0) & _TICKS_MASK)
+        self._cal_ms = ms if ms < _CAL_MS_MAX else _CAL_MS_MAX     # a long stall: capped, small int
         self._cal_frames += n
+        g = self.guard
+        if g is not None:
+            g.tick(n)
         self.bursts += 1
         if self.bursts >= pins.CAL_HOPS:
             self._calibrate()
@@ -91,6 +142,9 @@ class CircuitPythonHAL(BoardHAL):
         # measured vs. wanted burst time -> correction of `spin`, at most x2 or /2 per round
         want = self._cal_frames * 1000 // self.fs
         got = self._cal_ms
+        while want > _CAL_SCALE or got > _CAL_SCALE:    # keep spin * (ms) below 2**30 (a stall)
+            want >>= 1
+            got >>= 1
         spin = self.spin
         if want > 0:
             if got < want:
@@ -99,14 +153,23 @@ class CircuitPythonHAL(BoardHAL):
             elif got > want:
                 d = spin * (got - want) // (2 * got)
                 spin -= 1 if d < 1 else (spin // 2 if d > spin // 2 else d)
-            self.spin = 0 if spin < 0 else (100000 if spin > 100000 else spin)
+            self.spin = 0 if spin < 0 else (_SPIN_MAX if spin > _SPIN_MAX else spin)
         self._cal_ms = 0
         self._cal_frames = 0
         self.bursts = 0
 
     def ticks_us(self):
-        # millisecond clock in microseconds, wrapping below 2**30
-        return (supervisor.ticks_ms() & 0xFFFFF) * 1000
+        # millisecond clock in microseconds, wrapping at 2**30 (not at 2**20 ms)
+        now = supervisor.ticks_ms()
+        d = (now - self._ms) & _TICKS_MASK
+        if d > 500000:              # not called for over 8 minutes: count at most that
+            d = 500000
+        self._ms = now
+        u = self._us
+        inc = d * 1000                  # <= 5e8 < 2**29
+        room = _US_MASK - u
+        self._us = inc - room - 1 if inc > room else u + inc    # never forms 2**30
+        return self._us
 
     def servo_pulse_us(self, index, pulse_us):
         check_pulse_us(index, pulse_us)
@@ -121,4 +184,4 @@ class CircuitPythonHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led.value = code == 1
+            self._led.value = code == 1 or code == 3
