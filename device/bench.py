@@ -234,21 +234,32 @@ def bench_link(reps=REPS):
 
 def bench_quality(model, impl, reps=REPS):
     """Per-window cost of the signal-quality check (device.quality, `impl`
-    measure kernel) on the same noise: us per window, heap growth (bytes)."""
-    clf = Classifier(model, capacity=model.window + reps * model.hop)
-    _Noise(clf.ring).push(model.window + (reps - 1) * model.hop)
-    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
-    buf, clipped = clf.ring.buf, clf.clipped
-    hop = model.hop
+    measure kernel) on the bench noise, one hop pushed between windows outside
+    the timing (the ring keeps its default size: a board's heap is small):
+    us per window, heap growth (bytes)."""
     gc.collect()
-    m0 = _mem()
-    t0 = ticks_us()
-    for i in range(reps):
-        q.check(buf, i * hop, clipped)
-    t1 = ticks_us()
-    m1 = _mem()
-    return {"quality_us": round(ticks_diff(t1, t0) / reps, 2),
-            "alloc_bytes": None if m0 is None else m1 - m0}
+    clf = Classifier(model)
+    ring = clf.ring
+    noise = _Noise(ring)
+    noise.push(model.window)
+    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
+    buf, clipped = ring.buf, clf.clipped
+    gc.collect()
+    tot = 0
+    alloc = 0
+    for _ in range(reps):
+        s = ring.next_window()
+        if s < 0:
+            raise RuntimeError("no window ready")
+        m0 = _mem()
+        t0 = ticks_us()
+        q.check(buf, s, clipped)
+        tot += ticks_diff(ticks_us(), t0)
+        if m0 is not None:
+            alloc += _mem() - m0
+        noise.push(model.hop)
+    return {"quality_us": round(tot / reps, 2),
+            "alloc_bytes": None if _mem() is None else alloc}
 
 
 def main():

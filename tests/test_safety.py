@@ -394,6 +394,7 @@ def test_signed_adc_range_survives_info_and_samples():
     assert [P.get_value(buf, P.SAMPLE_HEADER, j, P.ENC_S16) for j in range(6)] == vals
 
 
+@pytest.mark.mcu
 def test_info_and_signed_samples_identical_under_micropython():
     code = r"""
 from device import protocol as P
@@ -436,6 +437,7 @@ def test_ticks_diff_wraps_at_2_30():
     assert td(5 + (1 << 62), (1 << 62) - 5) == 10          # the 64-bit unix port's period
 
 
+@pytest.mark.mcu
 def test_uart_link_read_times_out():
     out = run_micropython(r"""
 from device.links import UartLink
@@ -465,6 +467,7 @@ def test_faults_benchmark_meets_its_target_on_every_row():
         assert r["max_step_deg"] <= 9.6, r
 
 
+@pytest.mark.mcu
 def test_stream_with_classification_allocates_nothing_per_frame():
     """stream_mode used to bind `push_frame` per frame (an allocation)."""
     out = run_micropython(r"""
@@ -503,6 +506,7 @@ print("SENT", n, app.clf.i > 5)
     assert "SENT 20 True" in out
 
 
+@pytest.mark.mcu
 def test_board_counters_and_clocks_stay_small_across_their_wraps():
     out = run_micropython(r"""
 import machine
@@ -613,6 +617,7 @@ print("NOWDT", len(machine.wdts), b.app.guard.wdt is None)
     assert (tmp_path / "posture.bin").exists()           # the first-boot record, written by rename
 
 
+@pytest.mark.mcu
 def test_pico_scratch_ram_keeps_the_posture_allocation_free():
     out = run_micropython(r"""
 import machine, micropython
@@ -620,13 +625,14 @@ machine.configure("rp2")
 from array import array
 from boards.pico.hal import ScratchRam
 from device import posture as PO
-class Mem:
-    def __init__(self):
+class Mem:       # machine.mem32 stand-in; addresses are long ints on 32-bit ports:
+    def __init__(self):     # looked up, not computed with (that would allocate)
         self.w = array("i", [0] * 4)
+        self.slot = {0x4005800C + 4 * i: i for i in range(4)}
     def __setitem__(self, a, v):
-        self.w[(a - 0x4005800C) >> 2] = v
+        self.w[self.slot[a]] = v
     def __getitem__(self, a):
-        return self.w[(a - 0x4005800C) >> 2]
+        return self.w[self.slot[a]]
 ram = ScratchRam(Mem())
 print("EMPTY", ram.read())
 buf = bytearray(PO.record_len(3))
