@@ -165,14 +165,16 @@ class RingBuffer:
         if start < 0:
             start += self.capacity
         self._cur = end
-        self._end = wrap_add(end, hop)
+        room = _MASK - end                  # inline `wrap_add(end, hop)` (per window)
+        self._end = end + hop if hop <= room else hop - room - 1
         return start
 
     def intact(self):
         """True if the window handed out last was not overwritten (even in
         part) by the writer since; call after the kernels have read it. A
         torn window counts as one overrun."""
-        if wrap_diff(self.written, self._cur) <= self._slack:
+        d = (self.written - self._cur) & _MASK      # inline `wrap_diff(...) <= _slack`
+        if d <= self._slack or d >= _HALF:
             return True
         self.overruns = wrap_add(self.overruns, 1)
         if self.lost < _HALF:
