@@ -13,7 +13,13 @@ then one JSON line:
 ("impls" is the default time-domain pipeline, `device/weights.py`; fd8 runs on
 `device/weights_fd.py`.)
 Times are means over REPS windows in microseconds; alloc_bytes is the heap
-growth over those windows (MicroPython only; null on CPython).
+growth over those windows (MicroPython only; null on CPython). Also "app":
+{"step_us": .., "step_python_us": ..} (one `App.step()` that processes a
+window: classify + smooth + control + servo/tactile drivers on `BenchHAL`, with
+the default and the pure-Python kernels) and "link": {"state_encode_us",
+"state_decode_us", "samples_encode_us", "samples_decode_us"} (one T_STATE frame,
+one T_SAMPLES frame of 32 x 3 ENC_12 samples). On the mcu-emu boards 1 us is
+1000 executed instructions (benchmarks/mcu_bench.py).
 """
 
 import sys
@@ -45,17 +51,26 @@ except ImportError:     # CPython
 REPS = 200 if sys.platform in ("linux", "darwin", "win32") else 20
 
 
-def _fill(clf, frames):
-    """Push `frames` frames of deterministic noise (LCG) spanning the ADC range."""
-    ring = clf.ring
-    frame = array("i", [0] * ring.channels)
-    seed = 12345
-    span = ring.span
-    for t in range(frames):
-        for c in range(ring.channels):
-            seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
-            frame[c] = ring.adc_min + (seed >> 8) % (span + 1) // (1 + (t >> 9) % 4)
-        ring.push_frame(frame)
+class _Noise:
+    """Deterministic noise frames (LCG, small ints on 32-bit ports) spanning the
+    ADC range, with an amplitude that changes every 512 frames."""
+
+    def __init__(self, ring):
+        self.ring = ring
+        self.frame = array("i", [0] * ring.channels)
+        self.seed = 12345
+        self.t = 0
+
+    def push(self, frames):
+        ring = self.ring
+        frame = self.frame
+        span = ring.span
+        for _ in range(frames):
+            for c in range(ring.channels):
+                self.seed = (self.seed * 1103 + 12345) & 0x7FFFF
+                frame[c] = ring.adc_min + (self.seed * (span + 1) >> 19) // (1 + (self.t >> 9) % 4)
+            ring.push_frame(frame)
+            self.t += 1
 
 
 def _mem():
@@ -66,8 +81,10 @@ def _mem():
 
 
 def bench(impl, model, reps=REPS):
-    clf = Classifier(model, impl, capacity=model.window + reps * model.hop)
-    _fill(clf, model.window + (reps - 1) * model.hop)
+    gc.collect()
+    clf = Classifier(model, impl)
+    noise = _Noise(clf.ring)
+    noise.push(model.window)
     k = kernels.IMPLS[impl]
     feat, mlp = k[model.features], k["mlp"]
     buf, p, feats, out = clf.ring.buf, clf.params, clf.feats, clf.out
@@ -80,38 +97,169 @@ def bench(impl, model, reps=REPS):
     for _ in range(reps):
         mlp(model, feats, out)
     t2 = ticks_us()
-    n = 0
-    while clf.step() >= 0:
-        n += 1
-    t3 = ticks_us()
     m1 = _mem()
-    if n != reps:
-        raise RuntimeError("expected %d windows, classified %d" % (reps, n))
+    alloc = None if m0 is None else m1 - m0
+    tw = 0
+    for _ in range(reps):           # one window per step; frames pushed outside the timing
+        m0 = _mem()
+        t = ticks_us()
+        if clf.step() < 0:
+            raise RuntimeError("no window ready")
+        tw += ticks_diff(ticks_us(), t)
+        if m0 is not None:
+            alloc += _mem() - m0
+        noise.push(model.hop)
     return {
         "features_us": round(ticks_diff(t1, t0) / reps, 2),
         "network_us": round(ticks_diff(t2, t1) / reps, 2),
-        "window_us": round(ticks_diff(t3, t2) / reps, 2),
-        "alloc_bytes": None if m0 is None else m1 - m0,
+        "window_us": round(tw / reps, 2),
+        "alloc_bytes": alloc,
     }
+
+
+class BenchHAL:
+    """A HAL that does nothing (outputs dropped, FSRs read a light touch); frames
+    come from `feed`, outside the timed step."""
+    channels = 3
+    fs = 2000
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+
+    def __init__(self):
+        self.ring = None
+        self.t = 0
+        self.frame = array("i", [0, 0, 0])
+        self.seed = 1
+
+    def start_emg(self, ring):
+        self.ring = ring
+
+    def stop_emg(self):
+        pass
+
+    def poll(self):
+        self.feed(1)
+
+    def feed(self, n):
+        """Push n frames of noise whose amplitude changes every 1024 frames."""
+        f = self.frame
+        for _ in range(n):
+            amp = 100 + 900 * ((self.t >> 10) % 3)
+            for c in range(3):
+                self.seed = (self.seed * 75 + 74) % 65537
+                f[c] = 2048 + self.seed % (2 * amp + 1) - amp
+            self.ring.push_frame(f)
+            self.t += 1
+
+    def ticks_us(self):
+        return ticks_us()
+
+    def servo_pulse_us(self, index, pulse_us):
+        pass
+
+    def fsr_read(self, region):
+        return 600 if region == 1 else 0
+
+    def motor_duty(self, region, duty_u16):
+        pass
+
+    def status(self, code):
+        pass
+
+
+def bench_app(impl, reps=REPS):
+    """Mean us of one App.step() that processes a window (frames pushed outside)."""
+    from device.app import App
+    hal = BenchHAL()
+    gc.collect()
+    app = App(hal, classifier=Classifier(load_model(weights), impl))
+    app.start()
+    hal.feed(app.model.window - app.model.hop)
+    tot = 0
+    for _ in range(reps):
+        hal.feed(app.model.hop)
+        t0 = ticks_us()
+        if not app.step():
+            raise RuntimeError("no window processed")
+        tot += ticks_diff(ticks_us(), t0)
+    return round(tot / reps, 2)
+
+
+def bench_link(reps=REPS):
+    """Mean us to encode / decode one T_STATE frame and one T_SAMPLES frame
+    (32 samples x 3 channels, ENC_12)."""
+    from device import frames as P
+    from device import payloads as S
+    gc.collect()
+    enc = P.Encoder()
+    dec = P.Decoder()
+    angles = array("i", [900, 450, 900])
+    duty = array("i", [0, 20000, 0])
+    forces = array("i", [0, 300, 0])
+    res = {}
+    for kind in ("state", "samples"):
+        te = 0
+        td = 0
+        for k in range(reps):
+            t0 = ticks_us()
+            off = P.HEADER
+            if kind == "state":
+                length = S.put_state(enc.buf, off, k, 2, 2, 16000, 0, angles, duty, forces, 0)
+                n = enc.finish(P.T_STATE, length)
+            else:
+                length = S.put_samples_header(enc.buf, off, k * 32, 3, 32, S.ENC_12)
+                for j in range(96):
+                    S.put_value(enc.buf, off + P.SAMPLE_HEADER, j, (j * 37 + k) & 4095, S.ENC_12)
+                n = enc.finish(P.T_SAMPLES, length)
+            t1 = ticks_us()
+            dec.feed(enc.buf, 0, n)
+            t = dec.poll()
+            if kind == "samples":
+                d = dec.pos + P.SAMPLE_HEADER
+                for j in range(96):
+                    S.get_value(dec.buf, d, j, S.ENC_12)
+            t2 = ticks_us()
+            if t != (P.T_STATE if kind == "state" else P.T_SAMPLES):
+                raise RuntimeError("link frame not decoded (%r)" % t)
+            te += ticks_diff(t1, t0)
+            td += ticks_diff(t2, t1)
+        res[kind + "_encode_us"] = round(te / reps, 2)
+        res[kind + "_decode_us"] = round(td / reps, 2)
+    return res
 
 
 def bench_quality(model, impl, reps=REPS):
     """Per-window cost of the signal-quality check (device.quality, `impl`
-    measure kernel) on the same noise: us per window, heap growth (bytes)."""
-    clf = Classifier(model, capacity=model.window + reps * model.hop)
-    _fill(clf, model.window + (reps - 1) * model.hop)
-    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
-    buf, clipped = clf.ring.buf, clf.clipped
-    hop = model.hop
+    measure kernel) on the bench noise, one hop pushed between windows outside
+    the timing (the ring keeps its default size: a board's heap is small):
+    us per window, heap growth (bytes)."""
     gc.collect()
-    m0 = _mem()
-    t0 = ticks_us()
-    for i in range(reps):
-        q.check(buf, i * hop, clipped)
-    t1 = ticks_us()
-    m1 = _mem()
-    return {"quality_us": round(ticks_diff(t1, t0) / reps, 2),
-            "alloc_bytes": None if m0 is None else m1 - m0}
+    clf = Classifier(model)
+    ring = clf.ring
+    noise = _Noise(ring)
+    noise.push(model.window)
+    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
+    buf, clipped = ring.buf, clf.clipped
+    gc.collect()
+    tot = 0
+    alloc = 0
+    for _ in range(reps):
+        s = ring.next_window()
+        if s < 0:
+            raise RuntimeError("no window ready")
+        m0 = _mem()
+        t0 = ticks_us()
+        q.check(buf, s, clipped)
+        tot += ticks_diff(ticks_us(), t0)
+        if m0 is not None:
+            alloc += _mem() - m0
+        noise.push(model.hop)
+    return {"quality_us": round(tot / reps, 2),
+            "alloc_bytes": None if _mem() is None else alloc}
 
 
 def main():
@@ -126,6 +274,10 @@ def main():
                      r["alloc_bytes"]))
         pipelines[model.features] = {"n_in": model.n_in, "impls": res}
     model = load_model(weights)
+    app = {"step_us": bench_app(kernels.DEFAULT), "step_python_us": bench_app("python")}
+    print("app   step %8.2f us (%s kernels), %8.2f us (python)" % (app["step_us"], kernels.DEFAULT, app["step_python_us"]))
+    link = bench_link()
+    print("link  " + "  ".join("%s %.2f us" % (k, link[k]) for k in sorted(link)))
     qb = {}
     for impl in _quality.IMPLS:
         qb[impl] = r = bench_quality(model, impl)
@@ -134,7 +286,9 @@ def main():
     print(json.dumps({"channels": model.channels, "quality": qb, "window": model.window,
                       "features": model.features, "platform": sys.platform,
                       "implementation": sys.implementation.name,
-                      "impls": pipelines[model.features]["impls"], "pipelines": pipelines}))
+                      "impls": pipelines[model.features]["impls"], "pipelines": pipelines,
+                      "app": app, "link": link}))
 
 
-main()
+if __name__ == "__main__":
+    main()

@@ -14,6 +14,7 @@ import tty
 import pytest
 
 from device import protocol as P
+import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
 
 STANDINS = ROOT / "tests" / "standins"
@@ -192,6 +193,15 @@ def run_frames(k):
 """
 
 
+# The board main loops with their link run on the unix ports (x86-64 and
+# 32-bit i386) only: the scripted host wire keeps up to 256 KB of what the
+# board sent, and the link + stand-in modules + App from source do not fit
+# the emulated boards' 143 KB heap beside it (measured: MemoryError even with a
+# 32 KB wire). The boards run the link codec and decoder (test_protocol) and
+# the HIL device loop (test_hil) instead.
+LINK_TARGETS = mpy.UNIX
+
+
 def mp(board, body, timeout=120):
     code = "BOARD = %r\n" % board + PRE[board] + COMMON + body
     return run_micropython(code, extra_path=[STANDINS], timeout=timeout)
@@ -285,6 +295,7 @@ def check_own_adc_samples(chunks):
 
 # --- (1) no host: the hand follows the App, nothing is written ------------------
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_no_host_runs_the_hand_like_app_run(board):
     out = mp(board, r"""
@@ -344,6 +355,7 @@ print("HEX", w.hexout())
 """
 
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_stream_mode_frames_decode_and_the_hand_holds_still(board):
     out = mp(board, STREAM_BODY)
@@ -395,6 +407,7 @@ def _garbage_script():
     return a, b
 
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_garbage_on_the_line_no_crash_no_motion_frames_still_decode(board):
     a, b = _garbage_script()
@@ -448,6 +461,7 @@ print("HEX", w.hexout())
 
 # --- faults in the link path hold the hand ---------------------------------------
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_link_faults_hold_the_hand_and_it_runs_on_standalone(board):
     out = mp(board, r"""
@@ -488,6 +502,7 @@ print("HEX", w.hexout())
 
 # --- the REPL escape: Enter then Ctrl-C outside a frame ----------------------------
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 @pytest.mark.parametrize("board", BOARDS)
 def test_enter_ctrl_c_outside_a_frame_stops_the_loop_for_the_repl(board):
     out = mp(board, r"""
@@ -511,6 +526,7 @@ print("HEX", w.hexout())
         assert one(out, "KBD") == "1"                           # link closed: Ctrl-C back on
 
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_circuitpython_console_fallback_turns_ctrl_c_off_and_back_on():
     out = mp("circuitpython", r"""
 w = attach([], escape=True)           # no usb_cdc.data (no boot.py): the console carries the link
@@ -531,6 +547,7 @@ print("RAN", board.app.windows)
     assert one(out, "NONE") == "NullLink" and one(out, "RAN") == "5"
 
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_circuitpython_boot_enables_the_data_port():
     out = run_micropython("import usb_cdc\nimport boards.circuitpython.boot\nprint('EN', usb_cdc.enabled)",
                           extra_path=[STANDINS])
@@ -569,6 +586,7 @@ print("HEX", w.hexout())
 """
 
 
+@pytest.mark.mcu(targets=LINK_TARGETS)
 def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
     out = mp("pico", HIL_BODY)
     mode, hold, reason, adc_idle, err = one(out, "HIL").split()

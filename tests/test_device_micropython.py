@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from device import config
-from mpy import ROOT, micropython_exe, mpy_env, run_micropython
+from mpy import ROOT, kernel_impls, micropython_exe, mpy_env, run_micropython
 from trainer import export as E
 from trainer import features as F
 
 # Drives the classifier over deterministic signals: LCG noise at rising
 # amplitudes, full-scale square waves, rail-to-rail noise. Prints one JSON line.
 SCRIPT = r"""
-import json
+import gc, json
 from array import array
 from device import kernels
 from device.model import load_model
@@ -25,31 +25,43 @@ import {weights} as W
 
 m = load_model(W)
 span = m.adc_max - m.adc_min
-res = {{}}
-for impl in sorted(kernels.IMPLS):
+
+
+def run(impl):      # rows streamed out one by one: a board's (and the i386 port's) heap is small
     clf = Classifier(m, impl)
     frame = array('i', [0] * m.channels)
     seed = 12345
-    rows = []
     for t in range(m.window * 24):
         phase = t // (m.window * 4)
         for c in range(m.channels):
-            seed = (seed * 1103515245 + 12345) & 0x7fffffff
+            seed = (seed * 1103 + 12345) & 0x7FFFF      # 19-bit LCG: small ints on 32-bit ports
             if phase == 4:      # full-scale square wave, period 2 samples
                 v = span if (t + c) % 2 else 0
             elif phase == 5:    # rail-to-rail random
-                v = span if (seed >> 16) & 1 else 0
+                v = span if (seed >> 9) & 1 else 0
             else:
                 amp = (span >> (6 - phase)) >> (c + 1)
-                v = span // 2 + (seed >> 7) % (2 * amp + 1) - amp
+                v = span // 2 + (seed >> 2) % (2 * amp + 1) - amp
             frame[c] = m.adc_min + v
         clf.ring.push_frame(frame)
         k = clf.step()
         if k >= 0:
-            rows.append([k, clf.confidence] + list(clf.feats) + list(clf.out))
-    res[impl] = rows
-print(json.dumps(res))
+            print("ROW", impl, json.dumps([k, clf.confidence] + list(clf.feats) + list(clf.out)))
+
+
+for impl in sorted(kernels.IMPLS):
+    gc.collect()
+    run(impl)
 """
+
+
+def _rows(out):
+    res = {}
+    for ln in out.splitlines():
+        if ln.startswith("ROW "):
+            _, impl, row = ln.split(" ", 2)
+            res.setdefault(impl, []).append(json.loads(row))
+    return res
 
 
 def run_cpython(code, extra_path=()):
@@ -80,11 +92,12 @@ def hudgins_weights(tmp_path_factory):
     return d
 
 
+@pytest.mark.mcu
 @pytest.mark.parametrize("weights", ["device.weights", "device.weights_fd", "hudgins_w", "wide_w"])
 def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weights):
     code = SCRIPT.format(weights=weights)
-    mp = json.loads(run_micropython(code, extra_path=[hudgins_weights]).strip().splitlines()[-1])
-    cp = json.loads(run_cpython(code, extra_path=[hudgins_weights]).strip().splitlines()[-1])
+    mp = _rows(run_micropython(code, extra_path=[hudgins_weights]))
+    cp = _rows(run_cpython(code, extra_path=[hudgins_weights]))
     assert "viper" in mp, "the unix port has the native emitter: the fast path must load"
     assert set(cp) == {"python"}
     assert len(cp["python"]) >= 20
@@ -111,8 +124,8 @@ def run(m, impl):
     try:
         while done < 40:
             for c in range(m.channels):
-                seed = (seed * 1103515245 + 12345) & 0x7fffffff
-                frame[c] = (seed >> 8) % 4096
+                seed = (seed * 1103 + 12345) & 0x7FFFF     # 19-bit LCG: small ints on 32-bit ports
+                frame[c] = (seed >> 2) % 4096
             clf.ring.push_frame(frame)
             if clf.step() >= 0:
                 done += 1
@@ -127,13 +140,14 @@ for W in (weights, weights_fd):
 """
 
 
-def test_no_heap_allocation_per_window():
+@pytest.mark.mcu
+def test_no_heap_allocation_per_window(mcu):
     out = run_micropython(HEAP_SCRIPT).strip().splitlines()
     # every pipeline and kernel ran 40 windows with the heap locked
-    assert out == ["td3 python 40 40 True", "td3 viper 40 40 True",
-                   "fd8 python 40 40 True", "fd8 viper 40 40 True"]
+    assert out == ["%s %s 40 40 True" % (f, i) for f in ("td3", "fd8") for i in sorted(kernel_impls(mcu))]
 
 
+@pytest.mark.mcu
 def test_bad_frames_raise_clear_errors_under_micropython():
     out = run_micropython(r"""
 from device.ringbuf import RingBuffer
@@ -151,6 +165,7 @@ for frame in ((1, 2, 4096), (1, 2), (-1, 0, 0)):
     assert lines[2] == "ValueError: channel 0: ADC count -1 outside 0..4095"
 
 
+@pytest.mark.mcu
 def test_weights_for_another_feature_set_refused_under_micropython(hudgins_weights):
     out = run_micropython(r"""
 from device.model import load_model, WeightsError

@@ -14,6 +14,7 @@ import pytest
 from device import protocol as P
 from hal_sim import bridge
 from hal_sim.world import World
+import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
 
 FIELDS = ("t", "windows", "decision", "raw_class", "confidence", "angles", "duty", "hold", "forces")
@@ -279,16 +280,23 @@ def value(k, c):
 
 # desktop side, built before the lock: 12 blocks of FSR_IN + EMG_IN
 enc = P.Encoder()
-data = bytearray()
+eb = memoryview(enc.buf)
+data = bytearray(12 * 400)          # preallocated: growing a bytearray fragments a board's heap
+nd = 0
 for blk in range(12):
     n = P.put_counts(enc.buf, P.HEADER, [blk, 2 * blk, 3 * blk])
-    data.extend(enc.buf[:enc.finish(P.C_FSR_IN, n)])
+    k = enc.finish(P.C_FSR_IN, n)
+    data[nd:nd + k] = eb[:k]
+    nd += k
     length = P.put_samples_header(enc.buf, P.HEADER, blk * 64, 3, 64, P.ENC_12)
     for s in range(64):
         for c in range(3):
             P.put_value(enc.buf, P.HEADER + P.SAMPLE_HEADER, s * 3 + c, value(blk * 64 + s, c), P.ENC_12)
-    data.extend(enc.buf[:enc.finish(P.C_EMG_IN, length)])
-sink = bytearray(20000)
+    k = enc.finish(P.C_EMG_IN, length)
+    data[nd:nd + k] = eb[:k]
+    nd += k
+data = memoryview(data)[:nd]
+sink = bytearray(2000)              # 11 T_ACTUATORS frames
 link = MemLink(data, sink)
 hal = StreamHAL(link)
 ring = RingBuffer(3, 128, 64)
@@ -303,7 +311,7 @@ class FakeHAL:
         self.ring = ring
     def stop_emg(self):
         pass
-out = bytearray(20000)
+out = bytearray(4000)               # 12 T_SAMPLES frames of 32 x 3 ENC_12
 slink = MemLink(b'', out)
 sm = StreamMode(FakeHAL(), slink, P.Encoder())
 sm.start(32, 1, 0)
@@ -341,6 +349,7 @@ print(bytes(out[:slink.n]).hex())
 """
 
 
+@pytest.mark.mcu
 def test_device_link_code_allocates_nothing_under_micropython():
     lines = run_micropython(_ALLOC_SCRIPT).split("\n")
     windows, consumed, fsr0, fsr2, ticks, sent = map(int, lines[0].split())
@@ -380,10 +389,7 @@ def _decode(data):
 _HIL_LOOP_SCRIPT = r"""
 import micropython
 from array import array
-from device import protocol as P
-from device.hal_stream import StreamHAL
-from device.stream_mode import send_state
-from device.app import App
+from device import frames as P, payloads as S      # what a board imports (not the desktop parsers)
 
 class MemLink:
     def __init__(self, data, sink):
@@ -407,18 +413,29 @@ class MemLink:
         self.frames += 1
 
 enc = P.Encoder()
-data = bytearray()
+eb = memoryview(enc.buf)
+data = bytearray(26 * 330)          # preallocated before the App's imports: a board's heap is small
+nd = 0
 seed = 1
-for blk in range(40):
-    n = P.put_counts(enc.buf, P.HEADER, [100 * (blk % 5), 200, 300])
-    data.extend(enc.buf[:enc.finish(P.C_FSR_IN, n)])
-    length = P.put_samples_header(enc.buf, P.HEADER, blk * 64, 3, 64, P.ENC_12)
+for blk in range(26):                # the 48 steps below consume 25 blocks
+    n = S.put_counts(enc.buf, P.HEADER, [100 * (blk % 5), 200, 300])
+    k = enc.finish(P.C_FSR_IN, n)
+    data[nd:nd + k] = eb[:k]
+    nd += k
+    length = S.put_samples_header(enc.buf, P.HEADER, blk * 64, 3, 64, S.ENC_12)
     for j in range(192):
         seed = (seed * 1103515245 + 12345) & 0x3FFFFFFF
         amp = 200 + 300 * ((blk // 8) % 3)
-        P.put_value(enc.buf, P.HEADER + P.SAMPLE_HEADER, j, 2048 + (seed >> 12) % (2 * amp) - amp, P.ENC_12)
-    data.extend(enc.buf[:enc.finish(P.C_EMG_IN, length)])
-link = MemLink(data, None)
+        S.put_value(enc.buf, P.HEADER + P.SAMPLE_HEADER, j, 2048 + (seed >> 12) % (2 * amp) - amp, S.ENC_12)
+    k = enc.finish(P.C_EMG_IN, length)
+    data[nd:nd + k] = eb[:k]
+    nd += k
+import gc
+gc.collect()
+from device.hal_stream import StreamHAL
+from device.stream_mode import send_state
+from device.app import App
+link = MemLink(memoryview(data)[:nd], None)
 hal = StreamHAL(link)
 app = App(hal)
 app.start()
@@ -438,6 +455,9 @@ print(res[0], app.windows, link.frames, hal.consumed)
 """
 
 
+# Not from .py on the boards: compiling the App, the link and the stream mode
+# from source takes ~90 KB of the 143 KB heap (a board runs them precompiled).
+@pytest.mark.mcu(targets=mpy.UNIX + mpy.MPY_BOARDS)
 def test_hil_device_loop_allocates_nothing_under_micropython():
     """App + StreamHAL + T_STATE, the device side of every HIL window, under heap_lock."""
     windows, app_windows, frames, consumed = map(int, run_micropython(_HIL_LOOP_SCRIPT).split())

@@ -2,20 +2,12 @@
 Cortex-M0, 31-bit small ints): the ring's `written` / window end, the bulk
 `commit` path and the whole App loop run across the wrap with the heap
 locked (a long int there is a MemoryError, as in a board's hard IRQ).
-Skips when qemu-system-arm or the mcu-emu kit is absent. (To be folded into
-the `mcu` marker mechanism of issue 13.)"""
-
-import shutil
-import subprocess
-from pathlib import Path
+Runs on every `mcu` target (x86-64 and i386 unix, both emulated boards, .py
+and .mpy)."""
 
 import pytest
 
-from mpy import ROOT
-
-KIT = ROOT.parent / "shared" / "tools" / "mcu-emu" / "run.sh"
-if not KIT.exists():
-    KIT = Path("/work/shared/tools/mcu-emu/run.sh")
+from mpy import ROOT, run_micropython
 
 SCRIPT = r'''
 import micropython
@@ -79,17 +71,11 @@ print("APP", *app_loop())
 '''
 
 
-@pytest.mark.skipif(shutil.which("qemu-system-arm") is None or not KIT.exists(),
-                    reason="needs qemu-system-arm and the mcu-emu kit")
-def test_counters_wrap_at_2_30_on_a_32_bit_port_under_heap_lock(tmp_path):
-    shutil.copytree(ROOT / "device", tmp_path / "device",
-                    ignore=shutil.ignore_patterns("__pycache__", "weights_fd.py"))
-    shutil.copy(ROOT / "tests" / "standins" / "handfakes.py", tmp_path / "handfakes.py")
-    (tmp_path / "wrap.py").write_text(SCRIPT)
-    p = subprocess.run([str(KIT), "--board", "microbit", "--mount", str(tmp_path), "--timeout", "240",
-                        str(tmp_path / "wrap.py")], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout + p.stderr
-    out = dict((ln.split(" ", 1)[0], ln.split()[1:]) for ln in p.stdout.splitlines() if " " in ln)
+
+@pytest.mark.mcu
+def test_counters_wrap_at_2_30_on_a_32_bit_port_under_heap_lock():
+    out = run_micropython(SCRIPT, extra_path=[ROOT / "tests" / "standins"])
+    out = dict((ln.split(" ", 1)[0], ln.split()[1:]) for ln in out.splitlines() if " " in ln)
     # 3000 frames from 2**30 - 700: 45 intact windows, written wrapped to 2300, nothing lost
     assert out["PUSH"] == ["45", "2300", "0"]
     assert out["COMMIT"] == ["49", "2500", "0"]

@@ -4,6 +4,7 @@ Kernel clip counts under CPython and MicroPython; the app on a fake HAL; the
 whole loop in hal_sim with an electrode that saturates mid-grasp."""
 
 import json
+import math
 from array import array
 import sys
 from pathlib import Path
@@ -55,15 +56,16 @@ def _clip_counts(out):
     return json.loads(out.strip().splitlines()[-1])
 
 
-def test_kernels_count_clipped_samples_identically_everywhere():
+@pytest.mark.mcu
+def test_kernels_count_clipped_samples_identically_everywhere(mcu):
     import subprocess
-    from mpy import ROOT, mpy_env
+    from mpy import ROOT, kernel_impls, mpy_env
     mp = _clip_counts(run_micropython(CLIP_SCRIPT))
     env = dict(mpy_env())
     env["PYTHONPATH"] = str(ROOT)
     cp = _clip_counts(subprocess.run([sys.executable, "-c", CLIP_SCRIPT], capture_output=True,
                                      text=True, cwd=ROOT, env=env, check=True).stdout)
-    assert set(mp) == {"td3/python", "td3/viper", "fd8/python", "fd8/viper"}
+    assert set(mp) == {"%s/%s" % (f, i) for f in ("td3", "fd8") for i in kernel_impls(mcu)}
     # windows start every 64 samples: the first covers samples 0..127 (20 at the rail on
     # channel 0, 5 on channel 2), the next 64..191 (20 and 5 again from 128..)
     for key, rows in list(mp.items()) + [("cpython " + k, v) for k, v in cp.items()]:
@@ -206,8 +208,14 @@ def test_saturating_electrode_in_the_simulator_stops_the_grasp():
     assert max(horn) - min(horn) < 0.5
 
 
+# Mains as integer tables made here in double precision (a board's float is
+# single precision: sin() there would give different test signals, not a
+# different check). 50 Hz repeats every 40 samples at 2000 Hz, 60 Hz every 100.
+_SIN = {hz: [int(1000 * math.sin(2 * math.pi * hz * t / 2000)) for t in range(n)]
+        for hz, n in ((50, 40), (60, 100))}
+
 QUALITY_SCRIPT = r"""
-import json, math
+import json
 from array import array
 from device import hand_config, weights
 from device.model import load_model
@@ -215,16 +223,17 @@ from device import quality as Q
 from device.ringbuf import RingBuffer
 
 m = load_model(weights)
+assert m.fs == 2000
+SIN50 = @SIN50@
+SIN60 = @SIN60@
 FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", "rail", "ramp")
 
 def run(kind, heap_check, impl):
     ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
     q = Q.Quality(m, hand_config, Q.IMPLS[impl])
-    stats = []
     clipped = array("i", [0] * m.channels)
     f = array("i", [0] * m.channels)
     seed = 7
-    got = []
     for t in range(64 * 40):
         for c in range(m.channels):
             seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
@@ -233,8 +242,8 @@ def run(kind, heap_check, impl):
                 n = (seed >> 4) % 3 - 1
                 if kind == "liftoff": v = 2048 + n
                 elif kind == "flat": v = 2048
-                elif kind == "mains50": v = 2048 + int(1000 * math.sin(2 * math.pi * 50 * t / m.fs)) + n
-                elif kind == "mains60": v = 2048 + int(1000 * math.sin(2 * math.pi * 60 * t / m.fs)) + n
+                elif kind == "mains50": v = 2048 + SIN50[t % 40] + n
+                elif kind == "mains60": v = 2048 + SIN60[t % 100] + n
                 elif kind == "offset": v += 1500
                 elif kind == "dropout" and (t // 200) % 2 == 0: v = 2048 + n
                 elif kind == "rail": v = 4095
@@ -256,16 +265,28 @@ def run(kind, heap_check, impl):
                 micropython.heap_unlock()
             else:
                 bad = q.check(ring.buf, s, clipped)
-            got.append([bad, q.reason])
-            stats.append(list(q.stats))
-    return got, stats
+            print("Q", json.dumps([impl, kind, bad, q.reason, list(q.stats)]))   # streamed out
 
 import sys
 heap = sys.implementation.name == "micropython"
-print(json.dumps({impl: {k: run(k, heap, impl) for k in FAULTS} for impl in sorted(Q.IMPLS)}))
-"""
+for impl in sorted(Q.IMPLS):
+    for k in FAULTS:
+        run(k, heap, impl)
+""".replace("@SIN50@", repr(_SIN[50])).replace("@SIN60@", repr(_SIN[60]))
 
 
+def _quality_runs(out):
+    res = {}
+    for ln in out.splitlines():
+        if ln.startswith("Q "):
+            impl, kind, bad, reason, stats = json.loads(ln[2:])
+            got, st = res.setdefault(impl, {}).setdefault(kind, ([], []))
+            got.append([bad, reason])
+            st.append(stats)
+    return res
+
+
+@pytest.mark.mcu
 def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch_each_fault():
     """Shipped weights' limits; channel 1 goes bad at sample 1280 (the 20th hop):
     the first window whose newest hop holds it is window 19 (0-based), so the
@@ -273,11 +294,11 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
     import subprocess
     from mpy import ROOT, mpy_env
     from device import quality as dq
-    mp = json.loads(run_micropython(QUALITY_SCRIPT).strip().splitlines()[-1])
+    mp = _quality_runs(run_micropython(QUALITY_SCRIPT))
     env = dict(mpy_env())
     env["PYTHONPATH"] = str(ROOT)
-    cp = json.loads(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
-                                   text=True, cwd=ROOT, env=env, check=True).stdout.strip().splitlines()[-1])
+    cp = _quality_runs(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
+                                      text=True, cwd=ROOT, env=env, check=True).stdout)
     assert sorted(mp) == ["python", "viper"] and sorted(cp) == ["python"]
     assert mp["python"] == cp["python"] and mp["viper"] == cp["python"]   # every figure, every window
     cp = {k: v[0] for k, v in cp["python"].items()}

@@ -22,6 +22,9 @@ from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_u
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 _US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
+_CAL_MS_MAX = 1 << 28            # burst time (ms) counted per calibration at most
+_SPIN_MAX = 100000               # busy-loop iterations per frame at most
+_CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 8191 < 2**30
 
 
 class NvmStore:
@@ -125,7 +128,8 @@ class CircuitPythonHAL(BoardHAL):
             n += 1
             for _ in range(spin):
                 pass
-        self._cal_ms += (supervisor.ticks_ms() - t0) & _TICKS_MASK
+        ms = self._cal_ms + ((supervisor.ticks_ms() - t0) & _TICKS_MASK)
+        self._cal_ms = ms if ms < _CAL_MS_MAX else _CAL_MS_MAX     # a long stall: capped, small int
         self._cal_frames += n
         g = self.guard
         if g is not None:
@@ -138,6 +142,9 @@ class CircuitPythonHAL(BoardHAL):
         # measured vs. wanted burst time -> correction of `spin`, at most x2 or /2 per round
         want = self._cal_frames * 1000 // self.fs
         got = self._cal_ms
+        while want > _CAL_SCALE or got > _CAL_SCALE:    # keep spin * (ms) below 2**30 (a stall)
+            want >>= 1
+            got >>= 1
         spin = self.spin
         if want > 0:
             if got < want:
@@ -146,7 +153,7 @@ class CircuitPythonHAL(BoardHAL):
             elif got > want:
                 d = spin * (got - want) // (2 * got)
                 spin -= 1 if d < 1 else (spin // 2 if d > spin // 2 else d)
-            self.spin = 0 if spin < 0 else (100000 if spin > 100000 else spin)
+            self.spin = 0 if spin < 0 else (_SPIN_MAX if spin > _SPIN_MAX else spin)
         self._cal_ms = 0
         self._cal_frames = 0
         self.bursts = 0
