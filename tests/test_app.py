@@ -20,6 +20,7 @@ if "handfakes" not in sys.modules:
 from device import hand_config as hc  # noqa: E402
 from device.app import App  # noqa: E402
 from handfakes import FakeHAL, FakeModel, ScriptedClassifier  # noqa: E402
+import mpy  # noqa: E402
 from mpy import run_micropython  # noqa: E402
 
 REST, OPEN, GRASP, CW, CCW = range(5)
@@ -248,7 +249,9 @@ print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
 """
 
 
-@pytest.mark.mcu
+# unix ports and the boards with device/ precompiled (as shipped): compiling the
+# whole App from .py leaves too little of a board's 143 KB heap to run it
+@pytest.mark.mcu(targets=mpy.UNIX + mpy.MPY_BOARDS)
 @pytest.mark.parametrize("use_model", [False, True])
 def test_loop_allocates_nothing_under_heap_lock(use_model):
     out = run_micropython(HEAP.replace("USE_MODEL", str(use_model)), extra_path=[STANDINS]).split()

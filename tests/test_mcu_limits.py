@@ -65,7 +65,9 @@ def limit_fields(features, channels, window, adc_min, adc_max, transform="log2",
     w2 = ()
     for k in range(no):
         w2 += _fill(LIM // 2 - 1 - abs(b2[k]), config.Z_ONE, nh)
-    return dict(FORMAT="myohand-weights", FORMAT_VERSION=1, CHANNELS=channels, FS=2000, WINDOW=window,
+    return dict(FORMAT="myohand-weights", FORMAT_VERSION=dmodel.FORMAT_VERSION,
+                # no per-user control calibration (hand_config decides)
+                VOTE_N=0, ONSET_K=0, CONF_MIN_Q14=(), REST_GATE_Q4=(), CHANNELS=channels, FS=2000, WINDOW=window,
                 HOP=window // 2, ADC_MIN=adc_min, ADC_MAX=adc_max, ELECTRODES=tuple(range(channels)),
                 FEATURES=features, FEATURES_VERSION=1, FEATURE_PARAMS=fp, TRANSFORM=transform,
                 CLASS_NAMES=("rest", "open", "grasp", "wrist_cw", "wrist_ccw")[:no],
