@@ -232,10 +232,13 @@ def load_quality(module, where, f):
         _fail(where, "HOP %d x %d-count span: the hop mean (Q4) would pass 2**30" % (hop, span))
     if 2 * hop * hop * span >= config.SMALL_INT:
         _fail(where, "HOP %d x %d-count span: the hop's trend sum would pass 2**30" % (hop, span))
+    if 2 * n * n * span >= config.SMALL_INT:
+        _fail(where, "WINDOW %d x %d-count span: the window's trend sum would pass 2**30" % (n, span))
     top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 16,
            "QUALITY_MAINS_DIFF": hop * span, "QUALITY_STEP_Q4": 16 * span, "QUALITY_STEP_R_Q4": 1 << 24,
            "QUALITY_LEVEL_Q4": 16 * span, "QUALITY_DRIFT_Q4": 16 * span,
-           "QUALITY_TREND": 2 * span, "QUALITY_TREND_R_Q4": 1 << 24}
+           "QUALITY_TREND": 2 * span, "QUALITY_TREND_R_Q4": 1 << 24,
+           "QUALITY_WTREND": 2 * span, "QUALITY_WTREND_R_Q4": 1 << 24}
     for name, _ in QUALITY_FIELDS:
         v = q[name]
         if len(v) != ch:

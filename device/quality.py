@@ -37,6 +37,10 @@ m the window's floor mean, g[i] = |x[i] - x[i-1]|):
            hop (signed): 6 t // (hn^2 - 1) with t = sum (2j - hn + 1) x_j =
            2 sum j x_j - (hn - 1) sum x_j (magnitude divided, sign kept)
   S_TREND_R |S_TREND| per mean g, Q4 ratio like S_STEP_R
+  S_WTREND least-squares slope of the whole window, counts per window
+           (signed): 6 tw // (N^2 - 1), tw = 2 sum j x_j - (N - 1) sum x_j
+           over j = 0..N-1 (magnitude divided, sign kept)
+  S_WTREND_R |S_WTREND| per mean g of the newest hop, Q4 ratio
 A step or a motion-artefact burst (both low-frequency excursions of the hop
 mean) must be large in counts AND large against the
 hop's own activity: the count limit comes from the user's quiet windows (where
@@ -45,7 +49,13 @@ active ones (where EMG moves the hop mean by many counts, but never by many
 times its own mean step), so no training window trips both. A drift is a level far from the
 trained one (S_DRIFT) or a ramp (S_TREND and S_TREND_R, the same two-limit
 rule as the step): a ramp shows its whole slope in the first hop it fills,
-where the hop mean has moved only half a hop's rise.
+where the hop mean has moved only half a hop's rise. On a quiet channel one
+hop's noise slope can be larger than a slow ramp's (it shrinks as hn**-1.5),
+so the slope over the whole window (S_WTREND and S_WTREND_R, the same
+two-limit rule, fitted the same way) catches the ramp when only a hop and a
+few samples of the window hold it; it names a drift only when the newest
+hop slopes the same way (a ramp keeps its direction; a bump that turns back
+within the window is not a drift).
 
 Reasons, checked in this order (the first that fires names the fault):
 REASON_RAIL (CLIP_MAX_PCT % of the window at a rail, hand_config),
@@ -56,7 +66,8 @@ the bursts it was for already trip REASON_STEP.) Without QUALITY_* limits (a sta
 weights) only the rail and hand_config's FLAT_MAD_Q4 rules apply.
 
 Bounds (checked at load, `device.model.load_quality`): span <= 65535, H <= N
-<= 1024, 16 * H * span < 2**30 and 2 * H * H * span < 2**30: S_DIFF,
+<= 1024, 16 * H * span < 2**30, 2 * H * H * span < 2**30 and
+2 * N * N * span < 2**30: S_DIFF,
 |residual| sums <= 4 * H * span < 2**28 (<< 5 only below 2**24, else a coarser
 divide), S_ABS <= N * span. Trend (hn = samples of the newest hop <= H, j =
 0..hn-1 its sample index, 0 <= x_j <= span): sj = sum j x_j <= span hn (hn-1) / 2,
@@ -64,6 +75,10 @@ so 2 sj < hn^2 span and (hn - 1) hs <= (hn - 1) hn span, both < 2**29;
 t = 2 sj - (hn - 1) hs = sum (2j - hn + 1) x_j, whose positive coefficients sum
 to <= hn^2 / 4, so |t| <= hn^2 span / 4 and 6 |t| <= 1.5 hn^2 span < 2**30.
 |S_TREND| <= 6 |t| / (hn^2 - 1) <= 2 span (hn >= 2), S_TREND_R <= 32 span.
+Window trend (also checked at load: 2 * N * N * span < 2**30): the same
+argument with hn = N, j = 0..N-1 and the window sum s <= N span: 2 sum j x_j
+< N^2 span and (N - 1) s < N^2 span, both < 2**29; |tw| <= N^2 span / 4, so
+6 |tw| <= 1.5 N^2 span < 2**30; |S_WTREND| <= 2 span, S_WTREND_R <= 32 span.
 """
 
 from array import array
@@ -88,8 +103,11 @@ S_DRIFT = 6
 S_STEP_R = 7
 S_TREND = 8
 S_TREND_R = 9
-NSTAT = 10
-STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", "trend", "trend_r")
+S_WTREND = 10
+S_WTREND_R = 11
+NSTAT = 12
+STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", "trend", "trend_r",
+              "wtrend", "wtrend_r")
 
 MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
 K_Q = 12                # notch coefficients in Q12
@@ -104,7 +122,8 @@ P_HOP = 3
 P_K50 = 4
 P_K60 = 5
 P_TDEN = 6      # hn * hn - 1 (>= 1), hn = samples in the newest hop
-P_SIZE = 7
+P_WDEN = 7      # N * N - 1, the whole window's trend denominator
+P_SIZE = 8
 
 # per-channel limits in Quality.lim[c*NLIM + L_*] (the QUALITY_* fields)
 L_DIFF_MIN = 0      # S_DIFF below: contact lost
@@ -117,11 +136,13 @@ L_LEVEL_Q4 = 6      # the user's baseline (Q4 counts) ...
 L_DRIFT_Q4 = 7      # ... S_DRIFT above: drift
 L_TREND = 8         # |S_TREND| above (counts per hop) and ...
 L_TREND_R_Q4 = 9    # ... S_TREND_R above: drift (a ramp, seen within one hop)
-NLIM = 10
+L_WTREND = 10       # |S_WTREND| above (counts per window) and ...
+L_WTREND_R_Q4 = 11  # ... S_WTREND_R above: drift (a ramp, seen over the window)
+NLIM = 12
 #: weights-module field of each limit, in L_* order (one value per channel each)
 LIMIT_FIELDS = ("QUALITY_DIFF_MIN", "QUALITY_RUN_MAX", "QUALITY_MAINS_Q8", "QUALITY_MAINS_DIFF",
                 "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4",
-                "QUALITY_TREND", "QUALITY_TREND_R_Q4")
+                "QUALITY_TREND", "QUALITY_TREND_R_Q4", "QUALITY_WTREND", "QUALITY_WTREND_R_Q4")
 
 
 def notch_k(f, fs):
@@ -137,6 +158,7 @@ def measure(buf, base, p, st):
     k50 = p[P_K50]
     k60 = p[P_K60]
     tden = p[P_TDEN]
+    wden = p[P_WDEN]
     o = 0
     for c in range(p[P_CH]):
         b = base + c * p[P_STRIDE]
@@ -156,10 +178,12 @@ def measure(buf, base, p, st):
         sj = 0
         r50 = 0
         r60 = 0
+        wj = 0
         p2 = buf[b] - m
         p1 = p2
         for i in range(b, e):
             x = buf[i]
+            wj += (i - b) * x
             d = x - m
             if d < 0:
                 ab -= d
@@ -205,6 +229,11 @@ def measure(buf, base, p, st):
             st[o + S_TREND] = -((6 * -t) // tden)
         else:
             st[o + S_TREND] = (6 * t) // tden
+        t = 2 * wj - (n - 1) * s
+        if t < 0:
+            st[o + S_WTREND] = -((6 * -t) // wden)
+        else:
+            st[o + S_WTREND] = (6 * t) // wden
         o += NSTAT
 
 
@@ -228,6 +257,7 @@ class Quality:
         self.p[P_K60] = notch_k(MAINS_HZ[1], model.fs)
         self.hop_n = model.hop if model.hop < n - 1 else n - 2
         self.p[P_TDEN] = self.hop_n * self.hop_n - 1 if self.hop_n > 1 else 1
+        self.p[P_WDEN] = n * n - 1
         self.stats = array("i", bytes(4 * NSTAT * ch))
         self.clip_max = (n * cfg.CLIP_MAX_PCT + 99) // 100
         # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4
@@ -275,6 +305,10 @@ class Quality:
             if tr < 0:
                 tr = -tr
             st[o + S_TREND_R] = (tr << 4) // md
+            wt = st[o + S_WTREND]
+            if wt < 0:
+                wt = -wt
+            st[o + S_WTREND_R] = (wt << 4) // md
             r = REASON_OK
             if clipped[c] >= self.clip_max:
                 r = REASON_RAIL
@@ -297,6 +331,9 @@ class Quality:
                 elif dr > lim[k + L_DRIFT_Q4]:
                     r = REASON_DRIFT
                 elif tr > lim[k + L_TREND] and st[o + S_TREND_R] > lim[k + L_TREND_R_Q4]:
+                    r = REASON_DRIFT
+                elif wt > lim[k + L_WTREND] and st[o + S_WTREND_R] > lim[k + L_WTREND_R_Q4] \
+                        and (st[o + S_TREND] < 0) == (st[o + S_WTREND] < 0):
                     r = REASON_DRIFT
             if r != REASON_OK and bad < 0:
                 bad = c

@@ -21,6 +21,7 @@ def measure(buf, base: int, p, st):
     k50 = int(q[4])
     k60 = int(q[5])
     tden = int(q[6])
+    wden = int(q[7])
     o = 0
     c = 0
     while c < ch:
@@ -43,11 +44,13 @@ def measure(buf, base: int, p, st):
         sj = 0
         r50 = 0
         r60 = 0
+        wj = 0
         p2 = int(s16[b]) - m
         p1 = p2
         i = b
         while i < e:
             x = int(s16[i])
+            wj += (i - b) * x
             d = x - m
             g = d >> 30
             ab += (d ^ g) - g
@@ -93,5 +96,10 @@ def measure(buf, base: int, p, st):
             o32[o + 8] = 0 - (6 * (0 - t)) // tden
         else:
             o32[o + 8] = (6 * t) // tden
-        o += 10                             # NSTAT
+        t = 2 * wj - (n - 1) * s
+        if t < 0:
+            o32[o + 10] = 0 - (6 * (0 - t)) // wden
+        else:
+            o32[o + 10] = (6 * t) // wden
+        o += 12                             # NSTAT
         c += 1

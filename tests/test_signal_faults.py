@@ -301,6 +301,10 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
                                       text=True, cwd=ROOT, env=env, check=True).stdout)
     assert sorted(mp) == ["python", "viper"] and sorted(cp) == ["python"]
     assert mp["python"] == cp["python"] and mp["viper"] == cp["python"]   # every figure, every window
+    # the ramp exercises both slopes (hop and whole window) on channel 1, identically everywhere
+    ramp = cp["python"]["ramp"][1]
+    assert max(w[dq.NSTAT + dq.S_WTREND] for w in ramp) > 100
+    assert max(w[dq.NSTAT + dq.S_TREND] for w in ramp) > 100
     cp = {k: v[0] for k, v in cp["python"].items()}
     assert all(b == -1 for b, _ in cp["none"])                  # clean signal: never a fault
     want = {"liftoff": (dq.REASON_CONTACT, dq.REASON_DROPOUT), "flat": (dq.REASON_CONTACT, dq.REASON_DROPOUT),
@@ -345,7 +349,10 @@ def test_weights_quality_fields_are_validated():
     f = {"CHANNELS": 3, "WINDOW": 128, "HOP": 64, "ADC_MIN": 0, "ADC_MAX": 4095}
     assert len(dmodel.load_quality(m, "edited", f)) == 3 * len(dmodel.QUALITY_FIELDS)
     f["HOP"], f["ADC_MAX"] = 128, 40000          # 2 * 128**2 * 40000 >= 2**30: the trend sum
-    with pytest.raises(dmodel.WeightsError, match="trend sum would pass 2"):
+    with pytest.raises(dmodel.WeightsError, match="hop's trend sum would pass 2"):
+        dmodel.load_quality(m, "edited", f)
+    f["WINDOW"], f["HOP"] = 256, 64              # hop sums fit; 2 * 256**2 * 40000 >= 2**30: the window's
+    with pytest.raises(dmodel.WeightsError, match="window's trend sum would pass 2"):
         dmodel.load_quality(m, "edited", f)
 
 
@@ -366,10 +373,75 @@ def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_shape():
     q = list(model.quality)
     for c in range(model.channels):
         q[c * dq.NLIM + dq.L_TREND] = 2 * (model.adc_max - model.adc_min)
+        q[c * dq.NLIM + dq.L_WTREND] = 2 * (model.adc_max - model.adc_min)
         q[c * dq.NLIM + dq.L_STEP_Q4] = 2 ** 29
     model.quality = tuple(q)
     r = bench.run_fault(model, "drift", 0, "rest", 11)
     assert r["windows_to_hold"] > 2 and r["reason"] == "drift", r
+
+
+def test_a_drift_starting_late_in_a_window_holds_within_two_windows_by_the_window_slope():
+    """The same ramp on the quiet channel 2, starting 8 samples before a window
+    ends: the newest hop of window 2 is all ramp, yet its slope and the hop
+    mean's step stay under that channel's limits (a hop's noise slope is large);
+    the slope over the whole window (S_WTREND, noise slope ~ N**-1.5) sees it.
+    Without the window-slope limit the hold comes a window later."""
+    import benchmarks.signal_faults as bench
+    from hal_sim import session
+    from device import quality as dq
+    model = session.load_weights(None)
+    for seed in (11, 12):
+        r = bench.run_fault(model, "drift", 2, "rest", seed)
+        assert r["windows_to_hold"] <= 2 and r["reason"] == "drift" and r["bad_channel"] == 2, r
+    q = list(model.quality)
+    q[2 * dq.NLIM + dq.L_WTREND] = 2 * (model.adc_max - model.adc_min)
+    model.quality = tuple(q)
+    r = bench.run_fault(model, "drift", 2, "rest", 11)
+    assert r["windows_to_hold"] > 2, r
+
+
+def test_window_slope_is_the_least_squares_slope_and_a_ramp_needs_both_slopes_agreeing():
+    """S_WTREND = the window's least-squares slope in counts per window (numpy
+    polyfit, truncated toward 0); a window slope against the newest hop's
+    slope (a bump, not a ramp) never names a drift by that rule."""
+    import numpy as np
+    from array import array
+    from device import hand_config
+    from device import quality as dq
+    from device.model import load_model
+    import device.weights as W
+    m = load_model(W)
+    n, h = m.window, m.hop
+    rng = np.random.default_rng(3)
+    for slope in (0.0, 0.7, -2.0, 5.5):
+        x = np.clip(2048 + slope * np.arange(n) + rng.normal(0, 20, (m.channels, n)), 0, 4095).astype(int)
+        buf = array("H", x.astype(np.uint16).ravel().tolist())
+        q = dq.Quality(m, hand_config)
+        q.check(buf, 0, array("i", [0] * m.channels))
+        for c in range(m.channels):
+            want = int(np.polyfit(np.arange(n), x[c], 1)[0] * n)
+            assert q.stats[c * dq.NSTAT + dq.S_WTREND] == want, (slope, c)
+    # rising over the window, falling over the newest hop, steeply: no drift by slope
+    lim = list(m.quality)
+    for c in range(m.channels):
+        for L in (dq.L_STEP_Q4, dq.L_DRIFT_Q4, dq.L_TREND):
+            lim[c * dq.NLIM + L] = 16 * 4095 if L != dq.L_TREND else 2 * 4095
+        lim[c * dq.NLIM + dq.L_RUN_MAX] = n + 1         # a clean line is a flat run: not under test
+        lim[c * dq.NLIM + dq.L_DIFF_MIN] = 0
+        lim[c * dq.NLIM + dq.L_MAINS_Q8] = 0
+        lim[c * dq.NLIM + dq.L_WTREND] = 10
+        lim[c * dq.NLIM + dq.L_WTREND_R_Q4] = 0
+    m.quality = tuple(lim)
+    j = np.arange(n)
+    bump = np.where(j < n - h // 2, 2 * j, 2 * (n - h // 2) - 6 * (j - (n - h // 2))) + 1500
+    up = 1500 + 2 * j
+    for shape, fires in ((bump, False), (up, True)):
+        x = np.tile(shape, (m.channels, 1)).astype(np.uint16)
+        buf = array("H", x.ravel().tolist())
+        q = dq.Quality(m, hand_config)
+        q.check(buf, 0, array("i", [0] * m.channels))
+        assert (q.stats[dq.S_TREND] < 0) == (not fires) and q.stats[dq.S_WTREND] > 10
+        assert q.reason == (dq.REASON_DRIFT if fires else dq.REASON_OK), (fires, q.reason, list(q.stats))
 
 
 @pytest.mark.parametrize("kind", ["liftoff", "flat", "liftoff-mains50", "offset1500", "dropout", "rail"])

@@ -5,11 +5,11 @@ own check (`device.quality.Quality`) over every window of every recorded
 segment, window after window as the device sees them, and picks one limit per
 channel and figure (the QUALITY_* fields, see `device.quality`):
 
-  upper limits (RUN, STEP, STEP_R, DRIFT, TREND, TREND_R): max over training
+  upper limits (RUN, STEP, STEP_R, DRIFT, TREND, TREND_R, WTREND, WTREND_R): max over training
   x m + floor
   lower limits (DIFF, MAINS): min over training / m
-  STEP and TREND (counts) over the quiet windows (S_DIFF below the rest
-  median x QUIET_X), STEP_R and TREND_R (ratios) over the active ones
+  STEP, TREND, WTREND (counts) over the quiet windows (S_DIFF below the rest
+  median x QUIET_X), STEP_R, TREND_R, WTREND_R (ratios) over the active ones
 
 with the margin m chosen by cross-validation over repetitions (or recordings):
 m = SAFETY x the largest factor by which one held-out group's extreme passes
@@ -159,6 +159,8 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
             (dq.L_DRIFT_Q4, drift, g, "max", 16, "all windows"),
             (dq.L_TREND, np.abs(x[quiet, dq.S_TREND]), g[quiet], "max", 4, "quiet windows"),
             (dq.L_TREND_R_Q4, x[active, dq.S_TREND_R], g[active], "max", 4, "active windows"),
+            (dq.L_WTREND, np.abs(x[quiet, dq.S_WTREND]), g[quiet], "max", 4, "quiet windows"),
+            (dq.L_WTREND_R_Q4, x[active, dq.S_WTREND_R], g[active], "max", 4, "active windows"),
         )
         for L, v, gg, kind, floor, where in plan:
             val, ext, m = _limit(v, gg, kind, floor)
@@ -170,6 +172,7 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
         lim[c, dq.L_LEVEL_Q4] = level
         lim[c, dq.L_STEP_Q4] = min(lim[c, dq.L_STEP_Q4], 16 * span)
         lim[c, dq.L_TREND] = min(lim[c, dq.L_TREND], 2 * span)
+        lim[c, dq.L_WTREND] = min(lim[c, dq.L_WTREND], 2 * span)
         lim[c, dq.L_DRIFT_Q4] = min(max(lim[c, dq.L_DRIFT_Q4], 16 * span // DRIFT_FLOOR_DIV), 16 * span)
         for L in (dq.L_MAINS_DIFF, dq.L_LEVEL_Q4):
             row[dq.LIMIT_FIELDS[L]] = {"limit": int(lim[c, L])}
