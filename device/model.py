@@ -32,7 +32,7 @@ from array import array
 from device import config
 from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
-from device.quality import LIMIT_FIELDS
+from device.quality import LIMIT_FIELDS, window_shift
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 2
@@ -232,7 +232,7 @@ def load_quality(module, where, f):
         _fail(where, "HOP %d x %d-count span: the hop mean (Q4) would pass 2**30" % (hop, span))
     if 2 * hop * hop * span >= config.SMALL_INT:
         _fail(where, "HOP %d x %d-count span: the hop's trend sum would pass 2**30" % (hop, span))
-    if 2 * n * n * span >= config.SMALL_INT:
+    if 2 * n * n * (span >> window_shift(n, span)) >= config.SMALL_INT:
         _fail(where, "WINDOW %d x %d-count span: the window's trend sum would pass 2**30" % (n, span))
     top = {"QUALITY_DIFF_MIN": hop * span, "QUALITY_RUN_MAX": n, "QUALITY_MAINS_Q8": 1 << 16,
            "QUALITY_MAINS_DIFF": hop * span, "QUALITY_STEP_Q4": 16 * span, "QUALITY_STEP_R_Q4": 1 << 24,

@@ -38,8 +38,9 @@ m the window's floor mean, g[i] = |x[i] - x[i-1]|):
            2 sum j x_j - (hn - 1) sum x_j (magnitude divided, sign kept)
   S_TREND_R |S_TREND| per mean g, Q4 ratio like S_STEP_R
   S_WTREND least-squares slope of the whole window, counts per window
-           (signed): 6 tw // (N^2 - 1), tw = 2 sum j x_j - (N - 1) sum x_j
-           over j = 0..N-1 (magnitude divided, sign kept)
+           (signed): (6 tw // (N^2 - 1)) << k, tw = 2 sum j y_j - (N - 1) sum y_j
+           over j = 0..N-1, y = x >> k, k = `window_shift(N, span)` (0 for the
+           12-bit boards; 1 for 16-bit spans at N = 128) (magnitude divided, sign kept)
   S_WTREND_R |S_WTREND| per mean g of the newest hop, Q4 ratio
 A step or a motion-artefact burst (both low-frequency excursions of the hop
 mean) must be large in counts AND large against the
@@ -67,7 +68,7 @@ weights) only the rail and hand_config's FLAT_MAD_Q4 rules apply.
 
 Bounds (checked at load, `device.model.load_quality`): span <= 65535, H <= N
 <= 1024, 16 * H * span < 2**30, 2 * H * H * span < 2**30 and
-2 * N * N * span < 2**30: S_DIFF,
+2 * N * N * (span >> k) < 2**30: S_DIFF,
 |residual| sums <= 4 * H * span < 2**28 (<< 5 only below 2**24, else a coarser
 divide), S_ABS <= N * span. Trend (hn = samples of the newest hop <= H, j =
 0..hn-1 its sample index, 0 <= x_j <= span): sj = sum j x_j <= span hn (hn-1) / 2,
@@ -75,10 +76,11 @@ so 2 sj < hn^2 span and (hn - 1) hs <= (hn - 1) hn span, both < 2**29;
 t = 2 sj - (hn - 1) hs = sum (2j - hn + 1) x_j, whose positive coefficients sum
 to <= hn^2 / 4, so |t| <= hn^2 span / 4 and 6 |t| <= 1.5 hn^2 span < 2**30.
 |S_TREND| <= 6 |t| / (hn^2 - 1) <= 2 span (hn >= 2), S_TREND_R <= 32 span.
-Window trend (also checked at load: 2 * N * N * span < 2**30): the same
-argument with hn = N, j = 0..N-1 and the window sum s <= N span: 2 sum j x_j
-< N^2 span and (N - 1) s < N^2 span, both < 2**29; |tw| <= N^2 span / 4, so
-6 |tw| <= 1.5 N^2 span < 2**30; |S_WTREND| <= 2 span, S_WTREND_R <= 32 span.
+Window trend (k chosen so that 2 * N * N * sy < 2**30 with sy = span >> k,
+re-checked at load): the same argument with hn = N, j = 0..N-1, 0 <= y_j <= sy
+and their sum <= N sy: 2 sum j y_j < N^2 sy and (N - 1) sum y < N^2 sy, both
+< 2**29; |tw| <= N^2 sy / 4, so 6 |tw| <= 1.5 N^2 sy < 2**30; the quotient is
+<= 2 sy, so |S_WTREND| <= 2 sy << k <= 2 span, S_WTREND_R <= 32 span.
 """
 
 from array import array
@@ -123,7 +125,8 @@ P_K50 = 4
 P_K60 = 5
 P_TDEN = 6      # hn * hn - 1 (>= 1), hn = samples in the newest hop
 P_WDEN = 7      # N * N - 1, the whole window's trend denominator
-P_SIZE = 8
+P_WSHIFT = 8    # window trend on x >> this (`window_shift`: 0 for spans up to 32767 at N = 128)
+P_SIZE = 9
 
 # per-channel limits in Quality.lim[c*NLIM + L_*] (the QUALITY_* fields)
 L_DIFF_MIN = 0      # S_DIFF below: contact lost
@@ -150,6 +153,14 @@ def notch_k(f, fs):
     return int(math.floor((1 << K_Q) * 2 * math.cos(2 * math.pi * f / fs) + 0.5))
 
 
+def window_shift(n, span):
+    """Smallest k with 2 * n * n * (span >> k) < 2**30 (the window trend's bound)."""
+    k = 0
+    while 2 * n * n * (span >> k) >= 1 << 30:
+        k += 1
+    return k
+
+
 def measure(buf, base, p, st):
     """Raw figures of each channel's window into st (see the module doc);
     S_STEP and S_DRIFT are left for `Quality` (they need its state)."""
@@ -159,6 +170,7 @@ def measure(buf, base, p, st):
     k60 = p[P_K60]
     tden = p[P_TDEN]
     wden = p[P_WDEN]
+    wsh = p[P_WSHIFT]
     o = 0
     for c in range(p[P_CH]):
         b = base + c * p[P_STRIDE]
@@ -179,11 +191,14 @@ def measure(buf, base, p, st):
         r50 = 0
         r60 = 0
         wj = 0
+        ws = 0
         p2 = buf[b] - m
         p1 = p2
         for i in range(b, e):
             x = buf[i]
-            wj += (i - b) * x
+            xs = x >> wsh
+            wj += (i - b) * xs
+            ws += xs
             d = x - m
             if d < 0:
                 ab -= d
@@ -229,11 +244,11 @@ def measure(buf, base, p, st):
             st[o + S_TREND] = -((6 * -t) // tden)
         else:
             st[o + S_TREND] = (6 * t) // tden
-        t = 2 * wj - (n - 1) * s
+        t = 2 * wj - (n - 1) * ws
         if t < 0:
-            st[o + S_WTREND] = -((6 * -t) // wden)
+            st[o + S_WTREND] = -(((6 * -t) // wden) << wsh)
         else:
-            st[o + S_WTREND] = (6 * t) // wden
+            st[o + S_WTREND] = ((6 * t) // wden) << wsh
         o += NSTAT
 
 
@@ -258,6 +273,7 @@ class Quality:
         self.hop_n = model.hop if model.hop < n - 1 else n - 2
         self.p[P_TDEN] = self.hop_n * self.hop_n - 1 if self.hop_n > 1 else 1
         self.p[P_WDEN] = n * n - 1
+        self.p[P_WSHIFT] = window_shift(n, model.adc_max - model.adc_min)
         self.stats = array("i", bytes(4 * NSTAT * ch))
         self.clip_max = (n * cfg.CLIP_MAX_PCT + 99) // 100
         # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4

@@ -22,6 +22,7 @@ def measure(buf, base: int, p, st):
     k60 = int(q[5])
     tden = int(q[6])
     wden = int(q[7])
+    wsh = int(q[8])
     o = 0
     c = 0
     while c < ch:
@@ -45,12 +46,15 @@ def measure(buf, base: int, p, st):
         r50 = 0
         r60 = 0
         wj = 0
+        ws = 0
         p2 = int(s16[b]) - m
         p1 = p2
         i = b
         while i < e:
             x = int(s16[i])
-            wj += (i - b) * x
+            xs = x >> wsh
+            wj += (i - b) * xs
+            ws += xs
             d = x - m
             g = d >> 30
             ab += (d ^ g) - g
@@ -96,10 +100,10 @@ def measure(buf, base: int, p, st):
             o32[o + 8] = 0 - (6 * (0 - t)) // tden
         else:
             o32[o + 8] = (6 * t) // tden
-        t = 2 * wj - (n - 1) * s
+        t = 2 * wj - (n - 1) * ws
         if t < 0:
-            o32[o + 10] = 0 - (6 * (0 - t)) // wden
+            o32[o + 10] = 0 - (((6 * (0 - t)) // wden) << wsh)
         else:
-            o32[o + 10] = (6 * t) // wden
+            o32[o + 10] = ((6 * t) // wden) << wsh
         o += 12                             # NSTAT
         c += 1

@@ -351,9 +351,13 @@ def test_weights_quality_fields_are_validated():
     f["HOP"], f["ADC_MAX"] = 128, 40000          # 2 * 128**2 * 40000 >= 2**30: the trend sum
     with pytest.raises(dmodel.WeightsError, match="hop's trend sum would pass 2"):
         dmodel.load_quality(m, "edited", f)
-    f["WINDOW"], f["HOP"] = 256, 64              # hop sums fit; 2 * 256**2 * 40000 >= 2**30: the window's
-    with pytest.raises(dmodel.WeightsError, match="window's trend sum would pass 2"):
-        dmodel.load_quality(m, "edited", f)
+    # the window trend runs on x >> window_shift: inside 2**30 up to 16-bit spans and N = 1024
+    from device import quality as dq
+    assert dq.window_shift(128, 4095) == 0 and dq.window_shift(128, 65535) == 1
+    for n in (2, 128, 256, 1024):
+        for span in (1, 4095, 32767, 65535):
+            k = dq.window_shift(n, span)
+            assert 2 * n * n * (span >> k) < 2 ** 30 and (k == 0 or 2 * n * n * (span >> (k - 1)) >= 2 ** 30)
 
 
 def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_shape():
