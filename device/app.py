@@ -161,17 +161,7 @@ class App:
             s.hold()
             s.refresh()
         self.posture.begin(s.pos)
-        self.tactile.off()
-        self.smoother.reset()
-        self.hand.stop()
-        self.clf.reset()
-        self.quality.reset()
-        self.guard.since = 0
-        self.guard.tripped = False
-        self._loss = 0
-        self.hal.guard = self.guard
-        self.hal.start_emg(self.clf.ring)
-        self.started = True
+        self._begin_sampling()
         if hold_reason != FAULT_NONE:
             self.fault(hold_reason)
         self.hal.status(2 if self.hold else 1)
@@ -185,8 +175,15 @@ class App:
         self.hand.stop()
         self.servos.hold()
         self.servos.refresh()
+        self._begin_sampling()
+        self.hal.status(2 if self.hold else 1)
+
+    def _begin_sampling(self):
+        """Motion stopped, motors off, smoothing, ring, quality baseline and the
+        stall deadline forgotten, EMG sampling on (the servos are not touched)."""
         self.tactile.off()
         self.smoother.reset()
+        self.hand.stop()
         self.clf.reset()
         self.quality.reset()
         self.guard.since = 0
@@ -195,7 +192,6 @@ class App:
         self.hal.guard = self.guard
         self.hal.start_emg(self.clf.ring)
         self.started = True
-        self.hal.status(2 if self.hold else 1)
 
     def take_posture(self, pos):
         """Adopt `pos` (deci-degrees) as the commanded posture without moving:
