@@ -23,6 +23,8 @@ RAMP_HOP_MS = 16.0
 RAMP_SEARCH_S = 2.5         # onset must be reached within this
 BURST_X = 2.5               # a rest window above this x the rest median is a burst
 MAINS_BAND = (0.9, 1.1)     # relative to the mains frequency
+PRE_MS = 100.0              # the start of an active segment, before the movement ...
+PRE_STILL = 0.5             # ... if its mean log RMS over rest is below this (not yet moving)
 
 
 def segments_of(starts, lengths, labels_at_start, reps, blocks=None):
@@ -52,6 +54,11 @@ def _seg_windows(emg, fs, s, **kw):
 
 def steady_mask(t, length_s, win_ms=WIN_MS):
     return (t >= STEADY_S) & (t + win_ms * 1e-3 <= length_s - END_GUARD_S)
+
+
+def _rms(x):
+    x = np.asarray(x, dtype=float)
+    return np.sqrt(np.mean((x - x.mean(axis=0)) ** 2, axis=0))
 
 
 def subject_stats(emg, fs, segs, rest=0, mains_hz=None):
@@ -89,6 +96,33 @@ def subject_stats(emg, fs, segs, rest=0, mains_hz=None):
                for s, t, r, m in per if s.label != rest and m.sum() >= 5]
     rest_sd = [np.std(np.log(r[m] / np.median(r[m], axis=0)), axis=0).mean()
                for s, t, r, m in per if s.label == rest and m.sum() >= 5]
+    # rest from one elicitation to the next (each relaxes differently): segment
+    # levels within a block, common part (mean over channels) and per channel,
+    # without the block's first rest; that one (the arm not yet settled after a
+    # break) as its RMS-over-channels log deviation from the block's other rests
+    rl_dev, first_dev = [], []
+    for b in sorted({s.block for s in lev if s.label == rest}):
+        lb = [lev[s] for s in sorted((s for s in lev if s.label == rest and s.block == b), key=lambda s: s.start)]
+        if len(lb) > 2:
+            others = np.array(lb[1:])
+            rl_dev.extend(others - others.mean(axis=0))
+            first_dev.append(float(np.sqrt(np.mean((lb[0] - others.mean(axis=0)) ** 2))))
+    rl_dev = np.array(rl_dev) if rl_dev else np.full((1, c), np.nan)
+    rest_rep_level = float(np.std(rl_dev.mean(axis=1)))
+    rest_rep_jitter = float(np.std(rl_dev - rl_dev.mean(axis=1, keepdims=True)))
+    rest_first = float(np.sqrt(np.mean(np.square(first_dev)))) if first_dev else float("nan")
+    # before the movement: the first PRE_MS of active segments that have not
+    # started yet (mean log ratio over channels < PRE_STILL), per gesture mean
+    # over repetitions (the preparation is the same each time), RMS over
+    # gestures and channels; nan if every elicitation starts already moving
+    n_pre = int(round(PRE_MS * 1e-3 * fs))
+    pre = []
+    for g in labels:
+        v = np.array([np.log(_rms(emg[s.start:s.start + n_pre]) / rest_rms) for s in segs if s.label == g])
+        still = v[v.mean(axis=1) < PRE_STILL] if len(v) else v
+        if len(still) >= 2:
+            pre.append(still.mean(axis=0))
+    pre_dev = float(np.sqrt(np.mean(np.square(pre)))) if pre else float("nan")
     tot = rest_w.mean(axis=1)
     burst = float(np.mean(tot > BURST_X * np.median(tot)))
     ramps, overshoot = onset_ramps(emg, fs, segs, rest)
@@ -104,6 +138,10 @@ def subject_stats(emg, fs, segs, rest=0, mains_hz=None):
         "hold_log_sd": float(np.median(hold_sd)),
         "rest_log_sd": float(np.median(rest_sd)),
         "rest_burst_frac": burst,
+        "rest_rep_level_log_sd": rest_rep_level,          # rest level between elicitations (all channels)
+        "rest_rep_jitter_log_sd": rest_rep_jitter,        # ... and per channel around it
+        "rest_first_log_dev": rest_first,                 # the first rest of a block, off the others
+        "pre_log_dev": pre_dev,                           # rest just before a movement, off the rest segments
         "ramp_ms": float(np.median(ramps)) if ramps else float("nan"),
         "overshoot": float(np.median(overshoot)) if overshoot else float("nan"),
         "mdf_hz": mdf_act,

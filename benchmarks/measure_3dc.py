@@ -8,8 +8,9 @@ Per participant (train block = cycles 1-4, test block = cycles 5-8, the
 project's 3 channels 0,3,7), with `benchmarks/emg_stats.py`: per-gesture
 channel patterns (log RMS over rest), repetition-to-repetition effort and
 pattern jitter, the shift between the two blocks, spread within a hold and
-at rest, rest bursts, onset ramp and overshoot, median frequency, mains
-share of the rest power. Deterministic: the same data write the same file.
+at rest, rest level from one elicitation to the next and of a block's first
+rest, rest just before a movement, rest bursts, onset ramp and overshoot,
+median frequency, mains share of the rest power. Deterministic: the same data write the same file.
 """
 
 import argparse
@@ -29,7 +30,8 @@ DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
 CHANNELS = (0, 3, 7)
 MAINS_HZ_3DC = 60.5            # 60 Hz read at the armband's nominal 1000 Hz (dataset README)
 SCALARS = ("effort_log_sd", "jitter_log_sd", "block_shift_log_sd", "hold_log_sd", "rest_log_sd",
-           "rest_burst_frac", "ramp_ms", "overshoot", "mdf_hz", "mdf_rest_hz", "mains_frac")
+           "rest_burst_frac", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd", "rest_first_log_dev", "pre_log_dev",
+           "ramp_ms", "overshoot", "mdf_hz", "mdf_rest_hz", "mains_frac")
 
 
 def load_participant(data, pid, channels=CHANNELS):
@@ -85,6 +87,7 @@ def summarize(rows):
     }
     for k in SCALARS:
         v = np.array([rows[p][k] for p in pids], dtype=float)
+        v = v[np.isfinite(v)]          # pre_log_dev: none for participants who always start moving
         summ[k] = {"median": round(float(np.median(v)), 4), "min": round(float(v.min()), 4),
                    "max": round(float(v.max()), 4), "per_participant": np.round(v, 4).tolist()}
     return summ

@@ -24,9 +24,16 @@ Measures (per subject; `emg_stats.py` for the signal ones):
                        (wrist_a = 3DC wrist_flexion / sim class 3, wrist_b = class 4)
   onset_ramp_ms        time until the channel pattern reaches its steady spread
   median_frequency_hz  of steady active windows
+  rest_rep_level_log_sd, rest_rep_jitter_log_sd  rest level between rest
+                       elicitations (all channels, and per channel around it)
+  rest_first_log_dev   the first rest of a block against the block's others
+  pre_log_dev          the first 100 ms of elicitations not yet moving, against rest
 A sim median is "within tolerance" when it is within TOL_REL (25 %) of the 3DC
 median; accuracy and error rates within TOL_ABS (3, 6 and 3 points), false
-onsets within 1.5/min. With --json the last line is
+onsets within one onset in the median participant's counted rest (the
+measure's resolution, ~3.3/min; 1.5/min without 3DC); the pooled rates
+(onsets / counted minutes over all subjects, Poisson 95 % interval) are
+printed below the table. With --json the last line is
 {"real": {...}, "sim": {...}} (same keys, each a list over subjects).
 With --changes: the everyday changes applied to the sim test block
 (accuracy and false onsets of nets trained without them).
@@ -63,7 +70,9 @@ TOL_ABS = {"raw_accuracy": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
            "rest_false_onsets_per_min": 1.5}  # absolute tolerances (fractions, per minute)
 KEYS = ("raw_accuracy", "error_first_0_5s", "error_later", "rest_false_onsets_per_min",
         "rms_ratio_open", "rms_ratio_grasp", "rms_ratio_wrist_a", "rms_ratio_wrist_b",
-        "onset_ramp_ms", "median_frequency_hz")
+        "onset_ramp_ms", "median_frequency_hz", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd",
+        "rest_first_log_dev", "pre_log_dev")
+STATS_KEYS = ("rest_rep_level_log_sd", "rest_rep_jitter_log_sd", "rest_first_log_dev", "pre_log_dev")  # emg_stats
 CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
               ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
               ("day 2", {"day": 2}))
@@ -121,7 +130,8 @@ def stream_measures(s, seg_starts, fs, hop_s, rest=0):
     onsets = counted & (dec != rest) & (dec != prev)
     minutes = counted.sum() * hop_s / 60.0
     return {"error_first_0_5s": float(err[early].mean()), "error_later": float(err[~early].mean()),
-            "rest_false_onsets_per_min": float(onsets.sum() / minutes) if minutes else float("nan")}
+            "rest_false_onsets_per_min": float(onsets.sum() / minutes) if minutes else float("nan"),
+            "_rest_onsets": int(onsets.sum()), "_rest_minutes": float(minutes)}
 
 
 def evaluate(train, test, channels, tmp, tag, fit_kw=None):
@@ -154,6 +164,8 @@ def signal_measures(recs, chans):
     res = {"rms_ratio_" + n: float(v) for n, v in zip(names, d["rms_ratio"])}
     res["onset_ramp_ms"] = d["ramp_ms"]
     res["median_frequency_hz"] = d["mdf_hz"]
+    for k in STATS_KEYS:
+        res[k] = d[k]
     res["_stats"] = d
     return res
 
@@ -226,25 +238,43 @@ def sim_subject(subject, tmp):
     return res
 
 
-def within(key, real, sim):
+def within(key, real, sim, tol_abs=TOL_ABS):
     lo, hi = min(real), max(real)
     inside = all(lo - 1e-9 <= v <= hi + 1e-9 for v in sim)
     rm, sm = statistics.median(real), statistics.median(sim)
-    tol = TOL_ABS[key] if key in TOL_ABS else TOL_REL * abs(rm)
+    tol = tol_abs[key] if key in tol_abs else TOL_REL * abs(rm)
     return inside, abs(sm - rm) <= tol, tol
 
 
-def report(real, sim):
+def onset_tolerance(real_minutes):
+    """Tolerance of the rest false-onset median, /min: one onset in the median
+    3DC participant's counted rest (the measure's resolution: a participant
+    has 4 rest segments, ~0.3 min counted), or TOL_ABS's without 3DC."""
+    if not real_minutes:
+        return TOL_ABS["rest_false_onsets_per_min"]
+    return 1.0 / statistics.median(real_minutes)
+
+
+def pooled_onsets(counts):
+    """'N onsets in M min = R/min (95 % CI lo-hi)' over subjects' (onsets, minutes)."""
+    from trainer.online import poisson_ci
+    n = sum(c for c, _ in counts)
+    m = sum(t for _, t in counts)
+    lo, hi = poisson_ci(n)
+    return "%d onsets in %.2f min = %.2f/min (95 %% CI %.2f-%.2f)" % (n, m, n / m, lo / m, hi / m)
+
+
+def report(real, sim, tol_abs=TOL_ABS):
     lines = ["%-27s %-24s %-8s | %-24s %-8s %s" % ("measure", "3DC range", "median", "sim range", "median",
                                                     "in range / median ok (tol)")]
     ok_all = True
     for k in KEYS:
         def fmt(v):
             return ("%.1f" % v) if abs(v) >= 10 else ("%.3f" % v)
-        r = real.get(k)
-        s = sim.get(k)
+        r = [v for v in real.get(k) or () if v is not None]
+        s = [v for v in sim.get(k) or () if v is not None]
         if r and s:
-            inside, med_ok, tol = within(k, r, s)
+            inside, med_ok, tol = within(k, r, s, tol_abs)
             ok_all &= inside and med_ok
             verdict = "%s / %s (%s)" % ("yes" if inside else "NO", "yes" if med_ok else "NO", fmt(tol))
         else:
@@ -297,6 +327,7 @@ def main(argv=None):
     os.environ.setdefault("PYTHONHASHSEED", "0")
     real = {k: [] for k in KEYS}
     sim = {k: [] for k in KEYS}
+    exposure = {"real": [], "sim": []}          # (rest onsets, counted rest minutes) per subject
     have_real = not a.skip_real and all(
         os.path.isfile(os.path.join(a.data, "p%02d_train.npz" % p)) for p in pids)
     if not a.skip_real and not have_real:
@@ -304,18 +335,25 @@ def main(argv=None):
     import contextlib
     import io
     with tempfile.TemporaryDirectory() as tmp:
-        for who, items, fn, acc in ((("3DC p%02d"), pids if have_real else [], lambda p: real_subject(a.data, p, tmp), real),
-                                    (("sim %d"), subs, lambda s: sim_subject(s, tmp), sim)):
+        for who, items, fn, acc, side in (("3DC p%02d", pids if have_real else [],
+                                           lambda p: real_subject(a.data, p, tmp), real, "real"),
+                                          ("sim %d", subs, lambda s: sim_subject(s, tmp), sim, "sim")):
             for it in items:
                 with contextlib.redirect_stderr(io.StringIO()):
                     r = fn(it)
                 for k in KEYS:
-                    acc[k].append(round(float(r[k]), 4))
+                    v = float(r[k])
+                    acc[k].append(round(v, 4) if np.isfinite(v) else None)   # None: not measurable (JSON null)
+                exposure[side].append((r["_rest_onsets"], r["_rest_minutes"]))
                 print((who % it) + ": " + "  ".join("%s %.3g" % (k, r[k]) for k in KEYS), file=sys.stderr)
-        text, ok = report(real if have_real else {}, sim)
+        tol = dict(TOL_ABS, rest_false_onsets_per_min=onset_tolerance([m for _, m in exposure["real"]]))
+        text, ok = report(real if have_real else {}, sim, tol)
         print("3DC participants %s vs simulated subjects %s (%d Hz, window 128, hop 64, channels %s / all)"
               % (a.participants if have_real else "-", a.subjects, FS_SIM, CHANNELS_3DC))
         print(text)
+        for side in ("real", "sim"):
+            if exposure[side]:
+                print("rest false onsets pooled, %s: %s" % ("3DC" if side == "real" else "sim", pooled_onsets(exposure[side])))
         if have_real:
             print("every sim measure inside the 3DC range and every median within tolerance: %s"
                   % ("yes" if ok else "NO"))

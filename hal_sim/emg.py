@@ -19,9 +19,16 @@ Electrode i sees  v_i = sum_j X_ij e_j + n_i + mains_i + wander_i + offset_i
   per-electrode gain), white amplifier/electrode noise n, residual 50 Hz
   (+ 20 % third harmonic) after the notch, 0.1-0.6 Hz baseline wander, the
   DC offset left after AC coupling, and a 2-6 Hz damped motion artefact at
-  each gesture change. Each session (seed) also scales every electrode's gain
-  by a lognormal factor (sigma 0.10: the electrodes never sit exactly where
-  they sat when the training data were recorded).
+  each gesture change. Rest differs from one rest repetition to the next:
+  each channel's tone and electrode noise scale by a lognormal factor (level
+  common to all channels and per-channel jitter; in a session's first
+  REST_SETTLE_S also by a per-session settling offset), the subject's
+  `rest_*_log_sd`, measured on 3DC by benchmarks/measure_3dc.py; between
+  a prompt and the movement it takes the gesture's pre-state (`pre_log`,
+  the same each time for that gesture: the subject prepares it). Each
+  session (seed) also scales every electrode's gain by a lognormal factor
+  (sigma 0.10: the electrodes never sit exactly where they sat when the
+  training data were recorded).
 
 Front end and ADC (the board): AD620 instrumentation amplifier G = 100 (as in
 the paper), second stage G = 10, total `GAIN` = 1000 V/V; output biased at mid
@@ -67,6 +74,7 @@ SESSION_GAIN_SPREAD = subjects.SESSION_GAIN_SPREAD   # default lognormal sigma p
 REACTION_LOG_SD = 0.25           # reaction time per prompt (lognormal sigma)
 EXTRA_TAU_FRAC = 0.5             # overshoot / co-contraction bump: peaks at this x the ramp, then decays
 EXTRA_SETTLE = 16.0             # ... and is taken as over after this many time constants
+REST_SETTLE_S = 8.0              # rest starting this early in a session is off by the settling offset
 
 
 def emg_psd(f, fl, fh):
@@ -188,10 +196,11 @@ BURST_S = (0.15, 0.35)           # duration of a burst (Hann envelope), s
 
 
 class Background(_Chunked):
-    """[C, n] microvolts of everything that is not muscle: noise (white, or
-    low-passed at the subject's `noise_corner_hz`), mains, baseline wander,
-    DC offset and short bursts (twitches/artefacts, Poisson at the subject's
-    `bursts_per_min`, EMG-shaped)."""
+    """[2C, n] microvolts of everything that is not muscle: rows 0..C-1 the
+    electrode/amplifier noise (white, or low-passed at the subject's
+    `noise_corner_hz`; `SimEMG` scales it per rest repetition), rows C..2C-1
+    mains, baseline wander, DC offset and short bursts (twitches/artefacts,
+    Poisson at the subject's `bursts_per_min`, EMG-shaped)."""
 
     def __init__(self, subject, fs, seed):
         super().__init__()
@@ -232,7 +241,7 @@ class Background(_Chunked):
         w = self._rng.standard_normal((c, CHUNK + (FIR_TAPS - 1 if self._noise_fir is not None else 0)))
         if self._noise_fir is not None:
             w = np.array([np.convolve(row, self._noise_fir, mode="valid") for row in w])
-        out = self._offset + self._noise * w + mains + _eval_sines(self._wander, t)
+        out = self._offset + mains + _eval_sines(self._wander, t)
         if self._burst_rate > 0:
             br = self._burst_rng
             for _ in range(br.poisson(self._burst_rate * CHUNK)):
@@ -242,7 +251,7 @@ class Background(_Chunked):
                 car = np.convolve(br.standard_normal(n + FIR_TAPS - 1), self._burst_fir, mode="valid")
                 k = min(n, CHUNK - a)
                 out[:, a:a + k] += self._burst_uv * (env * car)[None, :k]
-        return out
+        return np.vstack((self._noise * w, out))
 
 
 class SimEMG:
@@ -267,6 +276,9 @@ class SimEMG:
         self._carriers = MuscleCarriers(subject, self.fs, self.seed)
         self._background = Background(subject, self.fs, self.seed)
         self._events = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 2]))
+        self._rest_rng = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 5]))
+        self._settle = self._rest_rng.normal(0.0, subject.rest_settle_log_sd, self.channels)
+        self._main_channel = subject.main_channel()
         # electrode gains of this donning (a session seed; `donning` = another
         # session's seed keeps that session's electrode placement)
         session_gain = np.exp(self._events.normal(0.0, subject.session_gain_spread, self.channels))
@@ -282,7 +294,9 @@ class SimEMG:
         self.t = 0                               # next sample index
         self._override = None
         g0 = scenario.gesture_at(0) if scenario is not None else config.REST
-        tgt = subject.patterns[g0].copy()
+        rv = self._rest_variation(g0)
+        self._noise_k = np.ones(self.channels) if rv is None else rv
+        tgt = subject.patterns[g0] * (1.0 if rv is None else rv[self._main_channel])
         self.gesture = g0                        # class index being made now
         self.transitions = [(0, g0)]            # (sample, class index) of every change
         self._seg = self._segment(0, tgt, tgt, artifact=False)
@@ -316,7 +330,7 @@ class SimEMG:
         rising = target > a0
         ramp = np.maximum(1.0, np.round(np.where(rising, self._ramp_on, self._ramp_off) * scale))
         seg = {"t0": t0, "a0": a0, "d": target - a0, "ramp": ramp[:, None], "art": None,
-               "settled_at": t0 + int(ramp.max()), "extra": None}
+               "settled_at": t0 + int(ramp.max()), "extra": None, "noise_k": self._noise_k}
         if extra is not None and np.any(extra > 0):
             tau = max(1.0, EXTRA_TAU_FRAC * float(ramp.max()))
             seg["extra"] = (extra[:, None], tau)
@@ -364,7 +378,10 @@ class SimEMG:
             effort = ev.uniform(*self._rep_force) if g != config.REST else 1.0
         else:
             effort = float(np.exp(ev.normal(0.0, self._rep_effort_sd))) if g != config.REST else 1.0
-        target = pat * effort * jitter
+        rv = self._rest_variation(g)
+        if rv is not None:
+            self._noise_k = rv
+        target = pat * effort * jitter * (1.0 if rv is None else rv[self._main_channel])
         subj = self.subject
         scale, extra, delay = 1.0, None, 0
         if self.prompted and subj.reaction_ms > 0:
@@ -374,10 +391,34 @@ class SimEMG:
             extra = subj.overshoot * np.maximum(target - a_now, 0.0)
             if g != config.REST and self.gesture != config.REST:       # gesture to gesture
                 extra = extra + subj.cocontraction * np.maximum(a_now, target)
+        if delay > 0 and subj.pre_log is not None and g != config.REST and self.gesture == config.REST:
+            # preparing the gesture: until the movement starts, the rest takes gesture g's pre-state
+            pre = np.exp(subj.pre_log[g])
+            self._noise_k = self._noise_k * pre
+            a_now = a_now * pre[self._main_channel]
         self._seg = self._segment(self.t, a_now, target, artifact=True, scale=scale, extra=extra,
                                   delay=delay)
         self.gesture = g
         self.transitions.append((self.t, g))
+
+    def _rest_variation(self, g):
+        """Rest repetition factors: F [C] on each channel's rest (tone and
+        electrode noise alike; mains, wander and offset stay), None for a
+        gesture or a subject without rest variation (the noise then keeps its
+        last factor). F_c = exp(N(0, rest_level_log_sd) + N(0,
+        rest_jitter_log_sd)), in a session's first REST_SETTLE_S also times
+        exp(its settling offset, N(0, rest_settle_log_sd) per channel, drawn
+        once per session: the arm has not settled yet). Drawn from their own
+        stream, so the other draws do not move."""
+        subj = self.subject
+        if g != config.REST or not (subj.rest_level_log_sd > 0 or subj.rest_jitter_log_sd > 0
+                                    or subj.rest_settle_log_sd > 0):
+            return None
+        r = self._rest_rng
+        lf = r.normal(0.0, subj.rest_level_log_sd) + r.normal(0.0, subj.rest_jitter_log_sd, self.channels)
+        if self.t < REST_SETTLE_S * self.fs:
+            lf = lf + self._settle
+        return np.exp(lf)
 
     def gesture_at(self, sample):
         """Class index of the gesture being made at `sample` (<= self.t)."""
@@ -409,7 +450,9 @@ class SimEMG:
         e = act * car
         # explicit sum over muscles (not a BLAS matmul) so every sample is
         # computed the same way whatever the block length
-        uv = self._background.get(t0, n) + self._mix[:, 0:1] * e[0]
+        c = self.channels
+        bg = self._background.get(t0, n)
+        uv = bg[c:] + s["noise_k"][:, None] * bg[:c] + self._mix[:, 0:1] * e[0]
         for j in range(1, e.shape[0]):
             uv = uv + self._mix[:, j:j + 1] * e[j]
         if s["art"] is not None and t0 < s["art_until"]:

@@ -112,6 +112,9 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
+CAL_REST_SPAN = 0.8               # rest variation / pre-state sd drawn over this share of the 3DC spread
+CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
+                                  # median read 0.31 on the sim at 1.0, 3DC 0.28)
 
 
 class Subject:
@@ -123,13 +126,19 @@ class Subject:
                  effort_log_sd=None, rep_force_range=REP_FORCE_RANGE, jitter_log_sd=REP_JITTER,
                  fluct_cv=FLUCT_CV, fluct_hz=None, fluct_common=0.0, ramp_log_sd=0.0, overshoot=0.0, cocontraction=0.0,
                  session_gain_spread=SESSION_GAIN_SPREAD, noise_corner_hz=None,
-                 bursts_per_min=0.0, burst_uv=None, reaction_ms=0.0, ramp_power=None, channel_names=None):
+                 bursts_per_min=0.0, burst_uv=None, reaction_ms=0.0, ramp_power=None, channel_names=None,
+                 rest_level_log_sd=0.0, rest_jitter_log_sd=0.0, rest_settle_log_sd=0.0, pre_log=None):
         self.seed = seed
         self.name = name if name is not None else str(seed)
         # repetition-to-repetition and within-hold variation
         self.effort_log_sd = effort_log_sd        # lognormal effort; None: uniform rep_force_range
         self.rep_force_range = tuple(rep_force_range)
         self.jitter_log_sd = float(jitter_log_sd)  # per muscle per repetition
+        self.rest_level_log_sd = float(rest_level_log_sd)    # total rest RMS per rest repetition, all channels ...
+        self.rest_jitter_log_sd = float(rest_jitter_log_sd)  # ... and per channel (people relax differently each time)
+        self.rest_settle_log_sd = float(rest_settle_log_sd)  # ... and per channel in a session's first REST_SETTLE_S
+        # [G, C] log factor on the rest between a prompt and the movement (preparing gesture g); None: none
+        self.pre_log = None if pre_log is None else np.asarray(pre_log, dtype=float)
         self.fluct_cv = float(fluct_cv)            # force fluctuation, CV ...
         self.fluct_common = float(fluct_common)    # share of the fluctuation common to all muscles
         self.fluct_hz = tuple(fluct_hz) if fluct_hz is not None else None   # ... band (None: 0.3-3 Hz)
@@ -290,8 +299,42 @@ class Subject:
             if (np.all(ratio >= CAL_RATIO_MARGIN[0] * np.array(M["rms_ratio_min"]))
                     and np.all(ratio <= CAL_RATIO_MARGIN[1] * np.array(M["rms_ratio_max"]))
                     and g == len(CLASS_NAMES) and subj.closest_gestures() >= CAL_MIN_DISTANCE):
-                return subj
+                return subj._with_rest_draws(seed)
         raise RuntimeError("subject %d: no draw within the measured range in %d tries" % (seed, MAX_DRAWS))
+
+    def _with_rest_draws(self, seed):
+        """Rest from one rest repetition to the next: the log sd of the total
+        rest RMS between repetitions, common to all channels
+        (`rest_level_log_sd`) and per channel around it
+        (`rest_jitter_log_sd`), drawn in the 3DC range (triangular over min,
+        median, max) from its own seeded stream (the other draws stay as they
+        were), and how far off the rest is while the arm settles at the start
+        of a session (`rest_first_log_dev`: the first rest of a 3DC block
+        against the block's others). `SimEMG` scales the tone and the
+        electrode noise of each rest repetition (dry contacts resettle).
+        Also how the rest changes between a prompt and the movement while the
+        subject prepares gesture g (`pre_log` [G, C], N(0, sd) with sd drawn
+        from 3DC's `pre_log_dev` x CAL_PRE_X, the same each time: the first 100 ms of
+        elicitations that have not started moving)."""
+        rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed), 1]))
+        lv, jt = M["rest_rep_level_log_sd"], M["rest_rep_jitter_log_sd"]
+        fd = M["rest_first_log_dev"]
+        self.rest_level_log_sd = _draw_within(rng, lv)
+        self.rest_jitter_log_sd = _draw_within(rng, jt)
+        first = _draw_within(rng, fd)
+        # measured against the other rests, which vary by themselves too
+        self.rest_settle_log_sd = float(np.sqrt(max(first ** 2 - self.rest_level_log_sd ** 2
+                                                    - self.rest_jitter_log_sd ** 2, 0.0)))
+        pd = M["pre_log_dev"]
+        g, c = len(self.class_names), self.channels
+        sd = CAL_PRE_X * _draw_within(rng, pd)
+        self.pre_log = rng.normal(0.0, sd, (g, c))
+        self.pre_log[config.REST] = 0.0
+        return self
+
+    def main_channel(self):
+        """[M] the electrode that sees each muscle most."""
+        return np.argmax(self.crosstalk, axis=0)
 
     def easy(self):
         """This subject's anatomy (patterns, electrodes, spectrum, noise) with
@@ -302,7 +345,8 @@ class Subject:
                             effort_log_sd=0.03, jitter_log_sd=0.02, fluct_cv=0.04, fluct_hz=None, ramp_log_sd=0.0,
                             overshoot=0.0, cocontraction=0.0, ramp_on_ms=80.0, ramp_off_ms=90.0,
                             bursts_per_min=0.0, reaction_ms=0.0, ramp_power=None,
-                            session_gain_spread=0.02)
+                            session_gain_spread=0.02, rest_level_log_sd=0.0, rest_jitter_log_sd=0.0,
+                            rest_settle_log_sd=0.0, pre_log=None)
 
     @classmethod
     def legacy(cls, seed=DEFAULT_SUBJECT):
@@ -346,6 +390,15 @@ class Subject:
                 name, np.array2string(self.patterns[gi], precision=2),
                 np.array2string(rms[gi], precision=0)))
         return "\n".join(lines)
+
+
+def _draw_within(rng, stat):
+    """One subject's value of a measured 3DC statistic ({"min", "median",
+    "max"}): triangular around the median over CAL_REST_SPAN of the spread on
+    each side (12 simulated subjects measured with 3DC's few segments each
+    must land inside the 12 participants' range)."""
+    m = stat["median"]
+    return float(rng.triangular(m - CAL_REST_SPAN * (m - stat["min"]), m, m + CAL_REST_SPAN * (stat["max"] - m)))
 
 
 def _check_seed(seed):

@@ -193,3 +193,51 @@ def test_sim_realism_json_has_the_same_keys_for_real_and_sim(tmp_path):
     acc = res["sim"]["raw_accuracy"][0]
     assert 0.7 < acc < 0.995                          # a realistic subject, not a perfect one
     assert res["sim"]["error_first_0_5s"][0] > res["sim"]["error_later"][0]
+
+
+def _rest_levels(subject, seed, prompted=False):
+    """log RMS [rest repetition, channel] of the steady part of 8 rest
+    repetitions (after the session's settling time), between grasps."""
+    from hal_sim.emg import REST_SETTLE_S
+    steps = [("rest", REST_SETTLE_S + 1.0)] + [("grasp", 1.0), ("rest", 3.0)] * 8
+    sc = Scenario(steps, fs=FS)
+    x = SimEMG(subject, sc, seed=seed, prompted=prompted).read(sc.samples).astype(float)
+    out = []
+    for a, (g, _) in zip(sc.starts[2::2], steps[2::2]):
+        seg = x[a + FS:a + 3 * FS]
+        out.append(np.log(seg.std(axis=0)))
+    return np.array(out)
+
+
+def test_rest_differs_between_rest_repetitions_like_3dc():
+    """Each rest repetition relaxes differently (tone and electrode noise
+    scale together): spread of the rest level between repetitions near the
+    subject's measured-range value; the easy subject's rest stays put."""
+    s = Subject.from_seed(3)
+    lev = _rest_levels(s, seed=5)
+    spread = np.std(lev.mean(axis=1))
+    lv = MEASURED["rest_rep_level_log_sd"]
+    assert lv["min"] <= s.rest_level_log_sd <= lv["max"]
+    assert 0.4 * s.rest_level_log_sd <= spread <= 2.5 * s.rest_level_log_sd, (spread, s.rest_level_log_sd)
+    easy = _rest_levels(Subject.from_seed(3).easy(), seed=5)
+    assert np.std(easy.mean(axis=1)) < 0.03
+
+
+def test_prepared_gesture_changes_the_rest_before_the_movement():
+    """Between a prompt and the movement the rest takes the gesture's
+    pre-state (the same each time); the easy subject has none."""
+    s = Subject.from_seed(2)
+    g = int(np.argmax(np.abs(s.pre_log).sum(axis=1)))
+    sc = Scenario([("rest", 9.0), (config.CLASS_NAMES[g], 1.5)], fs=FS)
+    on = sc.starts[1]
+    n = int(0.8 * s.reaction_ms * 1e-3 * FS * np.exp(-2 * 0.25))       # inside the reaction time
+    ratios = []
+    for seed in range(20, 32):
+        x = SimEMG(s, sc, seed=seed, prompted=True).read(sc.samples).astype(float)
+        ratios.append(np.log(x[on:on + n].std(axis=0) / x[on - 2 * FS:on].std(axis=0)))
+    got = np.mean(ratios, axis=0)
+    # tone and noise both scale; mains and wander do not, so the change is a little smaller
+    assert np.all(np.sign(got[np.abs(s.pre_log[g]) > 0.15]) == np.sign(s.pre_log[g][np.abs(s.pre_log[g]) > 0.15]))
+    assert np.corrcoef(got, s.pre_log[g])[0, 1] > 0.8, (got, s.pre_log[g])
+    assert np.all(np.abs(got - s.pre_log[g]) < 0.25)
+    assert s.easy().pre_log is None
