@@ -237,7 +237,9 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
 
 KEYS = (("rest_onsets_per_min", "rest onsets / min", "%.2f"),
         ("rest_travel_deg_per_min", "rest travel deg / min", "%.1f"),
-        ("wrong_first", "wrong first", "%.3f"), ("within_300ms", "correct within 300 ms", "%.3f"),
+        ("wrong_first", "wrong first", "%.3f"),
+        ("false_starts_per_min", "false starts / min (all segments)", "%.2f"),
+        ("within_300ms", "correct within 300 ms", "%.3f"),
         ("within_500ms", "correct within 500 ms", "%.3f"),
         ("median_time_to_correct_ms", "median time to correct ms", "%s"),
         ("steady_correct", "steady correct (>= 500 ms)", "%.3f"),
@@ -299,9 +301,11 @@ def main(argv=None):
     for r in rows + [dict(pooled, name="**pooled**")]:
         print("| %s | %s |" % (r["name"], " | ".join(_fmt(f, r[k]) for k, _, f in KEYS)))
     lo, hi = pooled["rest_onsets_ci_per_min"]
-    print("rest onsets: %d in %.2f min (Poisson 95 %% interval %.2f-%.2f / min); wrong first %d of %d"
+    print("rest onsets: %d in %.2f min (Poisson 95 %% interval %.2f-%.2f / min); wrong first %d of %d; "
+          "false starts (a movement other than the label started: hal_sim's false movements) %d, "
+          "%d of them in active segments"
           % (pooled["rest_onsets"], pooled["minutes_rest"], lo, hi, pooled["wrong_first_segments"],
-             pooled["active_segments"]))
+             pooled["active_segments"], pooled["false_starts"], pooled["wrong_starts"]))
     ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
     print("models: %s; int/float agreement (fit validation windows) min %.4f, mean %.4f"
           % (", ".join("%s %s%s" % (r["name"], r["model"], " " + r["selection"]["chosen"]

@@ -1,15 +1,19 @@
 """Simulated training recordings in the trainer's format (`trainer.recording`).
 
-A recording session is what a user does when the trainer prompts them: for
-each repetition, every active gesture once in a shuffled order, each held
-`hold_s` seconds and preceded by `rest_s` seconds of rest. Every step is one
-segment labelled with the prompted gesture (the onset ramp and the motion
-artefact at each change are inside the segment, as in a real recording).
+A recording session is what a user does when the trainer prompts them
+(`host.prompts`, as `trainer record` does): for each repetition, every active
+gesture once in a shuffled order, each held `hold_s` seconds; `direct` of them
+(default `host.prompts.DIRECT`) follow the gesture before directly, the others
+are preceded by `rest_s` seconds of rest (`--direct 0`: rest before every
+gesture, the protocol of recordings made before direct changes were prompted).
+Every step is one segment labelled with the prompted gesture (the reaction, the
+release of the previous gesture, the onset ramp and the motion artefact at each
+change are inside the segment, as in a real recording).
 Sessions of one subject differ in their seed: noise, effort per repetition,
 electrode gain after re-donning (`hal_sim.emg.SESSION_GAIN_SPREAD`).
 
     python -m hal_sim.recordings --out DIR [--subject-seed 1] [--train-sessions 4]
-        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2]
+        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2]
 
 writes DIR/train/sim_sNN_kKKKK.npz and DIR/test/... (seeds TRAIN_SEED_BASE + k
 and TEST_SEED_BASE + k, never the small seeds `python -m hal_sim --seed N`
@@ -24,6 +28,7 @@ import numpy as np
 
 from device import config
 from hal_sim import emg as emg_mod
+from host import prompts
 from hal_sim.emg import SimEMG
 from hal_sim.scenario import Scenario
 from hal_sim.subjects import DEFAULT_SUBJECT, Subject, named
@@ -35,15 +40,20 @@ REST_S = 2.0
 REPS = 4
 
 
-def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=config.CLASS_NAMES):
-    """[(gesture, seconds)] and [repetition per step] of one prompted session."""
+def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=config.CLASS_NAMES,
+                  direct=None):
+    """[(gesture, seconds)] and [repetition per step] of one prompted session
+    (`direct`: gestures per repetition entered from the one before, see
+    `host.prompts`; None = its default)."""
     rng = np.random.default_rng(np.random.SeedSequence([0x7EC, int(seed)]))
     active = [c for c in class_names if c != class_names[config.REST]]
     steps, rep_of = [], []
     for r in range(reps):
-        for i in rng.permutation(len(active)):
-            steps += [(class_names[config.REST], rest_s), (active[i], hold_s)]
-            rep_of += [r, r]
+        order = [active[i] for i in rng.permutation(len(active))]
+        for chain in prompts.chains(order, direct):
+            steps.append((class_names[config.REST], rest_s))
+            steps += [(g, hold_s) for g in chain]
+            rep_of += [r] * (1 + len(chain))
     steps.append((class_names[config.REST], rest_s))
     rep_of.append(reps - 1)
     return steps, rep_of
@@ -51,16 +61,19 @@ def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=con
 
 def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, rest_s=REST_S,
                        fs=config.FS_HZ, session=None, changes=None, steps=None,
-                       donning=None):
+                       donning=None, direct=None):
     """One simulated session of `subject` (seed, name or Subject) -> trainer
     Recording; `changes` (hal_sim.changes.Changes) applies everyday changes;
     `steps` ([(gesture, s)], [repetition per step]) replaces the prompted session;
-    `donning` (another session's seed) keeps that session's electrode placement."""
+    `donning` (another session's seed) keeps that session's electrode placement;
+    `direct`: direct gesture changes per repetition (`session_steps`)."""
     from host.recording import Recording
     subj = named(subject)
     if changes is not None:
         subj = changes.apply(subj)
-    steps, rep_of = steps or session_steps(seed, reps, hold_s, rest_s, subj.class_names)
+    steps, rep_of = steps or session_steps(seed, reps, hold_s, rest_s, subj.class_names, direct)
+    n_direct = sum(1 for (a, _), (b, _) in zip(steps[:-1], steps[1:])
+                   if a != subj.class_names[config.REST] and b != subj.class_names[config.REST])
     sc = Scenario(steps, fs=fs, class_names=subj.class_names)
     src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True)
     x = src.read(sc.samples)
@@ -74,8 +87,9 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
         gain=emg_mod.GAIN, subject="sim%s" % subj.name,
         session=session if session is not None else "seed%d" % seed,
         extra={"source": "hal_sim.recordings (simulated)",
-               "notes": "hal_sim subject %s, session seed %d, %d reps, hold %.2f s, rest %.2f s"
-                        % (subj.name, seed, len(set(rep_of)), hold_s, rest_s)})
+               "notes": "hal_sim subject %s, session seed %d, %d reps, hold %.2f s, rest %.2f s, "
+                        "%d direct gesture changes" % (subj.name, seed, len(set(rep_of)), hold_s, rest_s,
+                                                        n_direct)})
 
 
 def write_set(out_dir, subject, seeds, **kw):
@@ -105,13 +119,20 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=REPS, help="repetitions per session (default %(default)s)")
     ap.add_argument("--hold", type=float, default=HOLD_S, help="seconds per gesture (default %(default)s)")
     ap.add_argument("--rest", type=float, default=REST_S, help="seconds of rest before each (default %(default)s)")
+    ap.add_argument("--direct", type=int, default=prompts.DIRECT,
+                    help="gestures per repetition that follow the one before without rest "
+                         "(0..%d, default %%(default)s; 0: rest before every gesture)" % (len(config.CLASS_NAMES) - 2))
     a = ap.parse_args(argv)
     for name in ("train_sessions", "test_sessions", "reps"):
         if getattr(a, name) < (1 if name != "test_sessions" else 0):
             ap.error("--%s must be >= 1, got %d" % (name.replace("_", "-"), getattr(a, name)))
     if not a.hold > 0 or not a.rest > 0:
         ap.error("--hold and --rest must be > 0 seconds")
-    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest)
+    try:
+        prompts.direct_count(len(config.CLASS_NAMES) - 1, a.direct)
+    except ValueError as e:
+        ap.error("--direct: %s" % e)
+    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct)
     subj = Subject.from_seed(a.subject_seed)
     made = write_set(os.path.join(a.out, "train"), subj,
                      [TRAIN_SEED_BASE + k for k in range(1, a.train_sessions + 1)], **kw)

@@ -126,6 +126,9 @@ CASES = [
     ("trainer", ["record", "--port", "x", "--out", "{tmp}/r.npz", "--gestures", "open,,grasp"], "--gestures"),
     ("trainer", ["record", "--port", "x", "--out", "{tmp}/r.npz", "--gestures", "rest,open"], "rest"),
     ("trainer", ["record", "--port", "", "--out", "{tmp}/r.npz"], "--port"),
+    ("trainer", ["record", "--port", "x", "--out", "{tmp}/r.npz", "--direct", "-1"], "--direct"),
+    ("trainer", ["record", "--port", "x", "--out", "{tmp}/r.npz", "--gestures", "open,grasp",
+                 "--direct", "2"], "--direct"),
     # trainer monitor
     ("trainer", ["monitor"], "--port"),
     ("trainer", ["monitor", "--port", NOPE + "/tty", "--snapshot", "{tmp}/m.png"], "cannot open port"),

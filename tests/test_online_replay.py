@@ -69,7 +69,8 @@ def test_replay_benchmark_json_shape_and_controls(folder, capsys, monkeypatch):
     assert set(j) >= {"pooled", "participants", "channels", "minutes_rest"}
     assert j["channels"] == [0, 1, 2] and j["participants"][0]["name"] == "s01"
     keys = ("rest_onsets_per_min", "rest_travel_deg_per_min", "wrong_first", "within_300ms",
-            "within_500ms", "median_time_to_correct_ms", "steady_correct", "window_accuracy")
+            "within_500ms", "median_time_to_correct_ms", "steady_correct", "window_accuracy",
+            "false_starts_per_min", "wrong_starts")
     for k in keys:
         assert k in j["pooled"] and k in j["participants"][0]
     assert j["minutes_rest"] == pytest.approx(2 * 1.5 / 60)

@@ -77,20 +77,23 @@ def test_record_over_pty_then_fit(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "0 lost (sequence gaps)" in proc.stdout and "0 lost in 0 gaps" in proc.stdout
     assert proc.stdout.count(">>> ") == 8            # 4 gestures x 2 repetitions prompted
+    # 2 of the 4 gestures of a repetition follow the one before directly (host.prompts)
+    assert proc.stdout.count("then change directly to") == 4
     rec = load_recording(out)
-    # 2 x 4 x (2 s rest + 2 s gesture) + 2 s final rest, at 2000 Hz
-    assert rec.n_samples == 34 * 2000 and rec.fs == 2000 and rec.class_names == CLASSES
+    # 2 x (2 x 2 s rest + 4 x 2 s gesture) + 2 s final rest, at 2000 Hz
+    assert rec.n_samples == 26 * 2000 and rec.fs == 2000 and rec.class_names == CLASSES
     assert len(rec.gaps()) == 0 and (rec.emg.max() <= 4095)
-    assert list(rec.segment_lengths) == [4000] * 17
-    assert list(rec.segment_repetition) == [0] * 8 + [1] * 9
+    assert list(rec.segment_lengths) == [4000] * 13
+    assert list(rec.segment_repetition) == [0] * 6 + [1] * 7
     seg_labels = [int(rec.labels[s]) for s in rec.segment_starts]
-    assert seg_labels == ([0, 1, 0, 2, 0, 3, 0, 4] * 2) + [0]
+    # a fixed shuffle per repetition (trainer.record.make_plan), so the direct changes differ
+    assert seg_labels == [0, 1, 3, 0, 4, 2] + [0, 4, 3, 0, 2, 1] + [0]
     for s, n in zip(rec.segment_starts, rec.segment_lengths):
         assert len(set(rec.labels[s:s + n].tolist())) == 1
     # the simulated subject followed the prompts: gestures are louder than rest
     act = [np.abs(rec.emg[s:s + n] - rec.emg[s:s + n].mean(0)).mean()
            for s, n in zip(rec.segment_starts, rec.segment_lengths)]
-    assert min(act[1::2]) > 1.5 * max(act[0::2])
+    assert min(a for a, g in zip(act, seg_labels) if g) > 1.5 * max(a for a, g in zip(act, seg_labels) if not g)
 
     from trainer.fit import run_fit
     res = run_fit([str(out)], out=str(tmp_path / "w.py"), max_epochs=60)
@@ -114,7 +117,7 @@ def test_gaps_are_reported_and_never_filled(tmp_path):
     gaps = rec.gaps()
     lost = int(((rec.sample_counter[gaps].astype(np.int64) - rec.sample_counter[gaps - 1]) - 1).sum())
     assert len(gaps) >= 5 and lost == 32 * len(gaps)         # whole frames of 32 samples
-    assert rec.n_samples + lost == 7000                       # board time is 3.5 s exactly
+    assert rec.n_samples + lost == 6000       # board time: rest 0.5, open 1, grasp 1 (direct), rest 0.5 s
     # the link counts every dropped frame it saw, also those after the session's last sample
     # (still streaming until STOP_STREAM is answered): at least the session's gaps
     seq_lost = int(proc.stdout.split(" lost (sequence gaps)")[0].rsplit(" ", 1)[1])

@@ -9,8 +9,10 @@ those settings for one user from their own training recording only:
    recording), a network trained like the final one but without g (same epoch
    count, `build(mask)` from `trainer.fit`) classifies every window of g with
    the device's integer arithmetic (`QuantModel.predict`), and every run of g
-   (one gesture elicitation) is replayed from a fresh start, as the device
-   would see it after a reset;
+   (one gesture elicitation) is replayed through the gate and smoother: from
+   a fresh start, as the device would see it after a reset, or, where a
+   continuous recording runs on from the run before (a release, a direct
+   gesture -> gesture change), from where that run left them (below);
 2. the rest level of each channel is the median activity (per-channel MAD,
    Q4 counts, the quantity the device gate reads) of the rest windows of the
    other groups; the gate threshold is GATE_MULTS x that level;
@@ -22,15 +24,25 @@ those settings for one user from their own training recording only:
    then each movement class's threshold is refined in turn (two passes);
 4. the final rest level comes from every training rest window.
 
-`cost` weighs the online scores (lower is better): COST_REST per rest onset
-per minute, COST_LEAK per unit of the fraction of rest windows that leave the
-gates as a movement (`rest_leak`: a margin, since a user's training file has
-only about 20 s of rest, where a smoother can hide what a longer rest shows),
-COST_WRONG per unit of wrong_first, COST_LATE per unit of (1 - within_500ms),
-COST_STEADY per unit of (1 - steady_correct). There is no delay term: a mean
-delay term (1 per 500 ms, or 0.1 per 500 ms) let more wrong onsets and rest
-onsets through on the 3DC replay (5-6 rest onsets instead of 1), and the
-issue's responsiveness target is within_500ms, which is in the cost.
+`cost` weighs the online scores (lower is better): COST_REST per false start
+per minute of rest (`rest_false_starts_per_min`: the decision changing to a
+movement in a rest segment; from a fresh start the same as rest onsets),
+COST_LEAK per unit of the fraction of rest windows that leave the gates as a
+movement (`rest_leak`: a margin, since a user's training file has only about
+20 s of rest, where a smoother can hide what a longer rest shows), COST_WRONG
+per wrong movement started per movement prompted (`wrong_starts_per_movement`:
+every start of a movement other than the label in an active segment, before
+its first correct decision or after it, and every false start in the release
+after it; from a fresh start and with at most one, wrong_first), COST_LATE per
+unit of (1 - within_500ms), COST_STEADY per unit of (1 - steady_correct).
+Before direct changes were in the recordings, the cost priced only the first
+wrong movement of a segment and never a release: on hal_sim's gesture ->
+gesture script the control it chose (VOTE_N 1, ONSET_K 1, no confidence
+threshold for some classes) switched movement on any single stray window.
+There is no delay term: a mean delay term (1 per 500 ms, or 0.1 per 500 ms)
+let more wrong onsets and rest onsets through on the 3DC replay (5-6 rest
+onsets instead of 1), and the issue's responsiveness target is within_500ms,
+which is in the cost.
 """
 
 import numpy as np
@@ -43,8 +55,9 @@ GATE_MULTS = (0.0, 1.5, 2.0, 3.0, 4.0, 6.0)      # 0 = no rest gate
 CONF_Q14 = (0, 6554, 8192, 9830, 11469, 13107, 14746)   # 0, 0.40 .. 0.90
 VOTE_K = ((1, 1), (3, 2), (5, 2), (5, 3), (7, 3), (7, 4), (9, 4), (9, 5))
 # Each term is 1 at the issue's target: 0.25 rest onsets per minute, wrong
-# first 0.05, within 500 ms 0.90 (a gap of 0.10), steady correct 0.97 (a gap
-# of 0.03); a rest leak of 5 % of the rest windows counts 1.
+# first 0.05 (here: 0.05 wrong movements started per movement), within 500 ms
+# 0.90 (a gap of 0.10), steady correct 0.97 (a gap of 0.03); a rest leak of 5 %
+# of the rest windows counts 1.
 COST_REST = 1 / 0.25
 COST_WRONG = 1 / 0.05
 COST_LATE = 1 / 0.10
@@ -66,8 +79,8 @@ GAINS = (1.0, 0.7, 1.4)
 
 def cost(sc):
     """Scalar cost of `trainer.online.score` figures (lower is better)."""
-    return (COST_REST * (sc["rest_onsets_per_min"] or 0.0) + COST_LEAK * sc.get("rest_leak", 0.0)
-            + COST_WRONG * (sc["wrong_first"] or 0.0)
+    return (COST_REST * (sc["rest_false_starts_per_min"] or 0.0) + COST_LEAK * sc.get("rest_leak", 0.0)
+            + COST_WRONG * sc.get("wrong_starts_per_movement", sc["wrong_starts_per_segment"] or 0.0)
             + COST_LATE * (1.0 - (sc["within_500ms"] if sc["within_500ms"] is not None else 1.0))
             + COST_STEADY * (1.0 - (sc["steady_correct"] if sc["steady_correct"] is not None else 1.0)))
 
@@ -122,29 +135,40 @@ def run_ids(win):
     return rid, win.starts - first + win.window
 
 
-# A rest run that follows a movement without a gap (a continuous recording, as
-# `trainer record` and hal_sim make them: the label follows the prompt, the
-# muscles follow after the user's reaction and release) is scored for rest
-# onsets only from RELEASE_MS after its start: a decision still on the
-# previous movement then is the release, not a movement from rest. The same
-# 500 ms as `trainer.online.STEADY_MS` (the settling time of active segments).
+# A continuous recording (`trainer record`, hal_sim: the label follows the
+# prompt, the muscles follow after the user's reaction and release) is replayed
+# on from one run to the next, as the device runs through it: a run that
+# continues the one before (same recording, the sample counter running on)
+# starts with the gate and smoother where that run left them, so a release or a
+# direct gesture -> gesture change is scored as the user would feel it (the
+# previous movement running on is no start; stopping and starting it again, or
+# starting a third one, is a false start). Runs that do not continue (3DC's one
+# file per elicitation, files joined with a counter jump) start fresh.
+# The first RELEASE_MS of a rest run that continues a movement are that
+# movement's release: a decision still on it there is no movement out of rest,
+# so those windows count neither for rest onsets nor for the rest leak; a false
+# start there (the movement stopped and started again, or another one) is a
+# wrong start of the movement released (`release_false_starts`, priced with the
+# active segments' wrong starts), as a wrong start during a direct change is.
 RELEASE_MS = online.STEADY_MS
 
 
-def follows_movement(recs, win, rest):
-    """Per window: True for the first window of a run whose previous window
-    is a movement of the same recording with no acquisition gap between them
+def continues_previous(recs, win):
+    """Per window: True for the first window of a run that directly continues
+    the previous window's run: same recording, no acquisition gap between them
     (the sample counter runs on: one continuous recording)."""
     n = len(win)
     out = np.zeros(n, dtype=bool)
     if n < 2:
         return out
-    cand = np.flatnonzero((win.recording[1:] == win.recording[:-1]) & (win.labels[:-1] != rest)
-                          & (win.labels[1:] != win.labels[:-1])) + 1
+    cand = np.flatnonzero((win.recording[1:] == win.recording[:-1])
+                          & ((win.labels[1:] != win.labels[:-1]) | (win.segment[1:] != win.segment[:-1])
+                             | (np.diff(win.starts) != win.hop))) + 1
     for i in cand.tolist():
         sc = recs[int(win.recording[i])].sample_counter
         a, b = int(win.starts[i - 1]), int(win.starts[i])
-        out[i] = (int(sc[b]) - int(sc[a])) % (1 << 32) == b - a and b - a <= win.window + win.hop
+        out[i] = (0 < b - a <= win.window + win.hop
+                  and (int(sc[b]) - int(sc[a])) % (1 << 32) == b - a)
     return out
 
 
@@ -152,7 +176,7 @@ class Streams:
     """Out-of-fold raw classes, confidences and activity of every training window."""
 
     def __init__(self, labels, raw, conf, act, group, rid, end, fs, n_classes, rest,
-                 gain=1.0, rest_act=None, follows=None):
+                 gain=1.0, rest_act=None, continues=None):
         self.labels, self.raw, self.conf, self.act = labels, raw, conf, act
         self.gain = gain
         # the device's gate level comes from the training recording as it was
@@ -160,7 +184,19 @@ class Streams:
         self.group, self.rid, self.end = group, rid, end
         self.fs, self.n_classes, self.rest = fs, n_classes, rest
         self.runs = [np.nonzero(rid == r)[0] for r in np.unique(rid)]
-        self.follows = np.zeros(len(labels), dtype=bool) if follows is None else follows
+        n = len(labels)
+        self.continues = np.zeros(n, dtype=bool) if continues is None else continues
+        # first windows of runs continuing a movement (a release, a direct change)
+        self.follows = self.continues.copy()
+        self.follows[1:] &= np.asarray(labels)[:-1] != rest
+        self.follows[:1] = False
+        # chains of runs replayed on without a reset (a run continuing the one before)
+        self.chains = []
+        for idx in self.runs:
+            if self.chains and self.continues[idx[0]]:
+                self.chains[-1].append(idx)
+            else:
+                self.chains.append([idx])
 
     def rest_level(self, mask):
         """Median activity per channel of the rest windows in `mask` (Q4, >= 1)."""
@@ -182,26 +218,40 @@ class Streams:
         else:
             on = np.ones(len(self.raw), dtype=bool)
         ok = self.conf >= np.asarray(conf_q14, dtype=np.int64)[self.raw]
-        leak = n_rest = 0
+        leak = n_rest = released = 0
         segs = []
-        for idx in self.runs:
-            gated, dec = control(self.raw[idx], ok[idx], on[idx], self.n_classes, self.rest,
-                                 vote_n, onset_k, onset_only)
-            lab = self.labels[idx[0]]
-            t_ms = 1000.0 * self.end[idx] / self.fs
-            if lab == self.rest and self.follows[idx[0]]:
-                keep = t_ms > RELEASE_MS        # the release of the movement before
-                gated = [g for g, k in zip(gated, keep) if k]
-                dec, idx, t_ms = [d for d, k in zip(dec, keep) if k], idx[keep], t_ms[keep]
-                if not len(idx):
-                    continue
-            if lab == self.rest:
-                n_rest += len(gated)
-                leak += sum(1 for t in gated if t != self.rest)
-            segs.append(online.Segment(lab, 1000.0 * (self.end[idx[-1]]) / self.fs,
-                                       t_ms, self.raw[idx], dec))
+        for chain in self.chains:
+            cat = chain[0] if len(chain) == 1 else np.concatenate(chain)
+            gated_all, dec_all = control(self.raw[cat], ok[cat], on[cat], self.n_classes,
+                                         self.rest, vote_n, onset_k, onset_only)
+            pos, start = 0, None
+            for idx in chain:
+                gated, dec = gated_all[pos:pos + len(idx)], dec_all[pos:pos + len(idx)]
+                pos += len(idx)
+                lab = self.labels[idx[0]]
+                t_ms = 1000.0 * self.end[idx] / self.fs
+                if lab == self.rest and self.follows[idx[0]]:
+                    n_rel = int(np.sum(t_ms <= RELEASE_MS))     # the release of the movement before
+                    released += online.false_starts(online.Segment(
+                        lab, RELEASE_MS, t_ms[:n_rel], self.raw[idx[:n_rel]], dec[:n_rel], start=start),
+                        self.rest)
+                    if n_rel:
+                        start = dec[n_rel - 1]
+                    idx, t_ms = idx[n_rel:], t_ms[n_rel:]
+                    gated, dec = gated[n_rel:], dec[n_rel:]
+                    if not len(idx):
+                        continue
+                if lab == self.rest:
+                    n_rest += len(idx)
+                    leak += sum(1 for t in gated if t != self.rest)
+                segs.append(online.Segment(lab, 1000.0 * (self.end[idx[-1]]) / self.fs,
+                                           t_ms, self.raw[idx], dec, start=start))
+                start = dec[-1]
         sc = online.score(segs, self.rest)
         sc["rest_leak"] = leak / n_rest if n_rest else 0.0
+        sc["release_false_starts"] = released
+        n_act = sc["active_segments"]
+        sc["wrong_starts_per_movement"] = (sc["wrong_starts"] + released) / n_act if n_act else 0.0
         return sc
 
 
@@ -218,6 +268,7 @@ def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_ki
     act = activity(recs, win, chs, window)
     group = win.repetition if group_kind == "repetition" else win.recording
     rid, end = run_ids(win)
+    cont = continues_previous(recs, win)
     expo = np.tile(np.asarray(features.GAIN_EXPONENT[feature_set], dtype=np.float64), len(chs))
     models = {g: build(g) for g in np.unique(group)}
     out = []
@@ -230,7 +281,7 @@ def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_ki
             raw[sel], conf[sel] = qm.predict(fg[sel])
         ag = np.round(act * gain).astype(np.int64)
         out.append(Streams(win.labels, raw, conf, ag, group, rid, end, fs, n_classes, rest,
-                           gain, act, follows_movement(recs, win, rest)))
+                           gain, act, cont))
     return out
 
 

@@ -4,7 +4,7 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.recordings --out build/simrec --subject-seed 1 --train-sessions 4 --test-sessions 1 --reps 4
+    python -m hal_sim.recordings --out build/simrec --subject-seed 1 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
 
@@ -31,7 +31,8 @@ from trainer import evaluate, fit
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = (("td3", "weights.py"), ("fd8", "weights_fd.py"))
 TOLERANCE_PP = 1.0      # --check: committed vs regenerated test accuracy, percentage points
-REC_ARGS = ["--subject-seed", "1", "--train-sessions", "4", "--test-sessions", "1", "--reps", "4"]
+REC_ARGS = ["--subject-seed", "1", "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
+            "--direct", "2"]
 
 
 def regenerate(rec_dir, out_dir, quiet=False):
@@ -43,9 +44,10 @@ def regenerate(rec_dir, out_dir, quiet=False):
     for feature_set, name in TARGETS:
         # the paper's network (9-10-5 / 24-10-5) with hand_config's control: the
         # per-user calibration (`trainer.calibrate`, on by default in `trainer fit`)
-        # sees only rest <-> gesture changes in a recording, and on hal_sim's
-        # default script, which also changes gesture to gesture, it starts more
-        # false movements (README, "Default weights")
+        # now prices direct gesture changes and every wrong movement, and on
+        # hal_sim's default script it starts fewer false movements than
+        # hand_config's control but is slower (lower decision accuracy, later
+        # onsets), so the shipped default stays hand_config's (README, "Default weights")
         r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(out_dir) / name),
                         feature_set=feature_set, model_kind="net", calibrate=False)
         res[name] = r

@@ -149,9 +149,11 @@ def calibration_text(c):
     """One line: the chosen control and its cross-validated online scores beside
     hand_config's defaults and the raw classifier."""
     def sc(s):
-        return ("rest onsets %.2f/min, wrong first %.2f, within 500 ms %.2f, steady %.3f"
-                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0, s["within_500ms"] or 0,
-                   s["steady_correct"] or 0))
+        return ("rest onsets %.2f/min, wrong first %.2f, wrong starts %.2f per movement, "
+                "within 500 ms %.2f, steady %.3f"
+                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0,
+                   s.get("wrong_starts_per_movement", s.get("wrong_starts_per_segment")) or 0,
+                   s["within_500ms"] or 0, s["steady_correct"] or 0))
     gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
             if c["rest_gate_q4"] else "no rest gate")
     costs = c.get("model_cv_cost", {})

@@ -2,19 +2,29 @@
 used by `benchmarks/online_replay.py` (test replays through the device `App`)
 and by `trainer.calibrate` (cross-validated training replays).
 
-A segment is one elicitation replayed from a fresh start: its label, its
-length in ms, and per window the window's end time from the segment start
-(ms), the raw class, the smoothed decision and the servo travel of that
-window (degrees, summed over servos; 0 where not replayed through servos).
+A segment is one elicitation: its label, its length in ms, and per window the
+window's end time from the segment start (ms), the raw class, the smoothed
+decision and the servo travel of that window (degrees, summed over servos; 0
+where not replayed through servos), and `start`, the decision running when the
+segment begins: rest for a segment replayed from a fresh start (3DC's one file
+per elicitation), the previous segment's last decision where a continuous
+recording is replayed on (a direct gesture -> gesture change, a release).
+Continuing the decision that was running at the start is never a start.
 
 Scores (`score(segments, rest)`):
   rest_onsets          decisions leaving rest during rest segments (count)
+  false_starts         the decision changes to a movement other than the
+                       segment's label (any movement in a rest segment), count
+                       over all segments: `python -m hal_sim`'s false movements
+  false_starts_per_min ... per minute of all segments
+  wrong_starts         false starts in active segments (count), and
+  wrong_starts_per_segment  per active segment
   rest_onsets_per_min  ... per minute of rest segment, with an exact Poisson
                        95 % interval (`rest_onsets_ci_per_min`)
   rest_travel_deg_per_min  servo travel during rest segments, degrees/min
-  wrong_first          active segments where a decision other than rest and the
-                       label comes before the first correct decision (or, if it
-                       is never correct, anywhere), fraction
+  wrong_first          active segments where a movement other than the label is
+                       started before the first correct decision (or, if it is
+                       never correct, anywhere), fraction
   within_300ms, within_500ms  active segments whose first correct decision ends
                        at or before 300 / 500 ms from the segment start, fraction
   median_time_to_correct_ms  over active segments, a never-correct one counting
@@ -35,8 +45,9 @@ STEADY_MS = 500.0
 class Segment:
     """One replayed segment (see the module docstring); arrays per window."""
 
-    def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None):
+    def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None, start=None):
         self.label = int(label)
+        self.start = None if start is None else int(start)   # None: rest (a fresh start)
         self.ms = float(ms)
         self.t_ms = np.asarray(t_ms, dtype=np.float64)
         self.raw = np.asarray(raw, dtype=np.int64)
@@ -82,18 +93,34 @@ def first_correct_ms(seg):
     return float(seg.t_ms[hit[0]]) if hit.size else math.inf
 
 
+def _prev(seg, rest):
+    """Per window, the decision before it (`seg.start`, or rest, before the first)."""
+    return np.concatenate([[rest if seg.start is None else seg.start], seg.dec[:-1]])
+
+
+def _starts(seg, rest):
+    """Per window: True where the decision changes to a movement other than the label."""
+    d = seg.dec
+    return (d != rest) & (d != seg.label) & (d != _prev(seg, rest))
+
+
 def wrong_first(seg, rest):
-    """True if a movement other than the label is decided before the label."""
+    """True if a movement other than the label is started before the label is
+    decided (the decision running at the segment start continuing is no start)."""
     hit = np.nonzero(seg.dec == seg.label)[0]
-    before = seg.dec[:hit[0]] if hit.size else seg.dec
-    return bool(np.any((before != rest) & (before != seg.label)))
+    st = _starts(seg, rest)
+    return bool(np.any(st[:hit[0]] if hit.size else st))
+
+
+def false_starts(seg, rest):
+    """Windows where the decision changes to a movement other than the label."""
+    return int(np.sum(_starts(seg, rest)))
 
 
 def rest_onsets(seg, rest):
-    """Windows where the decision leaves rest (the stream starts at rest)."""
+    """Windows where the decision leaves rest (before the first: `seg.start`)."""
     d = seg.dec
-    prev = np.concatenate([[rest], d[:-1]])
-    return int(np.sum((d != rest) & (prev == rest)))
+    return int(np.sum((d != rest) & (_prev(seg, rest) == rest)))
 
 
 def score(segments, rest):
@@ -101,7 +128,10 @@ def score(segments, rest):
     rest_segs = [s for s in segments if s.label == rest]
     act = [s for s in segments if s.label != rest]
     minutes = sum(s.ms for s in rest_segs) / 60000.0
+    minutes_all = sum(s.ms for s in segments) / 60000.0
     n_on = sum(rest_onsets(s, rest) for s in rest_segs)
+    n_false_rest = sum(false_starts(s, rest) for s in rest_segs)
+    n_wrong = sum(false_starts(s, rest) for s in act)
     travel = sum(float(s.travel_deg.sum()) for s in rest_segs)
     lo, hi = poisson_ci(n_on)
     firsts = np.array([first_correct_ms(s) for s in act]) if act else np.zeros(0)
@@ -124,6 +154,12 @@ def score(segments, rest):
         "rest_onsets_per_min": frac(n_on, minutes),
         "rest_onsets_ci_per_min": [frac(lo, minutes), frac(hi, minutes)],
         "rest_travel_deg_per_min": frac(travel, minutes),
+        "rest_false_starts": n_false_rest,
+        "rest_false_starts_per_min": frac(n_false_rest, minutes),
+        "wrong_starts": n_wrong,
+        "wrong_starts_per_segment": frac(n_wrong, len(act)),
+        "false_starts": n_false_rest + n_wrong,
+        "false_starts_per_min": frac(n_false_rest + n_wrong, minutes_all),
         "active_segments": len(act),
         "wrong_first_segments": sum(wrong_first(s, rest) for s in act),
         "wrong_first": frac(sum(wrong_first(s, rest) for s in act), len(act)),

@@ -5,9 +5,15 @@
 
 Like the screen-guided training of research toolkits: the board streams raw
 EMG (`device.stream_mode`, the hand held still) while the screen prompts each
-gesture in turn, with rest between: for every repetition, for every gesture,
-REST for `--rest-seconds` (with a countdown to the next gesture) then the
-gesture for `--seconds`; a final rest closes the session. A progress bar
+gesture in turn: for every repetition, every gesture once for `--seconds`;
+`--direct N` of them (default `host.prompts.DIRECT`, at most one fewer than
+the gestures) follow the gesture before directly ("then change directly to
+X"), the others come after REST for `--rest-seconds` (with a countdown to the
+next gesture); a final rest closes the session. The gesture order is shuffled
+per repetition (the same shuffle every session), so the direct changes differ;
+`--direct 0` prompts rest before every gesture in the same order every
+repetition (the protocol before direct changes were prompted; recordings of
+either kind load and fit alike). A progress bar
 (tqdm) runs over the whole session. Timing follows the board's samples, not
 the desktop clock, so a segment is exactly `seconds * fs` samples of board
 time; every sample is labelled with the prompt it arrived under (the user's
@@ -37,6 +43,7 @@ import numpy as np
 
 from device import config
 from device import protocol as P
+from host import prompts
 from host.recording import COUNTER_MOD, Recording, save_recording
 
 REST = config.CLASS_NAMES[config.REST]
@@ -59,18 +66,24 @@ class Segment:
         self.filled = 0     # board samples elapsed in it (rows + lost samples)
 
 
-def make_plan(gestures, reps, seconds, rest_seconds, fs, class_names):
-    """Segments of a session: per repetition, per gesture, rest then gesture;
-    then a final rest. Sample counts are whole samples of `fs`."""
+def make_plan(gestures, reps, seconds, rest_seconds, fs, class_names, direct=0):
+    """Segments of a session: per repetition, the gestures (in a fixed shuffle
+    per repetition when `direct` > 0) cut into chains (`host.prompts.chains`):
+    rest, then the chain's gestures one after the other; then a final rest.
+    Sample counts are whole samples of `fs`."""
     n = int(round(seconds * fs))
     nr = int(round(rest_seconds * fs))
     rest = class_names.index(REST)
     plan = []
     for r in range(reps):
-        for g in gestures:
+        order = list(gestures)
+        if direct:          # a fixed shuffle per repetition, so the direct changes differ
+            order = [gestures[i] for i in np.random.default_rng([0x7EC, r]).permutation(len(gestures))]
+        for chain in prompts.chains(order, direct):
             if nr:
                 plan.append(Segment(REST, rest, r, nr))
-            plan.append(Segment(g, class_names.index(g), r, n))
+            for g in chain:
+                plan.append(Segment(g, class_names.index(g), r, n))
     if nr:
         plan.append(Segment(REST, rest, reps - 1, nr))
     return plan
@@ -197,8 +210,10 @@ class Screen:
             self.say("[rep %d/%d] rest %.1f s%s" % (seg.rep + 1, self.reps, sec,
                                                      " -- next: %s" % nxt.upper() if nxt else " (last)"))
         else:
-            self.say("[rep %d/%d] >>> %s <<< hold for %.1f s" % (seg.rep + 1, self.reps,
-                                                                 seg.name.upper(), sec))
+            nxt = plan[i + 1].name if i + 1 < len(plan) else REST
+            self.say("[rep %d/%d] >>> %s <<< hold for %.1f s%s" % (
+                seg.rep + 1, self.reps, seg.name.upper(), sec,
+                "" if nxt == REST else ", then change directly to %s (no rest)" % nxt.upper()))
 
     def update(self):
         s = self.session
@@ -214,7 +229,9 @@ class Screen:
                 else:
                     desc = "rest   %s" % ("next " + nxt.upper() if nxt else "last")
             else:
-                desc = "%-6s %.0f s left" % (seg.name.upper(), left + 0.49)
+                nxt = s.plan[s.i + 1].name if s.i + 1 < len(s.plan) else REST
+                desc = "%-6s %.0f s left%s" % (seg.name.upper(), left + 0.49,
+                                               "" if nxt == REST else ", then " + nxt.upper())
             if desc != self._desc:
                 self._desc = desc
                 self.bar.set_description_str(desc, refresh=False)
@@ -240,10 +257,16 @@ def _check_args(args):
         checks.out_file(args.out, "--out", force=args.force)
         if not args.port:
             checks.fail("--port is empty (e.g. /dev/ttyACM0, COM3, or a pty of hal_sim --board-pty)")
+        if getattr(args, "direct", None) is not None:
+            checks.at_least(args.direct, 0, "--direct")
     except checks.UsageError as e:
         raise RecordError(str(e)) from None
     if args.gestures is not None:
-        _gesture_list(args.gestures)
+        names = _gesture_list(args.gestures)
+        try:
+            prompts.direct_count(len(names), getattr(args, "direct", None))
+        except ValueError as e:
+            raise RecordError("--direct: %s" % e) from None
 
 
 def _gesture_list(text):
@@ -310,12 +333,17 @@ def run_record(args, out=sys.stdout):
     rest_s = args.seconds if args.rest_seconds is None else args.rest_seconds
     gestures = _gestures(args, info)
     class_names = [REST] + gestures
-    plan = make_plan(gestures, args.reps, args.seconds, rest_s, fs, class_names)
+    try:
+        direct = prompts.direct_count(len(gestures), getattr(args, "direct", None))
+    except ValueError as e:
+        raise RecordError("--direct: %s" % e) from None
+    plan = make_plan(gestures, args.reps, args.seconds, rest_s, fs, class_names, direct)
     print("board on %s: %s, protocol v%d, %d channels at %d Hz, ADC %d..%d%s"
           % (args.port, info["firmware"], info["version"], info["channels"], fs, info["adc_min"],
              info["adc_max"], " (simulated)" if info["flags"] & P.IF_SIMULATED else ""), file=out)
-    print("session: %d repetitions of %s, %.1f s each, %.1f s rest between; %.0f s in all"
-          % (args.reps, ", ".join(gestures), args.seconds, rest_s, sum(s.n for s in plan) / fs),
+    print("session: %d repetitions of %s, %.1f s each, %.1f s rest between, %d direct changes "
+          "per repetition; %.0f s in all"
+          % (args.reps, ", ".join(gestures), args.seconds, rest_s, direct, sum(s.n for s in plan) / fs),
           file=out)
     session = Session(plan, fs, info["channels"])
     screen = Screen(session, args.reps, quiet=args.quiet, out=out)
@@ -399,6 +427,10 @@ def add_parser(subparsers):
     p.add_argument("--seconds", type=float, default=3.0, help="seconds per gesture (default %(default)s)")
     p.add_argument("--rest-seconds", type=float, default=None,
                    help="seconds of rest before each gesture and at the end (default: --seconds)")
+    p.add_argument("--direct", type=int, default=None, metavar="N",
+                   help="gestures per repetition that follow the one before without rest "
+                        "(default %d, at most one fewer than the gestures; 0: rest before every "
+                        "gesture)" % prompts.DIRECT)
     p.add_argument("--gestures", default=None, metavar="LIST",
                    help="comma-separated gestures to prompt (default: the board's classes except rest)")
     p.add_argument("--baud", type=int, default=921600,
