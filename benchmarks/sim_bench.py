@@ -93,8 +93,9 @@ def main(argv=None):
     rows = []
     print("default scenario %.1f s, subject 1, weights %s; load average %.2f"
           % (Scenario(fs=model.fs).seconds, a.weights or "device/weights.py", os.getloadavg()[0]))
-    print("%5s %9s %9s %8s %8s %7s %9s %9s %9s %6s" % (
-        "seed", "accuracy", "acc(all)", "delay", "rawdelay", "missed", "x(dma)", "x(frame)", "x(mpy)", "same"))
+    print("%5s %9s %9s %8s %8s %7s %6s %9s %9s %9s %6s" % (
+        "seed", "accuracy", "acc(all)", "delay", "rawdelay", "missed", "false", "x(dma)", "x(frame)",
+        "x(mpy)", "same"))
     for s in seeds:
         r, log = run_cpython(model, s, "dma")
         rf, _ = run_cpython(model, s, "frame")
@@ -103,6 +104,8 @@ def main(argv=None):
                "median_onset_delay_ms": r["median_onset_delay_ms"],
                "median_raw_onset_delay_ms": r["median_raw_onset_delay_ms"],
                "onsets_missed": r["onsets_missed"], "servo_limit_violations": r["servo_limit_violations"],
+               "false_movements": r["false_movements"],
+               "false_movements_per_min": r["false_movements_per_min"],
                "speed_cpython_dma": r["speed_x_realtime"], "speed_cpython_frame": rf["speed_x_realtime"],
                "speed_cpython_dma_per_cpu_s": r["speed_per_cpu_s"],
                "speed_cpython_frame_per_cpu_s": rf["speed_per_cpu_s"]}
@@ -115,9 +118,10 @@ def main(argv=None):
                                          and np.array_equal(am["decision"], ac["decision"])
                                          and np.array_equal(am["raw"], ac["raw"]))
         rows.append(row)
-        print("%5d %8.1f%% %8.1f%% %6s ms %5s ms %7d %8.0fx %8.0fx %8s %6s" % (
+        print("%5d %8.1f%% %8.1f%% %6s ms %5s ms %7d %6d %8.0fx %8.0fx %8s %6s" % (
             s, 100 * row["decision_accuracy"], 100 * row["decision_accuracy_all_windows"],
             row["median_onset_delay_ms"], row["median_raw_onset_delay_ms"], row["onsets_missed"],
+            row["false_movements"],
             row["speed_cpython_dma"], row["speed_cpython_frame"],
             "%.0fx" % row["speed_micropython"] if "speed_micropython" in row else "-",
             row.get("same_decisions", "-")))
@@ -128,6 +132,9 @@ def main(argv=None):
         "decision_accuracy_median": med("decision_accuracy"),
         "decision_accuracy_min": min(r["decision_accuracy"] for r in rows),
         "median_onset_delay_ms_median": med("median_onset_delay_ms"),
+        "onsets_missed": sum(r["onsets_missed"] for r in rows),
+        "false_movements": sum(r["false_movements"] for r in rows),
+        "false_movements_per_min_mean": round(statistics.mean(r["false_movements_per_min"] for r in rows), 2),
         "speed_cpython_dma_median": med("speed_cpython_dma"),
         "speed_cpython_frame_median": med("speed_cpython_frame"),
         "speed_cpython_dma_per_cpu_s_median": med("speed_cpython_dma_per_cpu_s"),
@@ -140,10 +147,12 @@ def main(argv=None):
         summary["speed_micropython_median"] = med("speed_micropython")
         summary["speed_micropython_per_cpu_s_median"] = med("speed_micropython_per_cpu_s")
         summary["same_decisions_all"] = all(r["same_decisions"] for r in rows)
-    print("median over seeds: accuracy %.1f %% (min %.1f %%), onset delay %.0f ms, speed CPython %.0fx "
-          "(push_frame %.0fx)%s; world alone %.0fx"
+    print("median over seeds: accuracy %.1f %% (min %.1f %%), onset delay %.0f ms; %d onsets missed, "
+          "%d false movements (mean %.2f/min); speed CPython %.0fx (push_frame %.0fx)%s; world alone %.0fx"
           % (100 * summary["decision_accuracy_median"], 100 * summary["decision_accuracy_min"],
-             summary["median_onset_delay_ms_median"], summary["speed_cpython_dma_median"],
+             summary["median_onset_delay_ms_median"], summary["onsets_missed"],
+             summary["false_movements"], summary["false_movements_per_min_mean"],
+             summary["speed_cpython_dma_median"],
              summary["speed_cpython_frame_median"],
              ", micropython %.0fx, same decisions: %s" % (summary["speed_micropython_median"],
                                                           summary["same_decisions_all"])
