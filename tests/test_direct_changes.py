@@ -120,6 +120,8 @@ def _scored_like_the_calibration(run_labels, raw, end, dec, fs):
             released += online.false_starts(online.Segment(0, 1, t_ms[:m], rr[:m], d[:m], start=start), 0)
             start = d[m - 1] if m else start
             d, t_ms, rr = d[m:], t_ms[m:], rr[m:]
+            if not len(d):
+                continue            # all of it was the release
         segs.append(online.Segment(lab, t_ms[-1], t_ms, rr, d, start=start))
         start = d[-1]
     return online.score(segs, 0), released
@@ -137,7 +139,10 @@ def test_calibration_replay_of_a_continuous_stream_equals_the_device():
         x[:4] = run_labels[r - 1] if r else 0            # the previous gesture lingers
         x = np.where(rng.random(n) < 0.25, rng.integers(0, k, n), x)
         labels.append(np.full(n, lab)), raw.append(x)
-        conf.append(rng.integers(4000, 16385, n)), act.append(rng.integers(0, 1500, (n, 3)))
+        a = rng.integers(0, 1500, (n, 3))
+        if lab == 0:            # rest: the user's level (the median of every group), some bursts
+            a = np.where(rng.random((n, 1)) < 0.3, a, np.array([300, 500, 700]))
+        conf.append(rng.integers(4000, 16385, n)), act.append(a)
         rid.append(np.full(n, r)), end.append(window + hop * np.arange(n)), group.append(np.full(n, r % 3))
         c = np.zeros(n, dtype=bool)
         c[0] = r > 0
@@ -150,12 +155,13 @@ def test_calibration_replay_of_a_continuous_stream_equals_the_device():
                               fs, k, 0)
     thr = (0, 9000, 11000, 13000, 8000)
     differ = 0
-    for vote_n, onset_k in ((1, 1), (5, 2), (7, 3)):
-        # the device over the whole stream, never reset (no rest gate: mult 0)
+    for vote_n, onset_k, mult in ((1, 1, 0.0), (5, 2, 0.0), (7, 3, 0.0), (5, 2, 2.0), (1, 1, 1.5)):
+        # the device over the whole stream, never reset; the rest gate at mult x the rest level
+        level = None if mult == 0 else [int(round(mult * v)) for v in (300, 500, 700)]
         dec = _device_decisions(cat(raw).tolist(), cat(conf).tolist(), cat(act).tolist(), k, thr,
-                                None, vote_n, onset_k)
+                                level, vote_n, onset_k)
         want, released = _scored_like_the_calibration(run_labels, raw, end, dec, fs)
-        got = st.score(list(thr), 0.0, vote_n, onset_k)
+        got = st.score(list(thr), mult, vote_n, onset_k)
         for key in ("false_starts", "wrong_starts", "rest_onsets", "rest_false_starts",
                     "wrong_first_segments", "within_500ms", "steady_correct", "active_segments",
                     "median_time_to_correct_ms", "windows"):
@@ -164,8 +170,9 @@ def test_calibration_replay_of_a_continuous_stream_equals_the_device():
         assert got["wrong_starts_per_movement"] == pytest.approx(
             (want["wrong_starts"] + released) / want["active_segments"])
         # every run replayed from a fresh start (3DC's files) scores otherwise
-        differ += fresh.score(list(thr), 0.0, vote_n, onset_k) != got
-    assert differ == 3 and len(fresh.chains) == len(run_labels)
+        differ += fresh.score(list(thr), mult, vote_n, onset_k) != got
+    assert differ == 5 and len(fresh.chains) == len(run_labels)
+    assert st.score(list(thr), 2.0, 5, 2) != st.score(list(thr), 0.0, 5, 2)     # the gate gates
 
 
 # --- a calibrated module on the simulated subject ---
