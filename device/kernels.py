@@ -4,9 +4,9 @@
 used by `device.pipeline`. Viper exists only on MicroPython ports with the
 native emitter: on CPython importing the viper modules raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
-On ARM ports with inline Thumb assembly, "asm" is the viper set with td3 and
+On ARM ports with inline Thumb assembly, "asm" is the viper set with td3, fd8 and
 the network replaced by their `asm_thumb` twins (`features_td_asm`,
-`network_asm`); anywhere else importing those modules raises ImportError, SyntaxError or AttributeError and "asm" is absent.
+`features_fd_asm`, `network_asm`); anywhere else importing those modules raises ImportError, SyntaxError or AttributeError and "asm" is absent.
 """
 
 from device import features_fd, features_td, network
@@ -27,9 +27,10 @@ else:
     DEFAULT = "viper"
 
 try:
-    from device import features_td_asm, network_asm
+    from device import features_fd_asm, features_td_asm, network_asm
 except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
     pass
 else:
-    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, mlp=network_asm.mlp)
+    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=features_fd_asm.fd8,
+                        mlp=network_asm.mlp)
     DEFAULT = "asm"
