@@ -57,6 +57,8 @@ for _ in range(R):
     d = t("smoother.step", app.smoother.step, c, clf.confidence)
     t("tactile.sense", app.tactile.sense)
     t("app._bad_signal", app._bad_signal)
+    q = app.quality
+    t("  quality measure", q._measure, clf.ring.buf, clf.base, q.p, q.stats)
     t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
     t("servos.update", app.servos.update)
     t("tactile.drive", app.tactile.drive)

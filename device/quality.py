@@ -361,7 +361,8 @@ class Quality:
         return bad
 
 
-#: implementations of `measure` (the viper twin only where MicroPython has viper)
+#: implementations of `measure` (the viper twin only where MicroPython has viper, the
+#: inline-Thumb one only on ARM)
 IMPLS = {"python": measure}
 DEFAULT = "python"
 try:
@@ -371,3 +372,10 @@ except (ImportError, SyntaxError):
 else:
     IMPLS["viper"] = _measure_viper
     DEFAULT = "viper"
+try:        # ARM ports with inline Thumb (device/quality_asm.py)
+    from device.quality_asm import measure as _measure_asm
+except (ImportError, SyntaxError, AttributeError):
+    pass
+else:
+    IMPLS["asm"] = _measure_asm
+    DEFAULT = "asm"

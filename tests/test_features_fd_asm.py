@@ -3,7 +3,7 @@
 width, on full-scale square waves (saturated bin powers), rails, noise and
 quiet windows, with the heap locked, on both emulated boards (.py and .mpy);
 where asm_thumb is missing the module does not import. Also: every raw
-instruction it emits as data() is the one its comment names."""
+instruction it and `device/quality_asm.py` emit as data() is the one its comment names."""
 
 import re
 import subprocess
@@ -13,7 +13,6 @@ import pytest
 
 from mpy import ROOT, kernel_impls, mpy_env, run_micropython
 
-SRC = ROOT / "device" / "features_fd_asm.py"
 
 # Prints per case: n span kind python==viper python==asm|None sum(features) max(features)
 CASES = r"""
@@ -133,9 +132,10 @@ def _encode(m):
     return {"add": 0b01000100, "cmp": 0b01000101}[g[1]] << 8 | (d >> 3) << 7 | s << 3 | (d & 7)
 
 
-def test_raw_instructions_match_their_comments():
-    found = re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", SRC.read_text())
-    assert len(found) >= 20
+@pytest.mark.parametrize("name", ["features_fd_asm", "quality_asm"])
+def test_raw_instructions_match_their_comments(name):
+    found = re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", (ROOT / "device" / (name + ".py")).read_text())
+    assert len(found) >= 2
     for word, mnemonic in found:
         assert int(word, 16) == _encode(mnemonic.strip()), mnemonic
 

@@ -21,7 +21,8 @@ if "handfakes" not in sys.modules:
 from device import hand_config as hc  # noqa: E402
 from device.app import FAULT_SIGNAL, App  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
-from mpy import run_micropython  # noqa: E402
+import mpy  # noqa: E402
+from mpy import kernel_impls, run_micropython  # noqa: E402
 
 REST, OPEN, GRASP = 0, 1, 2
 
@@ -299,8 +300,9 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
     env["PYTHONPATH"] = str(ROOT)
     cp = _quality_runs(subprocess.run([sys.executable, "-c", QUALITY_SCRIPT], capture_output=True,
                                       text=True, cwd=ROOT, env=env, check=True).stdout)
-    assert sorted(mp) == ["python", "viper"] and sorted(cp) == ["python"]
-    assert mp["python"] == cp["python"] and mp["viper"] == cp["python"]   # every figure, every window
+    arm = "asm" in kernel_impls(mpy._current)          # inline-Thumb figures on the ARM boards
+    assert sorted(mp) == ["asm", "python", "viper"][0 if arm else 1:] and sorted(cp) == ["python"]
+    assert all(mp[impl] == cp["python"] for impl in mp)   # every figure, every window
     # the ramp exercises both slopes (hop and whole window) on channel 1, identically everywhere
     ramp = cp["python"]["ramp"][1]
     assert max(w[dq.NSTAT + dq.S_WTREND] for w in ramp) > 100
