@@ -86,63 +86,76 @@ and their sum <= N sy: 2 sum j y_j < N^2 sy and (N - 1) sum y < N^2 sy, both
 from array import array
 import math
 
-REASON_OK = 0
-REASON_RAIL = 1
-REASON_CONTACT = 2
-REASON_DROPOUT = 3
-REASON_MAINS = 4
-REASON_STEP = 5         # baseline step or motion-artefact burst (low-frequency excursion)
-REASON_DRIFT = 6
+try:
+    from micropython import const
+except ImportError:      # CPython
+    def const(x):
+        return x
+
+REASON_OK = const(0)
+REASON_RAIL = const(1)
+REASON_CONTACT = const(2)
+REASON_DROPOUT = const(3)
+REASON_MAINS = const(4)
+REASON_STEP = const(5)  # baseline step or motion-artefact burst (low-frequency excursion)
+REASON_DRIFT = const(6)
 REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift")
 
-S_DIFF = 0
-S_RUN = 1
-S_MAINS = 2
-S_ABS = 3
-S_MEAN = 4
-S_STEP = 5
-S_DRIFT = 6
-S_STEP_R = 7
-S_TREND = 8
-S_TREND_R = 9
-S_WTREND = 10
-S_WTREND_R = 11
-NSTAT = 12
+S_DIFF = const(0)
+S_RUN = const(1)
+S_MAINS = const(2)
+S_ABS = const(3)
+S_MEAN = const(4)
+S_STEP = const(5)
+S_DRIFT = const(6)
+S_STEP_R = const(7)
+S_TREND = const(8)
+S_TREND_R = const(9)
+S_WTREND = const(10)
+S_WTREND_R = const(11)
+NSTAT = const(12)
 STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", "trend", "trend_r",
               "wtrend", "wtrend_r")
 
 MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
-K_Q = 12                # notch coefficients in Q12
-FLAT_STEP = 2           # g <= this (counts) continues a flat run (+/-1 LSB noise stays flat)
-BASE_SHIFT = 3          # baseline EMA weight 1/8 per window
+K_Q = const(12)  # notch coefficients in Q12
+FLAT_STEP = const(2)  # g <= this (counts) continues a flat run (+/-1 LSB noise stays flat)
+BASE_SHIFT = const(3)  # baseline EMA weight 1/8 per window
 
 # parameter slots of `measure`'s p (array('i'))
-P_N = 0
-P_STRIDE = 1
-P_CH = 2
-P_HOP = 3
-P_K50 = 4
-P_K60 = 5
-P_TDEN = 6      # hn * hn - 1 (>= 1), hn = samples in the newest hop
-P_WDEN = 7      # N * N - 1, the whole window's trend denominator
-P_WSHIFT = 8    # window trend on x >> this (`window_shift`: 0 for spans up to 32767 at N = 128)
-P_SIZE = 9
+P_N = const(0)
+P_STRIDE = const(1)
+P_CH = const(2)
+P_HOP = const(3)
+P_K50 = const(4)
+P_K60 = const(5)
+P_TDEN = const(6)  # hn * hn - 1 (>= 1), hn = samples in the newest hop
+P_WDEN = const(7)  # N * N - 1, the whole window's trend denominator
+P_WSHIFT = const(8)  # window trend on x >> this (`window_shift`: 0 for spans up to 32767 at N = 128)
+P_SIZE = const(9)  # slots of `judge`'s jp (array('i'))
+J_CH = const(0)         # channels
+J_HN = const(1)         # samples in the newest hop
+J_CLIP = const(2)       # rail samples per window that make REASON_RAIL
+J_FLAT = const(3)       # legacy flat rule: sum |d| below this (no QUALITY_* limits)
+J_FRESH = const(4)      # 1: the baseline starts at this window's hop means
+J_LIM = const(5)        # 1: `lim` holds the user's limits (else the legacy rules)
+J_REASON = const(6)     # out: the first bad channel's REASON_*
+J_SIZE = const(7)
 
 # per-channel limits in Quality.lim[c*NLIM + L_*] (the QUALITY_* fields)
-L_DIFF_MIN = 0      # S_DIFF below: contact lost
-L_RUN_MAX = 1       # S_RUN above: dropout
-L_MAINS_Q8 = 2      # S_MAINS below (with S_DIFF above L_MAINS_DIFF): mains
-L_MAINS_DIFF = 3
-L_STEP_Q4 = 4       # S_STEP above (Q4 counts) and ...
-L_STEP_R_Q4 = 5     # ... S_STEP_R above: baseline step or motion burst
-L_LEVEL_Q4 = 6      # the user's baseline (Q4 counts) ...
-L_DRIFT_Q4 = 7      # ... S_DRIFT above: drift
-L_TREND = 8         # |S_TREND| above (counts per hop) and ...
-L_TREND_R_Q4 = 9    # ... S_TREND_R above: drift (a ramp, seen within one hop)
-L_WTREND = 10       # |S_WTREND| above (counts per window) and ...
-L_WTREND_R_Q4 = 11  # ... S_WTREND_R above: drift (a ramp, seen over the window)
-NLIM = 12
-#: weights-module field of each limit, in L_* order (one value per channel each)
+L_DIFF_MIN = const(0)  # S_DIFF below: contact lost
+L_RUN_MAX = const(1)  # S_RUN above: dropout
+L_MAINS_Q8 = const(2)  # S_MAINS below (with S_DIFF above L_MAINS_DIFF): mains
+L_MAINS_DIFF = const(3)
+L_STEP_Q4 = const(4)  # S_STEP above (Q4 counts) and ...
+L_STEP_R_Q4 = const(5)  # ... S_STEP_R above: baseline step or motion burst
+L_LEVEL_Q4 = const(6)  # the user's baseline (Q4 counts) ...
+L_DRIFT_Q4 = const(7)  # ... S_DRIFT above: drift
+L_TREND = const(8)  # |S_TREND| above (counts per hop) and ...
+L_TREND_R_Q4 = const(9)  # ... S_TREND_R above: drift (a ramp, seen within one hop)
+L_WTREND = const(10)  # |S_WTREND| above (counts per window) and ...
+L_WTREND_R_Q4 = const(11)  # ... S_WTREND_R above: drift (a ramp, seen over the window)
+NLIM = const(12)  #: weights-module field of each limit, in L_* order (one value per channel each)
 LIMIT_FIELDS = ("QUALITY_DIFF_MIN", "QUALITY_RUN_MAX", "QUALITY_MAINS_Q8", "QUALITY_MAINS_DIFF",
                 "QUALITY_STEP_Q4", "QUALITY_STEP_R_Q4", "QUALITY_LEVEL_Q4", "QUALITY_DRIFT_Q4",
                 "QUALITY_TREND", "QUALITY_TREND_R_Q4", "QUALITY_WTREND", "QUALITY_WTREND_R_Q4")
@@ -259,8 +272,9 @@ class Quality:
     limits, or None); `cfg`: hand_config (CLIP_MAX_PCT, FLAT_MAD_Q4).
     After `check`: `channel` (first bad channel or -1), `reason`, `stats`."""
 
-    def __init__(self, model, cfg, measure_fn=None):
-        # measure_fn: a `measure` implementation (default: the fastest, IMPLS[DEFAULT])
+    def __init__(self, model, cfg, measure_fn=None, judge_fn=None):
+        # measure_fn / judge_fn: `measure` / `judge` implementations (default: the
+        # fastest, IMPLS[DEFAULT] / JUDGE_IMPLS[JUDGE_DEFAULT])
         ch = model.channels
         n = model.window
         self.channels = ch
@@ -282,6 +296,14 @@ class Quality:
         self.lim = None if q is None else array("i", q)
         self.baseline = array("i", bytes(4 * ch))
         self._measure = IMPLS[DEFAULT] if measure_fn is None else measure_fn
+        self._judge = JUDGE_IMPLS[JUDGE_DEFAULT] if judge_fn is None else judge_fn
+        self._lim = self.lim if q is not None else array("i", bytes(4 * NLIM * ch))
+        self.jp = array("i", bytes(4 * J_SIZE))
+        self.jp[J_CH] = ch
+        self.jp[J_HN] = self.hop_n
+        self.jp[J_CLIP] = self.clip_max
+        self.jp[J_FLAT] = self.flat_sum
+        self.jp[J_LIM] = 0 if q is None else 1
         self.channel = -1
         self.reason = REASON_OK
         self._fresh = True
@@ -297,81 +319,101 @@ class Quality:
         p[P_STRIDE] = len(buf) // self.channels
         st = self.stats
         self._measure(buf, base, p, st)
-        lim = self.lim
-        bl = self.baseline
-        fresh = self._fresh
+        jp = self.jp
+        jp[J_FRESH] = 1 if self._fresh else 0
         self._fresh = False
-        hn = self.hop_n
-        bad = -1
-        why = REASON_OK
-        o = 0
-        k = 0
-        for c in range(self.channels):
-            mean = st[o + S_MEAN]
-            if fresh:
-                bl[c] = mean
-            step = mean - bl[c]
-            if step < 0:
-                step = -step
-            bl[c] += (mean - bl[c]) >> BASE_SHIFT
-            md = ((st[o + S_DIFF] << 4) // hn) + 16
-            st[o + S_STEP] = step
-            st[o + S_STEP_R] = (step << 4) // md
-            tr = st[o + S_TREND]
-            if tr < 0:
-                tr = -tr
-            st[o + S_TREND_R] = (tr << 4) // md
-            wt = st[o + S_WTREND]
-            if wt < 0:
-                wt = -wt
-            st[o + S_WTREND_R] = (wt << 4) // md
-            r = REASON_OK
-            if clipped[c] >= self.clip_max:
-                r = REASON_RAIL
-            elif lim is None:
-                if st[o + S_ABS] < self.flat_sum:
-                    r = REASON_CONTACT
-            else:
-                dr = bl[c] - lim[k + L_LEVEL_Q4]
-                if dr < 0:
-                    dr = -dr
-                st[o + S_DRIFT] = dr
-                if st[o + S_DIFF] < lim[k + L_DIFF_MIN]:
-                    r = REASON_CONTACT
-                elif st[o + S_RUN] > lim[k + L_RUN_MAX]:
-                    r = REASON_DROPOUT
-                elif st[o + S_MAINS] < lim[k + L_MAINS_Q8] and st[o + S_DIFF] > lim[k + L_MAINS_DIFF]:
-                    r = REASON_MAINS
-                elif step > lim[k + L_STEP_Q4] and st[o + S_STEP_R] > lim[k + L_STEP_R_Q4]:
-                    r = REASON_STEP
-                elif dr > lim[k + L_DRIFT_Q4]:
-                    r = REASON_DRIFT
-                elif tr > lim[k + L_TREND] and st[o + S_TREND_R] > lim[k + L_TREND_R_Q4]:
-                    r = REASON_DRIFT
-                elif wt > lim[k + L_WTREND] and st[o + S_WTREND_R] > lim[k + L_WTREND_R_Q4] \
-                        and (st[o + S_TREND] < 0) == (st[o + S_WTREND] < 0):
-                    r = REASON_DRIFT
-            if r != REASON_OK and bad < 0:
-                bad = c
-                why = r
-            o += NSTAT
-            k += NLIM
+        bad = self._judge(st, self.baseline, self._lim, clipped, jp)
         self.channel = bad
-        self.reason = why
+        self.reason = jp[J_REASON]
         return bad
 
 
-#: implementations of `measure` (the viper twin only where MicroPython has viper, the
-#: inline-Thumb one only on ARM)
+def judge(st, bl, lim, clipped, jp):
+    """Steps and ratios of the measured figures in `st` and the rules of the
+    module doc, channel by channel: updates the baselines `bl` (Q4 counts),
+    writes S_STEP, S_STEP_R, S_TREND_R, S_WTREND_R (and S_DRIFT with limits),
+    returns the first bad channel or -1 and leaves its REASON_* in jp[J_REASON].
+    `lim`: the per-channel limits (read only if jp[J_LIM]); `clipped`: per-channel
+    samples at a rail; jp: J_* slots."""
+    hn = jp[J_HN]
+    clip_max = jp[J_CLIP]
+    flat_sum = jp[J_FLAT]
+    fresh = jp[J_FRESH]
+    has_lim = jp[J_LIM]
+    bad = -1
+    why = REASON_OK
+    o = 0
+    k = 0
+    for c in range(jp[J_CH]):
+        mean = st[o + S_MEAN]
+        b = mean if fresh else bl[c]
+        step = mean - b
+        if step < 0:
+            step = -step
+        b += (mean - b) >> BASE_SHIFT
+        bl[c] = b
+        dif = st[o + S_DIFF]
+        md = ((dif << 4) // hn) + 16
+        st[o + S_STEP] = step
+        step_r = (step << 4) // md
+        st[o + S_STEP_R] = step_r
+        trs = st[o + S_TREND]
+        tr = -trs if trs < 0 else trs
+        tr_r = (tr << 4) // md
+        st[o + S_TREND_R] = tr_r
+        wts = st[o + S_WTREND]
+        wt = -wts if wts < 0 else wts
+        wt_r = (wt << 4) // md
+        st[o + S_WTREND_R] = wt_r
+        r = REASON_OK
+        if clipped[c] >= clip_max:
+            r = REASON_RAIL
+        elif not has_lim:
+            if st[o + S_ABS] < flat_sum:
+                r = REASON_CONTACT
+        else:
+            dr = b - lim[k + L_LEVEL_Q4]
+            if dr < 0:
+                dr = -dr
+            st[o + S_DRIFT] = dr
+            if dif < lim[k + L_DIFF_MIN]:
+                r = REASON_CONTACT
+            elif st[o + S_RUN] > lim[k + L_RUN_MAX]:
+                r = REASON_DROPOUT
+            elif st[o + S_MAINS] < lim[k + L_MAINS_Q8] and dif > lim[k + L_MAINS_DIFF]:
+                r = REASON_MAINS
+            elif step > lim[k + L_STEP_Q4] and step_r > lim[k + L_STEP_R_Q4]:
+                r = REASON_STEP
+            elif dr > lim[k + L_DRIFT_Q4]:
+                r = REASON_DRIFT
+            elif tr > lim[k + L_TREND] and tr_r > lim[k + L_TREND_R_Q4]:
+                r = REASON_DRIFT
+            elif wt > lim[k + L_WTREND] and wt_r > lim[k + L_WTREND_R_Q4] and (trs < 0) == (wts < 0):
+                r = REASON_DRIFT
+        if r != REASON_OK and bad < 0:
+            bad = c
+            why = r
+        o += NSTAT
+        k += NLIM
+    jp[J_REASON] = why
+    return bad
+
+
+#: implementations of `measure` and `judge` (the viper twins only where MicroPython
+#: has viper, the inline-Thumb measure only on ARM)
 IMPLS = {"python": measure}
 DEFAULT = "python"
+JUDGE_IMPLS = {"python": judge}
+JUDGE_DEFAULT = "python"
 try:
-    from device.quality_viper import measure as _measure_viper
+    from device.quality_viper import judge as _judge_viper, measure as _measure_viper
 except (ImportError, SyntaxError):
     pass
 else:
     IMPLS["viper"] = _measure_viper
     DEFAULT = "viper"
+    JUDGE_IMPLS["viper"] = _judge_viper
+    JUDGE_DEFAULT = "viper"
 try:        # ARM ports with inline Thumb (device/quality_asm.py)
     from device.quality_asm import measure as _measure_asm
 except (ImportError, SyntaxError, AttributeError):

@@ -75,3 +75,78 @@ def test_asm_quality_figures_equal_the_definition_heap_locked(mcu):
         assert cols[4] == ("True" if asm else "None"), ln
         negative += int(cols[5]) < 0
     assert negative >= 2          # falling ramps give negative slopes
+
+
+# `judge` (the rules on the measured figures): the viper twin equals the
+# definition on random figures and limits around each rule's threshold, with
+# and without limits, fresh and running baselines, heap locked; the definition
+# gives the same integers as under CPython.
+JUDGE = r"""
+from array import array
+try:
+    from micropython import heap_lock, heap_unlock
+except ImportError:
+    heap_lock = heap_unlock = lambda: None
+from device import quality as Q
+impls = sorted(Q.JUDGE_IMPLS)
+print("impls", " ".join(impls), Q.JUDGE_DEFAULT)
+ch = 3
+seed = 11
+def rnd(m):
+    global seed
+    seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
+    return (seed >> 8) % m
+reasons = {}
+for case in range(400):
+    st0 = array("i", bytes(4 * Q.NSTAT * ch))
+    lim = array("i", bytes(4 * Q.NLIM * ch))
+    for c in range(ch):
+        o = c * Q.NSTAT
+        k = c * Q.NLIM
+        for i in range(Q.NSTAT):
+            st0[o + i] = rnd(3000)
+        st0[o + Q.S_TREND] = rnd(4000) - 2000
+        st0[o + Q.S_WTREND] = rnd(4000) - 2000
+        for i in range(Q.NLIM):
+            lim[k + i] = rnd(3000)
+        lim[k + Q.L_RUN_MAX] = rnd(3000) if case % 5 else 5000
+        lim[k + Q.L_DIFF_MIN] = rnd(600) if case % 3 else 0
+    bl0 = array("i", [rnd(3000) for _ in range(ch)])
+    clipped = array("i", [rnd(130) for _ in range(ch)])
+    row = []
+    for impl in impls:
+        st = array("i", st0)
+        bl = array("i", bl0)
+        jp = array("i", bytes(4 * Q.J_SIZE))
+        jp[Q.J_CH], jp[Q.J_HN], jp[Q.J_CLIP], jp[Q.J_FLAT] = ch, 64, 120 + case % 20, 1500
+        jp[Q.J_FRESH] = case % 7 == 0
+        jp[Q.J_LIM] = case % 4 != 0
+        heap_lock()
+        try:
+            bad = Q.JUDGE_IMPLS[impl](st, bl, lim, clipped, jp)
+        finally:
+            heap_unlock()
+        row.append((bad, jp[Q.J_REASON], list(st), list(bl)))
+    print("same" if all(r == row[0] for r in row) else "DIFF %d" % case, row[0][0], row[0][1], sum(row[0][2]) + sum(row[0][3]))
+"""
+
+
+@pytest.mark.mcu
+def test_viper_judge_equals_the_definition(mcu):
+    import subprocess
+    import sys
+    from mpy import ROOT, mpy_env
+    lines = run_micropython(JUDGE).strip().splitlines()
+    assert lines[0] == "impls python viper viper"
+    env = dict(mpy_env())
+    env["PYTHONPATH"] = str(ROOT)
+    ref = subprocess.run([sys.executable, "-c", JUDGE], capture_output=True, text=True, cwd=ROOT, env=env,
+                         check=True).stdout.strip().splitlines()
+    assert ref[0] == "impls python python"
+    assert len(lines) == len(ref) == 401
+    seen = set()
+    for got, want in zip(lines[1:], ref[1:]):
+        assert got.startswith("same "), got
+        assert got.split()[1:] == want.split()[1:], (got, want)
+        seen.add(int(want.split()[2]))
+    assert seen == set(range(7))          # every reason (and none) occurs
