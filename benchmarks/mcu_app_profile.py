@@ -54,7 +54,9 @@ for _ in range(R):
     t("hal.ticks_us", hal.ticks_us)
     c = t("clf.step (window)", app.clf.step)
     clf = app.clf
-    d = t("smoother.step", app.smoother.step, c, clf.confidence)
+    g = t("gate.step", app.gate.step, c, clf.confidence, clf.activity, app.smoother.out)
+    d = t("smoother.step", app.smoother.step, g, clf.confidence)
+    t("app._losses", app._losses)
     t("tactile.sense", app.tactile.sense)
     t("app._bad_signal", app._bad_signal)
     q = app.quality
@@ -62,6 +64,7 @@ for _ in range(R):
     t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
     t("servos.update", app.servos.update)
     t("tactile.drive", app.tactile.drive)
+    t("posture.update", app.posture.update, app.servos.pos)
     t("hand.stop (hold path)", app.hand.stop)
     t("tactile.off (hold path)", app.tactile.off)
     hal.feed(app.model.hop)

@@ -12,6 +12,11 @@ up the real position is unknown, so there is nothing to slew from.
 
 from array import array
 
+try:
+    from device.servo_viper import slew_pulses as _slew_pulses
+except (ImportError, SyntaxError):     # CPython, or a port without viper
+    _slew_pulses = None
+
 
 class Servos:
     """The hand's servos. Attributes (array('i'), per servo): `pos` commanded
@@ -39,6 +44,13 @@ class Servos:
         self.target = array("i", cfg.SAFE_POSTURE_DD)
         self.pulse = array("i", bytes(4 * n))
         self.started = False
+        # the tables in one array for the viper twin of `update` (device/servo_viper.py),
+        # used only if all are >= 0 (fixed after construction)
+        tab = [n]
+        for t in (self.lo, self.hi, self.p0, self.p180, self.pmin, self.pmax, self.step_max):
+            tab.extend(t)
+        self._tab = array("i", tab)
+        self._fast = _slew_pulses if min(tab) >= 0 else None
 
     def pulse_of(self, i, angle_dd):
         """Pulse (us) for servo `i` at `angle_dd`, clamped to travel and end-points."""
@@ -91,6 +103,14 @@ class Servos:
             raise RuntimeError("servos: refresh before start(): no safe posture commanded yet")
         pos = self.pos
         target = self.target
+        fast = self._fast
+        if fast is not None:        # the same integers, all servos in one viper call
+            fast(self._tab, pos, target, self.pulse)
+            hal = self.hal
+            pulse = self.pulse
+            for i in range(self.n):
+                hal.servo_pulse_us(i, pulse[i])
+            return
         step_max = self.step_max
         for i in range(self.n):
             p = pos[i]
