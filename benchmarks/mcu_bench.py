@@ -11,7 +11,8 @@ independent of the host's load. Prints, per target: k instructions per window
 for each pipeline x kernel, for one whole `App.step()` (classify + smooth +
 control + drivers) and for one link frame encode/decode; heap bytes in use
 (`gc.mem_alloc()` after `gc.collect()`) after importing the device package and
-with the App built and running, with device/ as .py (compiled into RAM, as
+with the App built and running (MemoryError: the App's buffers found no
+contiguous block), with device/ as .py (compiled into RAM, as
 after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
 RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
 With --json the last line is one object:
@@ -46,16 +47,62 @@ m1 = gc.mem_alloc()
 import device.bench as B
 gc.collect()
 mb = gc.mem_alloc() - m1
+try:
+    hal = B.BenchHAL()
+    app = device.app.App(hal)
+    app.start()
+    for _ in range(4):
+        hal.feed(app.model.hop)
+        app.step()
+    gc.collect()
+    m2 = gc.mem_alloc() - mb
+except MemoryError:     # no contiguous block left for the App's buffers
+    app = None
+    gc.collect()
+    m2 = -1
+print("HEAP", m0, m1, m2, gc.mem_free())
+"""
+
+
+# App step alone in a fresh interpreter (what a board's loop runs), after PAD
+# dummy qstrs: MicroPython's attribute lookup cache is keyed by map address and
+# qstr number, so one layout can be lucky or unlucky by tens of percent; the
+# bench samples LAYOUTS of them and reports mean, min and max.
+APP = r"""
+import sys
+for i in range(%d):
+    getattr(sys, "pad%%d" %% i, None)       # a new qstr each
+from time import ticks_us, ticks_diff
+import device.app, device.bench as B
 hal = B.BenchHAL()
 app = device.app.App(hal)
 app.start()
-for _ in range(4):
+hal.feed(app.model.window - app.model.hop)
+tot = 0
+for _ in range(20):
     hal.feed(app.model.hop)
-    app.step()
-gc.collect()
-m2 = gc.mem_alloc()
-print("HEAP", m0, m1, m2 - mb, gc.mem_free())
+    t0 = ticks_us()
+    if not app.step():
+        raise RuntimeError("no window processed")
+    tot += ticks_diff(ticks_us(), t0)
+print("STEP", tot / 20, app.hold)
 """
+LAYOUTS = 8
+PAD_STEP = 7        # dummy qstrs between layouts
+
+
+def app_step_layouts(kit, board, stage, tmp):
+    """Mean k instructions of one App.step() per qstr layout (device/ as .mpy)."""
+    out = []
+    for k in range(LAYOUTS):
+        script = Path(tmp) / ("app_step_%d.py" % k)
+        script.write_text(APP % (k * PAD_STEP))
+        line = [x for x in run(kit, board, script, stage, mpy=True).splitlines() if x.startswith("STEP")][0]
+        step, hold = line.split()[1:]
+        if hold != "False":
+            fail("app step bench: the App went on hold on %s" % board)
+        out.append(round(float(step), 2))
+    return out
 
 
 def fail(msg):
@@ -83,13 +130,16 @@ def measure(kit, arch, board, stage, heap_script):
                             "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
                      for impl, r in pipe["impls"].items()}
     res["app_step_kinstr"] = b["app"]["step_us"]
+    lay = app_step_layouts(kit, board, stage, Path(heap_script).parent)
+    res["app_step_layouts_kinstr"] = {"mean": round(sum(lay) / len(lay), 2), "min": min(lay), "max": max(lay),
+                                      "each": lay}
     res["app_step_python_kinstr"] = b["app"]["step_python_us"]
     res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
     for kind, mpy in (("py", False), ("mpy", True)):
         line = [x for x in run(kit, board, heap_script, stage, mpy).splitlines() if x.startswith("HEAP")][0]
         m0, m1, m2, free = map(int, line.split()[1:])
-        res["heap_%s" % kind] = {"base_bytes": m0, "after_import_bytes": m1, "app_running_bytes": m2,
-                                 "free_bytes": free}
+        res["heap_%s" % kind] = {"base_bytes": m0, "after_import_bytes": m1,
+                                 "app_running_bytes": None if m2 < 0 else m2, "free_bytes": free}
     res["heap_used_bytes"] = res["heap_py"]["app_running_bytes"]
     res["heap_used_bytes_mpy"] = res["heap_mpy"]["app_running_bytes"]
     res["rp2040_ms_estimate"] = {
@@ -97,6 +147,7 @@ def measure(kit, arch, board, stage, heap_script):
         "td3_asm": round(res["td3"]["asm"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "td3_viper": round(res["td3"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "td3_python": round(res["td3"]["python"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
+        "fd8_asm": round(res["fd8"]["asm"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "fd8_viper": round(res["fd8"]["viper"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "fd8_python": round(res["fd8"]["python"]["kinstr_per_window"] * CPI / RP2040_MHZ, 3),
         "app_step": round(res["app_step_kinstr"] * CPI / RP2040_MHZ, 3),
@@ -115,12 +166,17 @@ def report(targets):
             rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
             rows.append(("  alloc bytes", [t[pipe][impl]["alloc_bytes"] for t in targets.values()]))
     rows.append(("app step (default: asm)", [t["app_step_kinstr"] for t in targets.values()]))
+    rows.append(("  alone, %d layouts: mean" % LAYOUTS, [t["app_step_layouts_kinstr"]["mean"] for t in targets.values()]))
+    rows.append(("  alone: min - max", ["%.0f-%.0f" % (t["app_step_layouts_kinstr"]["min"], t["app_step_layouts_kinstr"]["max"])
+                                        for t in targets.values()]))
     rows.append(("app step (python)", [t["app_step_python_kinstr"] for t in targets.values()]))
     for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
         rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))
     for kind in ("py", "mpy"):
         for k in ("base_bytes", "after_import_bytes", "app_running_bytes"):
-            rows.append(("heap (.%s) %s" % (kind, k[:-6].replace("_", " ")), [t["heap_" + kind][k] for t in targets.values()]))
+            rows.append(("heap (.%s) %s" % (kind, k[:-6].replace("_", " ")),
+                         ["MemoryError" if t["heap_" + kind][k] is None else t["heap_" + kind][k]
+                          for t in targets.values()]))
     for name, vals in rows:
         print("%-28s %12s %12s" % (name, *vals))
     e = targets["armv6m"]["rp2040_ms_estimate"]
@@ -128,8 +184,8 @@ def report(targets):
           % (e["mhz"], e["cycles_per_instruction"]))
     print("  td3 window: asm %.2f ms, viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
           % (e["td3_asm"], e["td3_viper"], e["td3_python"], PAPER_MS["td3"]))
-    print("  fd8 window: viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
-          % (e["fd8_viper"], e["fd8_python"], PAPER_MS["fd8"]))
+    print("  fd8 window: asm %.2f ms, viper %.2f ms, python %.2f ms (paper, Arduino Mega: %d ms)"
+          % (e["fd8_asm"], e["fd8_viper"], e["fd8_python"], PAPER_MS["fd8"]))
     print("  app step (default kernels): %.2f ms of the 32 ms hop" % e["app_step"])
 
 

@@ -1,7 +1,7 @@
 """Picks the fastest available implementation of the hot kernels at import.
 
-`IMPLS` maps an implementation name to its kernels; `DEFAULT` is the name
-used by `device.pipeline`. Viper exists only on MicroPython ports with the
+`IMPLS` maps an implementation name to its kernels (None: not imported yet,
+`get` imports it); `DEFAULT` is the name used by `device.pipeline`. Viper exists only on MicroPython ports with the
 native emitter: on CPython importing the viper modules raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
 On ARM ports with inline Thumb assembly, "asm" is the viper set with td3, fd8 and
@@ -27,10 +27,22 @@ else:
     DEFAULT = "viper"
 
 try:
-    from device import features_fd_asm, features_td_asm, network_asm
+    from device import features_td_asm, network_asm
 except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
     pass
 else:
-    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=features_fd_asm.fd8,
-                        mlp=network_asm.mlp)
+    # fd8 (device/features_fd_asm.py) is imported by `get` on first use: compiled
+    # from .py it needs ~50 KB of heap for a moment, which a td3 board never spends
+    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=None, mlp=network_asm.mlp)
     DEFAULT = "asm"
+
+
+def get(impl, name):
+    """Kernel `name` ("td3", "hudgins4", "fd8", "mlp") of implementation `impl`
+    (importing a lazily loaded one now; call it when building, not per window)."""
+    k = IMPLS[impl]
+    f = k[name]
+    if f is None:
+        from device import features_fd_asm
+        f = k[name] = features_fd_asm.fd8
+    return f

@@ -4,7 +4,9 @@ subset; elsewhere importing it raises ImportError, SyntaxError or
 AttributeError and `device.kernels` keeps the viper/Python network.
 
 `mlp(m, feats, out)` is viper: it writes the model's dimensions and the data
-addresses of its arrays into the scratch table `_TAB` and calls `_mlp(_TAB)`.
+addresses of its arrays into the scratch table `_TAB` (only when the model is
+not the one of the last call, which `_LAST` keeps alive so its arrays cannot
+be freed and their addresses reused) and calls `_mlp(_TAB)`.
 `_TAB` words: 0 F, 1 H, 2 K, 3 log2, 4 f1, 5 f2, 6 &w16, 7 &b32, 8 &z16,
 9 &TANH_Q12, 10 &EXP_Q14, 11 &LOG2_Q8, 12 &feats, 13 &out, 16 best, 17 l_max.
 int16 loads are sign-extended with lsl/asr 16; products and sums are the
@@ -340,20 +342,26 @@ def _mlp(r0):
     label(L31)                  # END
 
 
+_LAST = None        # the model whose sizes and addresses _TAB holds (kept alive here)
+
+
 @micropython.viper
 def mlp(m, feats, out) -> int:
+    global _LAST
     t = ptr32(_TAB)
-    d = ptr32(m.dims)
-    i = 0
-    while i < 6:
-        t[i] = d[i]
-        i += 1
-    t[6] = uint(ptr16(m.w16))
-    t[7] = uint(ptr32(m.b32))
-    t[8] = uint(ptr16(m.z16))
-    t[9] = uint(ptr16(TANH_Q12))
-    t[10] = uint(ptr16(EXP_Q14))
-    t[11] = uint(ptr16(LOG2_Q8))
+    if m is not _LAST:          # a model's arrays are fixed once it is built
+        d = ptr32(m.dims)
+        i = 0
+        while i < 6:
+            t[i] = d[i]
+            i += 1
+        t[6] = uint(ptr16(m.w16))
+        t[7] = uint(ptr32(m.b32))
+        t[8] = uint(ptr16(m.z16))
+        t[9] = uint(ptr16(TANH_Q12))
+        t[10] = uint(ptr16(EXP_Q14))
+        t[11] = uint(ptr16(LOG2_Q8))
+        _LAST = m
     t[12] = uint(ptr32(feats))
     t[13] = uint(ptr32(out))
     return int(_mlp(_TAB))

@@ -41,7 +41,6 @@ class Classifier:
         impl = impl or kernels.DEFAULT
         if impl not in kernels.IMPLS:
             raise ValueError("no %r kernels here (have: %s)" % (impl, ", ".join(kernels.IMPLS)))
-        k = kernels.IMPLS[impl]
         self.impl = impl
         self.model = model
         self.ring = RingBuffer(model.channels, model.window, model.hop,
@@ -49,8 +48,8 @@ class Classifier:
         self.params = feature_params(model, self.ring.stride)
         self._buf = self.ring.buf
         self._n_out = model.n_out
-        self._feature = k[model.features]
-        self._mlp = k["mlp"]
+        self._feature = kernels.get(impl, model.features)
+        self._mlp = kernels.get(impl, "mlp")
         # kernels write n_in features, then each channel's MAD (Q4 counts), then
         # each channel's count of samples at an ADC rail
         ch = model.channels

@@ -33,7 +33,7 @@ except (ImportError, SyntaxError, AttributeError):
 print("asm", A is not None)
 if A is not None:
     from device import kernels
-    print("default", kernels.DEFAULT, kernels.IMPLS[kernels.DEFAULT]["fd8"] is A.fd8)
+    print("default", kernels.DEFAULT, kernels.get(kernels.DEFAULT, "fd8") is A.fd8)
 
 
 def fill(buf, n, stride, ch, span, kind, seed):
