@@ -1,12 +1,12 @@
 """Picks the fastest available implementation of the hot kernels at import.
 
-`IMPLS` maps an implementation name to its kernels; `DEFAULT` is the name
-used by `device.pipeline`. Viper exists only on MicroPython ports with the
+`IMPLS` maps an implementation name to its kernels (None: not imported yet,
+`get` imports it); `DEFAULT` is the name used by `device.pipeline`. Viper exists only on MicroPython ports with the
 native emitter: on CPython importing the viper modules raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
-On ARM ports with inline Thumb assembly, "asm" is the viper set with td3 and
+On ARM ports with inline Thumb assembly, "asm" is the viper set with td3, fd8 and
 the network replaced by their `asm_thumb` twins (`features_td_asm`,
-`network_asm`); anywhere else importing those modules raises ImportError, SyntaxError or AttributeError and "asm" is absent.
+`features_fd_asm`, `network_asm`); anywhere else importing those modules raises ImportError, SyntaxError or AttributeError and "asm" is absent.
 """
 
 from device import features_fd, features_td, network
@@ -31,5 +31,18 @@ try:
 except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
     pass
 else:
-    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, mlp=network_asm.mlp)
+    # fd8 (device/features_fd_asm.py) is imported by `get` on first use: compiled
+    # from .py it needs ~50 KB of heap for a moment, which a td3 board never spends
+    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=None, mlp=network_asm.mlp)
     DEFAULT = "asm"
+
+
+def get(impl, name):
+    """Kernel `name` ("td3", "hudgins4", "fd8", "mlp") of implementation `impl`
+    (importing a lazily loaded one now; call it when building, not per window)."""
+    k = IMPLS[impl]
+    f = k[name]
+    if f is None:
+        from device import features_fd_asm
+        f = k[name] = features_fd_asm.fd8
+    return f
