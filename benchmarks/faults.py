@@ -52,7 +52,10 @@ from hal_sim.scenario import Scenario  # noqa: E402
 from hal_sim.session import load_weights  # noqa: E402
 from hal_sim.world import World  # noqa: E402
 
-SUBJECT_SEED = 1        # simulated subject (pinned)
+SUBJECT_SEED = "easy"   # simulated subject (pinned): its classifier starts no movement the script does
+                        # not ask for, so all travel is the fault's (on the calibrated subject 1 a wrist
+                        # movement the classifier adds mid-grasp, timed differently after a reset, reads
+                        # as 2.8 deg; README, Safety)
 SESSION_SEED = 11       # session noise (pinned)
 T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed
 T_GRASP = 1.6           # s: still closing on the object

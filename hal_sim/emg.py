@@ -24,7 +24,9 @@ Electrode i sees  v_i = sum_j X_ij e_j + n_i + mains_i + wander_i + offset_i
   common to all channels and per-channel jitter; in a session's first
   REST_SETTLE_S also by a per-session settling offset), the subject's
   `rest_*_log_sd`, measured on 3DC by benchmarks/measure_3dc.py; between
-  a prompt and the movement it takes the gesture's pre-state (`pre_log`,
+  a prompt (perceived after PRE_DELAY_MS, at once when the gesture was
+  shown ahead: `preview`, as in recording sessions) and the movement it
+  takes the gesture's pre-state (`pre_log`,
   the same each time for that gesture: the subject prepares it). Each
   session (seed) also scales every electrode's gain by a lognormal factor
   (sigma 0.10: the electrodes never sit exactly where they sat when the
@@ -74,6 +76,7 @@ SESSION_GAIN_SPREAD = subjects.SESSION_GAIN_SPREAD   # default lognormal sigma p
 REACTION_LOG_SD = 0.25           # reaction time per prompt (lognormal sigma)
 EXTRA_TAU_FRAC = 0.5             # overshoot / co-contraction bump: peaks at this x the ramp, then decays
 EXTRA_SETTLE = 16.0             # ... and is taken as over after this many time constants
+PRE_DELAY_MS = 100.0             # a prompt is perceived this long after it is given (the pre-state starts)
 REST_SETTLE_S = 8.0              # rest starting this early in a session is off by the settling offset
 
 
@@ -264,12 +267,14 @@ class SimEMG:
     adc_bits = ADC_BITS
     gain = GAIN
 
-    def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ, donning=None, prompted=False):
+    def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ, donning=None, prompted=False,
+                 preview=False):
         self.subject = subject
         self.scenario = scenario
         self.fs = int(fs)
         self.seed = int(seed)
         self.prompted = bool(prompted)   # scripted changes are prompts: the subject reacts after reaction_ms
+        self.preview = bool(preview)     # ... and knew the gesture ahead (a recording's "next: X"): prepared at once
         self.channels = subject.channels
         self.channel_names = tuple(subject.channel_names)
         self.class_names = subject.class_names
@@ -329,8 +334,9 @@ class SimEMG:
         t0 = t_change + int(delay)
         rising = target > a0
         ramp = np.maximum(1.0, np.round(np.where(rising, self._ramp_on, self._ramp_off) * scale))
-        seg = {"t0": t0, "a0": a0, "d": target - a0, "ramp": ramp[:, None], "art": None,
-               "settled_at": t0 + int(ramp.max()), "extra": None, "noise_k": self._noise_k}
+        seg = {"t0": t0, "t_change": t_change, "a0": a0, "d": target - a0, "ramp": ramp[:, None], "art": None,
+               "settled_at": t0 + int(ramp.max()), "extra": None, "noise_k": self._noise_k,
+               "before": None}
         if extra is not None and np.any(extra > 0):
             tau = max(1.0, EXTRA_TAU_FRAC * float(ramp.max()))
             seg["extra"] = (extra[:, None], tau)
@@ -364,6 +370,8 @@ class SimEMG:
         s = self._seg
         r = np.clip((t - s["t0"]) / s["ramp"][:, 0], 0.0, 1.0)
         a = s["a0"] + s["d"] * self._shape(r)
+        if s["before"] is not None and t - s["t_change"] < s["before"][0]:
+            a = s["before"][1]
         if s["extra"] is not None and t < s["settled_at"]:
             amp, tau = s["extra"]
             a = a + amp[:, 0] * self._bump(float(t - s["t0"]), tau)
@@ -391,13 +399,18 @@ class SimEMG:
             extra = subj.overshoot * np.maximum(target - a_now, 0.0)
             if g != config.REST and self.gesture != config.REST:       # gesture to gesture
                 extra = extra + subj.cocontraction * np.maximum(a_now, target)
-        if delay > 0 and subj.pre_log is not None and g != config.REST and self.gesture == config.REST:
-            # preparing the gesture: until the movement starts, the rest takes gesture g's pre-state
+        before = None
+        pre_at = 0 if self.preview else int(round(PRE_DELAY_MS * 1e-3 * self.fs))
+        if delay > pre_at and subj.pre_log is not None and g != config.REST and self.gesture == config.REST:
+            # preparing the gesture: from the prompt (previewed) or PRE_DELAY_MS after it until
+            # the movement starts, the rest takes gesture g's pre-state
+            before = (pre_at, a_now, self._noise_k)
             pre = np.exp(subj.pre_log[g])
             self._noise_k = self._noise_k * pre
             a_now = a_now * pre[self._main_channel]
         self._seg = self._segment(self.t, a_now, target, artifact=True, scale=scale, extra=extra,
                                   delay=delay)
+        self._seg["before"] = before
         self.gesture = g
         self.transitions.append((self.t, g))
 
@@ -447,12 +460,18 @@ class SimEMG:
                 amp, tau = s["extra"]
                 on = tt < s["settled_at"] - s["t0"]          # exactly 0 after: block size never matters
                 act = act + amp * (self._bump(tt.astype(float), tau) * on)[None, :]
+        nk = np.broadcast_to(s["noise_k"][:, None], (self.channels, n))
+        if s["before"] is not None and t0 - s["t_change"] < s["before"][0]:
+            pre_at, a_before, nk_before = s["before"]
+            early = (np.arange(t0, t0 + n) - s["t_change"]) < pre_at        # not yet preparing
+            act = np.where(early[None, :], a_before[:, None], act)
+            nk = np.where(early[None, :], nk_before[:, None], nk)
         e = act * car
         # explicit sum over muscles (not a BLAS matmul) so every sample is
         # computed the same way whatever the block length
         c = self.channels
         bg = self._background.get(t0, n)
-        uv = bg[c:] + s["noise_k"][:, None] * bg[:c] + self._mix[:, 0:1] * e[0]
+        uv = bg[c:] + nk * bg[:c] + self._mix[:, 0:1] * e[0]
         for j in range(1, e.shape[0]):
             uv = uv + self._mix[:, j:j + 1] * e[j]
         if s["art"] is not None and t0 < s["art_until"]:

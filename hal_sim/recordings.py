@@ -75,7 +75,7 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
     n_direct = sum(1 for (a, _), (b, _) in zip(steps[:-1], steps[1:])
                    if a != subj.class_names[config.REST] and b != subj.class_names[config.REST])
     sc = Scenario(steps, fs=fs, class_names=subj.class_names)
-    src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True)
+    src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True, preview=True)  # "next: X"
     x = src.read(sc.samples)
     labels = sc.gesture_at(np.arange(sc.samples))
     return Recording(

@@ -225,7 +225,9 @@ def test_rest_differs_between_rest_repetitions_like_3dc():
 
 def test_prepared_gesture_changes_the_rest_before_the_movement():
     """Between a prompt and the movement the rest takes the gesture's
-    pre-state (the same each time); the easy subject has none."""
+    pre-state (the same each time): at once when the gesture was shown ahead
+    (recordings), after PRE_DELAY_MS otherwise; the easy subject has none."""
+    from hal_sim.emg import PRE_DELAY_MS
     s = Subject.from_seed(2)
     g = int(np.argmax(np.abs(s.pre_log).sum(axis=1)))
     sc = Scenario([("rest", 9.0), (config.CLASS_NAMES[g], 1.5)], fs=FS)
@@ -233,9 +235,16 @@ def test_prepared_gesture_changes_the_rest_before_the_movement():
     n = int(0.8 * s.reaction_ms * 1e-3 * FS * np.exp(-2 * 0.25))       # inside the reaction time
     ratios = []
     for seed in range(20, 32):
-        x = SimEMG(s, sc, seed=seed, prompted=True).read(sc.samples).astype(float)
+        x = SimEMG(s, sc, seed=seed, prompted=True, preview=True).read(sc.samples).astype(float)
         ratios.append(np.log(x[on:on + n].std(axis=0) / x[on - 2 * FS:on].std(axis=0)))
     got = np.mean(ratios, axis=0)
+    d = int(PRE_DELAY_MS * 1e-3 * FS)
+    for seed in (20, 21):          # not shown ahead: the same samples until the prompt is perceived, then not
+        a = SimEMG(s, sc, seed=seed, prompted=True).read(sc.samples)
+        b = SimEMG(s, sc, seed=seed, prompted=True, preview=True).read(sc.samples)
+        assert np.array_equal(a[:on], b[:on]) and not np.array_equal(a[on:on + d], b[on:on + d])
+        assert np.array_equal(a[on:on + d], SimEMG(s.replace(pre_log=None), sc, seed=seed,
+                                                   prompted=True).read(sc.samples)[on:on + d])
     # tone and noise both scale; mains and wander do not, so the change is a little smaller
     assert np.all(np.sign(got[np.abs(s.pre_log[g]) > 0.15]) == np.sign(s.pre_log[g][np.abs(s.pre_log[g]) > 0.15]))
     assert np.corrcoef(got, s.pre_log[g])[0, 1] > 0.8, (got, s.pre_log[g])

@@ -391,11 +391,16 @@ def test_a_drift_starting_late_in_a_window_holds_within_two_windows_by_the_windo
     ends: the newest hop of window 2 is all ramp, yet its slope and the hop
     mean's step stay under that channel's limits (a hop's noise slope is large);
     the slope over the whole window (S_WTREND, noise slope ~ N**-1.5) sees it.
-    Without the window-slope limit the hold comes a window later."""
+    Without the window-slope limit the hold comes a window later. (The
+    baseline-step rule is switched off on that channel: with some users'
+    limits, e.g. the shipped weights', it catches this ramp first, as a step.)"""
     import benchmarks.signal_faults as bench
     from hal_sim import session
     from device import quality as dq
     model = session.load_weights(None)
+    q = list(model.quality)
+    q[2 * dq.NLIM + dq.L_STEP_Q4] = 2 ** 29
+    model.quality = tuple(q)
     for seed in (11, 12):
         r = bench.run_fault(model, "drift", 2, "rest", seed)
         assert r["windows_to_hold"] <= 2 and r["reason"] == "drift" and r["bad_channel"] == 2, r
@@ -484,7 +489,8 @@ def test_hal_sim_names_an_injected_fault_in_its_json():
     (f,) = res["faults"]
     assert (f["fault"], f["channel"], f["start_s"], f["seconds"]) == ("liftoff-mains60", 2, 1.0, 1.0)
     assert f["windows_to_hold"] is not None and f["windows_to_hold"] <= 2
-    assert res["bad_channel"] == 2 and res["bad_reason"] == "mains"
+    # lifting off steps the baseline and lets mains in: either rule may name it first
+    assert res["bad_channel"] == 2 and res["bad_reason"] in ("mains", "step"), res
     bad = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--fault", "liftoff:ch9@1s+1s"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "channel 9" in bad.stderr and "Traceback" not in bad.stderr
