@@ -23,6 +23,8 @@ RAMP_HOP_MS = 16.0
 RAMP_SEARCH_S = 2.5         # onset must be reached within this
 BURST_X = 2.5               # a rest window above this x the rest median is a burst
 MAINS_BAND = (0.9, 1.1)     # relative to the mains frequency
+DRIFT_EARLY_S = (1.0, 2.5)  # drift within a hold: these window starts (s into the segment) ...
+DRIFT_LATE_S = 3.3          # ... against those from here to the segment's end guard
 PRE_MS = 100.0              # the start of an active segment, before the movement ...
 PRE_STILL = 0.5             # ... if its mean log RMS over rest is below this (not yet moving)
 
@@ -123,6 +125,20 @@ def subject_stats(emg, fs, segs, rest=0, mains_hz=None):
         if len(still) >= 2:
             pre.append(still.mean(axis=0))
     pre_dev = float(np.sqrt(np.mean(np.square(pre)))) if pre else float("nan")
+    # slow drift within a hold: log RMS of the late part (DRIFT_LATE_S) minus the
+    # early part (DRIFT_EARLY_S) of each active segment; mean and sd of its channel
+    # mean (effort eases off, and by how much varies) and median RMS over channels
+    # of the rest (the pattern drifts)
+    d_lev, d_pat = [], []
+    for s, t, r, m in per:
+        if s.label == rest:
+            continue
+        a = (t >= DRIFT_EARLY_S[0]) & (t < DRIFT_EARLY_S[1])
+        b = (t >= DRIFT_LATE_S) & (t + WIN_MS * 1e-3 <= s.length / fs - END_GUARD_S)
+        if a.sum() >= 5 and b.sum() >= 5:
+            d = np.log(r[b]).mean(axis=0) - np.log(r[a]).mean(axis=0)
+            d_lev.append(d.mean())
+            d_pat.append(float(np.sqrt(np.mean((d - d.mean()) ** 2))))
     tot = rest_w.mean(axis=1)
     burst = float(np.mean(tot > BURST_X * np.median(tot)))
     ramps, overshoot = onset_ramps(emg, fs, segs, rest)
@@ -142,6 +158,9 @@ def subject_stats(emg, fs, segs, rest=0, mains_hz=None):
         "rest_rep_jitter_log_sd": rest_rep_jitter,        # ... and per channel around it
         "rest_first_log_dev": rest_first,                 # the first rest of a block, off the others
         "pre_log_dev": pre_dev,                           # rest just before a movement, off the rest segments
+        "hold_drift_level_log_mean": float(np.mean(d_lev)) if d_lev else float("nan"),  # late - early part of a hold
+        "hold_drift_level_log_sd": float(np.std(d_lev)) if d_lev else float("nan"),
+        "hold_drift_pattern_log": float(np.median(d_pat)) if d_pat else float("nan"),
         "ramp_ms": float(np.median(ramps)) if ramps else float("nan"),
         "overshoot": float(np.median(overshoot)) if overshoot else float("nan"),
         "mdf_hz": mdf_act,

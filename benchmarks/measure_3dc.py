@@ -8,9 +8,10 @@ Per participant (train block = cycles 1-4, test block = cycles 5-8, the
 project's 3 channels 0,3,7), with `benchmarks/emg_stats.py`: per-gesture
 channel patterns (log RMS over rest), repetition-to-repetition effort and
 pattern jitter, the shift between the two blocks, spread within a hold and
-at rest, rest level from one elicitation to the next and of a block's first
-rest, rest just before a movement, rest bursts, onset ramp and overshoot,
-median frequency, mains share of the rest power. Deterministic: the same data write the same file.
+at rest, drift within a hold, rest level from one elicitation to the next
+and of a block's first rest, rest just before a movement, rest bursts, onset
+ramp and overshoot, median frequency, mains share of the rest power.
+Deterministic: the same data write the same file.
 """
 
 import argparse
@@ -31,6 +32,7 @@ CHANNELS = (0, 3, 7)
 MAINS_HZ_3DC = 60.5            # 60 Hz read at the armband's nominal 1000 Hz (dataset README)
 SCALARS = ("effort_log_sd", "jitter_log_sd", "block_shift_log_sd", "hold_log_sd", "rest_log_sd",
            "rest_burst_frac", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd", "rest_first_log_dev", "pre_log_dev",
+           "hold_drift_level_log_mean", "hold_drift_level_log_sd", "hold_drift_pattern_log",
            "ramp_ms", "overshoot", "mdf_hz", "mdf_rest_hz", "mains_frac")
 
 

@@ -28,6 +28,7 @@ Measures (per subject; `emg_stats.py` for the signal ones):
                        elicitations (all channels, and per channel around it)
   rest_first_log_dev   the first rest of a block against the block's others
   pre_log_dev          the first 100 ms of elicitations not yet moving, against rest
+  hold_drift_level_log_mean, _sd, hold_drift_pattern_log  late minus early part of a hold
 A sim median is "within tolerance" when it is within TOL_REL (25 %) of the 3DC
 median; accuracy and error rates within TOL_ABS (3, 6 and 3 points), false
 onsets within one onset in the median participant's counted rest (the
@@ -71,8 +72,9 @@ TOL_ABS = {"raw_accuracy": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
 KEYS = ("raw_accuracy", "error_first_0_5s", "error_later", "rest_false_onsets_per_min",
         "rms_ratio_open", "rms_ratio_grasp", "rms_ratio_wrist_a", "rms_ratio_wrist_b",
         "onset_ramp_ms", "median_frequency_hz", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd",
-        "rest_first_log_dev", "pre_log_dev")
-STATS_KEYS = ("rest_rep_level_log_sd", "rest_rep_jitter_log_sd", "rest_first_log_dev", "pre_log_dev")  # emg_stats
+        "rest_first_log_dev", "pre_log_dev", "hold_drift_level_log_mean", "hold_drift_level_log_sd",
+        "hold_drift_pattern_log")
+STATS_KEYS = KEYS[10:]                       # from emg_stats
 CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
               ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
               ("day 2", {"day": 2}))

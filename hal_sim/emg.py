@@ -27,7 +27,10 @@ Electrode i sees  v_i = sum_j X_ij e_j + n_i + mains_i + wander_i + offset_i
   a prompt (perceived after PRE_DELAY_MS, at once when the gesture was
   shown ahead: `preview`, as in recording sessions) and the movement it
   takes the gesture's pre-state (`pre_log`,
-  the same each time for that gesture: the subject prepares it). Each
+  the same each time for that gesture: the subject prepares it). A hold
+  drifts slowly: effort eases off and the pattern wanders (log activation
+  rate per second drawn per repetition, common and per channel, saturating
+  after DRIFT_TAU_S). Each
   session (seed) also scales every electrode's gain by a lognormal factor
   (sigma 0.10: the electrodes never sit exactly where they sat when the
   training data were recorded).
@@ -76,6 +79,8 @@ SESSION_GAIN_SPREAD = subjects.SESSION_GAIN_SPREAD   # default lognormal sigma p
 REACTION_LOG_SD = 0.25           # reaction time per prompt (lognormal sigma)
 EXTRA_TAU_FRAC = 0.5             # overshoot / co-contraction bump: peaks at this x the ramp, then decays
 EXTRA_SETTLE = 16.0             # ... and is taken as over after this many time constants
+DRIFT_TAU_S = 3.0                # drift within a hold: log activation rate x tau (1 - exp(-t / tau))
+DRIFT_REF_S = 2.5                # ... the pattern (a steady median) is met this long into the movement
 PRE_DELAY_MS = 100.0             # a prompt is perceived this long after it is given (the pre-state starts)
 REST_SETTLE_S = 8.0              # rest starting this early in a session is off by the settling offset
 
@@ -282,6 +287,7 @@ class SimEMG:
         self._background = Background(subject, self.fs, self.seed)
         self._events = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 2]))
         self._rest_rng = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 5]))
+        self._drift_rng = np.random.default_rng(np.random.SeedSequence([0xE36C, subject.seed, self.seed, 6]))
         self._settle = self._rest_rng.normal(0.0, subject.rest_settle_log_sd, self.channels)
         self._main_channel = subject.main_channel()
         # electrode gains of this donning (a session seed; `donning` = another
@@ -336,7 +342,7 @@ class SimEMG:
         ramp = np.maximum(1.0, np.round(np.where(rising, self._ramp_on, self._ramp_off) * scale))
         seg = {"t0": t0, "t_change": t_change, "a0": a0, "d": target - a0, "ramp": ramp[:, None], "art": None,
                "settled_at": t0 + int(ramp.max()), "extra": None, "noise_k": self._noise_k,
-               "before": None}
+               "before": None, "drift": None}
         if extra is not None and np.any(extra > 0):
             tau = max(1.0, EXTRA_TAU_FRAC * float(ramp.max()))
             seg["extra"] = (extra[:, None], tau)
@@ -370,6 +376,8 @@ class SimEMG:
         s = self._seg
         r = np.clip((t - s["t0"]) / s["ramp"][:, 0], 0.0, 1.0)
         a = s["a0"] + s["d"] * self._shape(r)
+        if s["drift"] is not None and t > s["t0"]:
+            a = a * np.exp(s["drift"] * (1.0 - np.exp(-(t - s["t0"]) / (DRIFT_TAU_S * self.fs))))
         if s["before"] is not None and t - s["t_change"] < s["before"][0]:
             a = s["before"][1]
         if s["extra"] is not None and t < s["settled_at"]:
@@ -390,6 +398,10 @@ class SimEMG:
         if rv is not None:
             self._noise_k = rv
         target = pat * effort * jitter * (1.0 if rv is None else rv[self._main_channel])
+        if g != config.REST and self.subject.drift_level_mean_per_s:
+            # the subject's patterns are steady medians: a hold that eases off starts above them
+            m = self.subject.drift_level_mean_per_s * DRIFT_TAU_S
+            target = target * np.exp(-m * (1.0 - np.exp(-DRIFT_REF_S / DRIFT_TAU_S)))
         subj = self.subject
         scale, extra, delay = 1.0, None, 0
         if self.prompted and subj.reaction_ms > 0:
@@ -411,6 +423,13 @@ class SimEMG:
         self._seg = self._segment(self.t, a_now, target, artifact=True, scale=scale, extra=extra,
                                   delay=delay)
         self._seg["before"] = before
+        if g != config.REST and (subj.drift_level_mean_per_s != 0 or subj.drift_level_per_s > 0
+                                 or subj.drift_channel_per_s > 0):
+            # effort eases off (or not) and the pattern wanders, each channel's muscles alike
+            dr = self._drift_rng
+            rate = (dr.normal(subj.drift_level_mean_per_s, subj.drift_level_per_s)
+                    + dr.normal(0.0, subj.drift_channel_per_s, self.channels)[self._main_channel])
+            self._seg["drift"] = rate * DRIFT_TAU_S       # log factor reached late in a long hold
         self.gesture = g
         self.transitions.append((self.t, g))
 
@@ -460,6 +479,9 @@ class SimEMG:
                 amp, tau = s["extra"]
                 on = tt < s["settled_at"] - s["t0"]          # exactly 0 after: block size never matters
                 act = act + amp * (self._bump(tt.astype(float), tau) * on)[None, :]
+        if s["drift"] is not None and t0 + n > s["t0"]:
+            tt = np.maximum(np.arange(t0, t0 + n) - s["t0"], 0).astype(float)
+            act = act * np.exp(s["drift"][:, None] * (1.0 - np.exp(-tt / (DRIFT_TAU_S * self.fs)))[None, :])
         nk = np.broadcast_to(s["noise_k"][:, None], (self.channels, n))
         if s["before"] is not None and t0 - s["t_change"] < s["before"][0]:
             pre_at, a_before, nk_before = s["before"]

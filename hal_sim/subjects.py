@@ -91,8 +91,9 @@ CAL_WANDER_UV = (1.0, 3.0)
 CAL_LEVEL_CLIP = (-2.2, 1.2)      # subject level (log) within these x its sd (3DC: -2.5 .. +1.2)
 CAL_RESID_CLIP = 1.5              # pattern residuals within +/- this x their sd
 CAL_RATIO_MARGIN = (1.1, 0.85)    # drawn class RMS ratios within (1.1 x min, 0.85 x max) of 3DC (the measure reads higher)
-CAL_MIN_DISTANCE = 0.30           # closest two gestures (rest included), log RMS over 3 channels;
-                                  # 11 of the 12 3DC participants are at least this far apart (one: 0.24)
+CAL_MIN_DISTANCE = 0.40           # closest two gestures (rest included), log RMS over 3 channels;
+                                  # 11 of the 12 3DC participants are at least this far apart (0.399;
+                                  # one: 0.24)
 CAL_SPECTRUM_SCALE = (0.88, 1.6)  # fl, fh x this (log-uniform): median frequency spread
 CAL_FL_HZ, CAL_FH_HZ = 40.0, 125.0
 CAL_RAMP_ON_MS = (300.0, 750.0)   # onset ramp, ms: fast rise, slow settling ...
@@ -112,6 +113,8 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
+CAL_DRIFT_BASE = (-0.053, 0.048, 0.030)  # late - early part of a hold (level mean, sd, pattern) without drift
+CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s)
 CAL_REST_SPAN = 0.8               # rest variation / pre-state sd drawn over this share of the 3DC spread
 CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
                                   # median read 0.31 on the sim at 1.0, 3DC 0.28)
@@ -127,7 +130,8 @@ class Subject:
                  fluct_cv=FLUCT_CV, fluct_hz=None, fluct_common=0.0, ramp_log_sd=0.0, overshoot=0.0, cocontraction=0.0,
                  session_gain_spread=SESSION_GAIN_SPREAD, noise_corner_hz=None,
                  bursts_per_min=0.0, burst_uv=None, reaction_ms=0.0, ramp_power=None, channel_names=None,
-                 rest_level_log_sd=0.0, rest_jitter_log_sd=0.0, rest_settle_log_sd=0.0, pre_log=None):
+                 rest_level_log_sd=0.0, rest_jitter_log_sd=0.0, rest_settle_log_sd=0.0, pre_log=None,
+                 drift_level_mean_per_s=0.0, drift_level_per_s=0.0, drift_channel_per_s=0.0):
         self.seed = seed
         self.name = name if name is not None else str(seed)
         # repetition-to-repetition and within-hold variation
@@ -139,6 +143,10 @@ class Subject:
         self.rest_settle_log_sd = float(rest_settle_log_sd)  # ... and per channel in a session's first REST_SETTLE_S
         # [G, C] log factor on the rest between a prompt and the movement (preparing gesture g); None: none
         self.pre_log = None if pre_log is None else np.asarray(pre_log, dtype=float)
+        # slow drift within a hold: log activation rate per second, common (mean, sd) and per channel (sd)
+        self.drift_level_mean_per_s = float(drift_level_mean_per_s)
+        self.drift_level_per_s = float(drift_level_per_s)
+        self.drift_channel_per_s = float(drift_channel_per_s)
         self.fluct_cv = float(fluct_cv)            # force fluctuation, CV ...
         self.fluct_common = float(fluct_common)    # share of the fluctuation common to all muscles
         self.fluct_hz = tuple(fluct_hz) if fluct_hz is not None else None   # ... band (None: 0.3-3 Hz)
@@ -315,7 +323,8 @@ class Subject:
         Also how the rest changes between a prompt and the movement while the
         subject prepares gesture g (`pre_log` [G, C], N(0, sd) with sd drawn
         from 3DC's `pre_log_dev` x CAL_PRE_X, the same each time: the first 100 ms of
-        elicitations that have not started moving)."""
+        elicitations that have not started moving), and the slow drift within
+        a hold (`hold_drift_level_log_mean`, `_sd`, `hold_drift_pattern_log`)."""
         rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed), 1]))
         lv, jt = M["rest_rep_level_log_sd"], M["rest_rep_jitter_log_sd"]
         fd = M["rest_first_log_dev"]
@@ -330,6 +339,18 @@ class Subject:
         sd = CAL_PRE_X * _draw_within(rng, pd)
         self.pre_log = rng.normal(0.0, sd, (g, c))
         self.pre_log[config.REST] = 0.0
+        # drift within a hold: the measured late-minus-early mean and spread, less what
+        # the ramps and fluctuation alone give (CAL_DRIFT_BASE), per unit of drift
+        # between the two parts
+        mean = _draw_within(rng, M["hold_drift_level_log_mean"])
+        lev = _draw_within(rng, M["hold_drift_level_log_sd"])
+        pat = _draw_within(rng, M["hold_drift_pattern_log"])
+        b_mean, b_lev, b_pat = CAL_DRIFT_BASE
+        self.drift_level_mean_per_s = (mean - b_mean) / CAL_DRIFT_GAIN_S
+        self.drift_level_per_s = float(np.sqrt(max(lev ** 2 - b_lev ** 2, 0.0)) / CAL_DRIFT_GAIN_S)
+        # RMS over 3 channels of deviations from their mean = sd x sqrt(2/3)
+        self.drift_channel_per_s = float(np.sqrt(max(pat ** 2 - b_pat ** 2, 0.0)) / CAL_DRIFT_GAIN_S
+                                         / np.sqrt(2.0 / 3.0))
         return self
 
     def main_channel(self):
@@ -346,7 +367,8 @@ class Subject:
                             overshoot=0.0, cocontraction=0.0, ramp_on_ms=80.0, ramp_off_ms=90.0,
                             bursts_per_min=0.0, reaction_ms=0.0, ramp_power=None,
                             session_gain_spread=0.02, rest_level_log_sd=0.0, rest_jitter_log_sd=0.0,
-                            rest_settle_log_sd=0.0, pre_log=None)
+                            rest_settle_log_sd=0.0, pre_log=None, drift_level_mean_per_s=0.0,
+                            drift_level_per_s=0.0, drift_channel_per_s=0.0)
 
     @classmethod
     def legacy(cls, seed=DEFAULT_SUBJECT):

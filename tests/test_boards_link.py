@@ -618,13 +618,22 @@ def test_pico_main_under_the_hil_bridge_gives_in_process_decisions(tmp_path):
     """boards/pico/main.py (real StdioLink on a pty) with hal_sim's bridge on
     the other end: the same decisions as the in-process simulator. The HIL
     run starts from the board's posture (never its own start posture): the
-    stand-in ADC here is quiet rest-like noise, so the board is still at
-    its first-boot posture, which is the in-process run's start too."""
+    stand-in ADC here replays the shipped weights' simulated subject at rest
+    (after its session has settled), so the board is still at its first-boot
+    posture, which is the in-process run's start too."""
     from hal_sim import bridge
+    from hal_sim.emg import REST_SETTLE_S, SimEMG
+    from hal_sim.scenario import Scenario
+    from hal_sim.subjects import DEFAULT_SUBJECT, Subject
     from hal_sim.world import World
     master, slave = os.openpty()
     tty.setraw(slave)
-    quiet = "machine.adc_source = lambda g, n: (2048 + (n * 7 + g * 13) % 9 - 4) << 4\n"
+    n_rest = 4096
+    sc = Scenario([("rest", REST_SETTLE_S + 4.0)], fs=2000)
+    x = SimEMG(Subject.from_seed(DEFAULT_SUBJECT), sc, seed=9).read(sc.samples)[-n_rest:]
+    rest = (x.astype("<u2") << 4).tobytes().hex()
+    quiet = ("from array import array\nREST = array('H', bytes.fromhex('%s'))\n"
+             "machine.adc_source = lambda g, n: REST[3 * (n %% %d) + g - 26]\n" % (rest, n_rest))
     code = PRE["pico"] + quiet + "m.main()\n"
     proc = subprocess.Popen([micropython_exe(), "-c", code], stdin=master, stdout=master,
                             stderr=subprocess.PIPE, cwd=tmp_path, env=mpy_env([STANDINS]))

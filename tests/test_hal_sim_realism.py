@@ -250,3 +250,30 @@ def test_prepared_gesture_changes_the_rest_before_the_movement():
     assert np.corrcoef(got, s.pre_log[g])[0, 1] > 0.8, (got, s.pre_log[g])
     assert np.all(np.abs(got - s.pre_log[g]) < 0.25)
     assert s.easy().pre_log is None
+
+
+def test_a_hold_eases_off_and_its_pattern_wanders_like_3dc():
+    """Late minus early part of 5-s holds (emg_stats' definition): effort
+    eases off by about the subject's drawn mean, each channel wanders; the
+    easy subject's holds stay level."""
+    from emg_stats import DRIFT_EARLY_S, DRIFT_LATE_S
+    def drifts(subject):
+        steps = [("rest", 1.0)] + [("grasp", 5.0), ("rest", 1.0), ("open", 5.0), ("rest", 1.0)] * 6
+        sc = Scenario(steps, fs=FS)
+        x = SimEMG(subject, sc, seed=4).read(sc.samples).astype(float)
+        out = []
+        for a, (g, dur) in zip(sc.starts, steps):
+            if g == "rest":
+                continue
+            t, r = emg_stats.window_rms(x[a:a + int(dur * FS)], FS)
+            e = np.log(r[(t >= DRIFT_EARLY_S[0]) & (t < DRIFT_EARLY_S[1])]).mean(axis=0)
+            late = np.log(r[(t >= DRIFT_LATE_S) & (t + 0.128 <= dur - 0.2)]).mean(axis=0)
+            out.append(late - e)
+        return np.array(out)
+    s = Subject.from_seed(2)
+    d = drifts(s)
+    m = MEASURED["hold_drift_level_log_mean"]
+    assert m["min"] - 0.1 <= d.mean() <= m["max"] + 0.1, d.mean()
+    assert d.mean() < -0.1 and np.std(d - d.mean(axis=1, keepdims=True)) > 0.02
+    easy = drifts(s.easy())
+    assert abs(easy.mean()) < 0.08 and s.easy().drift_level_mean_per_s == 0
