@@ -6,8 +6,9 @@ muscle into each electrode pair, electrode gains, the spectral shape of each
 muscle's surface EMG, onset/offset ramp times and the noise floor of the front
 end. `Subject.from_seed(n)` draws a subject calibrated to real EMG: channel
 patterns, their spread between people, repetition-to-repetition effort and
-pattern jitter, fluctuation within a hold, rest activity, onset ramps,
-spectrum and mains share come from the 3DC recordings
+pattern jitter, fluctuation and drift within a hold, rest activity and how
+it differs between rest repetitions, at a session's start and just before a
+movement, onset ramps, spectrum and mains share come from the 3DC recordings
 (`hal_sim/calibration.py`, written by `python benchmarks/measure_3dc.py`;
 `DEFAULT_SUBJECTS` span the 12 participants' range, some easy, some hard).
 The same seed always gives the same subject. `Subject.easy()` (`--subject
@@ -113,9 +114,11 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
-CAL_DRIFT_BASE = (-0.053, 0.048, 0.030)  # late - early part of a hold (level mean, sd, pattern) without drift
+CAL_DRIFT_BASE = (-0.053, 0.048, 0.030)  # late - early part of a hold (level mean, sd, pattern) of the
+                                  # sim without drift (ramp settling and fluctuation), emg_stats' measure
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s)
-CAL_REST_SPAN = 0.8               # rest variation / pre-state sd drawn over this share of the 3DC spread
+CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
+                                  # the 3DC spread
 CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
                                   # median read 0.31 on the sim at 1.0, 3DC 0.28)
 
