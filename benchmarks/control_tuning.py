@@ -44,6 +44,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from device import hand_config as hc  # noqa: E402
+from host.checks import UsageError, int_span  # noqa: E402
 from device.control import Smoother, actions_for  # noqa: E402
 from device.model import load_model  # noqa: E402
 from device.pipeline import Classifier  # noqa: E402
@@ -53,16 +54,6 @@ SETTINGS = [(1, 1, 0), (1, 1, 9830), (3, 2, 0), (3, 2, 8192), (5, 2, 6554), (5, 
             (5, 3, 9830), (5, 2, 8192), (5, 4, 0), (5, 4, 8192), (7, 3, 8192), (7, 4, 0), (7, 4, 8192),
             (9, 5, 8192)]
 
-
-def parse_range(text):
-    out = []
-    for part in text.split(","):
-        if "-" in part:
-            a, b = part.split("-")
-            out.extend(range(int(a), int(b) + 1))
-        else:
-            out.append(int(part))
-    return out
 
 
 def train(data, pid, tmp, train_path=None):
@@ -166,6 +157,11 @@ def main(argv=None):
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "datasets" / "3dc"))
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    try:
+        pids = int_span(a.participants, 1, 99, "--participants")
+    except UsageError as e:
+        print("control_tuning.py: error: %s" % e, file=sys.stderr)
+        return 2
     if a.source == "sim":
         return main_sim(a)
     data = Path(a.data)
@@ -175,7 +171,7 @@ def main(argv=None):
     streams = []
     hop_ms = None
     with tempfile.TemporaryDirectory() as tmp:
-        for pid in parse_range(a.participants):
+        for pid in pids:
             w = train(data, pid, tmp)
             model = load_model(load_module(w))
             d = np.load(data / ("p%02d_test.npz" % pid))
@@ -187,7 +183,7 @@ def main(argv=None):
                   file=sys.stderr)
     print("3DC test streams, %d participants, hop %.0f ms (window %d samples at %d Hz)"
           % (len(streams), hop_ms, model.window, model.fs))
-    return table(streams, hop_ms, a, parse_range(a.participants))
+    return table(streams, hop_ms, a, pids)
 
 
 def main_sim(a):

@@ -22,16 +22,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from host.checks import int_span  # noqa: E402
+
 DATA = ROOT.parent / "shared" / "datasets" / "3dc"
 KEYS = ("rest_onsets_per_min", "wrong_first", "within_500ms", "steady_correct")
-
-
-def parse_ids(spec):
-    out = []
-    for part in spec.split(","):
-        a, _, b = part.partition("-")
-        out.extend(range(int(a), int(b or a) + 1))
-    return out
 
 
 def main(argv=None):
@@ -48,7 +42,7 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     try:
-        ids = parse_ids(a.participants)
+        ids = int_span(a.participants, 1, 99, "--participants")
         widths = []
         for c in a.configs.split(","):
             fs, _, h = c.partition(":")

@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 from device import hand_config  # noqa: E402
 from device.app import App  # noqa: E402
 from device.model import load_model  # noqa: E402
+from host.checks import int_span  # noqa: E402
 from trainer import evaluate, export, online  # noqa: E402
 from trainer.recording import RecordingError, load_recordings  # noqa: E402
 
@@ -272,10 +273,7 @@ def main(argv=None):
     parts = None
     if a.participants:
         try:
-            parts = set()
-            for p in a.participants.split(","):
-                lo, _, hi = p.partition("-")
-                parts.update(range(int(lo), int(hi or lo) + 1))
+            parts = set(int_span(a.participants, 1, 99, "--participants"))
         except ValueError:
             ap.exit(2, "online_replay.py: --participants must look like 1-12 or 2,5,7, got %r\n"
                     % a.participants)

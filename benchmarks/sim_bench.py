@@ -28,16 +28,9 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 
 from hal_sim import session  # noqa: E402
+from host.checks import UsageError, int_span  # noqa: E402
 from hal_sim.scenario import Scenario  # noqa: E402
 from hal_sim.world import World  # noqa: E402
-
-
-def seeds_of(text):
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b or a) + 1))
-    return out
 
 
 def _cpu():
@@ -88,8 +81,12 @@ def main(argv=None):
     ap.add_argument("--no-micropython", action="store_true", help="skip the micropython runs")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     a = ap.parse_args(argv)
+    try:
+        seeds = int_span(a.seeds, 0, 2 ** 31 - 1, "--seeds")
+    except UsageError as e:
+        print("sim_bench.py: error: %s" % e, file=sys.stderr)
+        return 2
     model = session.load_weights(a.weights)
-    seeds = seeds_of(a.seeds)
     rows = []
     print("default scenario %.1f s, subject 1, weights %s; load average %.2f"
           % (Scenario(fs=model.fs).seconds, a.weights or "device/weights.py", os.getloadavg()[0]))

@@ -56,6 +56,7 @@ import numpy as np  # noqa: E402
 
 import emg_stats as st  # noqa: E402
 from device import hand_config as hc  # noqa: E402
+from host.checks import int_span  # noqa: E402
 
 DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
 CHANNELS_3DC = "0,3,7"
@@ -78,14 +79,6 @@ STATS_KEYS = KEYS[10:]                       # from emg_stats
 CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
               ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
               ("day 2", {"day": 2}))
-
-
-def parse_range(text):
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out.extend(range(int(a), int(b or a) + 1))
-    return out
 
 
 def _load_module(path):
@@ -316,8 +309,9 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="last line: {\"real\": {...}, \"sim\": {...}}")
     a = ap.parse_args(argv)
     try:
-        pids, subs = parse_range(a.participants), parse_range(a.subjects)
-        parse_range(a.change_subjects)
+        pids = int_span(a.participants, 1, 99, "--participants")
+        subs = int_span(a.subjects, 0, 10 ** 6, "--subjects")
+        csubs = int_span(a.change_subjects, 0, 10 ** 6, "--change-subjects")
     except ValueError:
         print("sim_realism: error: --participants/--subjects must be like 1-12 or 1,3,5", file=sys.stderr)
         return 2
@@ -360,7 +354,6 @@ def main(argv=None):
             print("every sim measure inside the 3DC range and every median within tolerance: %s"
                   % ("yes" if ok else "NO"))
         if a.changes:
-            csubs = parse_range(a.change_subjects)
             print("everyday changes on the sim test block of subjects %s (nets trained without them):"
                   % a.change_subjects)
             with contextlib.redirect_stderr(io.StringIO()):
