@@ -6,7 +6,7 @@ knobs); every servo write passes the slew checker (`hal_sim.invariants`).
     python benchmarks/faults.py [--json] [--only NAME]
 
 Each scenario runs twice on the same pinned simulated subject and session
-(SUBJECT_SEED, SESSION_SEED, the default grasp object): once with the fault
+(SUBJECT, SESSION_SEED, the default grasp object): once with the fault
 and once without (the twin). The user grasps an object until the 5 N limit
 (1-3 s) and then relaxes, holding it; "hold" faults hit at T_HOLD (3.5 s),
 "grasp" faults at T_GRASP (1.6 s, still closing). Columns:
@@ -52,7 +52,7 @@ from hal_sim.scenario import Scenario  # noqa: E402
 from hal_sim.session import load_weights  # noqa: E402
 from hal_sim.world import World  # noqa: E402
 
-SUBJECT_SEED = "easy"   # simulated subject (pinned): its classifier starts no movement the script does
+SUBJECT = "easy"        # simulated subject (pinned): its classifier starts no movement the script does
                         # not ask for, so all travel is the fault's (on the calibrated subject 1 a wrist
                         # movement the classifier adds mid-grasp, timed differently after a reset, reads
                         # as 2.8 deg; README, Safety)
@@ -95,7 +95,7 @@ class Trace:
 
 def new_world():
     fs = 2000
-    return World(seed=SESSION_SEED, scenario=Scenario(STEPS, fs=fs), fs=fs, subject=SUBJECT_SEED)
+    return World(seed=SESSION_SEED, scenario=Scenario(STEPS, fs=fs), fs=fs, subject=SUBJECT)
 
 
 def contact_deg(world):
@@ -211,7 +211,7 @@ def scenarios():
         def f(sb):
             link = sb.link
             host_world = World(seed=SESSION_SEED + 1, scenario=Scenario((("rest", 60.0),), fs=2000), fs=2000,
-                               subject=SUBJECT_SEED)
+                               subject=SUBJECT)
             tail = "vanish"
             if then == "run":
                 e = F.Encoder()

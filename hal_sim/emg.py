@@ -91,6 +91,12 @@ def emg_psd(f, fl, fh):
     return fh ** 4 * f2 / ((f2 + fl ** 2) * (f2 + fh ** 2) ** 2)
 
 
+def drift_progress(t_s):
+    """Share of a hold's drift reached `t_s` seconds into the movement:
+    1 - exp(-t / DRIFT_TAU_S)."""
+    return 1.0 - np.exp(-np.asarray(t_s, dtype=float) / DRIFT_TAU_S)
+
+
 def front_end_power(f):
     """|H(f)|^2 of the front end's band-pass (20 Hz HP x2, 450 Hz LP x4 Butterworth)."""
     f = np.asarray(f, dtype=float)
@@ -377,7 +383,7 @@ class SimEMG:
         r = np.clip((t - s["t0"]) / s["ramp"][:, 0], 0.0, 1.0)
         a = s["a0"] + s["d"] * self._shape(r)
         if s["drift"] is not None and t > s["t0"]:
-            a = a * np.exp(s["drift"] * (1.0 - np.exp(-(t - s["t0"]) / (DRIFT_TAU_S * self.fs))))
+            a = a * np.exp(s["drift"] * drift_progress((t - s["t0"]) / self.fs))
         if s["before"] is not None and t - s["t_change"] < s["before"][0]:
             a = s["before"][1]
         if s["extra"] is not None and t < s["settled_at"]:
@@ -401,7 +407,7 @@ class SimEMG:
         if g != config.REST and self.subject.drift_level_mean_per_s:
             # the subject's patterns are steady medians: a hold that eases off starts above them
             m = self.subject.drift_level_mean_per_s * DRIFT_TAU_S
-            target = target * np.exp(-m * (1.0 - np.exp(-DRIFT_REF_S / DRIFT_TAU_S)))
+            target = target * np.exp(-m * drift_progress(DRIFT_REF_S))
         subj = self.subject
         scale, extra, delay = 1.0, None, 0
         if self.prompted and subj.reaction_ms > 0:
@@ -481,7 +487,7 @@ class SimEMG:
                 act = act + amp * (self._bump(tt.astype(float), tau) * on)[None, :]
         if s["drift"] is not None and t0 + n > s["t0"]:
             tt = np.maximum(np.arange(t0, t0 + n) - s["t0"], 0).astype(float)
-            act = act * np.exp(s["drift"][:, None] * (1.0 - np.exp(-tt / (DRIFT_TAU_S * self.fs)))[None, :])
+            act = act * np.exp(s["drift"][:, None] * drift_progress(tt / self.fs)[None, :])
         nk = np.broadcast_to(s["noise_k"][:, None], (self.channels, n))
         if s["before"] is not None and t0 - s["t_change"] < s["before"][0]:
             pre_at, a_before, nk_before = s["before"]

@@ -310,10 +310,10 @@ class Subject:
             if (np.all(ratio >= CAL_RATIO_MARGIN[0] * np.array(M["rms_ratio_min"]))
                     and np.all(ratio <= CAL_RATIO_MARGIN[1] * np.array(M["rms_ratio_max"]))
                     and g == len(CLASS_NAMES) and subj.closest_gestures() >= CAL_MIN_DISTANCE):
-                return subj._with_rest_draws(seed)
+                return subj._with_rest_and_hold_draws(seed)
         raise RuntimeError("subject %d: no draw within the measured range in %d tries" % (seed, MAX_DRAWS))
 
-    def _with_rest_draws(self, seed):
+    def _with_rest_and_hold_draws(self, seed):
         """Rest from one rest repetition to the next: the log sd of the total
         rest RMS between repetitions, common to all channels
         (`rest_level_log_sd`) and per channel around it
