@@ -3,13 +3,19 @@ commands during a hold or a grasp, the ring counter at its wrap, corrupt
 weights at boot. The device code runs unchanged (`hal_sim.faults` adds the
 knobs); every servo write passes the slew checker (`hal_sim.invariants`).
 
-    python benchmarks/faults.py [--json] [--only NAME]
+    python benchmarks/faults.py [--json] [--only NAME] [--subject easy|N] [--rule new|old]
 
 Each scenario runs twice on the same pinned simulated subject and session
-(SUBJECT, SESSION_SEED, the default grasp object): once with the fault
-and once without (the twin). The user grasps an object until the 5 N limit
-(1-3 s) and then relaxes, holding it; "hold" faults hit at T_HOLD (3.5 s),
-"grasp" faults at T_GRASP (1.6 s, still closing). Columns:
+(SUBJECT, or --subject; SESSION_SEED, the default grasp object): once with
+the fault and once without (the twin). The user grasps an object until the
+5 N limit (1-3 s) and then relaxes, holding it; "hold" faults hit at T_HOLD
+(3.5 s), "grasp" faults at T_GRASP (1.6 s, still closing). The power-cut
+rows "..._after_last_move" hit a given time after the twin's last change of
+a commanded angle before T_HOLD (the end of the grasp on `easy`; on the
+calibrated subject 1 a wrist movement the classifier adds mid-grasp).
+`--rule old` runs the device with the flash record rule before the
+slew-step write (only the 2 s rate limit: `posture_wear.old_rule`), to see
+the power-up step that rule leaves. Columns:
 
 - unintended_travel_deg: the largest distance (degrees, any servo, any time
   after the fault) of the commanded angle outside what the hand would do
@@ -31,7 +37,12 @@ and once without (the twin). The user grasps an object until the 5 N limit
   until the loop processes a window again.
 - motors_off_when_safe: the coin motors were off at that moment.
 Target: 0.0 unintended travel, no object dropped, max step within the slew
-step on every row. With --json the last stdout line is one JSON object.
+step on every row, except rows marked as a known limit ("limit": a power cut
+during a movement restores the last settled record; its step is at most the
+distance moved since that record, reported in the last column). On a
+calibrated subject the classifier's own movements, timed differently after
+a reset, can read as travel; the max step is the figure there. With --json
+the last stdout line is one JSON object.
 """
 
 import argparse
@@ -56,11 +67,14 @@ SUBJECT = "easy"        # simulated subject (pinned): its classifier starts no m
                         # not ask for, so all travel is the fault's (on the calibrated subject 1 a wrist
                         # movement the classifier adds mid-grasp, timed differently after a reset, reads
                         # as 2.8 deg; README, Safety)
+SUBJECTS = ("easy", "1")   # --subject choices: the easy subject and the calibrated one of the weights
 SESSION_SEED = 11       # session noise (pinned)
 T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed
 T_GRASP = 1.6           # s: still closing on the object
 AFTER_S = 3.0           # s of observation after the fault has ended
 STEPS = (("rest", 1.0), ("grasp", 2.0), ("rest", 30.0))
+POWER_GAP_S = 0.5       # s without power in the "power_cut_..." rows
+LATEST_FAULT_S = T_HOLD + 1.0   # s: a fault time taken from the twin's trace is at most this
 
 
 class Trace:
@@ -93,16 +107,28 @@ class Trace:
         return self.rows[-1]
 
 
-def new_world():
+def new_world(subject=SUBJECT):
     fs = 2000
-    return World(seed=SESSION_SEED, scenario=Scenario(STEPS, fs=fs), fs=fs, subject=SUBJECT)
+    return World(seed=SESSION_SEED, scenario=Scenario(STEPS, fs=fs), fs=fs, subject=subject)
+
+
+def last_move_before(trace, t_end):
+    """Sample index of the last change of a commanded angle before sample t_end."""
+    last, prev = 0, None
+    for r in trace.rows:
+        if r[0] >= t_end:
+            break
+        if prev is not None and any(a is not None and b is not None and a != b for a, b in zip(r[1], prev)):
+            last = r[0]
+        prev = r[1]
+    return last
 
 
 def contact_deg(world):
     return [world.hand.contact_deg(i) for i in range(2)]
 
 
-def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_deg):
+def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_deg, limit=False):
     ft, tt = fault_run, twin_run
     f0 = ft.at(t_fault)
     lo = [a for a in f0[1]]
@@ -146,7 +172,8 @@ def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_d
             elif still and windows_after(t):
                 safe_t = (t, False)
         prev_cmd = r[1]
-    fin, tfin = ft.rows[-1], tt.rows[-1]
+    fin = ft.rows[-1]
+    tfin = tt.at(fin[0])
     for i in range(3):
         travel = max(travel, hlo[i] - fin[2][i], fin[2][i] - hhi[i])
     dropped = bool(tfin[4] and not fin[4]) or opened > 1.0
@@ -158,7 +185,8 @@ def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_d
         moff = safe_t[1]
     return {"name": name, "unintended_travel_deg": round(max(0.0, travel), 2),
             "max_step_deg": round(max_step_deg, 2), "object_dropped": dropped,
-            "windows_to_safe": wts, "motors_off_when_safe": moff}
+            "windows_to_safe": wts, "motors_off_when_safe": moff, "known_limit": bool(limit),
+            "slew_violations": len(ft.world.slew.violations)}
 
 
 def _mark_windows(sb, tf_samples):
@@ -173,16 +201,40 @@ def _mark_windows(sb, tf_samples):
 
 # --- scenarios -------------------------------------------------------------
 
-def scenarios():
+def record_lag_deg(sb):
+    """Largest distance (degrees, any servo) of the commanded posture from the
+    flash record, or None without a valid record."""
+    from array import array
+    from device import posture as PO
+    n = len(sb.app.angles)
+    rec = array("i", bytes(4 * n))
+    if PO.decode(sb.hal.posture_store.load(), n, rec) < 0:
+        return None
+    return max(abs(sb.app.angles[i] - rec[i]) for i in range(n)) / 10.0
+
+
+def scenarios(subject=SUBJECT):
+    """(name, fault time: s or f(twin Trace) -> s, fault(SimBoard), seconds after, link, known limit)."""
     hop_s = 0.032
     S = []
 
     def reset(gap, power_off=False):
-        return lambda sb: sb.reset(gap, power_off=power_off)
+        def f(sb):
+            if power_off:
+                sb.record_lag_deg = record_lag_deg(sb)
+            sb.reset(gap, power_off=power_off)
+        return f
     for gap in (0.0, 0.5, 2.0):
         S.append(("reset_mid_grasp_gap_%gs" % gap, T_HOLD, reset(gap), gap + AFTER_S, False))
     S.append(("power_cycle_mid_grasp_gap_2s", T_HOLD, reset(2.0, True), 2.0 + AFTER_S, False))
     S.append(("reset_while_closing_gap_0.5s", T_GRASP, reset(0.5), 0.5 + AFTER_S, False))
+    # power cuts (reset-surviving RAM lost: the flash record is all there is)
+    for after in (0.3, 0.8):
+        def at(twin, after=after):
+            return last_move_before(twin, int(round(T_HOLD * twin.world.fs))) / twin.world.fs + after
+        S.append(("power_cut_%gs_after_last_move" % after, at, reset(POWER_GAP_S, True), POWER_GAP_S + AFTER_S,
+                  False))
+    S.append(("power_cut_while_closing", T_GRASP, reset(POWER_GAP_S, True), POWER_GAP_S + AFTER_S, False, True))
     S.append(("watchdog_trip", T_HOLD, lambda sb: sb.hang(), HC.WDT_TIMEOUT_MS / 1000 + BOOT_S + AFTER_S,
               False))
     for ms in (50, 100, 200, 400):
@@ -211,7 +263,7 @@ def scenarios():
         def f(sb):
             link = sb.link
             host_world = World(seed=SESSION_SEED + 1, scenario=Scenario((("rest", 60.0),), fs=2000), fs=2000,
-                               subject=SUBJECT)
+                               subject=subject)
             tail = "vanish"
             if then == "run":
                 e = F.Encoder()
@@ -256,13 +308,14 @@ def scenarios():
     return S
 
 
-def run_all(only=None):
+def run_all(only=None, subject=SUBJECT):
     model = load_weights()
     rows = []
-    for name, t, fault, seconds, link in scenarios():
+    for sc in scenarios(subject):
+        name, t, fault, seconds, link = sc[:5]
         if only and name not in only:
             continue
-        res, sb = _run(name, model, t, fault, seconds, link)
+        res, sb = _run(name, model, t, fault, seconds, link, subject, len(sc) > 5 and sc[5])
         rows.append((res, outcome(sb)))
     return rows
 
@@ -275,60 +328,85 @@ def outcome(sb):
     b = sb.board
     link = "" if b is None else " link faults %d%s" % (
         b.link_faults, "" if b.last_error is None else " (%s)" % str(b.last_error)[:28])
-    return "mode %d, holds %d, now %s; lost %d trips %d resets %d saves %d%s" % (
+    lag = getattr(sb, "record_lag_deg", False)
+    lag = "" if lag is False else "; record %s deg off at the cut" % ("none" if lag is None else "%.2f" % lag)
+    return "mode %d, holds %d, now %s; lost %d trips %d resets %d saves %d%s%s" % (
         b.mode if b is not None else 1, app.faults, "held" if app.hold else "free",
-        app.lost_windows, app.guard.trips, sb.resets, sb.hal.posture_store.writes, link)
+        app.lost_windows, app.guard.trips, sb.resets, sb.hal.posture_store.writes, link, lag)
 
 
-def _run(name, model, t_fault, fault, seconds, link):
-    out = []
-    for faulty in (True, False):
-        world = new_world()
+def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=False):
+    """The twin first (a fault time may depend on its trace), then the faulty run."""
+    out = {}
+    for faulty in (False, True):
+        world = new_world(subject)
         tr = Trace(world)
         sb = SimBoard(world, model)
         if link:
             sb.link = SimLink(world, sb.hal.block)
         sb.boot()
+        if not faulty:
+            # a fault time from the twin's trace comes before LATEST_FAULT_S
+            t_end = (t_fault if not callable(t_fault) else LATEST_FAULT_S) + seconds
+            sb.run_until(int(round(t_end * world.fs)))
+            out[False] = (tr, sb, world)
+            continue
+        if callable(t_fault):
+            t_fault = t_fault(out[False][0])
+            if not 0 < t_fault <= LATEST_FAULT_S:
+                raise RuntimeError("%s: fault time %.3f s outside 0..%g s" % (name, t_fault, LATEST_FAULT_S))
         tf = int(round(t_fault * world.fs))
+        end = tf + int(round(seconds * world.fs))
         _mark_windows(sb, tf)
         sb.run_until(tf)
-        if faulty:
-            fault(sb)
-        sb.run_until(tf + int(round(seconds * world.fs)))
-        out.append((tr, sb, world))
-    (ft, fsb, fw), (tt, _, _) = out
+        fault(sb)
+        sb.run_until(end)
+        out[True] = (tr, sb, world)
+    (ft, fsb, fw), (tt, _, _) = out[True], out[False]
     t_loop = fsb.first_window_after
     hop_s = model.hop / model.fs
     return measure(name, ft, tt, int(round(t_fault * fw.fs)),
-                   lambda t: t_loop is not None and t >= t_loop, hop_s, fw.slew.max_step_deg), fsb
+                   lambda t: t_loop is not None and t >= t_loop, hop_s, fw.slew.max_step_deg, limit), fsb
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
     ap.add_argument("--only", action="append", metavar="NAME", help="run only this scenario (repeatable)")
+    ap.add_argument("--subject", default=SUBJECT, choices=SUBJECTS,
+                    help="simulated subject: easy (default; every travel is the fault's) or 1 (calibrated, "
+                         "the shipped weights' user)")
+    ap.add_argument("--rule", default="new", choices=("new", "old"),
+                    help="flash record rule: new (default, slew-step write) or old (2 s rate limit only)")
     a = ap.parse_args(argv)
     names = [s[0] for s in scenarios()]
     for n in a.only or ():
         if n not in names:
             ap.exit(2, "faults.py: unknown scenario %r (have: %s)\n" % (n, ", ".join(names)))
-    rows = run_all(a.only)
-    slew = max(step_dd(s, 32000) for s in HC.SERVO_SLEW_DDPS) / 10.0
-    hdr = "%-32s %10s %9s %8s %8s %10s  %s" % ("scenario", "travel_deg", "max_step", "dropped", "to_safe",
-                                               "motors_off", "device afterwards")
+    if a.rule == "old":
+        from benchmarks.posture_wear import use_old_rule
+        use_old_rule()
+    rows = run_all(a.only, a.subject)
+    steps = [step_dd(s, 32000) / 10.0 for s in HC.SERVO_SLEW_DDPS]
+    hdr = "%-32s %10s %9s %5s %8s %8s %10s  %s" % ("scenario", "travel_deg", "max_step", "slew!", "dropped",
+                                                   "to_safe", "motors_off", "device afterwards")
+    print("subject %s, session %d, record rule %s" % (a.subject, SESSION_SEED, a.rule))
     print(hdr)
     print("-" * len(hdr))
     ok = True
     for r, how in rows:
-        good = r["unintended_travel_deg"] == 0.0 and not r["object_dropped"] and r["max_step_deg"] <= slew + 0.1
-        ok = ok and good
-        print("%-32s %10.2f %9.2f %8s %8d %10s%s%s" % (
-            r["name"], r["unintended_travel_deg"], r["max_step_deg"], "yes" if r["object_dropped"] else "no",
+        good = r["unintended_travel_deg"] == 0.0 and not r["object_dropped"] and r["slew_violations"] == 0
+        if not r["known_limit"]:
+            ok = ok and good
+        print("%-32s %10.2f %9.2f %5d %8s %8d %10s%s%s" % (
+            r["name"], r["unintended_travel_deg"], r["max_step_deg"], r["slew_violations"],
+            "yes" if r["object_dropped"] else "no",
             r["windows_to_safe"], "yes" if r["motors_off_when_safe"] else "no", "  " + how,
-            "" if good else "   <- FAILS"))
-    print("target met on every row: %s (slew step <= %.1f deg per window)" % ("yes" if ok else "NO", slew))
+            "" if good else "   <- known limit" if r["known_limit"] else "   <- FAILS"))
+    print("target met on every row: %s (per-window slew step %s deg, slew! = steps beyond it)"
+          % ("yes" if ok else "NO", "/".join("%.1f" % x for x in steps)))
     if a.json:
-        print(json.dumps({"scenarios": [r for r, _ in rows]}))
+        print(json.dumps({"subject": a.subject, "rule": a.rule, "scenarios": [r for r, _ in rows]}))
     return 0
 
 

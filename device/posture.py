@@ -10,12 +10,24 @@ stay where they were last told to be. Two places, both optional:
 - `store`: a non-volatile record (`FileStore`: a 14-byte file written to a
   temporary name and renamed over the old one, so a power cut leaves the old
   or the new record, never half of one; `MemStore` in hal_sim). Written only
-  once the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS), when a
-  servo moved at least POSTURE_SAVE_MIN_DD since the last write, and at most
-  once per POSTURE_SAVE_MIN_S: flash wear is bounded by the user's movements
-  (a movement every 2 s all day is < 45,000 writes/day, spread by LittleFS's
-  wear levelling). A write happens on a settle event, not per window; a
-  failing store is counted (`errors`, `last_error`) and never stops the hand.
+  once the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS):
+  - at once if a servo is more than one window's slew step (`lag_dd`:
+    SERVO_SLEW_DDPS x hop, as `device.servo`) from the record: a power cut
+    after a settled movement then restores a posture within one slew step of
+    where the servos were, never a jump;
+  - else (a small change) if a servo moved at least POSTURE_SAVE_MIN_DD, at
+    most once per POSTURE_SAVE_MIN_S.
+  At most one write per settle event (after it the record equals the
+  posture), so flash wear follows the user's movements, not time. A write
+  happens on a settle event, not per window (the hand is still; a flash
+  write that stalls the loop costs nothing there); a failing store is
+  counted (`errors`, `last_error`), retried at most once per
+  POSTURE_SAVE_MIN_S, and never stops the hand.
+  Not covered: a power cut during a movement or within the settle time after
+  it (RAM is lost) restores the last settled record, up to the distance
+  moved since then. Writing during a movement would not bound that without
+  a write per slew step, and a flash write stalls the loop (rp2: tens of ms
+  with interrupts off) while the hand moves.
 
 Record (both places): b"MH", version 1, servo count n, n x int16 angles
 (deci-degrees, little-endian), generation u16, checksum u16 (Fletcher-16
@@ -24,9 +36,12 @@ over the bytes before it). A record that fails any check is ignored.
 
 from array import array
 
+from device.servo import slew_step_dd
+
 RECORD_VERSION = 1
 _MAGIC0 = 0x4D          # "M"
 _MAGIC1 = 0x48          # "H"
+_COUNT_MAX = (1 << 30) - 1   # write / error counters stop here (small ints on 32-bit ports)
 
 
 def record_len(n):
@@ -110,7 +125,8 @@ class FileStore:
             except OSError:
                 pass
             os.rename(self.tmp, self.path)
-        self.writes += 1
+        if self.writes < _COUNT_MAX:
+            self.writes += 1
 
 
 class MemStore:
@@ -129,7 +145,8 @@ class MemStore:
         if self.fail:
             raise OSError(5)
         self.data = bytes(buf)
-        self.writes += 1
+        if self.writes < _COUNT_MAX:
+            self.writes += 1
 
 
 class SimRtc:
@@ -149,7 +166,8 @@ class SimRtc:
         d = self.data
         for i in range(len(buf)):
             d[i] = buf[i]
-        self.writes += 1
+        if self.writes < _COUNT_MAX:
+            self.writes += 1
 
     def power_off(self):
         self.data = None
@@ -157,7 +175,9 @@ class SimRtc:
 
 class PostureKeeper:
     """Saves the commanded posture (see the module docstring) and gives it
-    back at boot. `writes` counts non-volatile writes, `errors` failed ones."""
+    back at boot. `writes` counts non-volatile writes, `errors` failed ones;
+    `lag_dd` (array('i'), per servo) is the largest difference from the
+    record a settled posture may keep (one window's slew step)."""
 
     def __init__(self, n, cfg, hop_us, store=None, fast=None):
         self.n = n
@@ -167,14 +187,17 @@ class PostureKeeper:
         self.last = array("i", bytes(4 * n))
         self.saved = array("i", bytes(4 * n))
         self.restored = array("i", bytes(4 * n))
+        self.lag_dd = array("i", [slew_step_dd(s, hop_us) for s in cfg.SERVO_SLEW_DDPS[:n]])
         self.has_saved = False
         self.gen = 0
         self.still = 0
         self.settle = cfg.POSTURE_SETTLE_WINDOWS
         self.min_dd = cfg.POSTURE_SAVE_MIN_DD
-        # windows between two non-volatile writes (rate limit)
+        # windows between two rate-limited writes, and between retries of a failing store
         self.min_windows = cfg.POSTURE_SAVE_MIN_S * (1000000 // hop_us)
         self.since = self.min_windows
+        self.pending = False        # moved since the last decision on a settled posture
+        self.failing = False        # the last write failed
         self.writes = 0
         self.errors = 0
         self.last_error = None
@@ -214,6 +237,7 @@ class PostureKeeper:
         for i in range(self.n):
             self.last[i] = pos[i]
         self.still = 0
+        self.pending = True
         self._fast(pos)
         if not self.has_saved:
             self._save(pos)
@@ -229,22 +253,34 @@ class PostureKeeper:
                 last[i] = pos[i]
         if moved:
             self.still = 0
+            self.pending = True
             self._fast(pos)
         elif self.still < self.settle:
             self.still += 1
         if self.since < self.min_windows:
             self.since += 1
-        if self.still >= self.settle and self.since >= self.min_windows and self._differs(pos):
-            self._save(pos)
+        if self.pending and self.still >= self.settle:
+            due = self._due(pos)
+            if due == 0:
+                self.pending = False            # nothing to write until the next movement
+            elif self.since >= self.min_windows or (due == 2 and not self.failing):
+                self._save(pos)
 
-    def _differs(self, pos):
+    def _due(self, pos):
+        """2: a servo is more than its slew step from the record (write now);
+        1: one moved at least POSTURE_SAVE_MIN_DD (rate-limited); 0: neither."""
         if not self.has_saved:
-            return True
+            return 2
+        due = 0
         for i in range(self.n):
             d = pos[i] - self.saved[i]
-            if d >= self.min_dd or -d >= self.min_dd:
-                return True
-        return False
+            if d < 0:
+                d = -d
+            if d > self.lag_dd[i]:
+                return 2
+            if d >= self.min_dd:
+                due = 1
+        return due
 
     def _fast(self, pos):
         if self.fast is None:
@@ -253,22 +289,29 @@ class PostureKeeper:
         try:
             self.fast.write(self.buf)
         except Exception as e:
-            self.errors += 1
+            if self.errors < _COUNT_MAX:
+                self.errors += 1
             self.last_error = e
 
     def _save(self, pos):
         self.since = 0
         if self.store is None:
+            self.pending = False
             return
         self.gen = (self.gen + 1) & 0xFFFF
         encode(self.buf, pos, self.n, self.gen)
         try:
             self.store.save(self.buf)
         except Exception as e:
-            self.errors += 1
+            if self.errors < _COUNT_MAX:
+                self.errors += 1
             self.last_error = e
+            self.failing = True
             return
         for i in range(self.n):
             self.saved[i] = pos[i]
         self.has_saved = True
-        self.writes += 1
+        self.failing = False
+        self.pending = False
+        if self.writes < _COUNT_MAX:
+            self.writes += 1

@@ -18,6 +18,12 @@ except (ImportError, SyntaxError):     # CPython, or a port without viper
     _slew_pulses = None
 
 
+def slew_step_dd(slew_ddps, hop_us):
+    """Deci-degrees one update (hop `hop_us`) may move a servo slewing at
+    `slew_ddps` deci-degrees per second (at least 1)."""
+    return max(1, (slew_ddps * (hop_us // 10) + 50000) // 100000)
+
+
 class Servos:
     """The hand's servos. Attributes (array('i'), per servo): `pos` commanded
     angle, `target` angle control asks for (both deci-degrees), `pulse` the
@@ -39,7 +45,7 @@ class Servos:
         self.hi = array("i", cfg.SERVO_MAX_DD)
         # deci-degrees per update at the slew ceiling (at least 1); < 2**30 for
         # slew <= 20000 deci-deg/s and hop <= 500000 us
-        self.step_max = array("i", [max(1, (s * (hop_us // 10) + 50000) // 100000) for s in cfg.SERVO_SLEW_DDPS])
+        self.step_max = array("i", [slew_step_dd(s, hop_us) for s in cfg.SERVO_SLEW_DDPS])
         self.pos = array("i", cfg.SAFE_POSTURE_DD)
         self.target = array("i", cfg.SAFE_POSTURE_DD)
         self.pulse = array("i", bytes(4 * n))

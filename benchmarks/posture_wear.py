@@ -1,0 +1,295 @@
+"""Flash wear of the posture record (`device.posture`): writes per minute of
+use, old rule against new, and what that means for a Pico's flash.
+
+    python benchmarks/posture_wear.py [--subjects 1-5] [--seeds 1-5] [--lfs-saves N]
+                                      [--hours-per-day H] [--json]
+
+1. Sessions: the default `python -m hal_sim` session (`hal_sim.scenario.
+   DEFAULT_STEPS`, prompted, 25.5 s, a gesture about every 1.6 s: dense,
+   continuous use) per calibrated subject and session seed, the device App
+   in-process on the shipped weights (a subject other than 1 makes more false
+   movements with them: more settle events, so more writes). Each session
+   feeds the commanded posture to two keepers at once, so both rules see the
+   same movements: the App's own (new rule: a settled posture more than one
+   window's slew step from the record is written at once) and a shadow keeper
+   with the old rule (`old_rule`: only the 2 s rate limit). Per rule: flash
+   writes per minute (the first-boot record not counted), writes per settle
+   event, and the largest distance (degrees, per servo) between a settled
+   posture and the record: what a power cut then restores.
+2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` under
+   the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system and
+   settings) on a RAM block device of a Pico's geometry (LFS_BLOCKS blocks of
+   4096 bytes, the 1.4 MB file system of a 2 MB Pico) counting the erases of
+   every block: erases per record and on the most-erased block.
+3. Lifetime at `--hours-per-day` of use as dense as the sessions (default
+   16 h: awake all day, a pessimistic duty), ERASE_CYCLES (100,000) erases
+   per block: LittleFS spreads its erases over the free blocks (it moves a
+   metadata pair on after 100 erases; the most-erased block's count above
+   shows it), so years = ERASE_CYCLES x free blocks / (erases per record x
+   records per day); a store that erases one fixed sector per record
+   (CircuitPython's `microcontroller.nvm`) lasts ERASE_CYCLES records.
+With --json the last stdout line is one JSON object.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+LFS_BLOCKS = 352                # 1408 KB / 4 KB: the rp2 port's file system on a 2 MB Pico
+LFS_BLOCK_BYTES = 4096
+ERASE_CYCLES = 100000           # per block, flash datasheet endurance (W25Q16JV: 100k)
+OLD_LAG_DD = 1 << 20            # a lag no servo travel reaches: never "write now"
+
+
+def old_rule(keeper):
+    """Turn a PostureKeeper into the rule before the slew-step write: a
+    settled posture is written only if a servo moved >= POSTURE_SAVE_MIN_DD,
+    at most once per POSTURE_SAVE_MIN_S."""
+    for i in range(keeper.n):
+        keeper.lag_dd[i] = OLD_LAG_DD
+    return keeper
+
+
+def use_old_rule():
+    """Every PostureKeeper made from now on in this process has the old rule
+    (benchmarks/faults.py --rule old)."""
+    from device import posture
+    init = posture.PostureKeeper.__init__
+    if getattr(init, "old_rule", False):
+        return
+
+    def __init__(self, *a, **k):
+        init(self, *a, **k)
+        old_rule(self)
+    __init__.old_rule = True
+    posture.PostureKeeper.__init__ = __init__
+
+
+class Lag:
+    """Largest |settled posture - record| per servo (deci-degrees)."""
+
+    def __init__(self, n):
+        self.max_dd = [0] * n
+
+    def see(self, keeper, pos):
+        if keeper.still < keeper.settle or not keeper.has_saved:
+            return
+        for i in range(keeper.n):
+            d = abs(pos[i] - keeper.saved[i])
+            if d > self.max_dd[i]:
+                self.max_dd[i] = d
+
+
+def session(model, subject, seed):
+    """One default session; per rule: writes after boot, settle events, lag."""
+    from device.app import App
+    from device.posture import MemStore, PostureKeeper
+    from hal_sim.hal import SimHAL
+    from hal_sim.scenario import Scenario
+    from hal_sim.subjects import named
+    from hal_sim.world import World
+    world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs, subject=named(subject), prompted=True)
+    hal = SimHAL(world, block=model.hop)
+    app = App(hal, model=model)
+    shadow = old_rule(PostureKeeper(app.servos.n, app.cfg, app.hop_us, MemStore(), None))
+    app.start()
+    shadow.begin(app.angles)
+    keepers = {"new": app.posture, "old": shadow}
+    boot = {k: kp.writes for k, kp in keepers.items()}
+    lag = {k: Lag(app.servos.n) for k in keepers}
+    settles = 0
+    still = 0
+    last = list(app.angles)
+    settle = app.cfg.POSTURE_SETTLE_WINDOWS
+    end = int(round(world.scenario.seconds * world.fs))
+    while world.t < end:
+        if app.step():
+            shadow.update(app.angles)
+            for k, kp in keepers.items():
+                lag[k].see(kp, app.angles)
+            now = list(app.angles)
+            if now != last:
+                still = 0
+                last = now
+            else:
+                still += 1
+                settles += still == settle          # a settle event: still for POSTURE_SETTLE_WINDOWS
+    if world.slew.violations:
+        raise RuntimeError("slew violations in the session: %r" % world.slew.violations[:3])
+    minutes = world.t / world.fs / 60.0
+    out = {"subject": str(subject), "seed": seed, "minutes": round(minutes, 3), "settle_events": settles}
+    for k, kp in keepers.items():
+        w = kp.writes - boot[k]
+        out[k] = {"writes": w, "writes_per_min": round(w / minutes, 2),
+                  "max_settled_lag_deg": [round(d / 10.0, 1) for d in lag[k].max_dd], "errors": kp.errors}
+    return out
+
+
+LFS_SCRIPT = r"""
+import os, vfs
+from array import array
+from device.posture import FileStore, encode, record_len
+
+
+class RamFlash:
+    # rp2.Flash's block protocol on RAM, counting erases per block
+    def __init__(self, bs, n):
+        self.bs = bs
+        self.n = n
+        self.mv = memoryview(bytearray(b"\xff" * (bs * n)))
+        self.erases = array("i", [0] * n)
+        self.ff = b"\xff" * bs
+
+    def readblocks(self, b, buf, off=0):
+        a = b * self.bs + off
+        buf[:] = self.mv[a:a + len(buf)]
+
+    def writeblocks(self, b, buf, off=None):
+        if off is None:
+            for i in range(len(buf) // self.bs):
+                self.ioctl(6, b + i)
+            off = 0
+        a = b * self.bs + off
+        self.mv[a:a + len(buf)] = buf
+
+    def ioctl(self, op, arg):
+        if op == 4:
+            return self.n
+        if op == 5:
+            return self.bs
+        if op == 6:
+            self.erases[arg] += 1
+            a = arg * self.bs
+            self.mv[a:a + self.bs] = self.ff
+        return 0
+
+
+dev = RamFlash(BLOCK_BYTES, BLOCKS)
+vfs.VfsLfs2.mkfs(dev)
+vfs.mount(vfs.VfsLfs2(dev), "/flash")
+os.mkdir("/flash/device")                      # the firmware's files, as on a board
+for name in os.listdir("device"):
+    if name.endswith(".py"):
+        with open("device/" + name) as f:
+            src = f.read()
+        with open("/flash/device/" + name, "w") as f:
+            f.write(src)
+s = os.statvfs("/flash")
+free = s[3]
+st = FileStore("/flash/posture.bin")
+buf = bytearray(record_len(3))
+e0 = array("i", dev.erases)
+for k in range(SAVES):
+    encode(buf, [600 + k % 700, 600, 900], 3, k & 0xFFFF)
+    st.save(buf)
+e = [dev.erases[i] - e0[i] for i in range(BLOCKS)]
+print("LFS", SAVES, sum(e), max(e), sum(1 for x in e if x), free)
+"""
+
+
+def lfs_wear(saves):
+    """(records, erases, erases of the most-erased block, blocks erased at
+    least once, free blocks with the firmware's device/ files on the file system)."""
+    code = LFS_SCRIPT.replace("BLOCK_BYTES", str(LFS_BLOCK_BYTES)).replace("BLOCKS", str(LFS_BLOCKS)) \
+        .replace("SAVES", str(saves))
+    env = dict(os.environ, MICROPYPATH=ROOT + os.pathsep + ".frozen")
+    p = subprocess.run(["micropython", "-X", "heapsize=16M", "-c", code], capture_output=True, text=True,
+                       env=env, cwd=ROOT, timeout=3600)
+    if p.returncode != 0:
+        raise RuntimeError("micropython: %s" % p.stderr.strip()[-300:])
+    line = [x for x in p.stdout.splitlines() if x.startswith("LFS ")][-1].split()
+    return tuple(int(x) for x in line[1:])
+
+
+def main(argv=None):
+    from host.checks import UsageError, int_span
+    ap = argparse.ArgumentParser(prog="python benchmarks/posture_wear.py", description=__doc__.split("\n")[0])
+    ap.add_argument("--subjects", default="1-5", help="calibrated subjects, e.g. 1-5 (default %(default)s)")
+    ap.add_argument("--seeds", default="1-5", help="session seeds per subject (default %(default)s)")
+    ap.add_argument("--lfs-saves", type=int, default=20000, metavar="N",
+                    help="records written on the simulated LittleFS (default %(default)s; 0: skip)")
+    ap.add_argument("--hours-per-day", type=float, default=16.0, metavar="H",
+                    help="hours of use per day at the sessions' density (default %(default)s)")
+    ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
+    a = ap.parse_args(argv)
+    try:
+        subjects = int_span(a.subjects, 0, 2 ** 31 - 1, "--subjects")
+        seeds = int_span(a.seeds, 0, 2 ** 31 - 1, "--seeds")
+        if a.lfs_saves < 0 or a.lfs_saves > 10 ** 7:
+            raise UsageError("--lfs-saves: must be 0..10000000, got %d" % a.lfs_saves)
+        if not 0 < a.hours_per_day <= 24:
+            raise UsageError("--hours-per-day: must be in (0, 24], got %g" % a.hours_per_day)
+    except UsageError as e:
+        ap.exit(2, "posture_wear.py: %s\n" % e)
+    from hal_sim.session import load_weights
+    model = load_weights()
+    rows = []
+    print("%-7s %4s %8s %6s | %9s %10s %-18s | %9s %10s %-18s" % (
+        "subject", "seed", "minutes", "settle", "old w/min", "old w/set", "old max lag deg",
+        "new w/min", "new w/set", "new max lag deg"))
+    for subj in subjects:
+        for seed in seeds:
+            r = session(model, subj, seed)
+            rows.append(r)
+            per = lambda k: r[k]["writes"] / max(1, r["settle_events"])  # noqa: E731
+            print("%-7s %4d %8.3f %6d | %9.2f %10.2f %-18s | %9.2f %10.2f %-18s" % (
+                r["subject"], seed, r["minutes"], r["settle_events"], r["old"]["writes_per_min"], per("old"),
+                "/".join("%.1f" % x for x in r["old"]["max_settled_lag_deg"]), r["new"]["writes_per_min"],
+                per("new"), "/".join("%.1f" % x for x in r["new"]["max_settled_lag_deg"])))
+    minutes = sum(r["minutes"] for r in rows)
+    tot = {}
+    for k in ("old", "new"):
+        w = sum(r[k]["writes"] for r in rows)
+        lag = [max(r[k]["max_settled_lag_deg"][i] for r in rows) for i in range(3)]
+        tot[k] = {"writes": w, "writes_per_min": round(w / minutes, 2), "max_settled_lag_deg": lag,
+                  "max_writes_per_min": max(r[k]["writes_per_min"] for r in rows)}
+    settles = sum(r["settle_events"] for r in rows)
+    from device import hand_config as HC
+    from device.servo import slew_step_dd
+    steps = [slew_step_dd(s, 32000) / 10.0 for s in HC.SERVO_SLEW_DDPS]
+    print("all %d sessions, %.2f min, %d settle events: old rule %.2f writes/min (max %.2f), "
+          "new rule %.2f writes/min (max %.2f); writes per settle event old %.2f, new %.2f"
+          % (len(rows), minutes, settles, tot["old"]["writes_per_min"], tot["old"]["max_writes_per_min"],
+             tot["new"]["writes_per_min"], tot["new"]["max_writes_per_min"],
+             tot["old"]["writes"] / max(1, settles), tot["new"]["writes"] / max(1, settles)))
+    print("largest settled posture - record (deg, thumb/fingers/wrist): old %s, new %s; one window's slew "
+          "step %s" % tuple("/".join("%.1f" % x for x in v) for v in (tot["old"]["max_settled_lag_deg"],
+                                                                        tot["new"]["max_settled_lag_deg"], steps)))
+    res = {"sessions": rows, "total": tot, "settle_events": settles, "minutes": round(minutes, 3),
+           "slew_step_deg": steps, "hours_per_day": a.hours_per_day}
+    if a.lfs_saves:
+        saves, erases, worst, touched, free = lfs_wear(a.lfs_saves)
+        per_rec = erases / saves
+        res["lfs"] = {"saves": saves, "erases": erases, "worst_block_erases": worst, "blocks_erased": touched,
+                      "blocks": LFS_BLOCKS, "free_blocks": free}
+        print("LittleFS (micropython vfs.VfsLfs2, %d x %d-byte blocks, device/ on it: %d free): %d records -> "
+              "%d block erases (%.4f per record); most-erased block %d erases, %d blocks erased at least once"
+              % (LFS_BLOCKS, LFS_BLOCK_BYTES, free, saves, erases, per_rec, worst, touched))
+        for k in ("old", "new"):
+            per_day = tot[k]["writes_per_min"] * 60 * a.hours_per_day
+            busiest = tot[k]["max_writes_per_min"] * 60 * a.hours_per_day
+            # LittleFS moves a metadata pair on after block_cycles (100) erases: the erases
+            # spread over the free blocks (the most-erased block above stays near 100)
+            years = ERASE_CYCLES * free / (per_rec * per_day) / 365.0 if per_day else float("inf")
+            years_b = ERASE_CYCLES * free / (per_rec * busiest) / 365.0 if busiest else float("inf")
+            # a store without wear levelling (CircuitPython's microcontroller.nvm: one sector
+            # erased per record)
+            nvm_years = ERASE_CYCLES / per_day / 365.0 if per_day else float("inf")
+            res["lfs"][k] = {"records_per_day": round(per_day), "years": round(years, 1),
+                             "years_at_busiest_session": round(years_b, 1), "nvm_years": round(nvm_years, 3)}
+            print("%s rule: %.0f records/day at %g h/day -> LittleFS: %.0f years (%.0f at the busiest session's "
+                  "rate); one sector erased per record (CircuitPython nvm): %.0f days"
+                  % (k, per_day, a.hours_per_day, years, years_b, nvm_years * 365))
+    if a.json:
+        print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
