@@ -36,8 +36,13 @@ the power-up step that rule leaves. Columns:
   motors off, or, if the motors stay on (a short stall, feedback running),
   until the loop processes a window again.
 - motors_off_when_safe: the coin motors were off at that moment.
-Target: 0.0 unintended travel, no object dropped, max step within the slew
-step on every row, except rows marked as a known limit ("limit": a power cut
+- slew_violations ("slew!"): commanded steps beyond the servo's own slew
+  step per window (`hal_sim.invariants`), any servo, whole run.
+- record_lag_deg (power cuts, JSON and last column): how far (degrees, any
+  servo) the flash record was from the commanded posture at the cut: the
+  step the power-up then commands.
+Target: 0.0 unintended travel, no object dropped, no slew violation on every
+row, except rows marked as a known limit ("limit": a power cut
 during a movement restores the last settled record; its step is at most the
 distance moved since that record, reported in the last column). On a
 calibrated subject the classifier's own movements, timed differently after
@@ -365,12 +370,19 @@ def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=Fals
     (ft, fsb, fw), (tt, _, _) = out[True], out[False]
     t_loop = fsb.first_window_after
     hop_s = model.hop / model.fs
-    return measure(name, ft, tt, int(round(t_fault * fw.fs)),
-                   lambda t: t_loop is not None and t >= t_loop, hop_s, fw.slew.max_step_deg, limit), fsb
+    res = measure(name, ft, tt, int(round(t_fault * fw.fs)),
+                  lambda t: t_loop is not None and t >= t_loop, hop_s, fw.slew.max_step_deg, limit)
+    res["record_lag_deg"] = getattr(fsb, "record_lag_deg", None)
+    return res, fsb
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):           # a command-line mistake: one line, exit 2
+        self.exit(2, "%s: %s\n" % (self.prog, message))
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
+    ap = _Parser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
     ap.add_argument("--only", action="append", metavar="NAME", help="run only this scenario (repeatable)")
     ap.add_argument("--subject", default=SUBJECT, choices=SUBJECTS,
@@ -394,8 +406,10 @@ def main(argv=None):
     print(hdr)
     print("-" * len(hdr))
     ok = True
+    strict = a.subject == "easy"        # on a calibrated subject travel can be the classifier's (docstring)
     for r, how in rows:
-        good = r["unintended_travel_deg"] == 0.0 and not r["object_dropped"] and r["slew_violations"] == 0
+        good = (r["unintended_travel_deg"] == 0.0 or not strict) and not r["object_dropped"] \
+            and r["slew_violations"] == 0
         if not r["known_limit"]:
             ok = ok and good
         print("%-32s %10.2f %9.2f %5d %8s %8d %10s%s%s" % (
@@ -403,8 +417,9 @@ def main(argv=None):
             "yes" if r["object_dropped"] else "no",
             r["windows_to_safe"], "yes" if r["motors_off_when_safe"] else "no", "  " + how,
             "" if good else "   <- known limit" if r["known_limit"] else "   <- FAILS"))
-    print("target met on every row: %s (per-window slew step %s deg, slew! = steps beyond it)"
-          % ("yes" if ok else "NO", "/".join("%.1f" % x for x in steps)))
+    print("target met on every row: %s (per-window slew step %s deg, slew! = steps beyond it%s)"
+          % ("yes" if ok else "NO", "/".join("%.1f" % x for x in steps),
+             "" if strict else "; travel not targeted on a calibrated subject"))
     if a.json:
         print(json.dumps({"subject": a.subject, "rule": a.rule, "scenarios": [r for r, _ in rows]}))
     return 0

@@ -207,9 +207,14 @@ def lfs_wear(saves):
     return tuple(int(x) for x in line[1:])
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):           # a command-line mistake: one line, exit 2
+        self.exit(2, "%s: %s\n" % (self.prog, message))
+
+
 def main(argv=None):
     from host.checks import UsageError, int_span
-    ap = argparse.ArgumentParser(prog="python benchmarks/posture_wear.py", description=__doc__.split("\n")[0])
+    ap = _Parser(prog="python benchmarks/posture_wear.py", description=__doc__.split("\n")[0])
     ap.add_argument("--subjects", default="1-5", help="calibrated subjects, e.g. 1-5 (default %(default)s)")
     ap.add_argument("--seeds", default="1-5", help="session seeds per subject (default %(default)s)")
     ap.add_argument("--lfs-saves", type=int, default=20000, metavar="N",

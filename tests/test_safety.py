@@ -452,19 +452,47 @@ print("GOT", l.readinto(bytearray(4), 4))
 
 # --- the benchmark ------------------------------------------------------------------
 
-def test_faults_benchmark_meets_its_target_on_every_row():
-    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "faults.py"), "--json"], cwd=ROOT,
+def _faults(*args):
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "faults.py"), "--json", *args], cwd=ROOT,
                        capture_output=True, text=True, timeout=600,
                        env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert p.returncode == 0, p.stderr
-    rows = json.loads(p.stdout.strip().splitlines()[-1])["scenarios"]
-    assert len(rows) >= 20
-    keys = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped", "windows_to_safe",
-            "motors_off_when_safe"}
+    return json.loads(p.stdout.strip().splitlines()[-1])["scenarios"]
+
+
+FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped", "windows_to_safe",
+              "motors_off_when_safe", "known_limit", "slew_violations", "record_lag_deg"}
+
+
+def test_faults_benchmark_meets_its_target_on_every_row():
+    rows = _faults()
+    assert len(rows) >= 23
     for r in rows:
-        assert set(r) == keys
+        assert set(r) == FAULT_KEYS
+        if r["known_limit"]:
+            # a power cut mid-movement: the power-up step is the record's lag, no more
+            assert r["name"] == "power_cut_while_closing" and r["record_lag_deg"] > 9.6, r
+            assert r["max_step_deg"] <= r["record_lag_deg"] + 0.1, r
+            continue
         assert r["unintended_travel_deg"] == 0.0 and not r["object_dropped"], r
-        assert r["max_step_deg"] <= 9.6, r
+        assert r["max_step_deg"] <= 9.6 and r["slew_violations"] == 0, r
+        if r["name"].startswith("power_c"):
+            assert r["record_lag_deg"] is not None and r["record_lag_deg"] <= 6.4, r
+
+
+def test_power_cut_after_a_classifier_wrist_move_on_subject_1_is_within_the_slew_step():
+    """On the calibrated subject 1 the classifier turns the wrist mid-grasp; a
+    power cut 0.3 / 0.8 s after that move (and at 3.5 s) restores a posture
+    within one slew step (the old 2 s rule: an 8.7 deg wrist step)."""
+    names = ("power_cycle_mid_grasp_gap_2s", "power_cut_0.3s_after_last_move", "power_cut_0.8s_after_last_move")
+    args = ["--subject", "1"]
+    for n in names:
+        args += ["--only", n]
+    rows = _faults(*args)
+    assert [r["name"] for r in rows] == list(names)
+    for r in rows:
+        assert r["slew_violations"] == 0 and r["max_step_deg"] <= 9.6 and not r["object_dropped"], r
+        assert r["record_lag_deg"] <= 6.4, r
 
 
 @pytest.mark.mcu

@@ -1,0 +1,289 @@
+"""The flash record of the posture (device/posture.py) after a power cut:
+a settled posture more than one window's slew step from the record is
+written at once, smaller changes keep the 2 s rate limit, at most one write
+per settle event, a failing store is retried at most once per 2 s, and the
+whole write path runs allocation-free under MicroPython's heap_lock."""
+
+import sys
+from array import array
+from pathlib import Path
+
+import pytest
+
+STANDINS = Path(__file__).resolve().parent / "standins"
+if "handfakes" not in sys.modules:
+    import importlib.util
+    _spec = importlib.util.spec_from_file_location("handfakes", STANDINS / "handfakes.py")
+    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(sys.modules["handfakes"])
+
+from device import hand_config as hc  # noqa: E402
+from device import posture as PO  # noqa: E402
+from device.app import App  # noqa: E402
+from device.servo import slew_step_dd  # noqa: E402
+from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
+from mpy import run_micropython  # noqa: E402
+
+REST, OPEN, GRASP, CW, CCW = range(5)
+HOP_US = 32000
+STEP = [slew_step_dd(s, HOP_US) for s in hc.SERVO_SLEW_DDPS]       # 96, 96, 64 deci-degrees
+RATE_WINDOWS = hc.POSTURE_SAVE_MIN_S * 1000000 // HOP_US             # 62 windows
+SETTLE = hc.POSTURE_SETTLE_WINDOWS
+
+
+def keeper(store=None):
+    k = PO.PostureKeeper(3, hc, HOP_US, store if store is not None else PO.MemStore(), PO.SimRtc())
+    k.begin(array("i", hc.SAFE_POSTURE_DD))
+    return k
+
+
+def record(k):
+    out = array("i", [0, 0, 0])
+    assert PO.decode(k.store.load(), 3, out) >= 0
+    return list(out)
+
+
+def move(k, pos, servo, total_dd, per_window):
+    """Move one servo by total_dd at per_window deci-degrees per window."""
+    done = 0
+    while done < total_dd:
+        d = min(per_window, total_dd - done)
+        pos[servo] += d
+        done += d
+        k.update(pos)
+
+
+def still(k, pos, n):
+    for _ in range(n):
+        k.update(pos)
+
+
+def test_the_lag_is_one_window_slew_step_per_servo():
+    k = keeper()
+    assert list(k.lag_dd) == STEP and STEP == [96, 96, 64]
+
+
+def test_a_settled_move_beyond_the_slew_step_is_written_as_soon_as_it_settles():
+    k = keeper()
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    assert k.writes == 1                                  # the first-boot record
+    move(k, pos, 2, 87, 29)                               # the 8.7 deg wrist move of faults.py, 3 windows
+    still(k, pos, SETTLE - 1)
+    assert k.writes == 1                                  # not settled yet
+    still(k, pos, 1)
+    assert k.writes == 2 and record(k) == list(pos)       # settled: written, 11 windows after the last write
+    still(k, pos, 3 * RATE_WINDOWS)
+    assert k.writes == 2                                  # one write for this settle event
+
+
+def test_power_cut_after_a_settled_large_move_restores_the_new_posture_within_one_step():
+    hal = FakeHAL()
+    hal.posture_store = PO.MemStore()
+    hal.posture_fast = PO.SimRtc()
+    # grasp for a while, then 3 windows of wrist (8.7 deg: more than its 6.4 deg step), then rest
+    script = [REST] * 3 + [GRASP] * 12 + [REST] * 4 + [CW] * 3 + [REST] * 30
+    app = App(hal, classifier=ScriptedClassifier(bytes(script)))
+    app.start()
+    wrist0 = app.angles[2]
+    while app.windows < 3 + 12 + 4 + 3 + 8 + 8:           # < 2 s after the grasp's record
+        app.step()
+    assert app.angles[2] - wrist0 > STEP[2]
+    assert app.windows < RATE_WINDOWS
+    last = list(app.angles)
+    hal.posture_fast.power_off()                          # a power cut: the RAM copy is gone
+    app2 = App(hal, classifier=ScriptedClassifier(bytes([REST])))
+    app2.start()
+    assert app2.posture.source == "store"
+    for i in range(3):
+        assert abs(app2.angles[i] - last[i]) <= STEP[i], (i, list(app2.angles), last)
+
+
+def test_small_settled_moves_keep_the_rate_limit():
+    k = keeper()
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    move(k, pos, 2, 40, 29)                               # 4 deg: at least 1 deg, within the 6.4 deg step
+    still(k, pos, SETTLE + 5)
+    assert k.writes == 1                                  # the boot record is < 2 s old: waits
+    assert max(abs(pos[i] - record(k)[i]) for i in range(3)) <= STEP[2]
+    still(k, pos, RATE_WINDOWS)
+    assert k.writes == 2 and record(k) == list(pos)       # written once the 2 s have passed
+    move(k, pos, 2, 5, 5)                                 # 0.5 deg: below POSTURE_SAVE_MIN_DD, never written
+    still(k, pos, 3 * RATE_WINDOWS)
+    assert k.writes == 2
+
+
+def test_small_moves_that_add_up_beyond_the_step_are_written_at_once():
+    k = keeper()
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    still(k, pos, RATE_WINDOWS)
+    w = k.writes
+    move(k, pos, 1, 60, 30)                               # 6 deg: within the fingers' 9.6 deg step
+    still(k, pos, SETTLE)
+    assert k.writes == w + 1                              # rate limit passed: written
+    move(k, pos, 1, 60, 30)
+    still(k, pos, SETTLE)
+    assert k.writes == w + 1                              # 6 deg again, < 2 s later: waits
+    move(k, pos, 1, 60, 30)                               # now 12 deg from the record
+    still(k, pos, SETTLE)
+    assert k.writes == w + 2 and record(k) == list(pos)
+
+
+def test_writes_per_settle_event_and_settled_lag_over_a_long_mixed_session():
+    """Movements of every size and pause, deterministic: each settled posture
+    is within one slew step of the record, and there is at most one write per
+    settle event (the first-boot record aside)."""
+    k = keeper()
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    seed = 7
+    settles = 0
+    for _ in range(400):
+        seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
+        servo = seed % 3
+        total = (seed >> 3) % 400 + 1                     # 0.1 .. 40 deg
+        sign = 1 if (seed >> 12) & 1 else -1
+        per = 1 + (seed >> 13) % STEP[servo]
+        pause = (seed >> 20) % 40                         # 0 .. 39 still windows (settled from 8)
+        lo, hi = hc.SERVO_MIN_DD[servo], hc.SERVO_MAX_DD[servo]
+        if not lo + total <= pos[servo] + sign * total <= hi - total:
+            sign = -sign
+        done = 0
+        while done < total:
+            d = min(per, total - done)
+            pos[servo] += sign * d
+            done += d
+            k.update(pos)
+        for j in range(pause):
+            k.update(pos)
+            if j + 1 == SETTLE:
+                settles += 1
+            if j + 1 >= SETTLE:
+                rec = record(k)
+                for i in range(3):
+                    assert abs(pos[i] - rec[i]) <= STEP[i], (i, list(pos), rec)
+    assert settles > 100
+    assert 1 <= k.writes - 1 <= settles
+
+
+class FailingStore:
+    def __init__(self):
+        self.attempts = 0
+
+    def load(self):
+        return None
+
+    def save(self, buf):
+        self.attempts += 1
+        raise OSError(28)                                 # ENOSPC
+
+
+def test_a_failing_store_is_retried_at_most_once_per_rate_limit_and_the_hand_goes_on():
+    st = FailingStore()
+    k = keeper(st)
+    assert st.attempts == 1 and k.errors == 1             # the first-boot record failed
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    move(k, pos, 2, 300, 29)                              # 30 deg: far beyond the step
+    still(k, pos, 5 * RATE_WINDOWS)
+    assert 2 <= st.attempts <= 1 + (5 * RATE_WINDOWS + 11) // RATE_WINDOWS + 1
+    assert k.errors == st.attempts and isinstance(k.last_error, OSError)
+
+
+def test_counters_stop_below_2_pow_30():
+    k = keeper()
+    k.writes = k.errors = (1 << 30) - 1
+    k.store.writes = (1 << 30) - 1
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    move(k, pos, 2, 100, 29)
+    still(k, pos, SETTLE)
+    assert record(k) == list(pos)                         # written, counters held
+    assert k.writes == (1 << 30) - 1 and k.store.writes == (1 << 30) - 1
+
+
+HEAP = r"""
+import micropython
+from array import array
+from device import hand_config as hc
+from device import posture as PO
+
+class RamStore:                     # a store whose save copies into preallocated RAM
+    def __init__(self):
+        self.d = bytearray(PO.record_len(3))
+        self.writes = 0
+    def load(self):
+        return bytes(self.d)
+    def save(self, buf):
+        d = self.d
+        for i in range(len(buf)):
+            d[i] = buf[i]
+        self.writes += 1
+
+fast = PO.SimRtc()
+fast.write(bytearray(PO.record_len(3)))     # its buffer exists before the heap is locked
+st = RamStore()
+k = PO.PostureKeeper(3, hc, 32000, st, fast)
+pos = array("i", hc.SAFE_POSTURE_DD)
+k.begin(pos)
+def run(k, pos, n):
+    seed = 3
+    for _ in range(n):
+        seed = (seed * 1103 + 12345) & 0x7FFFF
+        if (seed >> 4) % 12 == 0:           # one window in 12 moves a servo by up to 15 deg
+            s = seed % 3
+            v = pos[s] + (seed >> 6) % 300 - 150
+            if hc.SERVO_MIN_DD[s] <= v <= hc.SERVO_MAX_DD[s]:
+                pos[s] = v
+        k.update(pos)
+
+run(k, pos, 2)
+micropython.heap_lock()
+try:
+    run(k, pos, 600)
+finally:
+    micropython.heap_unlock()
+out = array("i", [0, 0, 0])
+print("RESULT", k.writes, st.writes, k.errors, PO.decode(st.load(), 3, out) >= 0)
+"""
+
+
+@pytest.mark.mcu
+def test_the_write_path_allocates_nothing_under_heap_lock():
+    out = run_micropython(HEAP)
+    line = [x for x in out.splitlines() if x.startswith("RESULT")][0].split()
+    writes, st_writes, errors, ok = int(line[1]), int(line[2]), int(line[3]), line[4]
+    assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True"
+
+
+def _bench(name):
+    import importlib.util
+    from mpy import ROOT
+    spec = importlib.util.spec_from_file_location("bench_" + name, ROOT / "benchmarks" / (name + ".py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name,argv,text", [
+    ("posture_wear", ["--seeds", "5-1"], "--seeds"),
+    ("posture_wear", ["--lfs-saves", "-3"], "--lfs-saves"),
+    ("posture_wear", ["--hours-per-day", "25"], "--hours-per-day"),
+    ("faults", ["--subject", "7"], "--subject"),
+    ("faults", ["--rule", "older"], "--rule"),
+])
+def test_benchmark_command_line_mistakes_are_one_line_and_exit_2(name, argv, text, capsys):
+    with pytest.raises(SystemExit) as e:
+        _bench(name).main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_posture_wear_old_and_new_rule_on_one_session():
+    """The benchmark's two keepers see the same session: the same settle
+    events; the new rule's settled posture is never more than a slew step from
+    its record, the old rule's is (the classifier's movements settle < 2 s
+    after a write); writes per settle event at most 1 for both."""
+    from hal_sim.session import load_weights
+    r = _bench("posture_wear").session(load_weights(), 1, 1)
+    assert r["settle_events"] >= 5
+    for k in ("old", "new"):
+        assert 1 <= r[k]["writes"] <= r["settle_events"] and r[k]["errors"] == 0
+    assert all(d <= s / 10.0 for d, s in zip(r["new"]["max_settled_lag_deg"], STEP))
+    assert any(d > s / 10.0 for d, s in zip(r["old"]["max_settled_lag_deg"], STEP))
