@@ -9,13 +9,14 @@ use, old rule against new, and what that means for a Pico's flash.
    continuous use) per calibrated subject and session seed, the device App
    in-process on the shipped weights (a subject other than 1 makes more false
    movements with them: more settle events, so more writes). Each session
-   feeds the commanded posture to two keepers at once, so both rules see the
-   same movements: the App's own (new rule: a settled posture more than one
-   window's slew step from the record is written at once) and a shadow keeper
-   with the old rule (`old_rule`: only the 2 s rate limit). Per rule: flash
-   writes per minute (the first-boot record not counted), writes per settle
-   event, and the largest distance (degrees, per servo) between a settled
-   posture and the record: what a power cut then restores.
+   feeds the commanded posture to three keepers at once, so every rule sees
+   the same movements: the App's own (`new`, hand_config defaults), one with
+   POSTURE_MOVING_SAVE_DD = 0 (`settled`: the slew-step rule only) and one
+   with the rule before both (`old`, `old_rule`: only the 2 s rate limit).
+   Per rule: flash writes per minute (the first-boot record not counted),
+   writes per settle event, and the largest distance (degrees, per servo)
+   between the commanded posture and the record, in settled windows and in
+   any window: what a power cut there makes the power-up command.
 2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` under
    the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system and
    settings) on a RAM block device of a Pico's geometry (LFS_BLOCKS blocks of
@@ -47,12 +48,21 @@ ERASE_CYCLES = 100000           # per block, flash datasheet endurance (W25Q16JV
 OLD_LAG_DD = 1 << 20            # a lag no servo travel reaches: never "write now"
 
 
+RULES = ("old", "settled", "new")
+RULE_TEXT = {
+    "old": "old: settled, >= 1 deg, at most once per 2 s",
+    "settled": "new without mid-movement records (POSTURE_MOVING_SAVE_DD = 0)",
+    "new": "new (default): + settled beyond one slew step at once, + every 30 deg of a movement",
+}
+
+
 def old_rule(keeper):
     """Turn a PostureKeeper into the rule before the slew-step write: a
     settled posture is written only if a servo moved >= POSTURE_SAVE_MIN_DD,
-    at most once per POSTURE_SAVE_MIN_S."""
+    at most once per POSTURE_SAVE_MIN_S; nothing during a movement."""
     for i in range(keeper.n):
         keeper.lag_dd[i] = OLD_LAG_DD
+    keeper.moving_dd = 0
     return keeper
 
 
@@ -72,22 +82,28 @@ def use_old_rule():
 
 
 class Lag:
-    """Largest |settled posture - record| per servo (deci-degrees)."""
+    """Largest |commanded posture - record| per servo (deci-degrees): in
+    settled windows, and in any window (a power cut there steps this far)."""
 
     def __init__(self, n):
-        self.max_dd = [0] * n
+        self.settled_dd = [0] * n
+        self.any_dd = [0] * n
 
     def see(self, keeper, pos):
-        if keeper.still < keeper.settle or not keeper.has_saved:
+        if not keeper.has_saved:
             return
+        settled = keeper.still >= keeper.settle
         for i in range(keeper.n):
             d = abs(pos[i] - keeper.saved[i])
-            if d > self.max_dd[i]:
-                self.max_dd[i] = d
+            if d > self.any_dd[i]:
+                self.any_dd[i] = d
+            if settled and d > self.settled_dd[i]:
+                self.settled_dd[i] = d
 
 
 def session(model, subject, seed):
-    """One default session; per rule: writes after boot, settle events, lag."""
+    """One default session; per rule: writes after boot, settle events, lags."""
+    from device import hand_config
     from device.app import App
     from device.posture import MemStore, PostureKeeper
     from hal_sim.hal import SimHAL
@@ -97,12 +113,16 @@ def session(model, subject, seed):
     world = World(seed=seed, scenario=Scenario(fs=model.fs), fs=model.fs, subject=named(subject), prompted=True)
     hal = SimHAL(world, block=model.hop)
     app = App(hal, model=model)
-    shadow = old_rule(PostureKeeper(app.servos.n, app.cfg, app.hop_us, MemStore(), None))
+    n, hop_us = app.servos.n, app.hop_us
+    keepers = {"old": old_rule(PostureKeeper(n, app.cfg, hop_us, MemStore(), None)),
+               "settled": PostureKeeper(n, hand_config.Config(app.cfg, POSTURE_MOVING_SAVE_DD=0), hop_us,
+                                        MemStore(), None),
+               "new": app.posture}
     app.start()
-    shadow.begin(app.angles)
-    keepers = {"new": app.posture, "old": shadow}
+    for k in ("old", "settled"):
+        keepers[k].begin(app.angles)
     boot = {k: kp.writes for k, kp in keepers.items()}
-    lag = {k: Lag(app.servos.n) for k in keepers}
+    lag = {k: Lag(n) for k in keepers}
     settles = 0
     still = 0
     last = list(app.angles)
@@ -110,7 +130,8 @@ def session(model, subject, seed):
     end = int(round(world.scenario.seconds * world.fs))
     while world.t < end:
         if app.step():
-            shadow.update(app.angles)
+            for k in ("old", "settled"):
+                keepers[k].update(app.angles)
             for k, kp in keepers.items():
                 lag[k].see(kp, app.angles)
             now = list(app.angles)
@@ -126,8 +147,9 @@ def session(model, subject, seed):
     out = {"subject": str(subject), "seed": seed, "minutes": round(minutes, 3), "settle_events": settles}
     for k, kp in keepers.items():
         w = kp.writes - boot[k]
-        out[k] = {"writes": w, "writes_per_min": round(w / minutes, 2),
-                  "max_settled_lag_deg": [round(d / 10.0, 1) for d in lag[k].max_dd], "errors": kp.errors}
+        out[k] = {"writes": w, "writes_per_min": round(w / minutes, 2), "errors": kp.errors,
+                  "max_settled_lag_deg": [round(d / 10.0, 1) for d in lag[k].settled_dd],
+                  "max_lag_deg": [round(d / 10.0, 1) for d in lag[k].any_dd]}
     return out
 
 
@@ -235,37 +257,36 @@ def main(argv=None):
     from hal_sim.session import load_weights
     model = load_weights()
     rows = []
-    print("%-7s %4s %8s %6s | %9s %10s %-18s | %9s %10s %-18s" % (
-        "subject", "seed", "minutes", "settle", "old w/min", "old w/set", "old max lag deg",
-        "new w/min", "new w/set", "new max lag deg"))
+    print("writes per minute per rule (first-boot record not counted)")
+    print("%-7s %4s %8s %6s %9s %9s %9s" % ("subject", "seed", "minutes", "settle", *RULES))
     for subj in subjects:
         for seed in seeds:
             r = session(model, subj, seed)
             rows.append(r)
-            per = lambda k: r[k]["writes"] / max(1, r["settle_events"])  # noqa: E731
-            print("%-7s %4d %8.3f %6d | %9.2f %10.2f %-18s | %9.2f %10.2f %-18s" % (
-                r["subject"], seed, r["minutes"], r["settle_events"], r["old"]["writes_per_min"], per("old"),
-                "/".join("%.1f" % x for x in r["old"]["max_settled_lag_deg"]), r["new"]["writes_per_min"],
-                per("new"), "/".join("%.1f" % x for x in r["new"]["max_settled_lag_deg"])))
+            print("%-7s %4d %8.3f %6d %9.2f %9.2f %9.2f" % (
+                r["subject"], seed, r["minutes"], r["settle_events"], *(r[k]["writes_per_min"] for k in RULES)))
     minutes = sum(r["minutes"] for r in rows)
-    tot = {}
-    for k in ("old", "new"):
-        w = sum(r[k]["writes"] for r in rows)
-        lag = [max(r[k]["max_settled_lag_deg"][i] for r in rows) for i in range(3)]
-        tot[k] = {"writes": w, "writes_per_min": round(w / minutes, 2), "max_settled_lag_deg": lag,
-                  "max_writes_per_min": max(r[k]["writes_per_min"] for r in rows)}
     settles = sum(r["settle_events"] for r in rows)
     from device import hand_config as HC
     from device.servo import slew_step_dd
     steps = [slew_step_dd(s, 32000) / 10.0 for s in HC.SERVO_SLEW_DDPS]
-    print("all %d sessions, %.2f min, %d settle events: old rule %.2f writes/min (max %.2f), "
-          "new rule %.2f writes/min (max %.2f); writes per settle event old %.2f, new %.2f"
-          % (len(rows), minutes, settles, tot["old"]["writes_per_min"], tot["old"]["max_writes_per_min"],
-             tot["new"]["writes_per_min"], tot["new"]["max_writes_per_min"],
-             tot["old"]["writes"] / max(1, settles), tot["new"]["writes"] / max(1, settles)))
-    print("largest settled posture - record (deg, thumb/fingers/wrist): old %s, new %s; one window's slew "
-          "step %s" % tuple("/".join("%.1f" % x for x in v) for v in (tot["old"]["max_settled_lag_deg"],
-                                                                        tot["new"]["max_settled_lag_deg"], steps)))
+    tot = {}
+    deg = lambda v: "/".join("%.1f" % x for x in v)  # noqa: E731
+    print("all %d sessions: %.2f min, %d settle events; one window's slew step %s deg (thumb/fingers/wrist)"
+          % (len(rows), minutes, settles, deg(steps)))
+    print("%-8s %9s %9s %9s  %-20s %-20s  %s" % ("rule", "writes", "w/min", "w/settle", "settled lag max deg",
+                                                   "any-window lag deg", "rule"))
+    for k in RULES:
+        w = sum(r[k]["writes"] for r in rows)
+        tot[k] = {"writes": w, "writes_per_min": round(w / minutes, 2),
+                  "max_writes_per_min": max(r[k]["writes_per_min"] for r in rows),
+                  "writes_per_settle_event": round(w / max(1, settles), 3),
+                  "max_settled_lag_deg": [max(r[k]["max_settled_lag_deg"][i] for r in rows) for i in range(3)],
+                  "max_lag_deg": [max(r[k]["max_lag_deg"][i] for r in rows) for i in range(3)]}
+        t = tot[k]
+        print("%-8s %9d %9.2f %9.2f  %-20s %-20s  %s" % (k, w, t["writes_per_min"], t["writes_per_settle_event"],
+                                                     deg(t["max_settled_lag_deg"]), deg(t["max_lag_deg"]),
+                                                     RULE_TEXT[k]))
     res = {"sessions": rows, "total": tot, "settle_events": settles, "minutes": round(minutes, 3),
            "slew_step_deg": steps, "hours_per_day": a.hours_per_day}
     if a.lfs_saves:
@@ -276,7 +297,7 @@ def main(argv=None):
         print("LittleFS (micropython vfs.VfsLfs2, %d x %d-byte blocks, device/ on it: %d free): %d records -> "
               "%d block erases (%.4f per record); most-erased block %d erases, %d blocks erased at least once"
               % (LFS_BLOCKS, LFS_BLOCK_BYTES, free, saves, erases, per_rec, worst, touched))
-        for k in ("old", "new"):
+        for k in RULES:
             per_day = tot[k]["writes_per_min"] * 60 * a.hours_per_day
             busiest = tot[k]["max_writes_per_min"] * 60 * a.hours_per_day
             # LittleFS moves a metadata pair on after block_cycles (100) erases: the erases
@@ -288,8 +309,8 @@ def main(argv=None):
             nvm_years = ERASE_CYCLES / per_day / 365.0 if per_day else float("inf")
             res["lfs"][k] = {"records_per_day": round(per_day), "years": round(years, 1),
                              "years_at_busiest_session": round(years_b, 1), "nvm_years": round(nvm_years, 3)}
-            print("%s rule: %.0f records/day at %g h/day -> LittleFS: %.0f years (%.0f at the busiest session's "
-                  "rate); one sector erased per record (CircuitPython nvm): %.0f days"
+            print("%-8s %.0f records/day at %g h/day -> LittleFS: %.0f years (%.0f at the busiest session's "
+                  "rate); one sector erased per record (CircuitPython nvm): %.1f days"
                   % (k, per_day, a.hours_per_day, years, years_b, nvm_years * 365))
     if a.json:
         print(json.dumps(res))

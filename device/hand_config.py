@@ -117,9 +117,17 @@ LOSS_WEIGHT = 4                    # loss score per lost window (-1 per processe
 LOSS_HOLD_SCORE = 16               # ... at this score the hand holds: 4 windows lost at once,
                                    # or more than 1 in 4 windows lost for a while
 HOST_TIMEOUT_MS = 2000             # streaming / HIL host silent this long: back to RUN, hold
+# The flash record of the posture (device/posture.py; a power cut loses the RAM copy):
+# a settled posture more than one window's slew step (SERVO_SLEW_DDPS x hop) from the
+# record on any servo is written as soon as it settles; a smaller change of at least
+# POSTURE_SAVE_MIN_DD waits for POSTURE_SAVE_MIN_S since the last write; during a
+# movement the record is rewritten each time a servo gets POSTURE_MOVING_SAVE_DD from it.
 POSTURE_SETTLE_WINDOWS = 8         # posture unchanged this many windows = settled (256 ms)
-POSTURE_SAVE_MIN_DD = 10           # saved only if a servo moved >= 1 degree since the last save
-POSTURE_SAVE_MIN_S = 2             # at most one flash write per this many seconds
+POSTURE_SAVE_MIN_DD = 10           # a small change is saved only if a servo moved >= 1 degree
+POSTURE_SAVE_MIN_S = 2             # small changes: at most one flash write per this many seconds
+                                   # (also the retry interval of a failing store)
+POSTURE_MOVING_SAVE_DD = 300       # mid-movement record every 30 degrees (0: off): a power cut
+                                   # mid-movement then steps at most this + one slew step
 # An unplugged or broken FSR reads like "no force" on the stock divider (the
 # open film is > 1 MOhm): it cannot be told apart in software. With a 1 MOhm
 # resistor soldered across each FSR (baseline ~45 counts at no force, 0 when
@@ -281,6 +289,10 @@ def check(cfg):
     _int(cfg, "POSTURE_SETTLE_WINDOWS", 1, 1000)
     _int(cfg, "POSTURE_SAVE_MIN_DD", 1, 1800)
     _int(cfg, "POSTURE_SAVE_MIN_S", 0, 3600)
+    mv = _int(cfg, "POSTURE_MOVING_SAVE_DD", 0, 1800)
+    if 0 < mv < 100:
+        _bad("POSTURE_MOVING_SAVE_DD", mv, "0 (off) or 100..1800: below 10 degrees it writes flash in "
+             "nearly every window of a movement")
     _int(cfg, "FSR_OPEN_MAX_COUNTS", -1, 4095)
     _int(cfg, "FSR_OPEN_WINDOWS", 1, 1000)
     return cfg

@@ -17,17 +17,19 @@ stay where they were last told to be. Two places, both optional:
     where the servos were, never a jump;
   - else (a small change) if a servo moved at least POSTURE_SAVE_MIN_DD, at
     most once per POSTURE_SAVE_MIN_S.
+  - during a movement, each time a servo gets more than
+    POSTURE_MOVING_SAVE_DD from the record (0: off): a power cut
+    mid-movement, or within the settle time after it, restores a posture
+    at most that far plus one slew step from where the servos were. That is
+    a jump still (the servos have no position feedback): only a write per
+    window of movement would bound it by one slew step, at a flash write
+    (a loop stall: rp2 turns interrupts off while it programs flash) every
+    32 ms of movement.
   At most one write per settle event (after it the record equals the
-  posture), so flash wear follows the user's movements, not time. A write
-  happens on a settle event, not per window (the hand is still; a flash
-  write that stalls the loop costs nothing there); a failing store is
-  counted (`errors`, `last_error`), retried at most once per
-  POSTURE_SAVE_MIN_S, and never stops the hand.
-  Not covered: a power cut during a movement or within the settle time after
-  it (RAM is lost) restores the last settled record, up to the distance
-  moved since then. Writing during a movement would not bound that without
-  a write per slew step, and a flash write stalls the loop (rp2: tens of ms
-  with interrupts off) while the hand moves.
+  posture) and one per POSTURE_MOVING_SAVE_DD of movement, so flash wear
+  follows the user's movements, not time. A failing store is counted
+  (`errors`, `last_error`), retried at most once per POSTURE_SAVE_MIN_S,
+  and never stops the hand.
 
 Record (both places): b"MH", version 1, servo count n, n x int16 angles
 (deci-degrees, little-endian), generation u16, checksum u16 (Fletcher-16
@@ -193,6 +195,7 @@ class PostureKeeper:
         self.still = 0
         self.settle = cfg.POSTURE_SETTLE_WINDOWS
         self.min_dd = cfg.POSTURE_SAVE_MIN_DD
+        self.moving_dd = cfg.POSTURE_MOVING_SAVE_DD
         # windows between two rate-limited writes, and between retries of a failing store
         self.min_windows = cfg.POSTURE_SAVE_MIN_S * (1000000 // hop_us)
         self.since = self.min_windows
@@ -240,7 +243,7 @@ class PostureKeeper:
         self.pending = True
         self._fast(pos)
         if not self.has_saved:
-            self._save(pos)
+            self.pending = not self._save(pos)
 
     def update(self, pos):
         """Once per window with the commanded posture (deci-degrees)."""
@@ -251,20 +254,34 @@ class PostureKeeper:
             if pos[i] != last[i]:
                 moved = True
                 last[i] = pos[i]
+        if self.since < self.min_windows:
+            self.since += 1
         if moved:
             self.still = 0
             self.pending = True
             self._fast(pos)
-        elif self.still < self.settle:
+            if self.moving_dd > 0 and (not self.failing or self.since >= self.min_windows) \
+                    and self._far(pos, self.moving_dd):
+                self._save(pos)                 # mid-movement record; the settled one still follows
+            return
+        if self.still < self.settle:
             self.still += 1
-        if self.since < self.min_windows:
-            self.since += 1
         if self.pending and self.still >= self.settle:
             due = self._due(pos)
             if due == 0:
                 self.pending = False            # nothing to write until the next movement
             elif self.since >= self.min_windows or (due == 2 and not self.failing):
-                self._save(pos)
+                self.pending = not self._save(pos)
+
+    def _far(self, pos, dd):
+        """A servo is more than `dd` from the record (or there is none)."""
+        if not self.has_saved:
+            return True
+        for i in range(self.n):
+            d = pos[i] - self.saved[i]
+            if d > dd or -d > dd:
+                return True
+        return False
 
     def _due(self, pos):
         """2: a servo is more than its slew step from the record (write now);
@@ -294,10 +311,10 @@ class PostureKeeper:
             self.last_error = e
 
     def _save(self, pos):
+        """Write the record of `pos`; False if the store failed."""
         self.since = 0
         if self.store is None:
-            self.pending = False
-            return
+            return True
         self.gen = (self.gen + 1) & 0xFFFF
         encode(self.buf, pos, self.n, self.gen)
         try:
@@ -307,11 +324,11 @@ class PostureKeeper:
                 self.errors += 1
             self.last_error = e
             self.failing = True
-            return
+            return False
         for i in range(self.n):
             self.saved[i] = pos[i]
         self.has_saved = True
         self.failing = False
-        self.pending = False
         if self.writes < _COUNT_MAX:
             self.writes += 1
+        return True

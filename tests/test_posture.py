@@ -1,8 +1,10 @@
 """The flash record of the posture (device/posture.py) after a power cut:
 a settled posture more than one window's slew step from the record is
-written at once, smaller changes keep the 2 s rate limit, at most one write
-per settle event, a failing store is retried at most once per 2 s, and the
-whole write path runs allocation-free under MicroPython's heap_lock."""
+written at once, smaller changes keep the 2 s rate limit, a movement gets a
+record every POSTURE_MOVING_SAVE_DD, at most one write per settle event plus
+one per POSTURE_MOVING_SAVE_DD moved, a failing store is retried at most
+once per 2 s, and the whole write path runs allocation-free under
+MicroPython's heap_lock."""
 
 import sys
 from array import array
@@ -29,10 +31,12 @@ HOP_US = 32000
 STEP = [slew_step_dd(s, HOP_US) for s in hc.SERVO_SLEW_DDPS]       # 96, 96, 64 deci-degrees
 RATE_WINDOWS = hc.POSTURE_SAVE_MIN_S * 1000000 // HOP_US             # 62 windows
 SETTLE = hc.POSTURE_SETTLE_WINDOWS
+MOVING = hc.POSTURE_MOVING_SAVE_DD                                     # 300: 30 degrees
+SETTLED_ONLY = hc.Config(POSTURE_MOVING_SAVE_DD=0)
 
 
-def keeper(store=None):
-    k = PO.PostureKeeper(3, hc, HOP_US, store if store is not None else PO.MemStore(), PO.SimRtc())
+def keeper(store=None, cfg=hc):
+    k = PO.PostureKeeper(3, cfg, HOP_US, store if store is not None else PO.MemStore(), PO.SimRtc())
     k.begin(array("i", hc.SAFE_POSTURE_DD))
     return k
 
@@ -128,30 +132,40 @@ def test_small_moves_that_add_up_beyond_the_step_are_written_at_once():
     assert k.writes == w + 2 and record(k) == list(pos)
 
 
-def test_writes_per_settle_event_and_settled_lag_over_a_long_mixed_session():
+@pytest.mark.parametrize("cfg", [hc, SETTLED_ONLY], ids=["default", "no_moving_records"])
+def test_writes_per_settle_event_and_lag_over_a_long_mixed_session(cfg):
     """Movements of every size and pause, deterministic: each settled posture
-    is within one slew step of the record, and there is at most one write per
-    settle event (the first-boot record aside)."""
-    k = keeper()
+    is within one slew step of the record, every posture within
+    POSTURE_MOVING_SAVE_DD of it (if on), and the writes are at most one per
+    settle event plus one per POSTURE_MOVING_SAVE_DD moved (the first-boot
+    record aside)."""
+    k = keeper(cfg=cfg)
     pos = array("i", hc.SAFE_POSTURE_DD)
     seed = 7
     settles = 0
+    path_dd = 0
     for _ in range(400):
         seed = (seed * 1103515245 + 12345) & 0x7FFFFFFF
         servo = seed % 3
-        total = (seed >> 3) % 400 + 1                     # 0.1 .. 40 deg
+        total = (seed >> 3) % 1200 + 1                    # 0.1 .. 120 deg
         sign = 1 if (seed >> 12) & 1 else -1
         per = 1 + (seed >> 13) % STEP[servo]
         pause = (seed >> 20) % 40                         # 0 .. 39 still windows (settled from 8)
         lo, hi = hc.SERVO_MIN_DD[servo], hc.SERVO_MAX_DD[servo]
-        if not lo + total <= pos[servo] + sign * total <= hi - total:
+        if not lo <= pos[servo] + sign * total <= hi:
             sign = -sign
+        if not lo <= pos[servo] + sign * total <= hi:
+            total = 50
         done = 0
         while done < total:
             d = min(per, total - done)
             pos[servo] += sign * d
             done += d
             k.update(pos)
+            if cfg.POSTURE_MOVING_SAVE_DD:
+                rec = record(k)
+                assert max(abs(pos[i] - rec[i]) for i in range(3)) <= MOVING
+        path_dd += total
         for j in range(pause):
             k.update(pos)
             if j + 1 == SETTLE:
@@ -161,7 +175,41 @@ def test_writes_per_settle_event_and_settled_lag_over_a_long_mixed_session():
                 for i in range(3):
                     assert abs(pos[i] - rec[i]) <= STEP[i], (i, list(pos), rec)
     assert settles > 100
-    assert 1 <= k.writes - 1 <= settles
+    moving = path_dd // cfg.POSTURE_MOVING_SAVE_DD if cfg.POSTURE_MOVING_SAVE_DD else 0
+    assert 1 <= k.writes - 1 <= settles + moving
+    if moving:
+        assert k.writes - 1 > settles                     # the movements did get records
+
+
+def test_a_long_movement_gets_a_record_every_30_degrees():
+    k = keeper()
+    pos = array("i", hc.SAFE_POSTURE_DD)
+    still(k, pos, RATE_WINDOWS)
+    w = k.writes
+    move(k, pos, 2, 900, 29)                              # 90 deg of wrist at full speed, 32 windows
+    assert k.writes == w + 2                              # more than 30 deg from the record: at 31.9, 63.8 deg
+    assert abs(pos[2] - record(k)[2]) <= MOVING
+    k2 = keeper(cfg=SETTLED_ONLY)
+    move(k2, array("i", hc.SAFE_POSTURE_DD), 2, 900, 29)
+    assert k2.writes == 1                                 # without it: nothing until it settles
+
+
+def test_power_cut_mid_movement_steps_at_most_the_moving_record_distance():
+    hal = FakeHAL()
+    hal.posture_store = PO.MemStore()
+    hal.posture_fast = PO.SimRtc()
+    app = App(hal, classifier=ScriptedClassifier(bytes([REST] * 70 + [CW] * 200)))
+    app.start()
+    while app.windows < 70 + 25:                          # about 60 deg into a wrist turn
+        app.step()
+    moved = app.angles[2] - hc.SAFE_POSTURE_DD[2]
+    assert moved > 2 * MOVING
+    last = list(app.angles)
+    hal.posture_fast.power_off()
+    app2 = App(hal, classifier=ScriptedClassifier(bytes([REST])))
+    app2.start()
+    assert app2.posture.source == "store"
+    assert max(abs(app2.angles[i] - last[i]) for i in range(3)) <= MOVING
 
 
 class FailingStore:
@@ -276,14 +324,18 @@ def test_benchmark_command_line_mistakes_are_one_line_and_exit_2(name, argv, tex
 
 
 def test_posture_wear_old_and_new_rule_on_one_session():
-    """The benchmark's two keepers see the same session: the same settle
-    events; the new rule's settled posture is never more than a slew step from
-    its record, the old rule's is (the classifier's movements settle < 2 s
-    after a write); writes per settle event at most 1 for both."""
+    """The benchmark's three keepers see the same session: the new rules'
+    settled posture is never more than a slew step from its record, the old
+    rule's is (the scripted movements settle < 2 s after a write); at most one
+    write per settle event without mid-movement records; with them every
+    posture is within 30 degrees of the record."""
     from hal_sim.session import load_weights
     r = _bench("posture_wear").session(load_weights(), 1, 1)
     assert r["settle_events"] >= 5
-    for k in ("old", "new"):
+    for k in ("old", "settled"):
         assert 1 <= r[k]["writes"] <= r["settle_events"] and r[k]["errors"] == 0
-    assert all(d <= s / 10.0 for d, s in zip(r["new"]["max_settled_lag_deg"], STEP))
+    assert r["new"]["writes"] > r["settled"]["writes"] and r["new"]["errors"] == 0
+    for k in ("settled", "new"):
+        assert all(d <= s / 10.0 for d, s in zip(r[k]["max_settled_lag_deg"], STEP))
     assert any(d > s / 10.0 for d, s in zip(r["old"]["max_settled_lag_deg"], STEP))
+    assert max(r["new"]["max_lag_deg"]) <= MOVING / 10.0 < max(r["settled"]["max_lag_deg"])

@@ -92,7 +92,11 @@ def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
     windows(app, 150)                                  # turned, then rested: settled, saved
     moved = list(app.angles)
     assert moved[2] > hc.SAFE_POSTURE_DD[2]
-    assert hal.posture_store.writes == 2               # one write for the settled posture
+    # one write for the settled posture, one per 30 degrees of the turn (mid-movement records)
+    turned = moved[2] - hc.SAFE_POSTURE_DD[2]
+    assert hal.posture_store.writes == 2 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
+    out = array("i", [0, 0, 0])
+    assert PO.decode(hal.posture_store.load(), 3, out) >= 0 and list(out) == moved
     pulses = list(hal.pulse)
     app2, _ = fake_app([REST], hal)                    # reset: a new App on the same board
     assert list(app2.angles) == moved and list(hal.pulse) == pulses
