@@ -68,10 +68,10 @@ from hal_sim.scenario import Scenario  # noqa: E402
 from hal_sim.session import load_weights  # noqa: E402
 from hal_sim.world import World  # noqa: E402
 
-SUBJECT = "easy"        # simulated subject (pinned): its classifier starts no movement the script does
-                        # not ask for, so all travel is the fault's (on the calibrated subject 1 a wrist
-                        # movement the classifier adds mid-grasp, timed differently after a reset, reads
-                        # as 2.8 deg; README, Safety)
+SUBJECT = "easy"        # default simulated subject: its classifier starts no movement the script does
+                        # not ask for, so all travel is the fault's (on the calibrated subject 1, --subject 1,
+                        # a wrist movement the classifier adds mid-grasp, timed differently after a reset,
+                        # reads as 2.8 deg; README, Safety)
 SUBJECTS = ("easy", "1")   # --subject choices: the easy subject and the calibrated one of the weights
 SESSION_SEED = 11       # session noise (pinned)
 T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed

@@ -127,7 +127,7 @@ POSTURE_SAVE_MIN_DD = 10           # a small change is saved only if a servo mov
 POSTURE_SAVE_MIN_S = 2             # small changes: at most one flash write per this many seconds
                                    # (also the retry interval of a failing store)
 POSTURE_MOVING_SAVE_DD = 300       # mid-movement record every 30 degrees (0: off): a power cut
-                                   # mid-movement then steps at most this + one slew step
+                                   # mid-movement then steps at most this far
 # An unplugged or broken FSR reads like "no force" on the stock divider (the
 # open film is > 1 MOhm): it cannot be told apart in software. With a 1 MOhm
 # resistor soldered across each FSR (baseline ~45 counts at no force, 0 when

@@ -9,22 +9,22 @@ stay where they were last told to be. Two places, both optional:
   window the commanded posture changes; no wear, allocation-free.
 - `store`: a non-volatile record (`FileStore`: a 14-byte file written to a
   temporary name and renamed over the old one, so a power cut leaves the old
-  or the new record, never half of one; `MemStore` in hal_sim). Written only
-  once the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS):
-  - at once if a servo is more than one window's slew step (`lag_dd`:
-    SERVO_SLEW_DDPS x hop, as `device.servo`) from the record: a power cut
-    after a settled movement then restores a posture within one slew step of
+  or the new record, never half of one; `MemStore` in hal_sim). Written:
+  - when the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS) more
+    than one window's slew step (`lag_dd`: SERVO_SLEW_DDPS x hop, as
+    `device.servo`) from the record on any servo: at once. A power cut after
+    a settled movement then restores a posture within one slew step of
     where the servos were, never a jump;
-  - else (a small change) if a servo moved at least POSTURE_SAVE_MIN_DD, at
-    most once per POSTURE_SAVE_MIN_S.
+  - when it has settled with a smaller change (a servo moved at least
+    POSTURE_SAVE_MIN_DD): at most once per POSTURE_SAVE_MIN_S;
   - during a movement, each time a servo gets more than
     POSTURE_MOVING_SAVE_DD from the record (0: off): a power cut
     mid-movement, or within the settle time after it, restores a posture
-    at most that far plus one slew step from where the servos were. That is
-    a jump still (the servos have no position feedback): only a write per
-    window of movement would bound it by one slew step, at a flash write
-    (a loop stall: rp2 turns interrupts off while it programs flash) every
-    32 ms of movement.
+    at most that far from where the servos were commanded. That is still a
+    jump (the servos have no position feedback): only a write per window of
+    movement would bound it by one slew step, at a flash write every 32 ms
+    of movement (a loop stall: a Pico runs no code from its flash while
+    programming it).
   At most one write per settle event (after it the record equals the
   posture) and one per POSTURE_MOVING_SAVE_DD of movement, so flash wear
   follows the user's movements, not time. A failing store is counted

@@ -339,3 +339,14 @@ def test_posture_wear_old_and_new_rule_on_one_session():
         assert all(d <= s / 10.0 for d, s in zip(r[k]["max_settled_lag_deg"], STEP))
     assert any(d > s / 10.0 for d, s in zip(r["old"]["max_settled_lag_deg"], STEP))
     assert max(r["new"]["max_lag_deg"]) <= MOVING / 10.0 < max(r["settled"]["max_lag_deg"])
+
+
+@pytest.mark.parametrize("value", [-1, 50, 1801, 1.5])
+def test_a_bad_moving_record_distance_is_refused_naming_the_field(value):
+    with pytest.raises(ValueError, match="POSTURE_MOVING_SAVE_DD"):
+        hc.check(hc.Config(POSTURE_MOVING_SAVE_DD=value))
+
+
+@pytest.mark.parametrize("value", [0, 100, 300, 1800])
+def test_moving_record_distances_in_range_are_accepted(value):
+    hc.check(hc.Config(POSTURE_MOVING_SAVE_DD=value))
