@@ -42,9 +42,9 @@ the power-up step that rule leaves. Columns:
   servo) the flash record was from the commanded posture at the cut: the
   step the power-up then commands.
 Target: 0.0 unintended travel, no object dropped, no slew violation on every
-row, except rows marked as a known limit ("limit": a power cut
-during a movement restores the last settled record; its step is at most the
-distance moved since that record, reported in the last column). On a
+row, except rows marked as a known limit (a power cut during a movement:
+the power-up steps back to the last record, at most POSTURE_MOVING_SAVE_DD
+(30 deg) behind; record_lag_deg says how far). On a
 calibrated subject the classifier's own movements, timed differently after
 a reset, can read as travel; the max step is the figure there. With --json
 the last stdout line is one JSON object.

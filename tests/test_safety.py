@@ -475,7 +475,8 @@ def test_faults_benchmark_meets_its_target_on_every_row():
         assert set(r) == FAULT_KEYS
         if r["known_limit"]:
             # a power cut mid-movement: the power-up step is the record's lag, no more
-            assert r["name"] == "power_cut_while_closing" and r["record_lag_deg"] > 9.6, r
+            assert r["name"] == "power_cut_while_closing" and 9.6 < r["record_lag_deg"], r
+            assert r["record_lag_deg"] <= hc.POSTURE_MOVING_SAVE_DD / 10.0, r     # the mid-movement bound
             assert r["max_step_deg"] <= r["record_lag_deg"] + 0.1, r
             continue
         assert r["unintended_travel_deg"] == 0.0 and not r["object_dropped"], r
