@@ -5,7 +5,9 @@
 Safety: the HIL app starts from the board's commanded posture and hold state
 (`App.start(posture, hold_reason)`), never from its own start posture, so
 entering HIL moves nothing; on a board it shares the board app's guard (the
-hardware watchdog is fed per HIL window). Leaving HIL (SET_MODE, end of
+hardware watchdog is fed per HIL window) and posture keeper (the RAM copy and
+flash record follow the posture HIL drives: a reset or power cut then
+restores it, `device.posture`). Leaving HIL (SET_MODE, end of
 stream, a silent host) hands the HIL app's posture and hold back to the
 board app (`adopt`), so leaving never jumps either.
 """
@@ -25,7 +27,10 @@ def run_hil(board, inner=None):
                      on_command=board.safe_handle, enc=board.enc, dec=board.dec)
     home = board.app
     guard = home.guard if home is not None and board.hal is not None else None
-    app = board._hil_app = App(shal, board.model, board.cfg, guard=guard)
+    # the board's own servos are driven: its posture records follow them (a reset
+    # or power cut during or after the run restores where they are)
+    keeper = home.posture if guard is not None else None
+    app = board._hil_app = App(shal, board.model, board.cfg, guard=guard, posture=keeper)
     if home is not None and home.servos.started:
         app.start(home.servos.pos, home.hold_reason if home.hold else 0)
     else:

@@ -350,3 +350,34 @@ def test_a_bad_moving_record_distance_is_refused_naming_the_field(value):
 @pytest.mark.parametrize("value", [0, 100, 300, 1800])
 def test_moving_record_distances_in_range_are_accepted(value):
     hc.check(hc.Config(POSTURE_MOVING_SAVE_DD=value))
+
+
+def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
+    """HIL on a board (its own servos driven): the board's RAM copy and flash
+    record follow the HIL app's posture, so a reset or a power cut during or
+    right after the run restores where the servos are."""
+    from hal_sim.faults import HilHost, SimBoard, SimLink
+    from hal_sim.session import load_weights
+    from hal_sim.world import World
+    from device import frames as F
+    world = World(seed=4)
+    world.set_gesture("rest")
+    sb = SimBoard(world, load_weights())
+    sb.link = SimLink(world, 64)
+    sb.boot()
+    sb.run_windows(70)                                    # the first-boot record is > 2 s old
+    before = list(sb.app.angles)
+    host = World(seed=8)
+    host.set_gesture("grasp")                            # the host's subject grasps
+    sb.link.host = HilHost(host, sb.world, 64, 60)
+    sb.link.send(F.C_SET_MODE, bytes([F.MODE_HIL]))
+    sb.step()                                            # the whole HIL run, then the host vanishes
+    now = list(sb.app.angles)
+    assert max(abs(a - b) for a, b in zip(now, before)) > 2 * STEP[1]
+    fast = array("i", [0, 0, 0])
+    assert PO.decode(sb.hal.posture_fast.read(), 3, fast) >= 0 and list(fast) == now
+    rec = array("i", [0, 0, 0])
+    assert PO.decode(sb.hal.posture_store.load(), 3, rec) >= 0
+    assert max(abs(rec[i] - now[i]) for i in range(3)) <= MOVING
+    sb.reset(0.5, power_off=True)                         # a power cut: the flash record
+    assert max(abs(sb.app.angles[i] - now[i]) for i in range(3)) <= MOVING
