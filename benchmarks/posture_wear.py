@@ -17,9 +17,10 @@ use, old rule against new, and what that means for a Pico's flash.
    writes per settle event, and the largest distance (degrees, per servo)
    between the commanded posture and the record, in settled windows and in
    any window: what a power cut there makes the power-up command.
-2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` under
-   the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system and
-   settings) on a RAM block device of a Pico's geometry (LFS_BLOCKS blocks of
+2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` (in
+   place, as it does on LittleFS, and with temp file + rename, as elsewhere) under
+   the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system, with
+   the rp2 port's progsize=256) on a RAM block device of a Pico's geometry (LFS_BLOCKS blocks of
    4096 bytes, the 1.4 MB file system of a 2 MB Pico) counting the erases of
    every block: erases per record and on the most-erased block.
 3. Lifetime at `--hours-per-day` of use as dense as the sessions (default
@@ -193,8 +194,8 @@ class RamFlash:
 
 
 dev = RamFlash(BLOCK_BYTES, BLOCKS)
-vfs.VfsLfs2.mkfs(dev)
-vfs.mount(vfs.VfsLfs2(dev), "/flash")
+vfs.VfsLfs2.mkfs(dev, progsize=256)            # as the rp2 port formats and mounts it (_boot.py)
+vfs.mount(vfs.VfsLfs2(dev, progsize=256), "/flash")
 os.mkdir("/flash/device")                      # the firmware's files, as on a board
 for name in os.listdir("device"):
     if name.endswith(".py"):
@@ -204,22 +205,24 @@ for name in os.listdir("device"):
             f.write(src)
 s = os.statvfs("/flash")
 free = s[3]
-st = FileStore("/flash/posture.bin")
+st = FileStore("/flash/posture.bin", in_place=IN_PLACE)
 buf = bytearray(record_len(3))
 e0 = array("i", dev.erases)
 for k in range(SAVES):
     encode(buf, [600 + k % 700, 600, 900], 3, k & 0xFFFF)
     st.save(buf)
 e = [dev.erases[i] - e0[i] for i in range(BLOCKS)]
-print("LFS", SAVES, sum(e), max(e), sum(1 for x in e if x), free)
+print("LFS", SAVES, sum(e), max(e), sum(1 for x in e if x), free, int(st.in_place))
 """
 
 
-def lfs_wear(saves):
+def lfs_wear(saves, in_place=None):
     """(records, erases, erases of the most-erased block, blocks erased at
-    least once, free blocks with the firmware's device/ files on the file system)."""
+    least once, free blocks with the firmware's device/ files on the file
+    system, 1 if the store wrote in place). `in_place`: FileStore's argument
+    (None: its own choice, in place on LittleFS; False: temp + rename)."""
     code = LFS_SCRIPT.replace("BLOCK_BYTES", str(LFS_BLOCK_BYTES)).replace("BLOCKS", str(LFS_BLOCKS)) \
-        .replace("SAVES", str(saves))
+        .replace("SAVES", str(saves)).replace("IN_PLACE", repr(in_place))
     env = dict(os.environ, MICROPYPATH=ROOT + os.pathsep + ".frozen")
     p = subprocess.run(["micropython", "-X", "heapsize=16M", "-c", code], capture_output=True, text=True,
                        env=env, cwd=ROOT, timeout=3600)
@@ -290,28 +293,39 @@ def main(argv=None):
     res = {"sessions": rows, "total": tot, "settle_events": settles, "minutes": round(minutes, 3),
            "slew_step_deg": steps, "hours_per_day": a.hours_per_day}
     if a.lfs_saves:
-        saves, erases, worst, touched, free = lfs_wear(a.lfs_saves)
+        saves, erases, worst, touched, free, in_place = lfs_wear(a.lfs_saves)
+        r_saves, r_erases, r_worst, r_touched, _, _ = lfs_wear(a.lfs_saves, in_place=False)
+        if not in_place:
+            raise RuntimeError("FileStore did not see LittleFS (vfs.mount() listing missing?)")
         per_rec = erases / saves
         res["lfs"] = {"saves": saves, "erases": erases, "worst_block_erases": worst, "blocks_erased": touched,
-                      "blocks": LFS_BLOCKS, "free_blocks": free}
-        print("LittleFS (micropython vfs.VfsLfs2, %d x %d-byte blocks, device/ on it: %d free): %d records -> "
-              "%d block erases (%.4f per record); most-erased block %d erases, %d blocks erased at least once"
-              % (LFS_BLOCKS, LFS_BLOCK_BYTES, free, saves, erases, per_rec, worst, touched))
+                      "blocks": LFS_BLOCKS, "free_blocks": free,
+                      "rename": {"erases": r_erases, "worst_block_erases": r_worst, "blocks_erased": r_touched}}
+        print("LittleFS (micropython vfs.VfsLfs2, progsize 256, %d x %d-byte blocks, device/ on it: %d free), "
+              "%d records each:" % (LFS_BLOCKS, LFS_BLOCK_BYTES, free, saves))
+        print("  FileStore on LittleFS (in place): %d block erases (%.4f per record); most-erased block %d, "
+              "%d blocks erased" % (erases, per_rec, worst, touched))
+        print("  temp file + rename (in_place=False, as on FAT): %d block erases (%.4f per record); most-erased "
+              "block %d, %d blocks erased" % (r_erases, r_erases / r_saves, r_worst, r_touched))
+        r_per_rec = r_erases / r_saves
         for k in RULES:
             per_day = tot[k]["writes_per_min"] * 60 * a.hours_per_day
             busiest = tot[k]["max_writes_per_min"] * 60 * a.hours_per_day
-            # LittleFS moves a metadata pair on after block_cycles (100) erases: the erases
-            # spread over the free blocks (the most-erased block above stays near 100)
-            years = ERASE_CYCLES * free / (per_rec * per_day) / 365.0 if per_day else float("inf")
-            years_b = ERASE_CYCLES * free / (per_rec * busiest) / 365.0 if busiest else float("inf")
+
+            def years(rate, per):
+                # LittleFS moves a metadata pair on after block_cycles (100) erases: the erases
+                # spread over the free blocks (the most-erased block above stays near 100)
+                return ERASE_CYCLES * free / (per * rate) / 365.0 if rate else float("inf")
             # a store without wear levelling (CircuitPython's microcontroller.nvm: one sector
             # erased per record)
-            nvm_years = ERASE_CYCLES / per_day / 365.0 if per_day else float("inf")
-            res["lfs"][k] = {"records_per_day": round(per_day), "years": round(years, 1),
-                             "years_at_busiest_session": round(years_b, 1), "nvm_years": round(nvm_years, 3)}
-            print("%-8s %.0f records/day at %g h/day -> LittleFS: %.0f years (%.0f at the busiest session's "
-                  "rate); one sector erased per record (CircuitPython nvm): %.1f days"
-                  % (k, per_day, a.hours_per_day, years, years_b, nvm_years * 365))
+            nvm_days = ERASE_CYCLES / per_day if per_day else float("inf")
+            res["lfs"][k] = {"records_per_day": round(per_day), "years": round(years(per_day, per_rec), 1),
+                             "years_at_busiest_session": round(years(busiest, per_rec), 1),
+                             "years_rename": round(years(per_day, r_per_rec), 1), "nvm_days": round(nvm_days, 2)}
+            print("%-8s %.0f records/day at %g h/day -> LittleFS in place %.0f years (%.0f at the busiest "
+                  "session's rate), with temp + rename %.0f years; one sector erased per record "
+                  "(CircuitPython nvm): %.1f days" % (k, per_day, a.hours_per_day, years(per_day, per_rec),
+                                                       years(busiest, per_rec), years(per_day, r_per_rec), nvm_days))
     if a.json:
         print(json.dumps(res))
     return 0

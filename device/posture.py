@@ -7,9 +7,11 @@ stay where they were last told to be. Two places, both optional:
 - `fast`: memory that survives a reset but not power-off (RP2040 watchdog
   scratch registers, ESP32 RTC memory, `SimRtc` in hal_sim). Written every
   window the commanded posture changes; no wear, allocation-free.
-- `store`: a non-volatile record (`FileStore`: a 14-byte file written to a
-  temporary name and renamed over the old one, so a power cut leaves the old
-  or the new record, never half of one; `MemStore` in hal_sim). Written:
+- `store`: a non-volatile record (`FileStore`: a 14-byte file, so a power
+  cut leaves the old or the new record, never half of one: on LittleFS
+  (rp2, ESP32) rewritten in place, since LittleFS commits a file atomically
+  when it is closed; elsewhere written to a temporary name and renamed over
+  the old one; `MemStore` in hal_sim). Written:
   - when the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS) more
     than one window's slew step (`lag_dd`: SERVO_SLEW_DDPS x hop, as
     `device.servo`) from the record on any servo: at once. A power cut after
@@ -95,12 +97,37 @@ def decode(b, n, out):
     return b[p] | (b[p + 1] << 8)
 
 
-class FileStore:
-    """A record in a small file, replaced by write-to-temp + rename."""
+def on_littlefs(path):
+    """True if `path` lies on MicroPython's LittleFS (`vfs.VfsLfs1/2`, whose
+    files are committed atomically at close); False if not or unknown (no
+    `vfs.mount()` listing before MicroPython 1.24, CPython)."""
+    try:
+        import os
+        import vfs
+        if not path.startswith("/"):
+            path = os.getcwd().rstrip("/") + "/" + path
+        best = None
+        n = -1
+        for fs, mnt in vfs.mount():
+            m = mnt.rstrip("/")
+            if (path == m or path.startswith(m + "/")) and len(m) > n:
+                best = fs
+                n = len(m)
+        return best is not None and "VfsLfs" in str(type(best))
+    except Exception:
+        return False
 
-    def __init__(self, path="posture.bin"):
+
+class FileStore:
+    """A record in a small file. `in_place` (default: `on_littlefs(path)`):
+    rewritten in place (LittleFS: atomic at close; about a quarter of the
+    flash erases of the other way, `benchmarks/posture_wear.py`); else
+    written to `path + ".tmp"` and renamed over `path`."""
+
+    def __init__(self, path="posture.bin", in_place=None):
         self.path = path
         self.tmp = path + ".tmp"
+        self.in_place = on_littlefs(path) if in_place is None else bool(in_place)
         self.writes = 0
 
     def load(self):
@@ -116,6 +143,12 @@ class FileStore:
         return None
 
     def save(self, buf):
+        if self.in_place:
+            with open(self.path, "wb") as f:
+                f.write(buf)
+            if self.writes < _COUNT_MAX:
+                self.writes += 1
+            return
         import os
         with open(self.tmp, "wb") as f:
             f.write(buf)

@@ -381,3 +381,128 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     assert max(abs(rec[i] - now[i]) for i in range(3)) <= MOVING
     sb.reset(0.5, power_off=True)                         # a power cut: the flash record
     assert max(abs(sb.app.angles[i] - now[i]) for i in range(3)) <= MOVING
+
+
+LFS_CUTS = r"""
+import os, vfs
+from array import array
+from device.posture import FileStore, decode, encode, on_littlefs, record_len
+
+
+class Flash:
+    # rp2.Flash's block protocol on RAM; after `cut` block operations the power is gone
+    def __init__(self, bs, n):
+        self.bs = bs
+        self.n = n
+        self.mv = memoryview(bytearray(b"\xff" * (bs * n)))
+        self.ops = 0
+        self.cut = -1
+        self.ff = b"\xff" * bs
+
+    def live(self):
+        self.ops += 1
+        return self.cut < 0 or self.ops <= self.cut
+
+    def readblocks(self, b, buf, off=0):
+        a = b * self.bs + off
+        buf[:] = self.mv[a:a + len(buf)]
+
+    def writeblocks(self, b, buf, off=None):
+        if off is None:
+            for i in range(len(buf) // self.bs):
+                self.ioctl(6, b + i)
+            off = 0
+        if self.live():
+            a = b * self.bs + off
+            self.mv[a:a + len(buf)] = buf
+
+    def ioctl(self, op, arg):
+        if op == 4:
+            return self.n
+        if op == 5:
+            return self.bs
+        if op == 6 and self.live():
+            a = arg * self.bs
+            self.mv[a:a + self.bs] = self.ff
+        return 0
+
+
+def mount(dev):
+    vfs.mount(vfs.VfsLfs2(dev, progsize=256), "/f")
+
+
+print("POSIX", on_littlefs("posture.bin"))
+for in_place in (None, False):
+    dev = Flash(4096, 24)
+    vfs.VfsLfs2.mkfs(dev, progsize=256)
+    mount(dev)
+    st = FileStore("/f/posture.bin", in_place=in_place)
+    buf = bytearray(record_len(3))
+    out = array("i", [0, 0, 0])
+    cuts = old = new = bad = 0
+    for k in range(1, 41):
+        encode(buf, [k, 600, 900], 3, k)
+        snap = bytes(dev.mv)                    # the flash before this record
+        dev.ops = 0
+        st.save(buf)
+        total = dev.ops                         # block operations of one record
+        for c in range(total + 1):
+            vfs.umount("/f")
+            dev.mv[:] = snap
+            dev.ops = 0
+            dev.cut = c                         # power lost after c operations of the record
+            mount(dev)
+            try:
+                st.save(buf)
+            except OSError:
+                pass
+            vfs.umount("/f")
+            dev.cut = -1
+            mount(dev)                          # power back: what is on the flash
+            g = decode(st.load(), 3, out)
+            cuts += 1
+            if g == k and list(out) == [k, 600, 900]:
+                new += 1
+            elif g == k - 1 or (k == 1 and g < 0):
+                old += 1
+            else:
+                bad += 1
+        vfs.umount("/f")
+        dev.mv[:] = snap
+        dev.ops = 0
+        mount(dev)
+        st.save(buf)
+    print("MODE", int(st.in_place), cuts, old, new, bad)
+    vfs.umount("/f")
+"""
+
+
+@pytest.mark.mcu(targets=("unix-x64",))
+def test_a_power_cut_at_any_flash_operation_of_a_record_leaves_the_old_or_the_new_one():
+    """The real MicroPython LittleFS (rp2's progsize 256): FileStore writes in
+    place there (committed at close), or with temp + rename when told; the
+    power lost after every block operation of 40 records in turn, remounted:
+    the record read back is the previous or the new one, never corrupt."""
+    out = run_micropython(LFS_CUTS)
+    assert "POSIX False" in out                               # the unix port's own files: not LittleFS
+    modes = {}
+    for line in out.splitlines():
+        if line.startswith("MODE"):
+            m, cuts, old, new, bad = (int(x) for x in line.split()[1:])
+            modes[m] = (cuts, old, new, bad)
+    assert set(modes) == {0, 1}                               # in place on LittleFS by default
+    for m, (cuts, old, new, bad) in modes.items():
+        assert bad == 0 and cuts >= 80 and old >= 40 and new >= 40, (m, modes[m])
+    assert modes[0][0] > modes[1][0]                          # rename: more flash operations per record
+
+
+def test_file_store_in_place_writes_no_temporary_file(tmp_path):
+    path = str(tmp_path / "posture.bin")
+    assert PO.FileStore(path).in_place is False               # CPython: not LittleFS, temp + rename
+    st = PO.FileStore(path, in_place=True)
+    buf = bytearray(PO.record_len(3))
+    PO.encode(buf, [700, 800, 900], 3, 5)
+    st.save(buf)
+    out = array("i", [0, 0, 0])
+    assert PO.decode(st.load(), 3, out) == 5 and list(out) == [700, 800, 900]
+    assert not (tmp_path / "posture.bin.tmp").exists() and st.writes == 1
