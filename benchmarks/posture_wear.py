@@ -308,6 +308,13 @@ def main(argv=None):
         print("  temp file + rename (in_place=False, as on FAT): %d block erases (%.4f per record); most-erased "
               "block %d, %d blocks erased" % (r_erases, r_erases / r_saves, r_worst, r_touched))
         r_per_rec = r_erases / r_saves
+        # how uneven the spread is once the allocator has been round the free blocks: the
+        # most-erased block against the mean of the blocks erased (the longer rename run)
+        spread = max(1.0, r_worst / (r_erases / r_touched)) if r_touched >= free else None
+        if spread is not None:
+            print("  most-erased block / mean of the erased blocks after a round of all free blocks (rename "
+                  "run): %.2f; the years below divided by it in brackets" % spread)
+        res["lfs"]["spread"] = spread
         for k in RULES:
             per_day = tot[k]["writes_per_min"] * 60 * a.hours_per_day
             busiest = tot[k]["max_writes_per_min"] * 60 * a.hours_per_day
@@ -322,10 +329,13 @@ def main(argv=None):
             res["lfs"][k] = {"records_per_day": round(per_day), "years": round(years(per_day, per_rec), 1),
                              "years_at_busiest_session": round(years(busiest, per_rec), 1),
                              "years_rename": round(years(per_day, r_per_rec), 1), "nvm_days": round(nvm_days, 2)}
-            print("%-8s %.0f records/day at %g h/day -> LittleFS in place %.0f years (%.0f at the busiest "
-                  "session's rate), with temp + rename %.0f years; one sector erased per record "
-                  "(CircuitPython nvm): %.1f days" % (k, per_day, a.hours_per_day, years(per_day, per_rec),
-                                                       years(busiest, per_rec), years(per_day, r_per_rec), nvm_days))
+            sp = spread or 1.0
+            print("%-8s %.0f records/day at %g h/day -> LittleFS in place %.0f years [%.0f] (%.0f [%.0f] at the "
+                  "busiest session's rate), with temp + rename %.0f [%.0f] years; one sector erased per record "
+                  "(CircuitPython nvm): %.1f days"
+                  % (k, per_day, a.hours_per_day, years(per_day, per_rec), years(per_day, per_rec) / sp,
+                     years(busiest, per_rec), years(busiest, per_rec) / sp, years(per_day, r_per_rec),
+                     years(per_day, r_per_rec) / sp, nvm_days))
     if a.json:
         print(json.dumps(res))
     return 0
