@@ -506,3 +506,14 @@ def test_file_store_in_place_writes_no_temporary_file(tmp_path):
     out = array("i", [0, 0, 0])
     assert PO.decode(st.load(), 3, out) == 5 and list(out) == [700, 800, 900]
     assert not (tmp_path / "posture.bin.tmp").exists() and st.writes == 1
+
+
+def test_posture_wear_command_prints_its_figures(capsys):
+    import json
+    assert _bench("posture_wear").main(["--subjects", "1", "--seeds", "1", "--lfs-saves", "300", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(res["total"]) == {"old", "settled", "new"} and res["settle_events"] >= 5
+    lfs = res["lfs"]
+    assert lfs["saves"] == 300 and 0 < lfs["erases"] < lfs["rename"]["erases"]   # in place: fewer erases
+    for k in ("old", "settled", "new"):
+        assert lfs[k]["years"] > lfs[k]["years_rename"] > 0 and lfs[k]["nvm_days"] > 0
