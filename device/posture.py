@@ -293,8 +293,8 @@ class PostureKeeper:
             self.still = 0
             self.pending = True
             self._fast(pos)
-            if self.moving_dd > 0 and (not self.failing or self.since >= self.min_windows) \
-                    and self._far(pos, self.moving_dd):
+            if self.moving_dd > 0 and self.store is not None \
+                    and (not self.failing or self.since >= self.min_windows) and self._far(pos, self.moving_dd):
                 self._save(pos)                 # mid-movement record; the settled one still follows
             return
         if self.still < self.settle:
