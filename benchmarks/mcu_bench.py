@@ -1,6 +1,6 @@
 """Instruction counts of the device code on emulated 32-bit Cortex-M boards.
 
-    python benchmarks/mcu_bench.py [--json] [--kit DIR]
+    python benchmarks/mcu_bench.py [--json] [--kit DIR] [--target armv6m|armv7m]
 
 Runs `device/bench.py` and a heap probe under qemu-system-arm on the mcu-emu
 kit's boards (`../shared/tools/mcu-emu` from the repo root): microbit =
@@ -157,10 +157,11 @@ def measure(kit, arch, board, stage, heap_script):
 
 def report(targets):
     print("k instructions per window (3 ch x 128 samples); 1 k instr = 1 us of the emulator's clock")
-    print("%-28s %12s %12s" % ("", *targets))
+    cols = " ".join(["%12s"] * len(targets))
+    print(("%-28s " + cols) % ("", *targets))
     rows = []
     for pipe in ("td3", "fd8"):
-        for impl in [i for i in ("asm", "viper", "python") if i in targets["armv6m"][pipe]]:
+        for impl in [i for i in ("asm", "viper", "python") if i in next(iter(targets.values()))[pipe]]:
             rows.append(("%s %s window" % (pipe, impl), [t[pipe][impl]["kinstr_per_window"] for t in targets.values()]))
             rows.append(("  features", [t[pipe][impl]["features_kinstr"] for t in targets.values()]))
             rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
@@ -178,7 +179,9 @@ def report(targets):
                          ["MemoryError" if t["heap_" + kind][k] is None else t["heap_" + kind][k]
                           for t in targets.values()]))
     for name, vals in rows:
-        print("%-28s %12s %12s" % (name, *vals))
+        print(("%-28s " + cols) % (name, *vals))
+    if "armv6m" not in targets:
+        return
     e = targets["armv6m"]["rp2040_ms_estimate"]
     print("ESTIMATE, not a measurement: RP2040 at %d MHz, assuming %.1f cycles per instruction (armv6m counts)"
           % (e["mhz"], e["cycles_per_instruction"]))
@@ -192,6 +195,8 @@ def report(targets):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
+    ap.add_argument("--target", choices=sorted(TARGETS), action="append",
+                    help="only this target (repeatable; default: both)")
     ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or DEFAULT_KIT),
                     help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
     a = ap.parse_args(argv)
@@ -205,7 +210,8 @@ def main(argv=None):
         shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
         heap_script = Path(tmp) / "heap_probe.py"
         heap_script.write_text(HEAP)
-        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()}
+        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()
+                   if a.target is None or arch in a.target}
     report(targets)
     if a.json:
         print(json.dumps({"targets": targets}))

@@ -33,7 +33,7 @@ from array import array
 
 from device import kernels, weights, weights_fd
 from device.model import load_model
-from device.pipeline import Classifier
+from device.pipeline import Classifier, step_python
 from device import quality as _quality
 from device import hand_config
 
@@ -100,10 +100,13 @@ def bench(impl, model, reps=REPS):
     m1 = _mem()
     alloc = None if m0 is None else m1 - m0
     tw = 0
+    # the pure-Python kernels run in the pure-Python step (CircuitPython's path),
+    # the others in `Classifier.step` (its viper twin where the port has viper)
+    step = step_python if impl == "python" else Classifier.step
     for _ in range(reps):           # one window per step; frames pushed outside the timing
         m0 = _mem()
         t = ticks_us()
-        if clf.step() < 0:
+        if step(clf) < 0:
             raise RuntimeError("no window ready")
         tw += ticks_diff(ticks_us(), t)
         if m0 is not None:

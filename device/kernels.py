@@ -11,6 +11,8 @@ the network replaced by their `asm_thumb` twins (`features_td_asm`,
 
 from device import features_fd, features_td, network
 
+_NET_BOUND = {}     # impl -> (core, table): networks that bind their arrays once
+
 IMPLS = {
     "python": {"td3": features_td.td3, "hudgins4": features_td.hudgins4,
                "fd8": features_fd.fd8, "mlp": network.mlp},
@@ -35,6 +37,7 @@ else:
     # from .py it needs ~50 KB of heap for a moment, which a td3 board never spends
     IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=None, mlp=network_asm.mlp)
     DEFAULT = "asm"
+    _NET_BOUND = {"asm": (network_asm.core, network_asm.table)}
 
 
 def get(impl, name):
@@ -46,3 +49,13 @@ def get(impl, name):
         from device import features_fd_asm
         f = k[name] = features_fd_asm.fd8
     return f
+
+
+def bind_mlp(impl, model, feats, out):
+    """(core, table) with `core(table)` == `IMPLS[impl]["mlp"](model, feats,
+    out)` for an implementation whose network binds its arrays once (asm; the
+    caller keeps model, feats and out alive), else (None, None)."""
+    b = _NET_BOUND.get(impl)
+    if b is None:
+        return None, None
+    return b[0], b[1](model, feats, out)

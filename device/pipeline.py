@@ -12,6 +12,11 @@ from device.features_fd import FFTPlan
 from device.features_td import P_SIZE
 from device.ringbuf import RingBuffer
 
+try:
+    from device.pipeline_viper import step as _step_viper
+except (ImportError, SyntaxError):      # CPython, CircuitPython: no viper
+    _step_viper = None
+
 
 def feature_params(model, stride):
     """What the model's feature kernel takes as `p`: an array('i') for the
@@ -60,25 +65,40 @@ class Classifier:
         self.confidence = 0
         self.windows = 0
         self.base = 0
+        # what `device.pipeline_viper.step` reads: ring geometry and n_out, then
+        # kernels and arrays (a network that binds its arrays once: core, table)
+        r = self.ring
+        core, tab = kernels.bind_mlp(impl, model, self.feats, self.out)
+        self._geom = array("i", (r._slack, r.window, r.capacity, r.hop, model.n_out,
+                                 0 if tab is None else 1))
+        self._k = (r, self._feature, self._buf, self.params, self.feats, self._mlp,
+                   model, self.out, core, tab)
 
     def reset(self):
         """Drop buffered samples (after a stall, a fault or a mode change)."""
         self.ring.clear()
 
-    def step(self):
-        """Classify the next ready window: its class index, or -1 if none is
-        ready or the window was overwritten while the kernels read it (torn:
-        dropped and counted in `ring.overruns` / `ring.lost`)."""
-        ring = self.ring
-        s = ring.next_window()
-        if s < 0:
-            return -1
-        self.base = s               # the window's first slot (device.quality reads it)
-        self._feature(self._buf, s, self.params, self.feats)
-        if not ring.intact():
-            return -1
-        c = self._mlp(self.model, self.feats, self.out)
-        self.confidence = self.out[self._n_out]
-        w = self.windows
-        self.windows = 0 if w == 0x3FFFFFFF else w + 1     # wraps below 2**30
-        return c
+
+def step_python(self):
+    """`Classifier.step()`: classify the next ready window: its class index,
+    or -1 if none is ready or the window was overwritten while the kernels
+    read it (torn: dropped and counted in `ring.overruns` / `ring.lost`).
+    This is the definition (what CPython and CircuitPython run); where the
+    port has viper, `Classifier.step` is its twin `device.pipeline_viper.step`
+    (same results, tested equal)."""
+    ring = self.ring
+    s = ring.next_window()
+    if s < 0:
+        return -1
+    self.base = s               # the window's first slot (device.quality reads it)
+    self._feature(self._buf, s, self.params, self.feats)
+    if not ring.intact():
+        return -1
+    c = self._mlp(self.model, self.feats, self.out)
+    self.confidence = self.out[self._n_out]
+    w = self.windows
+    self.windows = 0 if w == 0x3FFFFFFF else w + 1     # wraps below 2**30
+    return c
+
+
+Classifier.step = step_python if _step_viper is None else _step_viper
