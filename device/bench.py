@@ -85,8 +85,7 @@ def bench(impl, model, reps=REPS):
     clf = Classifier(model, impl)
     noise = _Noise(clf.ring)
     noise.push(model.window)
-    k = kernels.IMPLS[impl]
-    feat, mlp = k[model.features], k["mlp"]
+    feat, mlp = kernels.get(impl, model.features), kernels.get(impl, "mlp")
     buf, p, feats, out = clf.ring.buf, clf.params, clf.feats, clf.out
     gc.collect()
     m0 = _mem()

@@ -1,61 +1,73 @@
 """Picks the fastest available implementation of the hot kernels at import.
 
-`IMPLS` maps an implementation name to its kernels (None: not imported yet,
-`get` imports it); `DEFAULT` is the name used by `device.pipeline`. Viper exists only on MicroPython ports with the
-native emitter: on CPython importing the viper modules raises ImportError,
+`IMPLS` maps an implementation name to its kernels, name -> function, each
+imported by `get` on first use (None until then: a board compiling device/
+from .py spends RAM only on the kernels its model uses); `DEFAULT` is the
+name used by `device.pipeline`. Viper exists only on MicroPython ports with
+the native emitter: on CPython importing a viper module raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
-On ARM ports with inline Thumb assembly, "asm" is the viper set with td3, fd8 and
-the network replaced by their `asm_thumb` twins (`features_td_asm`,
-`features_fd_asm`, `network_asm`); anywhere else importing those modules raises ImportError, SyntaxError or AttributeError and "asm" is absent.
+The probe is `device.pipeline_viper` (`Classifier.step`'s twin, which such a
+port imports anyway). On ARM ports with inline Thumb assembly, "asm" is the
+viper set with td3, fd8 and the network replaced by their `asm_thumb` twins
+(`features_td_asm`, `features_fd_asm`, `network_asm`); anywhere else
+importing those modules raises ImportError, SyntaxError or AttributeError
+and "asm" is absent (the probe is `features_td_asm`).
 """
 
-from device import features_fd, features_td, network
+import device
 
-_NET_BOUND = {}     # impl -> (core, table): networks that bind their arrays once
-
-IMPLS = {
-    "python": {"td3": features_td.td3, "hudgins4": features_td.hudgins4,
-               "fd8": features_fd.fd8, "mlp": network.mlp},
+# impl -> kernel name -> module of device/ that defines it (under that name)
+_SOURCES = {
+    "python": {"td3": "features_td", "hudgins4": "features_td", "fd8": "features_fd", "mlp": "network"},
+    "viper": {"td3": "features_td_viper", "hudgins4": "features_td_viper", "fd8": "features_fd_viper",
+              "mlp": "network_viper"},
+    "asm": {"td3": "features_td_asm", "hudgins4": "features_td_viper", "fd8": "features_fd_asm",
+            "mlp": "network_asm"},
 }
+IMPLS = {"python": dict.fromkeys(_SOURCES["python"])}
 DEFAULT = "python"
 
 try:
-    from device import features_fd_viper, features_td_viper, network_viper
+    from device import pipeline_viper  # noqa: F401  (the viper probe)
 except (ImportError, SyntaxError):
     pass
 else:
-    IMPLS["viper"] = {"td3": features_td_viper.td3, "hudgins4": features_td_viper.hudgins4,
-                      "fd8": features_fd_viper.fd8, "mlp": network_viper.mlp}
+    IMPLS["viper"] = dict.fromkeys(_SOURCES["viper"])
     DEFAULT = "viper"
 
 try:
-    from device import features_td_asm, network_asm
+    from device import features_td_asm  # noqa: F401  (the asm probe)
 except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
     pass
 else:
-    # fd8 (device/features_fd_asm.py) is imported by `get` on first use: compiled
-    # from .py it needs ~50 KB of heap for a moment, which a td3 board never spends
-    IMPLS["asm"] = dict(IMPLS[DEFAULT], td3=features_td_asm.td3, fd8=None, mlp=network_asm.mlp)
+    IMPLS["asm"] = dict.fromkeys(_SOURCES["asm"])
     DEFAULT = "asm"
-    _NET_BOUND = {"asm": (network_asm.core, network_asm.table)}
+
+_NET_BOUND = {"asm": ("core", "table")}     # networks that bind their arrays once (in the mlp module)
+
+
+def _module(name):
+    __import__("device." + name)
+    return getattr(device, name)
 
 
 def get(impl, name):
     """Kernel `name` ("td3", "hudgins4", "fd8", "mlp") of implementation `impl`
-    (importing a lazily loaded one now; call it when building, not per window)."""
+    (importing its module now on first use: call it when building, not per
+    window)."""
     k = IMPLS[impl]
     f = k[name]
     if f is None:
-        from device import features_fd_asm
-        f = k[name] = features_fd_asm.fd8
+        f = k[name] = getattr(_module(_SOURCES[impl][name]), name)
     return f
 
 
 def bind_mlp(impl, model, feats, out):
-    """(core, table) with `core(table)` == `IMPLS[impl]["mlp"](model, feats,
+    """(core, table) with `core(table)` == `get(impl, "mlp")(model, feats,
     out)` for an implementation whose network binds its arrays once (asm; the
     caller keeps model, feats and out alive), else (None, None)."""
     b = _NET_BOUND.get(impl)
     if b is None:
         return None, None
-    return b[0], b[1](model, feats, out)
+    m = _module(_SOURCES[impl]["mlp"])
+    return getattr(m, b[0]), getattr(m, b[1])(model, feats, out)
