@@ -16,6 +16,11 @@ Per region r (FSR r, motor r of the HAL):
 
 from array import array
 
+try:
+    from device import tactile_viper as _fast
+except (ImportError, SyntaxError):     # CPython, or a port without viper
+    _fast = None
+
 _U16 = 65535
 
 
@@ -75,6 +80,16 @@ class Tactile:
         self.open_windows = cfg.FSR_OPEN_WINDOWS
         self._open_run = array("i", bytes(4 * n))
         self.open_region = -1       # region whose FSR reads as disconnected, -1 none
+        # the tables for the viper twins (device/tactile_viper.py), used only if
+        # every value is >= 0 and neither the calibration nor the motor range falls
+        ft = [self.fsr_max, self.full, sh, last] + list(c) + list(self.cal_f)
+        mt = [n, self.f_on, self.f_off, self.f_sat, self.mv_min, self.mv_max, self.mv_kick,
+              self.kick_windows, self.supply_mv]
+        ok = (_fast is not None and min(ft) >= 0 and min(mt) >= 0 and self.f_sat > self.f_on
+              and self.mv_max >= self.mv_min and self.kick_windows <= 255
+              and all(self.cal_f[i] <= self.cal_f[i + 1] and c[i] < c[i + 1] for i in range(last)))
+        self._ftab = array("i", ft) if ok else None
+        self._mtab = array("i", mt) if ok else None
 
     def force_of(self, counts):
         """Force (mN) for a reading on the calibration's scale (0..FSR_CAL_FULL_SCALE)."""
@@ -97,8 +112,20 @@ class Tactile:
         ValueError naming the region."""
         hal = self.hal
         fmax = self.fsr_max
-        full = self.full
         raw = self.raw
+        ftab = self._ftab
+        if ftab is not None:        # the same integers, all regions in one viper call
+            for r in range(self.n):
+                v = hal.fsr_read(r)
+                if v < 0 or v > fmax:
+                    _fast.forces_of(ftab, self._start, raw, self.forces, r)     # the regions before it
+                    raise ValueError("FSR region %d: reading %r outside 0..%d counts" % (r, v, fmax))
+                raw[r] = v
+            _fast.forces_of(ftab, self._start, raw, self.forces, self.n)
+            if self.open_max >= 0:
+                self._open_check()
+            return
+        full = self.full
         forces = self.forces
         c = self.cal_c
         f = self.cal_f
@@ -125,17 +152,21 @@ class Tactile:
                 b = f[j - 1]
                 forces[r] = b + (f[j] - b) * (k - a) // (c[j] - a)
         if self.open_max >= 0:
-            bad = -1
-            for r in range(self.n):
-                if self.raw[r] <= self.open_max:
-                    k = self._open_run[r]
-                    if k < self.open_windows:
-                        self._open_run[r] = k + 1
-                    if k + 1 >= self.open_windows:
-                        bad = r
-                else:
-                    self._open_run[r] = 0
-            self.open_region = bad
+            self._open_check()
+
+    def _open_check(self):
+        # `open_region`: a region reading at or below open_max for open_windows windows
+        bad = -1
+        for r in range(self.n):
+            if self.raw[r] <= self.open_max:
+                k = self._open_run[r]
+                if k < self.open_windows:
+                    self._open_run[r] = k + 1
+                if k + 1 >= self.open_windows:
+                    bad = r
+            else:
+                self._open_run[r] = 0
+        self.open_region = bad
 
     def mv_of(self, force_mn, on):
         """Motor voltage (mV) for `force_mn`; `on` is whether it was in contact."""
@@ -151,11 +182,17 @@ class Tactile:
     def drive(self):
         """Set every motor from `forces` (call after `sense()`, once per window)."""
         hal = self.hal
+        duty = self.duty
+        mtab = self._mtab
+        if mtab is not None:        # the same integers, all motors in one viper call
+            _fast.motors(mtab, self.forces, self._on, self._kick, self.mv, duty)
+            for r in range(self.n):
+                hal.motor_duty(r, duty[r])
+            return
         forces = self.forces
         on = self._on
         kick = self._kick
         mvs = self.mv
-        duty = self.duty
         supply = self.supply_mv
         f_on = self.f_on
         f_off = self.f_off
