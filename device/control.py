@@ -23,6 +23,12 @@ Optional proportional speed scales the step by contraction strength.
 from array import array
 
 from device import hand_config as hc
+from device.servo import Servos
+
+try:
+    from device.control_viper import hand_update as _hand_update
+except (ImportError, SyntaxError):     # CPython, or a port without viper
+    _hand_update = None
 
 _STOP = hc.ACTION_STOP
 _OPEN = hc.ACTION_OPEN
@@ -149,6 +155,18 @@ class Hand:
         self.act_hi = cfg.ACT_FULL_Q4
         self.limited = False
         self.scale_q8 = 256
+        # the tables of the viper twin of `update` (device/control_viper.py), used only
+        # for `Servos` with >= 3 servos and every value >= 0 (fixed after construction)
+        tab = [self.close_step, self.open_step, self.wrist_step, self.open_dd[0], self.open_dd[1],
+               self.closed_dd[0], self.closed_dd[1], self.cw_dd, self.ccw_dd, self.limit_mn,
+               self.slow_mn, self.slow_q8, 1 if self.proportional else 0, self.prop_min_q8,
+               self.act_lo, self.act_hi, servos.n if isinstance(servos, Servos) else 0]
+        ok = (_hand_update is not None and isinstance(servos, Servos) and servos.n >= 3
+              and min(tab) >= 0 and self.act_hi > self.act_lo)
+        self._fast = _hand_update if ok else None
+        self._tab = array("i", tab)
+        self._st = array("i", (0, 256))
+        self._lim = array("i", list(servos.lo) + list(servos.hi)) if ok else None
 
     def speed_q8(self, activity):
         """Speed scale from contraction strength: mean of `activity` (per-channel
@@ -181,6 +199,14 @@ class Hand:
         """One window: `action` (hand_config.ACTION_*), `forces` per region (mN),
         `activity` per channel (Q4 counts, used only when PROPORTIONAL)."""
         s = self.servos
+        fast = self._fast
+        if fast is not None:        # the same targets and state in one viper call
+            st = self._st
+            st[0] = 1 if self.limited else 0
+            fast(self._tab, st, action, forces, activity, s.pos, s.target, self._lim)
+            self.limited = st[0] == 1
+            self.scale_q8 = st[1]
+            return
         s.hold()
         top = 0
         for r in range(len(forces)):

@@ -1,0 +1,117 @@
+"""Viper twin of `device.control.Hand.update` (identical integers and targets;
+definitions and units in that module): every servo's target held, then the
+force limit, the speed scale and the slew-limited step toward the action's
+goal, in one call. MicroPython only: importing this on CPython raises
+ImportError, on a port without viper a SyntaxError.
+
+`hand_update(tab, st, action, forces, activity, pos, target, lim)`:
+`tab` (array('i')): close_step, open_step, wrist_step, OPEN_DD[0..1],
+CLOSED_DD[0..1], WRIST_CW_DD, WRIST_CCW_DD, GRIP_FORCE_LIMIT_MN,
+GRIP_SLOW_MN, slow Q8, proportional (0/1), prop_min Q8, ACT_REST_Q4,
+ACT_FULL_Q4, servos n; `st` (array('i')) out: limited (0/1), scale Q8;
+`lim` (array('i')): the servos' lo[0..n-1] then hi[0..n-1]. `Hand` uses it
+only when every table value is >= 0 and ACT_FULL_Q4 > ACT_REST_Q4 (so every
+quotient is of non-negative terms); forces, activity and angles (any value
+inside +/-2**30) are sign-extended from bit 31 by hand: ptr32 loads are
+unsigned on 64-bit ports.
+"""
+
+import micropython
+
+
+@micropython.viper
+def _toward(ps, tg, lm, n: int, i: int, goal: int, step: int):
+    pos = ptr32(ps)
+    target = ptr32(tg)
+    lim = ptr32(lm)
+    p = int(pos[i])
+    if (p >> 31) & 1:
+        p = 0 - ((0 - p) & 0x3FFFFFFF)
+    if goal > p:
+        p = p + step if p + step < goal else goal
+    elif goal < p:
+        p = p - step if p - step > goal else goal
+    lo = int(lim[i])
+    hi = int(lim[n + i])
+    if p < lo:
+        p = lo
+    elif p > hi:
+        p = hi
+    target[i] = p
+
+
+@micropython.viper
+def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
+    t = ptr32(tab)
+    s = ptr32(st)
+    fo = ptr32(forces)
+    ps = ptr32(pos)
+    tg = ptr32(target)
+    n = int(t[16])
+    i = 0
+    while i < n:                # hold: every target is the commanded position
+        tg[i] = ps[i]
+        i += 1
+    top = 0
+    nf = int(len(forces))
+    r = 0
+    while r < nf:
+        f = int(fo[r])
+        if (f >> 31) & 1:
+            f = 0 - ((0 - f) & 0x3FFFFFFF)
+        if f > top:
+            top = f
+        r += 1
+    if action != 2:             # ACTION_CLOSE
+        s[0] = 0
+    elif top >= int(t[9]):
+        s[0] = 1
+    q = 256
+    if t[12]:                   # proportional: mean activity -> PROP_MIN .. 100 %
+        ac = ptr32(activity)
+        na = int(len(activity))
+        a = 0
+        c = 0
+        while c < na:
+            v = int(ac[c])
+            if (v >> 31) & 1:
+                v = 0 - ((0 - v) & 0x3FFFFFFF)
+            a += v
+            c += 1
+        if na:
+            if a >= 0:
+                a = a // na
+            else:
+                a = 0 - ((0 - a + na - 1) // na)     # floor
+        else:
+            a = 0
+        lo = int(t[14])
+        hi = int(t[15])
+        if a <= lo:
+            q = int(t[13])
+        elif a >= hi:
+            q = 256
+        else:
+            m = int(t[13])
+            q = m + (256 - m) * (a - lo) // (hi - lo)
+    s[1] = q
+    if action == 1:             # ACTION_OPEN
+        step = int(t[1]) * q >> 8
+        if step < 1:
+            step = 1
+        _toward(pos, target, lim, n, 0, int(t[3]), step)
+        _toward(pos, target, lim, n, 1, int(t[4]), step)
+    elif action == 2:           # ACTION_CLOSE
+        if not s[0]:
+            if top >= int(t[10]):
+                q = q * int(t[11]) >> 8
+            step = int(t[0]) * q >> 8
+            if step < 1:
+                step = 1
+            _toward(pos, target, lim, n, 0, int(t[5]), step)
+            _toward(pos, target, lim, n, 1, int(t[6]), step)
+    elif action == 3 or action == 4:    # ACTION_CW / ACTION_CCW
+        step = int(t[2]) * q >> 8
+        if step < 1:
+            step = 1
+        _toward(pos, target, lim, n, 2, int(t[7]) if action == 3 else int(t[8]), step)

@@ -1,0 +1,91 @@
+"""The viper twin of `Hand.update` (`device/control_viper.py`, the default on
+MicroPython ports with viper) gives the same servo targets, force-limit state
+and speed scale as the pure-Python update, heap locked, on every MicroPython
+target: every action (and one that is none), forces below, at and above the
+slow and limit thresholds (and negative), positions written straight in
+(outside the travel, negative), `stop()` between updates, proportional speed
+off and on (activity below, inside and above its range, a memoryview as the
+classifier gives it)."""
+
+import pytest
+
+from mpy import run_micropython
+
+SCRIPT = r"""
+from array import array
+from micropython import heap_lock, heap_unlock
+from device import hand_config as hc
+from device.control import Hand, _hand_update
+from device.servo import Servos
+
+
+class HAL:
+    servos = 3
+
+    def servo_pulse_us(self, i, p):
+        pass
+
+
+def make(cfg, fast):
+    s = Servos(HAL(), cfg, 32000)
+    s.start(cfg.SAFE_POSTURE_DD)
+    h = Hand(cfg, s, 32000)
+    if not fast:
+        h._fast = None
+    return h, s
+
+
+FORCES = (-700, 0, 1999, 2000, 2001, 4999, 5000, 5001, 99999)
+ACTS = (0, 1, 2, 3, 4, 2, 2, 1, 7)
+
+
+def run(cfg):
+    hv, sv = make(cfg, True)
+    hp, sp = make(cfg, False)
+    feats = array("i", bytes(4 * 12))
+    act = memoryview(feats)[6:9]
+    seed = 11
+    same = 0
+    limited = 0
+    for rep in range(400):
+        seed = (seed * 75 + 74) % 65537
+        a = ACTS[seed % 9]
+        fr = array("i", [FORCES[(seed >> 4) % 9], FORCES[(seed >> 7) % 9], FORCES[(rep + seed) % 9]])
+        for c in range(3):
+            seed = (seed * 75 + 74) % 65537
+            feats[6 + c] = seed % 6000 - 300         # Q4 activity around the proportional range
+        if rep % 29 == 3:
+            for i in range(3):
+                sv.pos[i] = sp.pos[i] = (seed >> i) % 2400 - 300     # outside the travel too
+        if rep % 31 == 9:
+            hv.stop()
+            hp.stop()
+        heap_lock()
+        try:
+            hv.update(a, fr, act)
+            hp.update(a, fr, act)
+        finally:
+            heap_unlock()
+        limited += hp.limited
+        same += (list(sv.target) == list(sp.target) and hv.limited == hp.limited
+                 and hv.scale_q8 == hp.scale_q8)
+        sv.update()
+        sp.update()
+    return hv._fast is not None, same, limited
+
+
+print("fast", _hand_update is not None)
+print("default", *run(hc))
+print("proportional", *run(hc.Config(PROPORTIONAL=True)))
+"""
+
+
+@pytest.mark.mcu
+def test_viper_hand_update_equals_python():
+    lines = run_micropython(SCRIPT).strip().splitlines()
+    assert lines[0] == "fast True"
+    for ln in lines[1:]:
+        name, used, same, limited = ln.split()
+        assert (used, same) == ("True", "400"), ln
+        assert int(limited) > 10            # the force limit was reached
+    assert len(lines) == 3
