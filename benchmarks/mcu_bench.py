@@ -69,7 +69,7 @@ print("HEAP", m0, m1, m2, gc.mem_free())
 # qstr number, so one layout can be lucky or unlucky by tens of percent; the
 # bench samples LAYOUTS of them and reports mean, min and max.
 APP = r"""
-import sys
+import sys, micropython
 for i in range(%d):
     getattr(sys, "pad%%d" %% i, None)       # a new qstr each
 from time import ticks_us, ticks_diff
@@ -78,31 +78,46 @@ hal = B.BenchHAL()
 app = device.app.App(hal)
 app.start()
 hal.feed(app.model.window - app.model.hop)
-tot = 0
-for _ in range(20):
+tot = [0, 0]
+for i in range(40):
     hal.feed(app.model.hop)
+    lock = i & 1
+    if lock:
+        micropython.heap_lock()
     t0 = ticks_us()
-    if not app.step():
+    ok = app.step()
+    d = ticks_diff(ticks_us(), t0)
+    if lock:
+        micropython.heap_unlock()
+    if not ok:
         raise RuntimeError("no window processed")
-    tot += ticks_diff(ticks_us(), t0)
-print("STEP", tot / 20, app.hold)
+    tot[lock] += d
+print("STEP", tot[0] / 20, tot[1] / 20, app.hold)
 """
+# Every other step runs with the heap locked: MicroPython's VM then puts the
+# frame of a function with more than 11 words of locals and stack on the C
+# stack (alloca) instead of allocating it from the GC heap and freeing it at
+# return (py/objfun.c, VM_MAX_STATE_ON_STACK), as it does otherwise: the
+# locked figure is the step without those heap round trips.
 LAYOUTS = 8
 PAD_STEP = 7        # dummy qstrs between layouts
 
 
 def app_step_layouts(kit, board, stage, tmp):
-    """Mean k instructions of one App.step() per qstr layout (device/ as .mpy)."""
+    """Mean k instructions of one App.step() per qstr layout (device/ as .mpy):
+    ([heap unlocked per layout], [heap locked per layout])."""
     out = []
+    locked = []
     for k in range(LAYOUTS):
         script = Path(tmp) / ("app_step_%d.py" % k)
         script.write_text(APP % (k * PAD_STEP))
         line = [x for x in run(kit, board, script, stage, mpy=True).splitlines() if x.startswith("STEP")][0]
-        step, hold = line.split()[1:]
+        step, step_locked, hold = line.split()[1:]
         if hold != "False":
             fail("app step bench: the App went on hold on %s" % board)
         out.append(round(float(step), 2))
-    return out
+        locked.append(round(float(step_locked), 2))
+    return out, locked
 
 
 def fail(msg):
@@ -130,9 +145,11 @@ def measure(kit, arch, board, stage, heap_script):
                             "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
                      for impl, r in pipe["impls"].items()}
     res["app_step_kinstr"] = b["app"]["step_us"]
-    lay = app_step_layouts(kit, board, stage, Path(heap_script).parent)
+    lay, lay_locked = app_step_layouts(kit, board, stage, Path(heap_script).parent)
     res["app_step_layouts_kinstr"] = {"mean": round(sum(lay) / len(lay), 2), "min": min(lay), "max": max(lay),
                                       "each": lay}
+    res["app_step_layouts_locked_kinstr"] = {"mean": round(sum(lay_locked) / len(lay_locked), 2),
+                                             "min": min(lay_locked), "max": max(lay_locked), "each": lay_locked}
     res["app_step_python_kinstr"] = b["app"]["step_python_us"]
     res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
     for kind, mpy in (("py", False), ("mpy", True)):
@@ -170,6 +187,10 @@ def report(targets):
     rows.append(("  alone, %d layouts: mean" % LAYOUTS, [t["app_step_layouts_kinstr"]["mean"] for t in targets.values()]))
     rows.append(("  alone: min - max", ["%.0f-%.0f" % (t["app_step_layouts_kinstr"]["min"], t["app_step_layouts_kinstr"]["max"])
                                         for t in targets.values()]))
+    rows.append(("  heap locked: mean", [t["app_step_layouts_locked_kinstr"]["mean"] for t in targets.values()]))
+    rows.append(("  heap locked: min - max", ["%.0f-%.0f" % (t["app_step_layouts_locked_kinstr"]["min"],
+                                                             t["app_step_layouts_locked_kinstr"]["max"])
+                                              for t in targets.values()]))
     rows.append(("app step (python)", [t["app_step_python_kinstr"] for t in targets.values()]))
     for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
         rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))

@@ -25,10 +25,20 @@ from array import array
 from device import hand_config as hc
 from device.servo import Servos
 
-try:
-    from device.control_viper import hand_update as _hand_update
-except (ImportError, SyntaxError):     # CPython, or a port without viper
-    _hand_update = None
+_hand_update = None     # device.control_viper.hand_update once the first Hand is built (False: none)
+
+
+def _twin():
+    # imported late: on a board compiling device/ from .py the App's ring is
+    # allocated before this compile fragments the heap
+    global _hand_update
+    if _hand_update is None:
+        try:
+            from device.control_viper import hand_update as f
+        except (ImportError, SyntaxError):     # CPython, or a port without viper
+            f = False
+        _hand_update = f
+    return _hand_update or None
 
 _STOP = hc.ACTION_STOP
 _OPEN = hc.ACTION_OPEN
@@ -161,9 +171,10 @@ class Hand:
                self.closed_dd[0], self.closed_dd[1], self.cw_dd, self.ccw_dd, self.limit_mn,
                self.slow_mn, self.slow_q8, 1 if self.proportional else 0, self.prop_min_q8,
                self.act_lo, self.act_hi, servos.n if isinstance(servos, Servos) else 0]
-        ok = (_hand_update is not None and isinstance(servos, Servos) and servos.n >= 3
+        fast = _twin()
+        ok = (fast is not None and isinstance(servos, Servos) and servos.n >= 3
               and min(tab) >= 0 and self.act_hi > self.act_lo)
-        self._fast = _hand_update if ok else None
+        self._fast = fast if ok else None
         self._tab = array("i", tab)
         self._st = array("i", (0, 256))
         self._lim = array("i", list(servos.lo) + list(servos.hi)) if ok else None

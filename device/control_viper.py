@@ -20,27 +20,6 @@ import micropython
 
 
 @micropython.viper
-def _toward(ps, tg, lm, n: int, i: int, goal: int, step: int):
-    pos = ptr32(ps)
-    target = ptr32(tg)
-    lim = ptr32(lm)
-    p = int(pos[i])
-    if (p >> 31) & 1:
-        p = 0 - ((0 - p) & 0x3FFFFFFF)
-    if goal > p:
-        p = p + step if p + step < goal else goal
-    elif goal < p:
-        p = p - step if p - step > goal else goal
-    lo = int(lim[i])
-    hi = int(lim[n + i])
-    if p < lo:
-        p = lo
-    elif p > hi:
-        p = hi
-    target[i] = p
-
-
-@micropython.viper
 def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
     t = ptr32(tab)
     s = ptr32(st)
@@ -95,23 +74,43 @@ def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
             m = int(t[13])
             q = m + (256 - m) * (a - lo) // (hi - lo)
     s[1] = q
-    if action == 1:             # ACTION_OPEN
+    first = 0                   # servos first.. first + count - 1 move toward t[goal + j]
+    count = 0
+    goal = 0
+    step = 0
+    if action == 1:             # ACTION_OPEN: thumb and fingers
+        count = 2
+        goal = 3
         step = int(t[1]) * q >> 8
-        if step < 1:
-            step = 1
-        _toward(pos, target, lim, n, 0, int(t[3]), step)
-        _toward(pos, target, lim, n, 1, int(t[4]), step)
     elif action == 2:           # ACTION_CLOSE
         if not s[0]:
             if top >= int(t[10]):
                 q = q * int(t[11]) >> 8
+            count = 2
+            goal = 5
             step = int(t[0]) * q >> 8
-            if step < 1:
-                step = 1
-            _toward(pos, target, lim, n, 0, int(t[5]), step)
-            _toward(pos, target, lim, n, 1, int(t[6]), step)
-    elif action == 3 or action == 4:    # ACTION_CW / ACTION_CCW
+    elif action == 3 or action == 4:    # ACTION_CW / ACTION_CCW: the wrist
+        first = 2
+        count = 1
+        goal = 7 if action == 3 else 8
         step = int(t[2]) * q >> 8
-        if step < 1:
-            step = 1
-        _toward(pos, target, lim, n, 2, int(t[7]) if action == 3 else int(t[8]), step)
+    if step < 1:
+        step = 1
+    lm = ptr32(lim)
+    j = 0
+    while j < count:            # `Hand._toward` + `Servos.set_target`
+        i = first + j
+        p = int(ps[i])
+        if (p >> 31) & 1:
+            p = 0 - ((0 - p) & 0x3FFFFFFF)
+        g = int(t[goal + j])
+        if g > p:
+            p = p + step if p + step < g else g
+        elif g < p:
+            p = p - step if p - step > g else g
+        if p < int(lm[i]):
+            p = int(lm[i])
+        elif p > int(lm[n + i]):
+            p = int(lm[n + i])
+        tg[i] = p
+        j += 1

@@ -16,10 +16,20 @@ Per region r (FSR r, motor r of the HAL):
 
 from array import array
 
-try:
-    from device import tactile_viper as _fast
-except (ImportError, SyntaxError):     # CPython, or a port without viper
-    _fast = None
+_fast = None    # device.tactile_viper, imported when the first Tactile is built (False: none here)
+
+
+def _twins():
+    # imported late: on a board compiling device/ from .py the App's ring is
+    # allocated before this compile fragments the heap
+    global _fast
+    if _fast is None:
+        try:
+            from device import tactile_viper as m
+        except (ImportError, SyntaxError):     # CPython, or a port without viper
+            m = False
+        _fast = m
+    return _fast or None
 
 _U16 = 65535
 
@@ -85,7 +95,7 @@ class Tactile:
         ft = [self.fsr_max, self.full, sh, last] + list(c) + list(self.cal_f)
         mt = [n, self.f_on, self.f_off, self.f_sat, self.mv_min, self.mv_max, self.mv_kick,
               self.kick_windows, self.supply_mv]
-        ok = (_fast is not None and min(ft) >= 0 and min(mt) >= 0 and self.f_sat > self.f_on
+        ok = (_twins() is not None and min(ft) >= 0 and min(mt) >= 0 and self.f_sat > self.f_on
               and self.mv_max >= self.mv_min and self.kick_windows <= 255
               and all(self.cal_f[i] <= self.cal_f[i + 1] and c[i] < c[i + 1] for i in range(last)))
         self._ftab = array("i", ft) if ok else None

@@ -15,7 +15,7 @@ SCRIPT = r"""
 from array import array
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.control import Hand, _hand_update
+from device.control import Hand, _twin
 from device.servo import Servos
 
 
@@ -74,7 +74,7 @@ def run(cfg):
     return hv._fast is not None, same, limited
 
 
-print("fast", _hand_update is not None)
+print("fast", _twin() is not None)
 print("default", *run(hc))
 print("proportional", *run(hc.Config(PROPORTIONAL=True)))
 """

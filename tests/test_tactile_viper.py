@@ -15,7 +15,7 @@ from mpy import run_micropython
 SCRIPT = r"""
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.tactile import Tactile, _fast
+from device.tactile import Tactile, _twins
 
 
 class HAL:
@@ -49,7 +49,7 @@ def state(t):
 
 
 FORCES = (-500, 149, 150, 199, 200, 201, 5999, 6000, 123456)
-print("fast", _fast is not None)
+print("fast", _twins() is not None)
 flat = hc.Config(FSR_CAL_COUNTS=(0, 300, 900, 1500, 2600, 4095), FSR_CAL_MN=(0, 100, 1000, 1000, 7000, 9000),
                  MOTOR_KICK_MS=200)
 hc.check(flat)
