@@ -1,6 +1,6 @@
 """Where one App.step() spends its instructions, per call, on the emulated boards.
 
-    python benchmarks/mcu_app_profile.py [--kit DIR]
+    python benchmarks/mcu_app_profile.py [--kit DIR] [--heap-locked] [--target armv6m|armv7m]
 
 Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
 as .mpy) and times each piece of `App._window` on its own, 20 windows each:
@@ -11,6 +11,10 @@ called in the order `_window` calls them, on the same App, so their state
 lookups in MicroPython go through a small global cache keyed by qstr number,
 so the same code can cost up to ~2x more or less after an unrelated import or
 `gc.collect()` shifts the numbering: compare figures from one run only.
+With --heap-locked every timed call runs with the heap locked: the VM then
+keeps the frame of a function with more than 11 words of locals and stack
+on the C stack instead of allocating it from the GC heap (and freeing it)
+on every call, which is what the pieces cost otherwise.
 """
 
 import argparse
@@ -24,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mcu_bench  # noqa: E402
 
 PROFILE = r"""
+import micropython
 from time import ticks_us, ticks_diff
 from device import weights, kernels
 from device.model import load_model
@@ -37,10 +42,25 @@ hal.feed(app.model.window - app.model.hop)
 R = 20
 names = []
 acc = {}
+LOCK = LOCKED
 def t(name, f, *a):
+    n = len(a)              # no f(*a): unpacking allocates, which a locked heap refuses
+    if LOCK:
+        micropython.heap_lock()
     t0 = ticks_us()
-    r = f(*a)
+    if n == 0:
+        r = f()
+    elif n == 1:
+        r = f(a[0])
+    elif n == 2:
+        r = f(a[0], a[1])
+    elif n == 3:
+        r = f(a[0], a[1], a[2])
+    else:
+        r = f(a[0], a[1], a[2], a[3])
     d = ticks_diff(ticks_us(), t0)
+    if LOCK:
+        micropython.heap_unlock()
     if name not in acc:
         names.append(name)
         acc[name] = 0
@@ -84,6 +104,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or mcu_bench.DEFAULT_KIT),
                     help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
+    ap.add_argument("--heap-locked", action="store_true", help="time every call with the heap locked")
+    ap.add_argument("--target", choices=sorted(mcu_bench.TARGETS), action="append",
+                    help="only this target (repeatable; default: both)")
     a = ap.parse_args(argv)
     kit = a.kit.resolve()
     if not (kit / "run.py").is_file():
@@ -94,8 +117,10 @@ def main(argv=None):
         stage = Path(tmp) / "stage"
         shutil.copytree(mcu_bench.ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
         script = Path(tmp) / "profile.py"
-        script.write_text(PROFILE)
+        script.write_text(PROFILE.replace("LOCKED", str(a.heap_locked)))
         for arch, board in mcu_bench.TARGETS.items():
+            if a.target is not None and arch not in a.target:
+                continue
             print("== %s (%s), k instructions per call" % (arch, board))
             print(mcu_bench.run(kit, board, script, stage, mpy=True).strip())
 
