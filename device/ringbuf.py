@@ -36,6 +36,19 @@ _MASK = const(0x3FFFFFFF)   # counters wrap at 2**30 (config.SMALL_INT)
 _HALF = const(0x20000000)   # lags beyond half the wrap are "not yet ready"
 
 
+def _zeros(n):
+    """array('H') of n zeros without an n-sized temporary (`bytes(2 * n)`
+    would need a second block that size: on a board compiling device/ from
+    .py the heap may not have two): a range has a length, so the array is
+    allocated once, then cleared (once, when the ring is built)."""
+    if n > 65536:
+        return array("H", bytes(2 * n))
+    a = array("H", range(n))
+    for i in range(n):
+        a[i] = 0
+    return a
+
+
 def wrap_add(a, n):
     """(a + n) mod 2**30 for 0 <= a < 2**30, 0 <= n < 2**30, without ever
     forming a value >= 2**30 (a long int on a 32-bit port)."""
@@ -81,7 +94,7 @@ class RingBuffer:
         self.capacity = capacity
         self._slack = capacity - window     # lag beyond this means overwritten samples
         self.stride = 2 * capacity
-        self.buf = array("H", bytes(2 * channels * self.stride))
+        self.buf = _zeros(channels * self.stride)
         self.clear()
 
     def clear(self):
