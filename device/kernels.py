@@ -7,7 +7,8 @@ name used by `device.pipeline`. Viper exists only on MicroPython ports with
 the native emitter: on CPython importing a viper module raises ImportError,
 on CircuitPython (no viper) a SyntaxError; both leave the pure-Python twins.
 The probe is `device.pipeline_viper` (`Classifier.step`'s twin, which such a
-port imports anyway). On ARM ports with inline Thumb assembly, "asm" is the
+port imports anyway). The default set's td3 and network (asm) are imported
+at once. On ARM ports with inline Thumb assembly, "asm" is the
 viper set with td3, fd8 and the network replaced by their `asm_thumb` twins
 (`features_td_asm`, `features_fd_asm`, `network_asm`); anywhere else
 importing those modules raises ImportError, SyntaxError or AttributeError
@@ -40,7 +41,12 @@ try:
 except (ImportError, SyntaxError, AttributeError):     # AttributeError: a `micropython` without asm_thumb
     pass
 else:
+    # the default td3 pipeline's kernels now, while the heap is young: compiled
+    # from .py later, network_asm may find no contiguous block on a 143 KB heap
+    from device import network_asm
     IMPLS["asm"] = dict.fromkeys(_SOURCES["asm"])
+    IMPLS["asm"]["td3"] = features_td_asm.td3
+    IMPLS["asm"]["mlp"] = network_asm.mlp
     DEFAULT = "asm"
 
 _NET_BOUND = {"asm": ("core", "table")}     # networks that bind their arrays once (in the mlp module)
