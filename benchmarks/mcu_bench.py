@@ -9,7 +9,8 @@ armv7m. The kit's qemu clock advances 1 ns per executed instruction, so a
 `ticks_us` difference of 1 us is 1000 instructions: deterministic and
 independent of the host's load. Prints, per target: k instructions per window
 for each pipeline x kernel, for one whole `App.step()` (classify + smooth +
-control + drivers) and for one link frame encode/decode; heap bytes in use
+control + drivers; also alone in a fresh interpreter over 8 qstr layouts,
+with the heap unlocked and locked) and for one link frame encode/decode; heap bytes in use
 (`gc.mem_alloc()` after `gc.collect()`) after importing the device package and
 with the App built and running (MemoryError: the App's buffers found no
 contiguous block), with device/ as .py (compiled into RAM, as
@@ -17,7 +18,9 @@ after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
 RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
 With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
- "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+ "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "app_step_layouts_kinstr",
+ "app_step_layouts_locked_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+(--target: only that target's object).
 """
 
 import argparse
