@@ -166,14 +166,15 @@ class Hand:
         self.limited = False
         self.scale_q8 = 256
         # the tables of the viper twin of `update` (device/control_viper.py), used only
-        # for `Servos` with >= 3 servos and every value >= 0 (fixed after construction)
+        # for `Servos` with >= 3 servos and every value in 0..2**22 (products with a
+        # Q8 scale stay below 2**30; fixed after construction)
         tab = [self.close_step, self.open_step, self.wrist_step, self.open_dd[0], self.open_dd[1],
                self.closed_dd[0], self.closed_dd[1], self.cw_dd, self.ccw_dd, self.limit_mn,
                self.slow_mn, self.slow_q8, 1 if self.proportional else 0, self.prop_min_q8,
                self.act_lo, self.act_hi, servos.n if isinstance(servos, Servos) else 0]
         fast = _twin()
         ok = (fast is not None and isinstance(servos, Servos) and servos.n >= 3
-              and min(tab) >= 0 and self.act_hi > self.act_lo)
+              and min(tab) >= 0 and max(tab) < 1 << 22 and self.act_hi > self.act_lo)
         self._fast = fast if ok else None
         self._tab = array("i", tab)
         self._st = array("i", (0, 256))

@@ -10,10 +10,12 @@ CLOSED_DD[0..1], WRIST_CW_DD, WRIST_CCW_DD, GRIP_FORCE_LIMIT_MN,
 GRIP_SLOW_MN, slow Q8, proportional (0/1), prop_min Q8, ACT_REST_Q4,
 ACT_FULL_Q4, servos n; `st` (array('i')) out: limited (0/1), scale Q8;
 `lim` (array('i')): the servos' lo[0..n-1] then hi[0..n-1]. `Hand` uses it
-only when every table value is >= 0 and ACT_FULL_Q4 > ACT_REST_Q4 (so every
-quotient is of non-negative terms); forces, activity and angles (any value
-inside +/-2**30) are sign-extended from bit 31 by hand: ptr32 loads are
-unsigned on 64-bit ports.
+only when every table value is in 0..2**22 and ACT_FULL_Q4 > ACT_REST_Q4 (so
+every quotient is of non-negative terms and every product below 2**30);
+forces, activity and angles (any value inside +/-2**30) are sign-extended
+from bit 31 by hand: ptr32 loads are unsigned on 64-bit ports. The activity
+sum is exact while the channels' activities sum below 2**31 (a kernel's MAD
+is at most 16 x 65535 Q4 counts).
 """
 
 import micropython

@@ -91,13 +91,17 @@ class Tactile:
         self._open_run = array("i", bytes(4 * n))
         self.open_region = -1       # region whose FSR reads as disconnected, -1 none
         # the tables for the viper twins (device/tactile_viper.py), used only if
-        # every value is >= 0 and neither the calibration nor the motor range falls
+        # every value is >= 0, neither the calibration nor the motor range falls and
+        # every product stays below 2**31 (hand_config.check bounds them tighter)
         ft = [self.fsr_max, self.full, sh, last] + list(c) + list(self.cal_f)
         mt = [n, self.f_on, self.f_off, self.f_sat, self.mv_min, self.mv_max, self.mv_kick,
               self.kick_windows, self.supply_mv]
         ok = (_twins() is not None and min(ft) >= 0 and min(mt) >= 0 and self.f_sat > self.f_on
               and self.mv_max >= self.mv_min and self.kick_windows <= 255
-              and all(self.cal_f[i] <= self.cal_f[i + 1] and c[i] < c[i + 1] for i in range(last)))
+              and (self.mv_max - self.mv_min) * (self.f_sat - self.f_on) < 1 << 31
+              and all(self.cal_f[i] <= self.cal_f[i + 1] and c[i] < c[i + 1]
+                      and (self.cal_f[i + 1] - self.cal_f[i]) * (c[i + 1] - c[i]) < 1 << 31
+                      for i in range(last)))
         self._ftab = array("i", ft) if ok else None
         self._mtab = array("i", mt) if ok else None
 
