@@ -1,6 +1,6 @@
 """Instruction counts of the device code on emulated 32-bit Cortex-M boards.
 
-    python benchmarks/mcu_bench.py [--json] [--kit DIR]
+    python benchmarks/mcu_bench.py [--json] [--kit DIR] [--target armv6m|armv7m]
 
 Runs `device/bench.py` and a heap probe under qemu-system-arm on the mcu-emu
 kit's boards (`../shared/tools/mcu-emu` from the repo root): microbit =
@@ -9,7 +9,8 @@ armv7m. The kit's qemu clock advances 1 ns per executed instruction, so a
 `ticks_us` difference of 1 us is 1000 instructions: deterministic and
 independent of the host's load. Prints, per target: k instructions per window
 for each pipeline x kernel, for one whole `App.step()` (classify + smooth +
-control + drivers) and for one link frame encode/decode; heap bytes in use
+control + drivers; also alone in a fresh interpreter over 8 qstr layouts,
+with the heap unlocked and locked) and for one link frame encode/decode; heap bytes in use
 (`gc.mem_alloc()` after `gc.collect()`) after importing the device package and
 with the App built and running (MemoryError: the App's buffers found no
 contiguous block), with device/ as .py (compiled into RAM, as
@@ -17,7 +18,9 @@ after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
 RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
 With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
- "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+ "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "app_step_layouts_kinstr",
+ "app_step_layouts_locked_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+(--target: only that target's object).
 """
 
 import argparse
@@ -69,7 +72,7 @@ print("HEAP", m0, m1, m2, gc.mem_free())
 # qstr number, so one layout can be lucky or unlucky by tens of percent; the
 # bench samples LAYOUTS of them and reports mean, min and max.
 APP = r"""
-import sys
+import sys, micropython
 for i in range(%d):
     getattr(sys, "pad%%d" %% i, None)       # a new qstr each
 from time import ticks_us, ticks_diff
@@ -78,31 +81,46 @@ hal = B.BenchHAL()
 app = device.app.App(hal)
 app.start()
 hal.feed(app.model.window - app.model.hop)
-tot = 0
-for _ in range(20):
+tot = [0, 0]
+for i in range(40):
     hal.feed(app.model.hop)
+    lock = i & 1
+    if lock:
+        micropython.heap_lock()
     t0 = ticks_us()
-    if not app.step():
+    ok = app.step()
+    d = ticks_diff(ticks_us(), t0)
+    if lock:
+        micropython.heap_unlock()
+    if not ok:
         raise RuntimeError("no window processed")
-    tot += ticks_diff(ticks_us(), t0)
-print("STEP", tot / 20, app.hold)
+    tot[lock] += d
+print("STEP", tot[0] / 20, tot[1] / 20, app.hold)
 """
+# Every other step runs with the heap locked: MicroPython's VM then puts the
+# frame of a function with more than 11 words of locals and stack on the C
+# stack (alloca) instead of allocating it from the GC heap and freeing it at
+# return (py/objfun.c, VM_MAX_STATE_ON_STACK), as it does otherwise: the
+# locked figure is the step without those heap round trips.
 LAYOUTS = 8
 PAD_STEP = 7        # dummy qstrs between layouts
 
 
 def app_step_layouts(kit, board, stage, tmp):
-    """Mean k instructions of one App.step() per qstr layout (device/ as .mpy)."""
+    """Mean k instructions of one App.step() per qstr layout (device/ as .mpy):
+    ([heap unlocked per layout], [heap locked per layout])."""
     out = []
+    locked = []
     for k in range(LAYOUTS):
         script = Path(tmp) / ("app_step_%d.py" % k)
         script.write_text(APP % (k * PAD_STEP))
         line = [x for x in run(kit, board, script, stage, mpy=True).splitlines() if x.startswith("STEP")][0]
-        step, hold = line.split()[1:]
+        step, step_locked, hold = line.split()[1:]
         if hold != "False":
             fail("app step bench: the App went on hold on %s" % board)
         out.append(round(float(step), 2))
-    return out
+        locked.append(round(float(step_locked), 2))
+    return out, locked
 
 
 def fail(msg):
@@ -130,9 +148,11 @@ def measure(kit, arch, board, stage, heap_script):
                             "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
                      for impl, r in pipe["impls"].items()}
     res["app_step_kinstr"] = b["app"]["step_us"]
-    lay = app_step_layouts(kit, board, stage, Path(heap_script).parent)
+    lay, lay_locked = app_step_layouts(kit, board, stage, Path(heap_script).parent)
     res["app_step_layouts_kinstr"] = {"mean": round(sum(lay) / len(lay), 2), "min": min(lay), "max": max(lay),
                                       "each": lay}
+    res["app_step_layouts_locked_kinstr"] = {"mean": round(sum(lay_locked) / len(lay_locked), 2),
+                                             "min": min(lay_locked), "max": max(lay_locked), "each": lay_locked}
     res["app_step_python_kinstr"] = b["app"]["step_python_us"]
     res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
     for kind, mpy in (("py", False), ("mpy", True)):
@@ -157,10 +177,11 @@ def measure(kit, arch, board, stage, heap_script):
 
 def report(targets):
     print("k instructions per window (3 ch x 128 samples); 1 k instr = 1 us of the emulator's clock")
-    print("%-28s %12s %12s" % ("", *targets))
+    cols = " ".join(["%12s"] * len(targets))
+    print(("%-28s " + cols) % ("", *targets))
     rows = []
     for pipe in ("td3", "fd8"):
-        for impl in [i for i in ("asm", "viper", "python") if i in targets["armv6m"][pipe]]:
+        for impl in [i for i in ("asm", "viper", "python") if i in next(iter(targets.values()))[pipe]]:
             rows.append(("%s %s window" % (pipe, impl), [t[pipe][impl]["kinstr_per_window"] for t in targets.values()]))
             rows.append(("  features", [t[pipe][impl]["features_kinstr"] for t in targets.values()]))
             rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
@@ -169,6 +190,10 @@ def report(targets):
     rows.append(("  alone, %d layouts: mean" % LAYOUTS, [t["app_step_layouts_kinstr"]["mean"] for t in targets.values()]))
     rows.append(("  alone: min - max", ["%.0f-%.0f" % (t["app_step_layouts_kinstr"]["min"], t["app_step_layouts_kinstr"]["max"])
                                         for t in targets.values()]))
+    rows.append(("  heap locked: mean", [t["app_step_layouts_locked_kinstr"]["mean"] for t in targets.values()]))
+    rows.append(("  heap locked: min - max", ["%.0f-%.0f" % (t["app_step_layouts_locked_kinstr"]["min"],
+                                                             t["app_step_layouts_locked_kinstr"]["max"])
+                                              for t in targets.values()]))
     rows.append(("app step (python)", [t["app_step_python_kinstr"] for t in targets.values()]))
     for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
         rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))
@@ -178,7 +203,9 @@ def report(targets):
                          ["MemoryError" if t["heap_" + kind][k] is None else t["heap_" + kind][k]
                           for t in targets.values()]))
     for name, vals in rows:
-        print("%-28s %12s %12s" % (name, *vals))
+        print(("%-28s " + cols) % (name, *vals))
+    if "armv6m" not in targets:
+        return
     e = targets["armv6m"]["rp2040_ms_estimate"]
     print("ESTIMATE, not a measurement: RP2040 at %d MHz, assuming %.1f cycles per instruction (armv6m counts)"
           % (e["mhz"], e["cycles_per_instruction"]))
@@ -192,6 +219,8 @@ def report(targets):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
+    ap.add_argument("--target", choices=sorted(TARGETS), action="append",
+                    help="only this target (repeatable; default: both)")
     ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or DEFAULT_KIT),
                     help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
     a = ap.parse_args(argv)
@@ -205,7 +234,8 @@ def main(argv=None):
         shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
         heap_script = Path(tmp) / "heap_probe.py"
         heap_script.write_text(HEAP)
-        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()}
+        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()
+                   if a.target is None or arch in a.target}
     report(targets)
     if a.json:
         print(json.dumps({"targets": targets}))
