@@ -12,8 +12,8 @@ range, decided on screening sessions of its own: every candidate seed runs
 the realism protocol (`sim_realism.py`: train on one block, test on the next)
 in the SCREEN_SEED_BASES sessions, none of which the report uses (it uses
 sim_realism's seed base 3000). From the spread between a candidate's
-screening sessions, pooled robustly over all candidates, comes each measure's
-session sd; a candidate is kept when the mean of its screening sessions lies inside
+screening sessions, pooled over all candidates, comes each measure's session
+sd; a candidate is kept when the mean of its screening sessions lies inside
 the 12 participants' range shrunk by MARGIN_SD session sds at each end (at
 most a quarter of the range; not at a floor of 0, rest onsets), so that a fresh session of it most likely
 lands inside too. The first `--size` kept seeds in candidate order are the
@@ -33,7 +33,6 @@ import contextlib
 import io
 import json
 import os
-import statistics
 import sys
 import tempfile
 
@@ -45,7 +44,7 @@ import sim_realism as sr  # noqa: E402
 from host.checks import int_span  # noqa: E402
 
 SCREEN_SEED_BASES = (5000, 7000)       # session seeds 2 s + base (train), + 1 (test); the report's is 3000
-MARGIN_SD = 0.75                        # range shrunk by this many session sds at each end
+MARGIN_SD = 1.0                         # range shrunk by this many session sds at each end
 MODEL_FILES = ("hal_sim/subjects.py", "hal_sim/emg.py", "hal_sim/calibration.py", "hal_sim/recordings.py",
                "hal_sim/changes.py", "benchmarks/sim_realism.py", "benchmarks/emg_stats.py")
 OUT = os.path.join(ROOT, "hal_sim", "population.py")
@@ -137,23 +136,18 @@ def _one_thread():
 
 
 def session_sd(sessions):
-    """{measure: sd of one session's value around the subject's own}, from the
-    residuals of each candidate's screening sessions about their mean, pooled
-    over candidates robustly (median |residual| / 0.6745, / sqrt(1 - 1/n) for
-    n sessions: a few wild sessions do not widen every margin); where that is
-    0 (a count that is mostly 0: rest onsets), the pooled sd."""
+    """{measure: sd of one session's value around the subject's own}, pooled
+    over candidates from the spread between their screening sessions."""
     sd = {}
     for k in sr.KEYS:
-        res, ss, dof = [], 0.0, 0
+        ss, n = 0.0, 0
         for per in sessions.values():
             v = [x[k] for x in per.values() if x.get(k) is not None]
             if len(v) >= 2:
                 mu = sum(v) / len(v)
-                res += [abs(x - mu) / (1.0 - 1.0 / len(v)) ** 0.5 for x in v]
                 ss += sum((x - mu) ** 2 for x in v)
-                dof += len(v) - 1
-        robust = statistics.median(res) / 0.6745 if res else 0.0
-        sd[k] = robust if robust > 0 else ((ss / dof) ** 0.5 if dof else 0.0)
+                n += len(v) - 1
+        sd[k] = (ss / n) ** 0.5 if n else 0.0
     return sd
 
 
@@ -201,7 +195,7 @@ def module_text(kept, rejected, ranges, sd, margin, participants, n_candidates):
              "Calibrated subject seeds kept because the mean of their screening sessions (seed",
              "bases %s) lies inside the range of 3DC participants %s, shrunk at each end by" % (
                  ", ".join(str(b) for b in SCREEN_SEED_BASES), participants),
-             "MARGIN (%g session sds, SESSION_SD, robustly pooled over %d candidates; at most a quarter" % (
+             "MARGIN (%.1f session sds, SESSION_SD, pooled over %d candidates; at most a quarter" % (
                  MARGIN_SD, n_candidates),
              "of the range). REJECTED names what put each other candidate outside. TYPICAL,",
              "the subject of median screening accuracy, is the main job's default subject.", '"""', "",

@@ -48,14 +48,8 @@ def test_session_sd_select_and_typical_on_made_up_sessions():
                 2: {"a": dict(base, raw_accuracy=0.50), "b": dict(base, raw_accuracy=0.54)},   # mean 0.52
                 3: {"a": dict(base, raw_accuracy=0.80), "b": dict(base, raw_accuracy=0.84, pre_log_dev=None)}}
     sd = sp.session_sd(sessions)
-    assert abs(sd["raw_accuracy"] - 0.02 / 0.6745 / 0.5 ** 0.5) < 1e-12        # |residual| 0.02 each
+    assert abs(sd["raw_accuracy"] - (3 * 2 * 0.02 ** 2 / 3) ** 0.5) < 1e-12
     assert sd["onset_ramp_ms"] == 0.0
-    wild = dict(sessions)
-    wild[4] = {"a": dict(base, raw_accuracy=0.2), "b": dict(base, raw_accuracy=0.9)}
-    assert abs(sp.session_sd(wild)["raw_accuracy"] - sd["raw_accuracy"]) < 1e-12   # one wild subject: the same
-    zero = {s: {b: dict(x, rest_false_onsets_per_min=0.0) for b, x in per.items()} for s, per in sessions.items()}
-    zero[1]["a"]["rest_false_onsets_per_min"] = 6.0                 # mostly 0: the pooled sd
-    assert abs(sp.session_sd(zero)["rest_false_onsets_per_min"] - (18.0 / 3) ** 0.5) < 1e-12
     ranges = {k: (0.0, 1.0) for k in sr.KEYS}
     ranges["raw_accuracy"] = (0.55, 1.0)
     margin = sp.margins(ranges, sd)
