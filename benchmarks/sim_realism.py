@@ -2,7 +2,7 @@
 through the same pipeline and protocol.
 
     python benchmarks/sim_realism.py [--json] [--data ../shared/datasets/3dc]
-        [--participants 1-12] [--subjects 2,3,...] [--skip-real] [--changes]
+        [--participants 1-12] [--subjects 1-12] [--skip-real] [--changes]
 
 Protocol (both): 4 cycles of the 5 gestures, each held 5 s from a prompt, in
 the 3DC order (rest, class 3, class 4, grasp, open; each starts from rest,
@@ -56,7 +56,6 @@ import numpy as np  # noqa: E402
 
 import emg_stats as st  # noqa: E402
 from device import hand_config as hc  # noqa: E402
-from hal_sim.subjects import DEFAULT_SUBJECTS  # noqa: E402
 from host.checks import int_span  # noqa: E402
 
 DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
@@ -303,12 +302,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=DEFAULT_DATA, help="3DC folder (default %(default)s)")
     ap.add_argument("--participants", default="1-12", help="3DC participants (default %(default)s)")
-    ap.add_argument("--subjects", default=",".join(map(str, DEFAULT_SUBJECTS)),
-                    help="sim subjects (default: the population, %(default)s)")
+    ap.add_argument("--subjects", default="%d-%d" % (1, 12), help="sim subjects (default %(default)s)")
     ap.add_argument("--skip-real", action="store_true", help="simulated subjects only")
     ap.add_argument("--changes", action="store_true", help="also the everyday-change table (sim)")
-    ap.add_argument("--change-subjects", default=",".join(map(str, DEFAULT_SUBJECTS[:4])),
-                    help="sim subjects for --changes (default %(default)s)")
+    ap.add_argument("--change-subjects", default="1-4", help="sim subjects for --changes (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="last line: {\"real\": {...}, \"sim\": {...}}")
     a = ap.parse_args(argv)
     try:
