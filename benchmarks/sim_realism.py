@@ -225,9 +225,9 @@ def sim_recordings(subject, tmp, test_changes=None, seed_base=3000):
     return paths
 
 
-def sim_subject(subject, tmp, seed_base=3000):
+def sim_subject(subject, tmp):
     from trainer.recording import load_recording
-    tr, te = sim_recordings(subject, tmp, seed_base=seed_base)
+    tr, te = sim_recordings(subject, tmp)
     res = evaluate(tr, te, "all", tmp, "sim%d" % subject)
     res.update(signal_measures([load_recording(tr), load_recording(te)], [0, 1, 2]))
     return res

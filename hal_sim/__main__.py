@@ -33,7 +33,7 @@ def build_parser():
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
     p.add_argument("--subject", default=str(DEFAULT_SUBJECT),
                    help="simulated subject: a seed (calibrated to 3DC; default %(default)s, the one the shipped "
-                        "weights were trained on), 'easy' (subject 1's anatomy, clean steady contractions) or legacyN")
+                        "weights were trained on), 'easy' (the same person, clean steady contractions) or legacyN")
     p.add_argument("--seconds", type=float, default=None,
                    help="simulated seconds (default: one pass of the script; a longer run repeats it)")
     p.add_argument("--script", default=None, metavar="STEPS",

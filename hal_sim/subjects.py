@@ -9,13 +9,10 @@ patterns, their spread between people, repetition-to-repetition effort and
 pattern jitter, fluctuation and drift within a hold, rest activity and how
 it differs between rest repetitions, at a session's start and just before a
 movement, onset ramps, spectrum and mains share come from the 3DC recordings
-(`hal_sim/calibration.py`, written by `python benchmarks/measure_3dc.py`).
-`DEFAULT_SUBJECTS` are the seeds whose screening sessions stay inside the 12
-participants' range on every realism measure (`hal_sim/population.py`,
-written by `python benchmarks/sim_population.py --write`), some easy, some
-hard; `DEFAULT_SUBJECT`, the main job's, is the one of median accuracy.
+(`hal_sim/calibration.py`, written by `python benchmarks/measure_3dc.py`;
+`DEFAULT_SUBJECTS` span the 12 participants' range, some easy, some hard).
 The same seed always gives the same subject. `Subject.easy()` (`--subject
-easy`) is subject EASY_SEED's anatomy with the old simulator's clean,
+easy`) is the default subject's anatomy with the old simulator's clean,
 steady contractions, for tests of the hand rather than of the classifier;
 `Subject.legacy(n)` is the old (pre-calibration) population. The default
 weights are trained on subject `DEFAULT_SUBJECT`.
@@ -35,13 +32,11 @@ Activation is a fraction of the maximal voluntary contraction (MVC, 0..1).
 import numpy as np
 
 from device import config
-from hal_sim import population
 from hal_sim.calibration import MEASURED
 
-DEFAULT_SUBJECTS = population.SUBJECTS   # the population `benchmarks/sim_realism.py` scores
-DEFAULT_SUBJECT = population.TYPICAL     # the main job's subject and the default weights'
+DEFAULT_SUBJECT = 1
+DEFAULT_SUBJECTS = tuple(range(1, 13))   # the population `benchmarks/sim_realism.py` scores
 EASY = "easy"
-EASY_SEED = 1                            # whose anatomy `easy` has (the first calibrated seed)
 MUSCLES = ("flexor", "extensor", "rotator")
 CLASS_NAMES = config.CLASS_NAMES          # ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")
 
@@ -119,12 +114,9 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
-CAL_DRIFT_BASE = (-0.053, 0.048, 0.0)  # late - early part of a hold (level mean, sd) of the sim without
-                                  # drift (ramp settling and fluctuation), emg_stats' measure; the pattern
-                                  # wander reads its drawn value with them on (over 48 subjects), so none
+CAL_DRIFT_BASE = (-0.053, 0.048, 0.030)  # late - early part of a hold (level mean, sd, pattern) of the
+                                  # sim without drift (ramp settling and fluctuation), emg_stats' measure
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s)
-CAL_REST_REP_X = 1.2             # rest level / jitter between repetitions drawn in the 3DC range x this
-                                  # (emg_stats reads them ~17 % low on the sim: few rest repetitions)
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
                                   # the 3DC spread
 CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
@@ -339,8 +331,8 @@ class Subject:
         rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed), 1]))
         lv, jt = M["rest_rep_level_log_sd"], M["rest_rep_jitter_log_sd"]
         fd = M["rest_first_log_dev"]
-        self.rest_level_log_sd = CAL_REST_REP_X * _draw_within(rng, lv)
-        self.rest_jitter_log_sd = CAL_REST_REP_X * _draw_within(rng, jt)
+        self.rest_level_log_sd = _draw_within(rng, lv)
+        self.rest_jitter_log_sd = _draw_within(rng, jt)
         first = _draw_within(rng, fd)
         # measured against the other rests, which vary by themselves too
         self.rest_settle_log_sd = float(np.sqrt(max(first ** 2 - self.rest_level_log_sd ** 2
@@ -373,7 +365,7 @@ class Subject:
         clean, steady contractions: fast ramps, little effort variation or
         fluctuation, no overshoot or co-contraction, electrodes re-donned
         exactly. The shipped weights classify it almost perfectly."""
-        return self.replace(name=EASY if self.seed == EASY_SEED else "easy%d" % self.seed,
+        return self.replace(name=EASY if self.seed == DEFAULT_SUBJECT else "easy%d" % self.seed,
                             effort_log_sd=0.03, jitter_log_sd=0.02, fluct_cv=0.04, fluct_hz=None, ramp_log_sd=0.0,
                             overshoot=0.0, cocontraction=0.0, ramp_on_ms=80.0, ramp_off_ms=90.0,
                             bursts_per_min=0.0, reaction_ms=0.0, ramp_power=None,
@@ -440,8 +432,8 @@ def _check_seed(seed):
 
 
 def named(spec):
-    """Subject from a command-line name: N (calibrated seed), "easy" (subject
-    EASY_SEED, clean contractions), "easyN", or "legacyN"."""
+    """Subject from a command-line name: N (calibrated seed), "easy" (the
+    default subject, clean contractions), "easyN", or "legacyN"."""
     if isinstance(spec, Subject):
         return spec
     if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool):
@@ -451,7 +443,7 @@ def named(spec):
         if text.startswith(prefix):
             rest = text[len(prefix):]
             if rest == "" and prefix == "easy":
-                return make(EASY_SEED)
+                return make(DEFAULT_SUBJECT)
             if rest.isdigit():
                 return make(int(rest))
     if text.isdigit():

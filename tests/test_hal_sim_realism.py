@@ -71,7 +71,7 @@ def test_seeds_are_reproducible_and_names_parse():
     assert np.array_equal(a.patterns, b.patterns) and a.ramp_on_ms == b.ramp_on_ms
     assert not np.allclose(a.patterns, Subject.from_seed(4).patterns)
     easy = subjects.named("easy")
-    one = Subject.from_seed(subjects.EASY_SEED)
+    one = Subject.from_seed(subjects.DEFAULT_SUBJECT)
     assert np.array_equal(easy.patterns, one.patterns)          # the same person ...
     assert easy.fluct_cv < one.fluct_cv and easy.effort_log_sd < one.effort_log_sd  # ... steadier
     assert easy.reaction_ms == 0 and easy.bursts_per_min == 0

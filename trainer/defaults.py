@@ -4,11 +4,9 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.recordings --out build/simrec --subject-seed S --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
+    python -m hal_sim.recordings --out build/simrec --subject-seed 1 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
-
-where S is hal_sim.subjects.DEFAULT_SUBJECT (the population's typical subject).
 
 Reproducible on one machine (fixed seeds, one thread, float64: the same tree
 writes the same bytes there), not across CPUs: torch's and numpy's float
@@ -28,13 +26,12 @@ import tempfile
 from pathlib import Path
 
 from hal_sim import recordings
-from hal_sim.subjects import DEFAULT_SUBJECT
 from trainer import evaluate, fit
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = (("td3", "weights.py"), ("fd8", "weights_fd.py"))
 TOLERANCE_PP = 1.0      # --check: committed vs regenerated test accuracy, percentage points
-REC_ARGS = ["--subject-seed", str(DEFAULT_SUBJECT), "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
+REC_ARGS = ["--subject-seed", "1", "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
             "--direct", "2"]
 
 
