@@ -29,8 +29,11 @@ Measures (per subject; `emg_stats.py` for the signal ones):
   rest_first_log_dev   the first rest of a block against the block's others
   pre_log_dev          the first 100 ms of elicitations not yet moving, against rest
   hold_drift_level_log_mean, _sd, hold_drift_pattern_log  late minus early part of a hold
+  raw_accuracy_reverse the same net trained on the second block, scored on the first
+  accuracy_block_swap  |raw_accuracy - raw_accuracy_reverse|: how much a subject's
+                       accuracy moves between blocks (its session-to-session noise)
 A sim median is "within tolerance" when it is within TOL_REL (25 %) of the 3DC
-median; accuracy and error rates within TOL_ABS (3, 6 and 3 points), false
+median; accuracy (both ways) and error rates within TOL_ABS (3, 6 and 3 points), false
 onsets within one onset in the median participant's counted rest (the
 measure's resolution, ~3.3/min; 1.5/min without 3DC); the pooled rates
 (onsets / counted minutes over all subjects, Poisson 95 % interval) are
@@ -68,14 +71,15 @@ ORDER = ("rest", 3, 4, "grasp", "open")     # 3DC's stored order (labels 0, 3, 4
 BREAK_HOURS = 5.0 / 60.0
 EARLY_S = 0.5
 TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
-TOL_ABS = {"raw_accuracy": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
+TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
            "rest_false_onsets_per_min": 1.5}  # absolute tolerances (fractions, per minute)
 KEYS = ("raw_accuracy", "error_first_0_5s", "error_later", "rest_false_onsets_per_min",
         "rms_ratio_open", "rms_ratio_grasp", "rms_ratio_wrist_a", "rms_ratio_wrist_b",
         "onset_ramp_ms", "median_frequency_hz", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd",
         "rest_first_log_dev", "pre_log_dev", "hold_drift_level_log_mean", "hold_drift_level_log_sd",
-        "hold_drift_pattern_log")
-STATS_KEYS = KEYS[10:]                       # from emg_stats
+        "hold_drift_pattern_log", "raw_accuracy_reverse", "accuracy_block_swap")
+STATS_KEYS = KEYS[10:17]                     # from emg_stats
+FLOOR_ZERO = ("accuracy_block_swap",)        # range checked from 0 (an absolute difference)
 CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
               ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
               ("day 2", {"day": 2}))
@@ -129,8 +133,11 @@ def stream_measures(s, seg_starts, fs, hop_s, rest=0):
             "_rest_onsets": int(onsets.sum()), "_rest_minutes": float(minutes)}
 
 
-def evaluate(train, test, channels, tmp, tag, fit_kw=None):
-    """All measures of one subject: train/test are recording paths."""
+def evaluate(train, test, channels, tmp, tag, fit_kw=None, reverse=True):
+    """All measures of one subject: train/test are recording paths. With
+    `reverse`, also the net trained on the test block and scored on the
+    training block (how much a subject's accuracy depends on which block is
+    the test)."""
     from device.model import load_model
     from trainer import fit
     from trainer.recording import load_recording
@@ -142,6 +149,11 @@ def evaluate(train, test, channels, tmp, tag, fit_kw=None):
     res = {"raw_accuracy": float(r["test_accuracy_device"])}
     res.update(stream_measures(s, np.asarray(te.segment_starts), te.fs, model.hop / te.fs))
     res["_model"] = out
+    if reverse:
+        rv = fit.run_fit([test], [train], out=os.path.join(tmp, "w_%s_rev.py" % tag), channels=channels,
+                         **(fit_kw or {}))
+        res["raw_accuracy_reverse"] = float(rv["test_accuracy_device"])
+        res["accuracy_block_swap"] = abs(res["raw_accuracy"] - res["raw_accuracy_reverse"])
     return res
 
 
@@ -235,6 +247,8 @@ def sim_subject(subject, tmp):
 
 def within(key, real, sim, tol_abs=TOL_ABS):
     lo, hi = min(real), max(real)
+    if key in FLOOR_ZERO:                # a distance: 0 is its floor, not an end a subject can fall below
+        lo = 0.0
     inside = all(lo - 1e-9 <= v <= hi + 1e-9 for v in sim)
     rm, sm = statistics.median(real), statistics.median(sim)
     tol = tol_abs[key] if key in tol_abs else TOL_REL * abs(rm)
@@ -288,7 +302,7 @@ def changes_table(subjects, tmp):
         acc, fo = [], []
         for subj in subjects:
             tr, te = sim_recordings(subj, tmp, test_changes=kw)
-            r = evaluate(tr, te, "all", tmp, "chg%d" % subj)
+            r = evaluate(tr, te, "all", tmp, "chg%d" % subj, reverse=False)
             acc.append(r["raw_accuracy"])
             fo.append(r["rest_false_onsets_per_min"])
         rows.append({"change": name, "options": kw, "raw_accuracy": acc, "rest_false_onsets_per_min": fo})

@@ -193,6 +193,9 @@ def test_sim_realism_json_has_the_same_keys_for_real_and_sim(tmp_path):
     acc = res["sim"]["raw_accuracy"][0]
     assert 0.7 < acc < 0.995                          # a realistic subject, not a perfect one
     assert res["sim"]["error_first_0_5s"][0] > res["sim"]["error_later"][0]
+    rev = res["sim"]["raw_accuracy_reverse"][0]       # trained on the second block, scored on the first
+    assert 0.7 < rev < 0.995 and rev != acc
+    assert res["sim"]["accuracy_block_swap"][0] == pytest.approx(abs(acc - rev), abs=2e-4)
 
 
 def _rest_levels(subject, seed, prompted=False):
