@@ -2,6 +2,8 @@
 
 Trained on sim_s01_k1001.npz, sim_s01_k1002.npz, sim_s01_k1003.npz, sim_s01_k1004.npz; electrodes 0,1,2 (flexor,extensor,rotator); 2000 Hz, window 128, hop 64 samples;
 features td3, transform log2; 9-10-5 network, 230 epochs, seed 0.
+control calibrated on the training data (leave one repetition out (4 folds)): VOTE_N 9, ONSET_K 4,
+CONF_MIN_Q14 (9830, 9830, 9830, 8192, 9830), REST_GATE_Q4 (510, 476, 392).
 """
 
 FORMAT = 'myohand-weights'
@@ -45,11 +47,11 @@ W2 = (
     5636, -13590,
 )
 B2 = (25978401, 20616466, -67819043, 18527849, 13883184)
-VOTE_N = 0
-ONSET_K = 0
-CONF_MIN_Q14 = ()
-REST_GATE_Q4 = ()
-CHECKSUM = 0xdaf47a47
+VOTE_N = 9
+ONSET_K = 4
+CONF_MIN_Q14 = (9830, 9830, 9830, 8192, 9830)
+REST_GATE_Q4 = (510, 476, 392)
+CHECKSUM = 0xabf57f11
 QUALITY_DIFF_MIN = (106, 68, 68)
 QUALITY_RUN_MAX = (28, 43, 49)
 QUALITY_MAINS_Q8 = (76, 81, 69)

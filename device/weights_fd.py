@@ -2,6 +2,8 @@
 
 Trained on sim_s01_k1001.npz, sim_s01_k1002.npz, sim_s01_k1003.npz, sim_s01_k1004.npz; electrodes 0,1,2 (flexor,extensor,rotator); 2000 Hz, window 128, hop 64 samples;
 features fd8, transform log2; 24-10-5 network, 145 epochs, seed 0.
+control calibrated on the training data (leave one repetition out (4 folds)): VOTE_N 9, ONSET_K 4,
+CONF_MIN_Q14 (9830, 11469, 9830, 9830, 8192), REST_GATE_Q4 (510, 476, 392).
 """
 
 FORMAT = 'myohand-weights'
@@ -70,11 +72,11 @@ W2 = (
     14651, 8479,
 )
 B2 = (57013898, 12445247, -98980109, -6750030, 10411286)
-VOTE_N = 0
-ONSET_K = 0
-CONF_MIN_Q14 = ()
-REST_GATE_Q4 = ()
-CHECKSUM = 0xe309eb9a
+VOTE_N = 9
+ONSET_K = 4
+CONF_MIN_Q14 = (9830, 11469, 9830, 9830, 8192)
+REST_GATE_Q4 = (510, 476, 392)
+CHECKSUM = 0x0305f0d1
 QUALITY_DIFF_MIN = (106, 68, 68)
 QUALITY_RUN_MAX = (28, 43, 49)
 QUALITY_MAINS_Q8 = (76, 81, 69)

@@ -66,7 +66,8 @@ def test_default_subject_is_realistic_not_perfect(model):
     assert 0.6 <= res["decision_accuracy"] < 0.99, res
     assert res["decision_accuracy_all_windows"] < 0.9, res
     assert res["median_onset_delay_ms"] > 200                # the user reacts to the prompt first
-    assert res["raw_accuracy"] < res["decision_accuracy"] + 0.05
+    assert res["raw_accuracy"] < 0.99                      # the classifier itself errs too
+    assert res["false_movements"] <= 3                       # the calibrated control starts few unintended ones
     assert res["servo_limit_violations"] == 0 and res["hold_windows"] == 0
     assert len(set(np.unique(a["decision"]))) >= 4
 

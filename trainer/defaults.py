@@ -42,14 +42,13 @@ def regenerate(rec_dir, out_dir, quiet=False):
     recordings.main(["--out", str(rec)] + REC_ARGS)
     res = {}
     for feature_set, name in TARGETS:
-        # the paper's network (9-10-5 / 24-10-5) with hand_config's control: the
-        # per-user calibration (`trainer.calibrate`, on by default in `trainer fit`)
-        # now prices direct gesture changes and every wrong movement, and on
-        # hal_sim's default script it starts fewer false movements than
-        # hand_config's control but is slower (lower decision accuracy, later
-        # onsets), so the shipped default stays hand_config's (README, "Default weights")
+        # the paper's network (9-10-5 / 24-10-5) with the per-user control calibration
+        # (`trainer.calibrate`, on by default in `trainer fit`), so the shipped modules are
+        # made the way a user's own are: on hal_sim's default script it starts about a fifth
+        # of hand_config's false movements, for lower settled accuracy and later onsets
+        # (README, "Default weights")
         r = fit.run_fit([str(rec / "train")], [str(rec / "test")], out=str(Path(out_dir) / name),
-                        feature_set=feature_set, model_kind="net", calibrate=False)
+                        feature_set=feature_set, model_kind="net", calibrate=True)
         res[name] = r
         if not quiet:
             print("%s: %s, test accuracy device %.2f%% (float %.2f%%, LDA %.2f%%), checksum %s"
