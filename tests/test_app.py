@@ -3,19 +3,12 @@ scripted classifier, the hold state, MicroPython equality and heap_lock."""
 
 import contextlib
 import io
-import sys
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
 STANDINS = Path(__file__).resolve().parent / "standins"
-# handfakes only: STANDINS also holds stand-in `machine` etc., never put on CPython's path
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location("handfakes", STANDINS / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
 
 from device import hand_config as hc  # noqa: E402
 from device.app import App  # noqa: E402

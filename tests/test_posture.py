@@ -6,18 +6,12 @@ one per POSTURE_MOVING_SAVE_DD moved, a failing store is retried at most
 once per 2 s, and the whole write path runs allocation-free under
 MicroPython's heap_lock."""
 
-import sys
 from array import array
 from pathlib import Path
 
 import pytest
 
 STANDINS = Path(__file__).resolve().parent / "standins"
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location("handfakes", STANDINS / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
 
 from device import hand_config as hc  # noqa: E402
 from device import posture as PO  # noqa: E402

@@ -13,11 +13,6 @@ from pathlib import Path
 import pytest
 
 STANDINS = Path(__file__).resolve().parent / "standins"
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location("handfakes", STANDINS / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
 
 from device import frames as F  # noqa: E402
 from device import hand_config as hc  # noqa: E402
