@@ -2,7 +2,6 @@
 same integers as their one-value definitions (`Servos.pulse_of`, a plain
 linear search of the FSR table, `Tactile.mv_of`) for every input."""
 
-from types import SimpleNamespace
 
 from device import hand_config as hc
 from device.servo import Servos
