@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from host import checks  # noqa: E402
-from host.checks import UsageError  # noqa: E402
+from host.checks import Parser, UsageError  # noqa: E402
 from host.recording import load_recording  # noqa: E402
 from trainer import channels as chsel  # noqa: E402
 from trainer import compare, fit  # noqa: E402
@@ -26,13 +26,8 @@ from trainer import compare, fit  # noqa: E402
 DATA = ROOT.parent / "shared" / "datasets" / "3dc"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(message)
-
-
 def main(argv=None):
-    ap = _Parser(prog="benchmarks/compare_3dc.py", description=__doc__,
+    ap = Parser(prog="benchmarks/compare_3dc.py", description=__doc__,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DATA))
     ap.add_argument("--channels", default="0,3,7")

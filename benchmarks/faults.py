@@ -50,7 +50,6 @@ a reset, can read as travel; the max step is the figure there. With --json
 the last stdout line is one JSON object.
 """
 
-import argparse
 import json
 import os
 import sys
@@ -376,13 +375,9 @@ def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=Fals
     return res, fsb
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):           # a command-line mistake: one line, exit 2
-        self.exit(2, "%s: %s\n" % (self.prog, message))
-
-
 def main(argv=None):
-    ap = _Parser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
+    from host.checks import Parser, UsageError
+    ap = Parser(prog="python benchmarks/faults.py", description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
     ap.add_argument("--only", action="append", metavar="NAME", help="run only this scenario (repeatable)")
     ap.add_argument("--subject", default=SUBJECT, choices=SUBJECTS,
@@ -390,7 +385,10 @@ def main(argv=None):
                          "the shipped weights' user)")
     ap.add_argument("--rule", default="new", choices=("new", "old"),
                     help="flash record rule: new (default, slew-step write) or old (2 s rate limit only)")
-    a = ap.parse_args(argv)
+    try:
+        a = ap.parse_args(argv)
+    except UsageError as e:             # a command-line mistake: one line, exit 2
+        ap.exit(2, "%s: %s\n" % (ap.prog, e))
     names = [s[0] for s in scenarios()]
     for n in a.only or ():
         if n not in names:

@@ -33,7 +33,6 @@ use, old rule against new, and what that means for a Pico's flash.
 With --json the last stdout line is one JSON object.
 """
 
-import argparse
 import json
 import os
 import subprocess
@@ -232,14 +231,9 @@ def lfs_wear(saves, in_place=None):
     return tuple(int(x) for x in line[1:])
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):           # a command-line mistake: one line, exit 2
-        self.exit(2, "%s: %s\n" % (self.prog, message))
-
-
 def main(argv=None):
-    from host.checks import UsageError, int_span
-    ap = _Parser(prog="python benchmarks/posture_wear.py", description=__doc__.split("\n")[0])
+    from host.checks import Parser, UsageError, int_span
+    ap = Parser(prog="python benchmarks/posture_wear.py", description=__doc__.split("\n")[0])
     ap.add_argument("--subjects", default="1-5", help="calibrated subjects, e.g. 1-5 (default %(default)s)")
     ap.add_argument("--seeds", default="1-5", help="session seeds per subject (default %(default)s)")
     ap.add_argument("--lfs-saves", type=int, default=20000, metavar="N",
@@ -247,16 +241,16 @@ def main(argv=None):
     ap.add_argument("--hours-per-day", type=float, default=16.0, metavar="H",
                     help="hours of use per day at the sessions' density (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="last stdout line: one JSON object")
-    a = ap.parse_args(argv)
     try:
+        a = ap.parse_args(argv)
         subjects = int_span(a.subjects, 0, 2 ** 31 - 1, "--subjects")
         seeds = int_span(a.seeds, 0, 2 ** 31 - 1, "--seeds")
         if a.lfs_saves < 0 or a.lfs_saves > 10 ** 7:
             raise UsageError("--lfs-saves: must be 0..10000000, got %d" % a.lfs_saves)
         if not 0 < a.hours_per_day <= 24:
             raise UsageError("--hours-per-day: must be in (0, 24], got %g" % a.hours_per_day)
-    except UsageError as e:
-        ap.exit(2, "posture_wear.py: %s\n" % e)
+    except UsageError as e:             # a command-line mistake: one line, exit 2
+        ap.exit(2, "%s: %s\n" % (ap.prog, e))
     from hal_sim.session import load_weights
     model = load_weights()
     rows = []

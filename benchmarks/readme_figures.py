@@ -34,7 +34,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from host.checks import EXIT_INTERRUPTED, EXIT_USAGE, UsageError  # noqa: E402
+from host.checks import EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(ROOT), "shared", "datasets", "3dc")
 ENV = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -232,13 +232,8 @@ def _names(text, option):
     return names
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise UsageError(message)
-
-
 def main(argv=None):
-    ap = _Parser(prog="benchmarks/readme_figures.py", description=__doc__,
+    ap = Parser(prog="benchmarks/readme_figures.py", description=__doc__,
                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default=None, help="comma-separated sections to run")
     ap.add_argument("--skip", default=None, help="comma-separated sections to leave out")

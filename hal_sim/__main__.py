@@ -28,7 +28,8 @@ EXIT_BAD_INPUT = 2
 def build_parser():
     from hal_sim import hal as simhal
     from hal_sim.subjects import DEFAULT_SUBJECT
-    p = _Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
+    from host.checks import Parser
+    p = Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=1, help="session seed: noise, effort, artefacts (default 1)")
     p.add_argument("--subject", default=str(DEFAULT_SUBJECT),
@@ -72,12 +73,6 @@ def build_parser():
     from hal_sim import changes
     changes.add_arguments(p)
     return p
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        from host.checks import UsageError
-        raise UsageError(message)
 
 
 def _fail(msg):

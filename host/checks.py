@@ -3,6 +3,7 @@ run before any long work starts. Each raises `UsageError` with one line
 naming the option and the problem; the tools print it and exit 2.
 """
 
+import argparse
 import os
 
 from device import config
@@ -22,6 +23,14 @@ class UsageError(ValueError):
 
 def fail(msg):
     raise UsageError(msg)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose usage mistake raises UsageError(message) instead of
+    printing the usage: the tool prints the one line and exits 2."""
+
+    def error(self, message):
+        raise UsageError(message)
 
 
 def positive(value, option, integer=False):

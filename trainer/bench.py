@@ -7,7 +7,6 @@ float net, the device integer net and the LDA baseline, their float/device
 agreement and the fit time. Exits 0 with a message when the data is absent.
 """
 
-import argparse
 import json
 import os
 import sys
@@ -66,11 +65,7 @@ def table(rows):
 
 
 def main(argv=None):
-    from host.checks import UsageError
-
-    class Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise UsageError(message)
+    from host.checks import Parser, UsageError
 
     p = Parser(prog="python -m trainer.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=DATA, help="folder of pNN_{train,test}.npz (default %(default)s)")

@@ -80,11 +80,7 @@ def check(committed_dir, tolerance=TOLERANCE_PP):
 
 
 def main(argv=None):
-    from host.checks import UsageError, at_least
-
-    class Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise UsageError(message)
+    from host.checks import Parser, UsageError, at_least
 
     ap = Parser(prog="python -m trainer.defaults", description=__doc__,
                 formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -7,7 +7,6 @@ plain integer literals on the board (no float maths at import, so every
 interpreter, single- or double-precision, loads identical tables).
 """
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -55,12 +54,8 @@ LUTS = Path(__file__).resolve().parent.parent / "device" / "luts.py"
 
 
 def main(argv=None):
-    from host.checks import UsageError, out_file
+    from host.checks import Parser, UsageError, out_file
     from host.files import atomic_open
-
-    class Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise UsageError(message)
 
     ap = Parser(prog="python -m trainer.gen_luts", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(LUTS), help="file to write (default %(default)s)")
