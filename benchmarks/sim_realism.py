@@ -43,7 +43,6 @@ With --changes: the everyday changes applied to the sim test block
 (accuracy and false onsets of nets trained without them).
 """
 
-import argparse
 import json
 import os
 import statistics
@@ -59,7 +58,7 @@ import numpy as np  # noqa: E402
 
 import emg_stats as st  # noqa: E402
 from device import hand_config as hc  # noqa: E402
-from host.checks import int_span  # noqa: E402
+from host.checks import EXIT_USAGE, Parser, UsageError, at_least, int_span  # noqa: E402
 
 DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
 CHANNELS_3DC = "0,3,7"
@@ -69,6 +68,9 @@ GAP_S = 1.5                                  # unrecorded rest before each elici
 CYCLES = 4
 ORDER = ("rest", 3, 4, "grasp", "open")     # 3DC's stored order (labels 0, 3, 4, 2, 1)
 BREAK_HOURS = 5.0 / 60.0
+SEED_BASE = 3000                             # seeds of a sim subject's first session (train, test)
+SESSION_SEED_STEP = 100000                   # ... and of its next sessions
+SESSIONS = 3                                 # sessions per sim subject; its figure is their mean
 EARLY_S = 0.5
 TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
 TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
@@ -214,7 +216,7 @@ def keep_segments(rec, keep):
                      session=rec.session)
 
 
-def sim_recordings(subject, tmp, test_changes=None, seed_base=3000):
+def sim_recordings(subject, tmp, test_changes=None, seed_base=SEED_BASE):
     """(train path, test path) of the realism protocol for sim `subject`."""
     from device import config
     from hal_sim.changes import Changes
@@ -231,18 +233,55 @@ def sim_recordings(subject, tmp, test_changes=None, seed_base=3000):
     paths = []
     keep = np.arange(len(steps[0])) % 2 == 1
     for name, rec in (("train", keep_segments(tr, keep)), ("test", keep_segments(te, keep))):
-        p = os.path.join(tmp, "sim%d_%s_%s.npz" % (subject, name, abs(hash(ch.describe()))))
+        p = os.path.join(tmp, "sim%d_%d_%s_%s.npz" % (subject, seed_base, name, abs(hash(ch.describe()))))
         save_recording(p, rec)
         paths.append(p)
     return paths
 
 
-def sim_subject(subject, tmp):
+def session_base(k):
+    """Seed base of a sim subject's k-th session (k = 0, 1, ...)."""
+    return SEED_BASE + SESSION_SEED_STEP * k
+
+
+def sim_subject(subject, tmp, session=0):
+    """All measures of one session of sim `subject`."""
     from trainer.recording import load_recording
-    tr, te = sim_recordings(subject, tmp)
-    res = evaluate(tr, te, "all", tmp, "sim%d" % subject)
+    base = session_base(session)
+    tr, te = sim_recordings(subject, tmp, seed_base=base)
+    res = evaluate(tr, te, "all", tmp, "sim%d_%d" % (subject, base))
     res.update(signal_measures([load_recording(tr), load_recording(te)], [0, 1, 2]))
     return res
+
+
+def subject_mean(sessions):
+    """A sim subject's figure per key: the mean over its sessions (None where
+    no session could measure it); false onsets pooled (onsets / minutes)."""
+    out = {}
+    for k in KEYS:
+        v = [float(r[k]) for r in sessions if np.isfinite(float(r[k]))]
+        out[k] = sum(v) / len(v) if v else float("nan")
+    n = sum(r["_rest_onsets"] for r in sessions)
+    m = sum(r["_rest_minutes"] for r in sessions)
+    out["rest_false_onsets_per_min"] = n / m if m else float("nan")
+    out["_rest_onsets"], out["_rest_minutes"] = n, m
+    return out
+
+
+def _job(job):
+    """One unit of the report, for a worker process: ('real', pid) or
+    ('sim', subject, session) -> (job, measures without private keys but the exposure)."""
+    import contextlib
+    import io
+    try:
+        import torch
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    kind, data, tmp = job[0], job[-2], job[-1]
+    with contextlib.redirect_stderr(io.StringIO()):
+        r = real_subject(data, job[1], tmp) if kind == "real" else sim_subject(job[1], tmp, job[2])
+    return job[:-2], {k: v for k, v in r.items() if not k.startswith("_") or k in ("_rest_onsets", "_rest_minutes")}
 
 
 def within(key, real, sim, tol_abs=TOL_ABS):
@@ -273,25 +312,32 @@ def pooled_onsets(counts):
     return "%d onsets in %.2f min = %.2f/min (95 %% CI %.2f-%.2f)" % (n, m, n / m, lo / m, hi / m)
 
 
-def report(real, sim, tol_abs=TOL_ABS):
-    lines = ["%-27s %-24s %-8s | %-24s %-8s %s" % ("measure", "3DC range", "median", "sim range", "median",
-                                                    "in range / median ok (tol)")]
+def report(real, sim, tol_abs=TOL_ABS, one=None):
+    """The table: per key the 3DC range and median, the sim subjects' (each
+    the mean of its sessions), the verdict, and (`one`) the range of the sim
+    sessions on their own."""
+    def fmt(v):
+        return ("%.1f" % v) if abs(v) >= 10 else ("%.3f" % v)
+
+    def col(v):
+        return ("%s .. %s" % (fmt(min(v)), fmt(max(v))) if v else "-", fmt(statistics.median(v)) if v else "-")
+
+    lines = ["%-27s %-16s %-7s | %-16s %-7s %-22s | %s" % ("measure", "3DC range", "median", "sim range", "median",
+                                                          "in range / median (tol)", "sim one session")]
     ok_all = True
     for k in KEYS:
-        def fmt(v):
-            return ("%.1f" % v) if abs(v) >= 10 else ("%.3f" % v)
         r = [v for v in real.get(k) or () if v is not None]
         s = [v for v in sim.get(k) or () if v is not None]
+        o = [v for v in (one or {}).get(k) or () if v is not None]
         if r and s:
             inside, med_ok, tol = within(k, r, s, tol_abs)
             ok_all &= inside and med_ok
             verdict = "%s / %s (%s)" % ("yes" if inside else "NO", "yes" if med_ok else "NO", fmt(tol))
         else:
             verdict = ""
-        col = lambda v: ("%s .. %s" % (fmt(min(v)), fmt(max(v))) if v else "-", fmt(statistics.median(v)) if v else "-")  # noqa: E731,E501
         rr, rm = col(r)
         sr, sm = col(s)
-        lines.append("%-27s %-24s %-8s | %-24s %-8s %s" % (k, rr, rm, sr, sm, verdict))
+        lines.append("%-27s %-16s %-7s | %-16s %-7s %-22s | %s" % (k, rr, rm, sr, sm, verdict, col(o)[0] if o else "-"))
     return "\n".join(lines), ok_all
 
 
@@ -313,22 +359,28 @@ def changes_table(subjects, tmp):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = Parser(prog="benchmarks/sim_realism.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=DEFAULT_DATA, help="3DC folder (default %(default)s)")
     ap.add_argument("--participants", default="1-12", help="3DC participants (default %(default)s)")
     ap.add_argument("--subjects", default="%d-%d" % (1, 12), help="sim subjects (default %(default)s)")
     ap.add_argument("--skip-real", action="store_true", help="simulated subjects only")
     ap.add_argument("--changes", action="store_true", help="also the everyday-change table (sim)")
     ap.add_argument("--change-subjects", default="1-4", help="sim subjects for --changes (default %(default)s)")
+    ap.add_argument("--sessions", type=int, default=SESSIONS,
+                    help="sessions per sim subject, its figure their mean (default %(default)s)")
+    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                    help="worker processes (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="last line: {\"real\": {...}, \"sim\": {...}}")
-    a = ap.parse_args(argv)
     try:
+        a = ap.parse_args(argv)
         pids = int_span(a.participants, 1, 99, "--participants")
         subs = int_span(a.subjects, 0, 10 ** 6, "--subjects")
         csubs = int_span(a.change_subjects, 0, 10 ** 6, "--change-subjects")
-    except ValueError:
-        print("sim_realism: error: --participants/--subjects must be like 1-12 or 1,3,5", file=sys.stderr)
-        return 2
+        at_least(a.sessions, 1, "--sessions")
+        at_least(a.jobs, 1, "--jobs")
+    except (UsageError, ValueError) as e:
+        print("benchmarks/sim_realism.py: error: %s" % e, file=sys.stderr)
+        return EXIT_USAGE
     try:
         import torch
         torch.set_num_threads(1)
@@ -337,6 +389,7 @@ def main(argv=None):
     os.environ.setdefault("PYTHONHASHSEED", "0")
     real = {k: [] for k in KEYS}
     sim = {k: [] for k in KEYS}
+    one = {k: [] for k in KEYS}                 # sim, every session on its own
     exposure = {"real": [], "sim": []}          # (rest onsets, counted rest minutes) per subject
     have_real = not a.skip_real and all(
         os.path.isfile(os.path.join(a.data, "p%02d_train.npz" % p)) for p in pids)
@@ -344,20 +397,38 @@ def main(argv=None):
         print("sim_realism: no 3DC data at %s; simulated subjects only" % a.data, file=sys.stderr)
     import contextlib
     import io
+    from concurrent.futures import ProcessPoolExecutor
+
+    def put(acc, r):
+        for k in KEYS:
+            v = float(r[k])
+            acc[k].append(round(v, 4) if np.isfinite(v) else None)   # None: not measurable (JSON null)
+
+    def line(who, r):
+        print(who + ": " + "  ".join("%s %.3g" % (k, r[k]) for k in KEYS), file=sys.stderr, flush=True)
+
     with tempfile.TemporaryDirectory() as tmp:
-        for who, items, fn, acc, side in (("3DC p%02d", pids if have_real else [],
-                                           lambda p: real_subject(a.data, p, tmp), real, "real"),
-                                          ("sim %d", subs, lambda s: sim_subject(s, tmp), sim, "sim")):
-            for it in items:
-                with contextlib.redirect_stderr(io.StringIO()):
-                    r = fn(it)
-                for k in KEYS:
-                    v = float(r[k])
-                    acc[k].append(round(v, 4) if np.isfinite(v) else None)   # None: not measurable (JSON null)
-                exposure[side].append((r["_rest_onsets"], r["_rest_minutes"]))
-                print((who % it) + ": " + "  ".join("%s %.3g" % (k, r[k]) for k in KEYS), file=sys.stderr)
+        jobs = [("real", p, a.data, tmp) for p in (pids if have_real else [])]
+        jobs += [("sim", s, k, a.data, tmp) for s in subs for k in range(a.sessions)]
+        with ProcessPoolExecutor(a.jobs) as ex:
+            done = list(ex.map(_job, jobs))
+        per_sim = {}
+        for job, r in done:
+            if job[0] == "real":
+                put(real, r)
+                exposure["real"].append((r["_rest_onsets"], r["_rest_minutes"]))
+                line("3DC p%02d" % job[1], r)
+            else:
+                put(one, r)
+                per_sim.setdefault(job[1], []).append(r)
+                line("sim %d session %d" % (job[1], job[2]), r)
+        for subj in subs:
+            r = subject_mean(per_sim[subj])
+            put(sim, r)
+            exposure["sim"].append((r["_rest_onsets"], r["_rest_minutes"]))
+            line("sim %d, mean of %d sessions" % (subj, a.sessions), r)
         tol = dict(TOL_ABS, rest_false_onsets_per_min=onset_tolerance([m for _, m in exposure["real"]]))
-        text, ok = report(real if have_real else {}, sim, tol)
+        text, ok = report(real if have_real else {}, sim, tol, one)
         print("3DC participants %s vs simulated subjects %s (%d Hz, window 128, hop 64, channels %s / all)"
               % (a.participants if have_real else "-", a.subjects, FS_SIM, CHANNELS_3DC))
         print(text)
