@@ -31,6 +31,11 @@ work at the REPL, create the file NO_WATCHDOG_FILE on the board
 import gc
 import sys
 
+# first, while the heap is young: the classifier's kernels (device.kernels
+# imports the default set's inline-assembler and viper code, each function one
+# contiguous block of machine code); compiled from .py after the rest, a
+# 143 KB heap can have 50 KB free and no 1.3 KB block left for them
+from device import pipeline  # noqa: F401
 from device import frames
 from device import hand_config
 from device.app import App
@@ -49,18 +54,38 @@ def weights_path(name):
 
 def load_weights(name="device.weights"):
     """Import and validate a weights module; any failure is a ValueError whose
-    one-line text names the module file and the problem."""
+    one-line text names the module file and the problem. On MicroPython the
+    validator (`device.model`) and the weights module are then forgotten
+    (`forget`): the `Model` holds what the App needs."""
     from device import model as _model
     try:
         mod = __import__(name)
         for part in name.split(".")[1:]:
             mod = getattr(mod, part)
     except Exception as e:          # SyntaxError has no file name on MicroPython
+        forget("device.model")
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     try:
         return _model.load_model(mod)
     except Exception as e:
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
+    finally:
+        forget("device.model")
+        forget(name)
+
+
+def forget(name):
+    """Drop the boot-only module `name` from sys.modules and its package
+    (MicroPython only): compiled from .py its bytecode stays on the heap as
+    long as it is imported, so the next collection frees it for the App's
+    buffers; importing it again compiles it again."""
+    if sys.implementation.name != "micropython":
+        return
+    sys.modules.pop(name, None)
+    i = name.rfind(".")
+    pkg = sys.modules.get(name[:i]) if i > 0 else None
+    if pkg is not None and name[i + 1:] in pkg.__dict__:
+        delattr(pkg, name[i + 1:])
 
 
 def _exists(path):

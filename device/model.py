@@ -27,11 +27,10 @@ See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
 
-from array import array
-
 from device import config
 from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
+from device.model_arrays import Model  # noqa: F401  (device.model.Model)
 from device.quality import LIMIT_FIELDS, window_shift
 
 FORMAT = "myohand-weights"
@@ -122,46 +121,6 @@ def _get(mod, where, name, kind):
         _fail(where, "field %s has the wrong type (%s expected)"
               % (name, {"i": "int", "s": "str", "t": "tuple of int", "n": "tuple of str"}[kind]))
     return v
-
-
-class Model:
-    """A validated weights module, in the arrays the kernels read."""
-
-    def __init__(self, f, where):
-        self.source = where
-        self.channels = f["CHANNELS"]
-        self.fs = f["FS"]
-        self.window = f["WINDOW"]
-        self.hop = f["HOP"]
-        self.adc_min = f["ADC_MIN"]
-        self.adc_max = f["ADC_MAX"]
-        self.electrodes = f["ELECTRODES"]
-        self.features = f["FEATURES"]
-        self.features_version = f["FEATURES_VERSION"]
-        self.feature_params = f["FEATURE_PARAMS"]
-        self.transform = f["TRANSFORM"]
-        self.class_names = f["CLASS_NAMES"]
-        self.n_in = f["N_IN"]
-        self.n_hidden = f["N_HIDDEN"]
-        self.n_out = f["N_OUT"]
-        self.checksum = f["CHECKSUM"]
-        self.dims = array("i", (self.n_in, self.n_hidden, self.n_out,
-                                1 if self.transform == "log2" else 0, f["F1"], f["F2"]))
-        w16 = array("h")
-        for name in ("PRE", "OFF", "MUL", "W1", "W2"):
-            for v in f[name]:
-                w16.append(v)
-        self.w16 = w16
-        b32 = array("i")
-        for name in ("B1", "B2"):
-            for v in f[name]:
-                b32.append(v + config.BIAS_OFFSET)
-        self.b32 = b32
-        self.z16 = array("h", bytes(2 * (self.n_in + self.n_hidden)))
-        self.vote_n = f["VOTE_N"]
-        self.onset_k = f["ONSET_K"]
-        self.conf_min_q14 = f["CONF_MIN_Q14"]
-        self.rest_gate_q4 = f["REST_GATE_Q4"]
 
 
 def load_model(module, expect=None):
