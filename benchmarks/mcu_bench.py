@@ -12,20 +12,27 @@ for each pipeline x kernel, for one whole `App.step()` (classify + smooth +
 control + drivers; also alone in a fresh interpreter over 8 qstr layouts,
 with the heap unlocked and locked) and for one link frame encode/decode; heap bytes in use
 (`gc.mem_alloc()` after `gc.collect()`) after importing the device package and
-with the App built and running (MemoryError: the App's buffers found no
-contiguous block), with device/ as .py (compiled into RAM, as
-after `mpremote cp`) and as .mpy in ROM (frozen-like); and an estimate of
-RP2040 milliseconds at 125 MHz assuming CPI cycles per instruction.
+with the App built and running, free, the largest free block and the qstrs
+interned, as a board boots (`HEAP`: what boards/pico/main.py imports and
+`board_main.build`, a do-nothing HAL, a link with no host, 4 windows;
+MemoryError: the build found no block), in 4 heap layouts (the first one's
+figures, the least free over all and how many failed), with device/ as .py
+(compiled into RAM, as after `mpremote cp`) and as .mpy in ROM (frozen-like);
+and an estimate of RP2040 milliseconds at 125 MHz assuming CPI cycles per
+instruction.
 With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
  "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "app_step_layouts_kinstr",
- "app_step_layouts_locked_kinstr", "heap_used_bytes", ...}, "armv7m": {...}}}
+ "app_step_layouts_locked_kinstr", "heap_py": {"app_running_bytes", "free_bytes",
+ "max_free_block_bytes", "qstrs", "layouts": {"min_free_bytes", "memory_errors"}, ...},
+ "heap_mpy": {...}, "heap_used_bytes", ...}, "armv7m": {...}}}
 (--target: only that target's object).
 """
 
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -39,32 +46,123 @@ RP2040_MHZ = 125
 CPI = 1.3           # assumed cycles per instruction on a Cortex-M0+ running MicroPython (kit README: 1.1-1.5)
 PAPER_MS = {"td3": 26, "fd8": 198}     # the paper's Arduino Mega per-window times (TD, FD)
 
-# Heap probe: fresh interpreter, import what the App needs, build and run it.
+# Heap probe: fresh interpreter, what a board's main.py does (boards/pico/main.py
+# without its machine-bound HAL): import device.board_main and device.links,
+# then board_main.build (the weights, the App, the link Board in MODE_RUN) with
+# a do-nothing HAL and a link with no host, run WINDOWS windows. PAD dummy
+# qstrs and PAD short-lived bytearrays first shift the heap's layout (a
+# different main.py or HAL). A MemoryError while building is a boot failure
+# (board_main.build catches it): printed as -1.
 HEAP = r"""
-import gc
+import gc, sys, micropython
+for i in range(%d):
+    getattr(sys, "pad%%d" %% i, None)
+junk = [bytearray(16 * (i %% 5 + 1)) for i in range(%d)]
+del junk
 gc.collect()
 m0 = gc.mem_alloc()
-import device.app, device.model, device.pipeline, device.weights
+from device import board_main
+from device.links import UartLink
 gc.collect()
 m1 = gc.mem_alloc()
-import device.bench as B
-gc.collect()
-mb = gc.mem_alloc() - m1
-try:
-    hal = B.BenchHAL()
-    app = device.app.App(hal)
-    app.start()
-    for _ in range(4):
-        hal.feed(app.model.hop)
-        app.step()
-    gc.collect()
-    m2 = gc.mem_alloc() - mb
-except MemoryError:     # no contiguous block left for the App's buffers
-    app = None
+from array import array
+from time import ticks_us
+
+
+class ProbeHAL:
+    channels = 3
+    fs = 2000
+    adc_min = 0
+    adc_max = 4095
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+
+    def __init__(self):
+        self.ring = None
+        self.t = 0
+        self.frame = array("i", [0, 0, 0])
+        self.seed = 1
+
+    def start_emg(self, ring):
+        self.ring = ring
+
+    def stop_emg(self):
+        self.ring = None
+
+    def poll(self):         # one frame of noise whose amplitude changes every 1024 frames
+        f = self.frame
+        amp = 100 + 900 * ((self.t >> 10) %% 3)
+        for c in range(3):
+            self.seed = (self.seed * 75 + 74) %% 65537
+            f[c] = 2048 + self.seed %% (2 * amp + 1) - amp
+        self.ring.push_frame(f)
+        self.t += 1
+
+    def ticks_us(self):
+        return ticks_us()
+
+    def servo_pulse_us(self, index, pulse_us):
+        pass
+
+    def fsr_read(self, region):
+        return 600 if region == 1 else 0
+
+    def motor_duty(self, region, duty_u16):
+        pass
+
+    def status(self, code):
+        pass
+
+
+class NoHost:
+    def any(self):
+        return 0
+
+    def readinto(self, buf, n=-1):
+        return 0
+
+    def write(self, buf, n=-1):
+        return n
+
+
+board = board_main.build(ProbeHAL(), lambda: UartLink(NoHost()))
+if board.app is None:
+    if "memory allocation failed" not in board.boot_error:
+        raise SystemExit(board.boot_error)
+    board = None
     gc.collect()
     m2 = -1
+else:
+    board.run(max_windows=%d)
+    if board.app.windows < %d or board.app.hold:
+        raise SystemExit("the App did not run: %%r" %% board.app.last_error)
+    gc.collect()
+    m2 = gc.mem_alloc()
 print("HEAP", m0, m1, m2, gc.mem_free())
+micropython.mem_info()
+micropython.qstr_info()
 """
+HEAP_WINDOWS = 4
+HEAP_LAYOUTS = (0, 10, 20, 30)      # PAD of each heap-probe layout
+BLOCK_BYTES = 16                    # GC block on a 32-bit port (mem_info counts blocks)
+
+
+def heap_probe(pad=0, windows=HEAP_WINDOWS):
+    """The heap probe's script for layout `pad`."""
+    return HEAP % (pad, pad, windows, windows)
+
+
+def parse_heap(out):
+    """{base_bytes, after_import_bytes, app_running_bytes (None: MemoryError),
+    free_bytes, max_free_block_bytes, qstrs} from the heap probe's output."""
+    line = [x for x in out.splitlines() if x.startswith("HEAP")][0]
+    m0, m1, m2, free = map(int, line.split()[1:])
+    block = int(re.search(r"max free sz: (\d+)", out).group(1)) * BLOCK_BYTES
+    qstrs = int(re.search(r"n_qstr=(\d+)", out).group(1))
+    return {"base_bytes": m0, "after_import_bytes": m1, "app_running_bytes": None if m2 < 0 else m2,
+            "free_bytes": free, "max_free_block_bytes": block, "qstrs": qstrs}
 
 
 # App step alone in a fresh interpreter (what a board's loop runs), after PAD
@@ -137,7 +235,7 @@ def run(kit, board, script, mount, mpy=False, timeout=900):
     return p.stdout.replace("\r\n", "\n")
 
 
-def measure(kit, arch, board, stage, heap_script):
+def measure(kit, arch, board, stage, tmp):
     # device/ as .mpy in ROM (as frozen code): bytecode and viper code are the same as
     # compiled on the board, and the 143 KB heap stays free for the bench's buffers
     out = run(kit, board, ROOT / "device" / "bench.py", stage, mpy=True)
@@ -148,7 +246,7 @@ def measure(kit, arch, board, stage, heap_script):
                             "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
                      for impl, r in pipe["impls"].items()}
     res["app_step_kinstr"] = b["app"]["step_us"]
-    lay, lay_locked = app_step_layouts(kit, board, stage, Path(heap_script).parent)
+    lay, lay_locked = app_step_layouts(kit, board, stage, tmp)
     res["app_step_layouts_kinstr"] = {"mean": round(sum(lay) / len(lay), 2), "min": min(lay), "max": max(lay),
                                       "each": lay}
     res["app_step_layouts_locked_kinstr"] = {"mean": round(sum(lay_locked) / len(lay_locked), 2),
@@ -156,10 +254,17 @@ def measure(kit, arch, board, stage, heap_script):
     res["app_step_python_kinstr"] = b["app"]["step_python_us"]
     res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
     for kind, mpy in (("py", False), ("mpy", True)):
-        line = [x for x in run(kit, board, heap_script, stage, mpy).splitlines() if x.startswith("HEAP")][0]
-        m0, m1, m2, free = map(int, line.split()[1:])
-        res["heap_%s" % kind] = {"base_bytes": m0, "after_import_bytes": m1,
-                                 "app_running_bytes": None if m2 < 0 else m2, "free_bytes": free}
+        each = []
+        for pad in HEAP_LAYOUTS:
+            script = Path(tmp) / ("heap_probe_%d.py" % pad)
+            script.write_text(heap_probe(pad))
+            each.append(parse_heap(run(kit, board, script, stage, mpy)))
+        res["heap_%s" % kind] = dict(each[0])
+        res["heap_%s" % kind]["layouts"] = {
+            "pads": list(HEAP_LAYOUTS),
+            "memory_errors": sum(1 for e in each if e["app_running_bytes"] is None),
+            "min_free_bytes": min(e["free_bytes"] for e in each if e["app_running_bytes"] is not None)
+            if any(e["app_running_bytes"] is not None for e in each) else None}
     res["heap_used_bytes"] = res["heap_py"]["app_running_bytes"]
     res["heap_used_bytes_mpy"] = res["heap_mpy"]["app_running_bytes"]
     res["rp2040_ms_estimate"] = {
@@ -198,10 +303,15 @@ def report(targets):
     for k in ("state_encode", "state_decode", "samples_encode", "samples_decode"):
         rows.append(("link %s" % k.replace("_", " "), [t["link_kinstr"][k] for t in targets.values()]))
     for kind in ("py", "mpy"):
-        for k in ("base_bytes", "after_import_bytes", "app_running_bytes"):
-            rows.append(("heap (.%s) %s" % (kind, k[:-6].replace("_", " ")),
+        for k in ("base_bytes", "after_import_bytes", "app_running_bytes", "free_bytes", "max_free_block_bytes",
+                  "qstrs"):
+            rows.append(("heap (.%s) %s" % (kind, k.replace("_bytes", "").replace("_", " ")),
                          ["MemoryError" if t["heap_" + kind][k] is None else t["heap_" + kind][k]
                           for t in targets.values()]))
+        rows.append(("  %d layouts: min free" % len(HEAP_LAYOUTS),
+                     [t["heap_" + kind]["layouts"]["min_free_bytes"] for t in targets.values()]))
+        rows.append(("  layouts with MemoryError", [t["heap_" + kind]["layouts"]["memory_errors"]
+                                                    for t in targets.values()]))
     for name, vals in rows:
         print(("%-28s " + cols) % (name, *vals))
     if "armv6m" not in targets:
@@ -232,9 +342,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="mcu-bench-") as tmp:
         stage = Path(tmp) / "stage"
         shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
-        heap_script = Path(tmp) / "heap_probe.py"
-        heap_script.write_text(HEAP)
-        targets = {arch: measure(kit, arch, board, stage, heap_script) for arch, board in TARGETS.items()
+        targets = {arch: measure(kit, arch, board, stage, tmp) for arch, board in TARGETS.items()
                    if a.target is None or arch in a.target}
     report(targets)
     if a.json:
