@@ -31,15 +31,37 @@ work at the REPL, create the file NO_WATCHDOG_FILE on the board
 import gc
 import sys
 
+BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
+
+
+def packed(on, _saved=[]):
+    """`packed(True)` while device/ compiles (from .py) and the App is built,
+    `packed(False)` after: the GC then collects every BOOT_GC_BYTES
+    allocated (`gc.threshold`, where the port has it), so the compiler's
+    garbage is freed before the next code is placed beyond it and the heap
+    stays packed below one large free block (a 143 KB board needs ~9 KB in
+    one block when its qstr table grows to 1280 entries); off: the
+    threshold it had before."""
+    if not hasattr(gc, "threshold"):
+        return
+    if on:
+        _saved.append(gc.threshold())
+        gc.threshold(BOOT_GC_BYTES)
+    elif _saved:
+        gc.threshold(_saved.pop())
+
+
+packed(True)
 # first, while the heap is young: the classifier's kernels (device.kernels
 # imports the default set's inline-assembler and viper code, each function one
 # contiguous block of machine code); compiled from .py after the rest, a
-# 143 KB heap can have 50 KB free and no 1.3 KB block left for them
-from device import pipeline  # noqa: F401
-from device import frames
-from device import hand_config
-from device.app import App
-from device.board_loop import Board
+# 143 KB heap can have 50 KB free and no 1.2 KB block left for them
+from device import pipeline  # noqa: F401,E402
+from device import frames  # noqa: E402
+from device import hand_config  # noqa: E402
+from device.app import App  # noqa: E402
+from device.board_loop import Board  # noqa: E402
+packed(False)
 
 POSTURE_FILE = "posture.bin"        # in the board's working directory (/ on a board)
 NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
@@ -107,11 +129,14 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
     link. On a boot failure: a `Board` in boot-error state (see above)."""
     _stores(hal)
+    packed(True)
     try:
         model = load_weights(weights) if isinstance(weights, str) else weights
         app = App(hal, model, cfg)
     except Exception as e:
         return boot_failure(hal, open_link, e, cfg)
+    finally:
+        packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
         app.guard.wdt = hal.watchdog(c.WDT_TIMEOUT_MS)

@@ -28,7 +28,6 @@ calibration) are refused with a message to refit them.
 """
 
 from device import config
-from device.features_fd import BINS_PER_CHANNEL, fd_pre
 from device.features_td import var_shift
 from device.model_arrays import Model  # noqa: F401  (device.model.Model)
 from device.quality import LIMIT_FIELDS, window_shift
@@ -261,6 +260,7 @@ def _check(f, where):
               % (name, f["FEATURES_VERSION"], config.FEATURE_SETS[name]))
     fp = f["FEATURE_PARAMS"]
     if name == "fd8":
+        from device.features_fd import BINS_PER_CHANNEL, fd_pre     # here: a td3 board never loads fd8's code
         if n & (n - 1) or n < 8:
             _fail(where, "fd8 needs a power-of-two WINDOW >= 8, got %d" % n)
         if len(fp) != 1 + BINS_PER_CHANNEL * ch:

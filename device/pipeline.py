@@ -8,7 +8,6 @@ is ready. Nothing is allocated per window.
 from array import array
 
 from device import kernels
-from device.features_fd import FFTPlan
 from device.features_td import P_SIZE
 from device.ringbuf import RingBuffer
 
@@ -23,6 +22,7 @@ def feature_params(model, stride):
     time-domain sets, an `FFTPlan` for fd8 (see the kernel modules)."""
     span = model.adc_max - model.adc_min
     if model.features == "fd8":
+        from device.features_fd import FFTPlan     # here: a td3 board never loads fd8's code
         return FFTPlan(model.window, model.channels, model.feature_params, stride, span)
     p = array("i", bytes(4 * P_SIZE))
     p[0] = model.window
