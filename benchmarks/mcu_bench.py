@@ -1,6 +1,6 @@
 """Instruction counts of the device code on emulated 32-bit Cortex-M boards.
 
-    python benchmarks/mcu_bench.py [--json] [--kit DIR] [--target armv6m|armv7m]
+    python benchmarks/mcu_bench.py [--json] [--kit DIR] [--target armv6m|armv7m] [--heap-pads N,N,..]
 
 Runs `device/bench.py` and a heap probe under qemu-system-arm on the mcu-emu
 kit's boards (`../shared/tools/mcu-emu` from the repo root): microbit =
@@ -29,7 +29,6 @@ With --json the last line is one object:
 (--target: only that target's object).
 """
 
-import argparse
 import json
 import os
 import re
@@ -145,7 +144,7 @@ micropython.mem_info()
 micropython.qstr_info()
 """
 HEAP_WINDOWS = 4
-HEAP_LAYOUTS = (0, 10, 20, 30)      # PAD of each heap-probe layout
+HEAP_LAYOUTS = (0, 10, 20, 30)     # PAD of each heap-probe layout (--heap-pads)
 BLOCK_BYTES = 16                    # GC block on a 32-bit port (mem_info counts blocks)
 
 
@@ -235,7 +234,7 @@ def run(kit, board, script, mount, mpy=False, timeout=900):
     return p.stdout.replace("\r\n", "\n")
 
 
-def measure(kit, arch, board, stage, tmp):
+def measure(kit, arch, board, stage, tmp, pads=HEAP_LAYOUTS):
     # device/ as .mpy in ROM (as frozen code): bytecode and viper code are the same as
     # compiled on the board, and the 143 KB heap stays free for the bench's buffers
     out = run(kit, board, ROOT / "device" / "bench.py", stage, mpy=True)
@@ -255,13 +254,14 @@ def measure(kit, arch, board, stage, tmp):
     res["link_kinstr"] = {k[:-3]: v for k, v in b["link"].items()}
     for kind, mpy in (("py", False), ("mpy", True)):
         each = []
-        for pad in HEAP_LAYOUTS:
+        for pad in pads:
             script = Path(tmp) / ("heap_probe_%d.py" % pad)
             script.write_text(heap_probe(pad))
             each.append(parse_heap(run(kit, board, script, stage, mpy)))
         res["heap_%s" % kind] = dict(each[0])
         res["heap_%s" % kind]["layouts"] = {
-            "pads": list(HEAP_LAYOUTS),
+            "pads": list(pads), "free_bytes": [e["free_bytes"] if e["app_running_bytes"] is not None else None
+                                                for e in each],
             "memory_errors": sum(1 for e in each if e["app_running_bytes"] is None),
             "min_free_bytes": min(e["free_bytes"] for e in each if e["app_running_bytes"] is not None)
             if any(e["app_running_bytes"] is not None for e in each) else None}
@@ -308,7 +308,7 @@ def report(targets):
             rows.append(("heap (.%s) %s" % (kind, k.replace("_bytes", "").replace("_", " ")),
                          ["MemoryError" if t["heap_" + kind][k] is None else t["heap_" + kind][k]
                           for t in targets.values()]))
-        rows.append(("  %d layouts: min free" % len(HEAP_LAYOUTS),
+        rows.append(("  %d layouts: min free" % len(next(iter(targets.values()))["heap_py"]["layouts"]["pads"]),
                      [t["heap_" + kind]["layouts"]["min_free_bytes"] for t in targets.values()]))
         rows.append(("  layouts with MemoryError", [t["heap_" + kind]["layouts"]["memory_errors"]
                                                     for t in targets.values()]))
@@ -327,13 +327,28 @@ def report(targets):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from host.checks import Parser, UsageError
+    ap = Parser(prog="python benchmarks/mcu_bench.py", description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     ap.add_argument("--target", choices=sorted(TARGETS), action="append",
                     help="only this target (repeatable; default: both)")
     ap.add_argument("--kit", type=Path, default=Path(os.environ.get("MCU_EMU_DIR") or DEFAULT_KIT),
                     help="mcu-emu kit folder (default ../shared/tools/mcu-emu from the repo root)")
-    a = ap.parse_args(argv)
+    ap.add_argument("--heap-pads", default=",".join(map(str, HEAP_LAYOUTS)),
+                    help="heap-probe layouts: dummy qstrs (and bytearrays) before the boot, comma-separated "
+                         "(default %(default)s)")
+    try:
+        a = ap.parse_args(argv)
+    except UsageError as e:             # a command-line mistake: one line, exit 2
+        fail(str(e))
+    try:
+        pads = tuple(int(x) for x in a.heap_pads.split(","))
+    except ValueError:
+        fail("--heap-pads: comma-separated integers >= 0, got %r" % a.heap_pads)
+    if min(pads) < 0:
+        fail("--heap-pads: comma-separated integers >= 0, got %r" % a.heap_pads)
     kit = a.kit.resolve()
     if not (kit / "run.py").is_file():
         fail("no mcu-emu kit at %s (--kit DIR)" % kit)
@@ -342,7 +357,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="mcu-bench-") as tmp:
         stage = Path(tmp) / "stage"
         shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
-        targets = {arch: measure(kit, arch, board, stage, tmp) for arch, board in TARGETS.items()
+        targets = {arch: measure(kit, arch, board, stage, tmp, pads) for arch, board in TARGETS.items()
                    if a.target is None or arch in a.target}
     report(targets)
     if a.json:

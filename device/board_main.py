@@ -21,6 +21,12 @@ doing), the status LED blinks STATUS_BOOT_ERROR (three short blinks every
 text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
 The watchdog is not started then (a reset would not help).
 
+Boot memory (device/ compiled from .py on the board, as after `mpremote cp`):
+the classifier's machine code is compiled first, the imports and the build
+run `packed` (frequent collections) and the boot-only validator is
+forgotten after loading the weights (`forget`), so a 143 KB heap keeps one
+large free block (README, "The App from .py on the emulated boards").
+
 `run` stops the motors and closes the link on any exit (the servos keep
 their last position). The hardware watchdog cannot be stopped once it runs:
 after Enter + Ctrl-C (mpremote) the board resets WDT_TIMEOUT_MS later. To
@@ -34,21 +40,23 @@ import sys
 BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
 
 
-def packed(on, _saved=[]):
+_saved_thresholds = []
+
+
+def packed(on):
     """`packed(True)` while device/ compiles (from .py) and the App is built,
-    `packed(False)` after: the GC then collects every BOOT_GC_BYTES
-    allocated (`gc.threshold`, where the port has it), so the compiler's
-    garbage is freed before the next code is placed beyond it and the heap
-    stays packed below one large free block (a 143 KB board needs ~9 KB in
-    one block when its qstr table grows to 1280 entries); off: the
-    threshold it had before."""
+    `packed(False)` after (the threshold the port had before): meanwhile the
+    GC collects every BOOT_GC_BYTES allocated (`gc.threshold`, where the port
+    has it), so the compiler's garbage is freed before the next module's code
+    is placed beyond it and the free heap stays in one large block (a 143 KB
+    board needs ~9 KB in one block when its qstr table grows to 1280 entries)."""
     if not hasattr(gc, "threshold"):
         return
     if on:
-        _saved.append(gc.threshold())
+        _saved_thresholds.append(gc.threshold())
         gc.threshold(BOOT_GC_BYTES)
-    elif _saved:
-        gc.threshold(_saved.pop())
+    elif _saved_thresholds:
+        gc.threshold(_saved_thresholds.pop())
 
 
 packed(True)

@@ -40,6 +40,21 @@ print(model.load_model(weights).checksum == m.checksum)
     assert out.split("\n")[:2] == ["[] False False", "True"], out
 
 
+@pytest.mark.mcu(targets=mpy.UNIX)
+def test_boot_packing_gives_the_gc_threshold_back():
+    out = run_micropython("""
+import gc
+gc.threshold(16384)      # a multiple of the GC block on every port
+from device import board_main
+print(gc.threshold())
+board_main.packed(True)
+print(gc.threshold())
+board_main.packed(False)
+print(gc.threshold())
+""")
+    assert out.split() == ["16384", "2048", "16384"], out
+
+
 def test_forget_leaves_cpython_modules_alone():
     from device import board_main, model
     board_main.forget("device.model")
