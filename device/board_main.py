@@ -21,6 +21,12 @@ doing), the status LED blinks STATUS_BOOT_ERROR (three short blinks every
 text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
 The watchdog is not started then (a reset would not help).
 
+Boot memory (device/ compiled from .py on the board, as after `mpremote cp`):
+the classifier's machine code is compiled first, the imports and the build
+run `packed` (frequent collections) and the boot-only validator is
+forgotten after loading the weights (`forget`), so a 143 KB heap keeps one
+large free block (README, "The App from .py on the emulated boards").
+
 `run` stops the motors and closes the link on any exit (the servos keep
 their last position). The hardware watchdog cannot be stopped once it runs:
 after Enter + Ctrl-C (mpremote) the board resets WDT_TIMEOUT_MS later. To
@@ -31,10 +37,39 @@ work at the REPL, create the file NO_WATCHDOG_FILE on the board
 import gc
 import sys
 
-from device import frames
-from device import hand_config
-from device.app import App
-from device.board_loop import Board
+BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
+
+
+_saved_thresholds = []
+
+
+def packed(on):
+    """`packed(True)` while device/ compiles (from .py) and the App is built,
+    `packed(False)` after (the threshold the port had before): meanwhile the
+    GC collects every BOOT_GC_BYTES allocated (`gc.threshold`, where the port
+    has it), so the compiler's garbage is freed before the next module's code
+    is placed beyond it and the free heap stays in one large block (a 143 KB
+    board needs ~9 KB in one block when its qstr table grows to 1280 entries)."""
+    if not hasattr(gc, "threshold"):
+        return
+    if on:
+        _saved_thresholds.append(gc.threshold())
+        gc.threshold(BOOT_GC_BYTES)
+    elif _saved_thresholds:
+        gc.threshold(_saved_thresholds.pop())
+
+
+packed(True)
+# first, while the heap is young: the classifier's kernels (device.kernels
+# imports the default set's inline-assembler and viper code, each function one
+# contiguous block of machine code); compiled from .py after the rest, a
+# 143 KB heap can have 50 KB free and no 1.2 KB block left for them
+from device import pipeline  # noqa: F401,E402
+from device import frames  # noqa: E402
+from device import hand_config  # noqa: E402
+from device.app import App  # noqa: E402
+from device.board_loop import Board  # noqa: E402
+packed(False)
 
 POSTURE_FILE = "posture.bin"        # in the board's working directory (/ on a board)
 NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
@@ -49,18 +84,38 @@ def weights_path(name):
 
 def load_weights(name="device.weights"):
     """Import and validate a weights module; any failure is a ValueError whose
-    one-line text names the module file and the problem."""
+    one-line text names the module file and the problem. On MicroPython the
+    validator (`device.model`) and the weights module are then forgotten
+    (`forget`): the `Model` holds what the App needs."""
     from device import model as _model
     try:
         mod = __import__(name)
         for part in name.split(".")[1:]:
             mod = getattr(mod, part)
     except Exception as e:          # SyntaxError has no file name on MicroPython
+        forget("device.model")
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     try:
         return _model.load_model(mod)
     except Exception as e:
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
+    finally:
+        forget("device.model")
+        forget(name)
+
+
+def forget(name):
+    """Drop the boot-only module `name` from sys.modules and its package
+    (MicroPython only): compiled from .py its bytecode stays on the heap as
+    long as it is imported, so the next collection frees it for the App's
+    buffers; importing it again compiles it again."""
+    if sys.implementation.name != "micropython":
+        return
+    sys.modules.pop(name, None)
+    i = name.rfind(".")
+    pkg = sys.modules.get(name[:i]) if i > 0 else None
+    if pkg is not None and name[i + 1:] in pkg.__dict__:
+        delattr(pkg, name[i + 1:])
 
 
 def _exists(path):
@@ -82,11 +137,14 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
     link. On a boot failure: a `Board` in boot-error state (see above)."""
     _stores(hal)
+    packed(True)
     try:
         model = load_weights(weights) if isinstance(weights, str) else weights
         app = App(hal, model, cfg)
     except Exception as e:
         return boot_failure(hal, open_link, e, cfg)
+    finally:
+        packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
         app.guard.wdt = hal.watchdog(c.WDT_TIMEOUT_MS)
