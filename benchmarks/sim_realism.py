@@ -2,7 +2,8 @@
 through the same pipeline and protocol.
 
     python benchmarks/sim_realism.py [--json] [--data ../shared/datasets/3dc]
-        [--participants 1-12] [--subjects 1-12] [--skip-real] [--changes]
+        [--participants 1-12] [--subjects 1-12] [--sessions 3] [--jobs 2]
+        [--skip-real] [--changes]
 
 Protocol (both): 4 cycles of the 5 gestures, each held 5 s from a prompt, in
 the 3DC order (rest, class 3, class 4, grasp, open; each starts from rest,
@@ -12,7 +13,10 @@ first 4 (`trainer fit`, td3, 9-10-5 net, 128-sample windows, hop 64), test
 on the other 4. 3DC: pNN_train -> pNN_test, channels 0,3,7, 1000 Hz. Sim:
 the calibrated subjects at the same 1000 Hz (so windows last the same
 128 ms), the second block 5 minutes later (`Changes(drift_hours=5/60)`,
-the same donning).
+the same donning). Each sim subject runs SESSIONS such sessions (new
+seeds each, SESSION_SEED_STEP apart) and its figure per measure is their
+median; a 3DC participant has one session, its figure is that session's.
+The table's last column is the range of the sim sessions on their own.
 
 Measures (per subject; `emg_stats.py` for the signal ones):
   raw_accuracy         device integer net, every test window inside a segment
@@ -70,7 +74,7 @@ ORDER = ("rest", 3, 4, "grasp", "open")     # 3DC's stored order (labels 0, 3, 4
 BREAK_HOURS = 5.0 / 60.0
 SEED_BASE = 3000                             # seeds of a sim subject's first session (train, test)
 SESSION_SEED_STEP = 100000                   # ... and of its next sessions
-SESSIONS = 3                                 # sessions per sim subject; its figure is their mean
+SESSIONS = 3                                 # sessions per sim subject (odd); its figure is their median
 EARLY_S = 0.5
 TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
 TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
@@ -254,17 +258,18 @@ def sim_subject(subject, tmp, session=0):
     return res
 
 
-def subject_mean(sessions):
-    """A sim subject's figure per key: the mean over its sessions (None where
-    no session could measure it); false onsets pooled (onsets / minutes)."""
+def subject_median(sessions):
+    """A sim subject's figure per key: the median over its sessions (None
+    where no session could measure it). With an odd number of sessions the
+    median of a subject's figures is above or below its population median
+    equally often, so the population's median stays the one-session median
+    (a mean would not: |forward - reverse| is skewed)."""
     out = {}
     for k in KEYS:
         v = [float(r[k]) for r in sessions if np.isfinite(float(r[k]))]
-        out[k] = sum(v) / len(v) if v else float("nan")
-    n = sum(r["_rest_onsets"] for r in sessions)
-    m = sum(r["_rest_minutes"] for r in sessions)
-    out["rest_false_onsets_per_min"] = n / m if m else float("nan")
-    out["_rest_onsets"], out["_rest_minutes"] = n, m
+        out[k] = float(np.median(v)) if v else float("nan")
+    out["_rest_onsets"] = sum(r["_rest_onsets"] for r in sessions)
+    out["_rest_minutes"] = sum(r["_rest_minutes"] for r in sessions)
     return out
 
 
@@ -314,7 +319,7 @@ def pooled_onsets(counts):
 
 def report(real, sim, tol_abs=TOL_ABS, one=None):
     """The table: per key the 3DC range and median, the sim subjects' (each
-    the mean of its sessions), the verdict, and (`one`) the range of the sim
+    the median of its sessions), the verdict, and (`one`) the range of the sim
     sessions on their own."""
     def fmt(v):
         return ("%.1f" % v) if abs(v) >= 10 else ("%.3f" % v)
@@ -367,7 +372,7 @@ def main(argv=None):
     ap.add_argument("--changes", action="store_true", help="also the everyday-change table (sim)")
     ap.add_argument("--change-subjects", default="1-4", help="sim subjects for --changes (default %(default)s)")
     ap.add_argument("--sessions", type=int, default=SESSIONS,
-                    help="sessions per sim subject, its figure their mean (default %(default)s)")
+                    help="sessions per sim subject, its figure their median (default %(default)s)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes (default %(default)s)")
     ap.add_argument("--json", action="store_true", help="last line: {\"real\": {...}, \"sim\": {...}}")
@@ -423,10 +428,10 @@ def main(argv=None):
                 per_sim.setdefault(job[1], []).append(r)
                 line("sim %d session %d" % (job[1], job[2]), r)
         for subj in subs:
-            r = subject_mean(per_sim[subj])
+            r = subject_median(per_sim[subj])
             put(sim, r)
             exposure["sim"].append((r["_rest_onsets"], r["_rest_minutes"]))
-            line("sim %d, mean of %d sessions" % (subj, a.sessions), r)
+            line("sim %d, median of %d sessions" % (subj, a.sessions), r)
         tol = dict(TOL_ABS, rest_false_onsets_per_min=onset_tolerance([m for _, m in exposure["real"]]))
         text, ok = report(real if have_real else {}, sim, tol, one)
         print("3DC participants %s vs simulated subjects %s (%d Hz, window 128, hop 64, channels %s / all)"

@@ -97,11 +97,12 @@ CAL_MIN_DISTANCE = 0.40           # closest two gestures (rest included), log RM
                                   # one: 0.24)
 CAL_SPECTRUM_SCALE = (0.88, 1.6)  # fl, fh x this (log-uniform): median frequency spread
 CAL_FL_HZ, CAL_FH_HZ = 40.0, 125.0
-CAL_RAMP_ON_MS = (300.0, 750.0)   # onset ramp, ms: fast rise, slow settling ...
-CAL_RAMP_POWER = 2.5              # ... progress 1 - (1 - t / ramp)^2.5 (82 % at half the ramp)
+CAL_RAMP_ON_MS = (300.0, 1500.0)  # onset ramp, ms: fast rise, slow settling ...
+CAL_RAMP_POWER = 1.5              # ... progress 1 - (1 - t / ramp)^1.5 (65 % at half the ramp); 3DC's onset
+                                  # ramps (232-744 ms) are gradual rises: a late start (reaction) would
+                                  # raise the first 0.5 s error far above 3DC's
 CAL_RAMP_OFF_MS = (150.0, 400.0)
-CAL_REACTION_MS = (130.0, 650.0)  # from a prompt to the first change of activation (prompted sessions),
-                                  # log-uniform: 3DC's onset ramps (232-744 ms, median 420) are mostly reaction
+CAL_REACTION_MS = (120.0, 270.0)  # from a prompt to the first change of activation (prompted sessions)
 CAL_RAMP_LOG_SD = 0.25            # ramp duration per repetition (lognormal sigma)
 CAL_FLUCT_COMMON = 0.75           # share of the fluctuation variance common to all muscles
 CAL_FLUCT_CV = (0.18, 0.28)       # force fluctuation within a hold (CV) ...
@@ -115,8 +116,10 @@ CAL_SPECTRAL_MIX_SD = 0.30        # share of the higher one per gesture and chan
 CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x this (measure_3dc reads them ~20 % low on sim)
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
-CAL_DRIFT_BASE = (-0.065, 0.048, 0.030)  # late - early part of a hold (level mean, sd, pattern) of the
-                                  # sim without drift (ramp settling and fluctuation), emg_stats' measure
+CAL_DRIFT_BASE = (0.052, 0.031)  # late - early part of a hold (level sd, pattern) of the sim without
+                                  # drift (ramp settling and fluctuation), emg_stats' measure, and its
+CAL_DRIFT_MEAN_BASE = (0.116, -0.123, -0.22)  # level mean: a + b x ramp_on (s) + c x overshoot (fit over
+                                  # subjects 1-12 without drift, 3 sessions each; residual sd 0.018)
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s) ...
 CAL_DRIFT_PATTERN_GAIN_S = 0.83   # ... and for the per-channel part (read 0.059 at 0.92 for a 0.064 median)
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
@@ -303,7 +306,7 @@ class Subject:
                 jitter_log_sd=CAL_VARIATION_X * rng.uniform(M["jitter_log_sd"]["min"], M["jitter_log_sd"]["max"]),
                 fluct_cv=rng.uniform(*CAL_FLUCT_CV), fluct_hz=CAL_FLUCT_HZ, fluct_common=CAL_FLUCT_COMMON, ramp_log_sd=CAL_RAMP_LOG_SD,
                 overshoot=rng.uniform(*CAL_OVERSHOOT), cocontraction=rng.uniform(*CAL_COCONTRACTION),
-                noise_corner_hz=CAL_NOISE_CORNER_HZ, reaction_ms=np.exp(rng.uniform(*np.log(CAL_REACTION_MS))),
+                noise_corner_hz=CAL_NOISE_CORNER_HZ, reaction_ms=rng.uniform(*CAL_REACTION_MS),
                 ramp_power=CAL_RAMP_POWER,
                 bursts_per_min=(np.exp(rng.uniform(*np.log(CAL_BURSTS_PER_MIN)))
                                 if rng.uniform() < CAL_BURST_SHARE else 0.0),
@@ -350,7 +353,9 @@ class Subject:
         mean = _draw_within(rng, M["hold_drift_level_log_mean"])
         lev = _draw_within(rng, M["hold_drift_level_log_sd"])
         pat = _draw_within(rng, M["hold_drift_pattern_log"])
-        b_mean, b_lev, b_pat = CAL_DRIFT_BASE
+        b_lev, b_pat = CAL_DRIFT_BASE
+        a, b, c = CAL_DRIFT_MEAN_BASE
+        b_mean = a + b * self.ramp_on_ms * 1e-3 + c * self.overshoot
         self.drift_level_mean_per_s = (mean - b_mean) / CAL_DRIFT_GAIN_S
         self.drift_level_per_s = float(np.sqrt(max(lev ** 2 - b_lev ** 2, 0.0)) / CAL_DRIFT_GAIN_S)
         # RMS over 3 channels of deviations from their mean = sd x sqrt(2/3)
