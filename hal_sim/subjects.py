@@ -124,6 +124,8 @@ CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per un
 CAL_DRIFT_PATTERN_GAIN_S = 0.83   # ... and for the per-channel part (read 0.059 at 0.92 for a 0.064 median)
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
                                   # the 3DC spread
+CAL_REST_JITTER_X = 1.35         # rest jitter sd drawn in the 3DC range x this (the measure read a median
+                                  # 0.062 on the sim at 1.0, 3DC 0.086)
 CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
                                   # median read 0.31 on the sim at 1.0, 3DC 0.28)
 
@@ -337,7 +339,7 @@ class Subject:
         lv, jt = M["rest_rep_level_log_sd"], M["rest_rep_jitter_log_sd"]
         fd = M["rest_first_log_dev"]
         self.rest_level_log_sd = _draw_within(rng, lv)
-        self.rest_jitter_log_sd = _draw_within(rng, jt)
+        self.rest_jitter_log_sd = CAL_REST_JITTER_X * _draw_within(rng, jt)
         first = _draw_within(rng, fd)
         # measured against the other rests, which vary by themselves too
         self.rest_settle_log_sd = float(np.sqrt(max(first ** 2 - self.rest_level_log_sd ** 2
