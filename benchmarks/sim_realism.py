@@ -37,7 +37,8 @@ Measures (per subject; `emg_stats.py` for the signal ones):
   accuracy_block_swap  |raw_accuracy - raw_accuracy_reverse|: how much a subject's
                        accuracy moves between blocks (its session-to-session noise)
 A sim median is "within tolerance" when it is within TOL_REL (25 %) of the 3DC
-median; accuracy (both ways) and error rates within TOL_ABS (3, 6 and 3 points), false
+median; accuracy (both ways, and their difference) and error rates within TOL_ABS (3, 6 and
+3 points), false
 onsets within one onset in the median participant's counted rest (the
 measure's resolution, ~3.3/min; 1.5/min without 3DC); the pooled rates
 (onsets / counted minutes over all subjects, Poisson 95 % interval) are
@@ -62,6 +63,7 @@ import numpy as np  # noqa: E402
 
 import emg_stats as st  # noqa: E402
 from device import hand_config as hc  # noqa: E402
+from hal_sim.subjects import DEFAULT_SUBJECTS  # noqa: E402
 from host.checks import EXIT_USAGE, Parser, UsageError, at_least, int_span  # noqa: E402
 
 DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
@@ -77,8 +79,10 @@ SESSION_SEED_STEP = 100000                   # ... and of its next sessions
 SESSIONS = 3                                 # sessions per sim subject (odd); its figure is their median
 EARLY_S = 0.5
 TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
-TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "error_first_0_5s": 0.06, "error_later": 0.03,
-           "rest_false_onsets_per_min": 1.5}  # absolute tolerances (fractions, per minute)
+TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "accuracy_block_swap": 0.03,
+           "error_first_0_5s": 0.06, "error_later": 0.03,
+           "rest_false_onsets_per_min": 1.5}  # absolute tolerances (fractions, per minute; the accuracies
+                                              # and their block-to-block difference in the same 3 points)
 KEYS = ("raw_accuracy", "error_first_0_5s", "error_later", "rest_false_onsets_per_min",
         "rms_ratio_open", "rms_ratio_grasp", "rms_ratio_wrist_a", "rms_ratio_wrist_b",
         "onset_ramp_ms", "median_frequency_hz", "rest_rep_level_log_sd", "rest_rep_jitter_log_sd",
@@ -248,12 +252,11 @@ def session_base(k):
     return SEED_BASE + SESSION_SEED_STEP * k
 
 
-def sim_subject(subject, tmp, session=0):
-    """All measures of one session of sim `subject`."""
+def sim_subject(subject, tmp, seed_base=SEED_BASE):
+    """All measures of one session of sim `subject` (its seeds from `seed_base`)."""
     from trainer.recording import load_recording
-    base = session_base(session)
-    tr, te = sim_recordings(subject, tmp, seed_base=base)
-    res = evaluate(tr, te, "all", tmp, "sim%d_%d" % (subject, base))
+    tr, te = sim_recordings(subject, tmp, seed_base=seed_base)
+    res = evaluate(tr, te, "all", tmp, "sim%d_%d" % (subject, seed_base))
     res.update(signal_measures([load_recording(tr), load_recording(te)], [0, 1, 2]))
     return res
 
@@ -274,8 +277,9 @@ def subject_median(sessions):
 
 
 def _job(job):
-    """One unit of the report, for a worker process: ('real', pid) or
-    ('sim', subject, session) -> (job, measures without private keys but the exposure)."""
+    """One unit of the report, for a worker process: ('real', pid, data, tmp)
+    or ('sim', subject, seed base, data, tmp) -> (job without data and tmp,
+    measures: no private keys but the rest exposure)."""
     import contextlib
     import io
     try:
@@ -367,10 +371,12 @@ def main(argv=None):
     ap = Parser(prog="benchmarks/sim_realism.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=DEFAULT_DATA, help="3DC folder (default %(default)s)")
     ap.add_argument("--participants", default="1-12", help="3DC participants (default %(default)s)")
-    ap.add_argument("--subjects", default="%d-%d" % (1, 12), help="sim subjects (default %(default)s)")
+    ap.add_argument("--subjects", default=",".join(map(str, DEFAULT_SUBJECTS)),
+                    help="sim subjects (default: the population, %(default)s)")
     ap.add_argument("--skip-real", action="store_true", help="simulated subjects only")
     ap.add_argument("--changes", action="store_true", help="also the everyday-change table (sim)")
-    ap.add_argument("--change-subjects", default="1-4", help="sim subjects for --changes (default %(default)s)")
+    ap.add_argument("--change-subjects", default=",".join(map(str, DEFAULT_SUBJECTS[:4])),
+                    help="sim subjects for --changes (default: the population's first four, %(default)s)")
     ap.add_argument("--sessions", type=int, default=SESSIONS,
                     help="sessions per sim subject, its figure their median (default %(default)s)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
@@ -414,7 +420,7 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [("real", p, a.data, tmp) for p in (pids if have_real else [])]
-        jobs += [("sim", s, k, a.data, tmp) for s in subs for k in range(a.sessions)]
+        jobs += [("sim", s, session_base(k), a.data, tmp) for s in subs for k in range(a.sessions)]
         with ProcessPoolExecutor(a.jobs) as ex:
             done = list(ex.map(_job, jobs))
         per_sim = {}
@@ -426,7 +432,7 @@ def main(argv=None):
             else:
                 put(one, r)
                 per_sim.setdefault(job[1], []).append(r)
-                line("sim %d session %d" % (job[1], job[2]), r)
+                line("sim %d seeds %d+" % (job[1], job[2]), r)
         for subj in subs:
             r = subject_median(per_sim[subj])
             put(sim, r)

@@ -4,7 +4,7 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.recordings --out build/simrec --subject-seed 1 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
+    python -m hal_sim.recordings --out build/simrec --subject-seed 12 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
 
@@ -26,12 +26,13 @@ import tempfile
 from pathlib import Path
 
 from hal_sim import recordings
+from hal_sim.subjects import DEFAULT_SUBJECT
 from trainer import evaluate, fit
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = (("td3", "weights.py"), ("fd8", "weights_fd.py"))
 TOLERANCE_PP = 1.0      # --check: committed vs regenerated test accuracy, percentage points
-REC_ARGS = ["--subject-seed", "1", "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
+REC_ARGS = ["--subject-seed", str(DEFAULT_SUBJECT), "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
             "--direct", "2"]
 
 
