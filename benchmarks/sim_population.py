@@ -10,8 +10,11 @@ k x SESSION_SEED_STEP, so no session is scored twice). A candidate is kept
 when the median of its screening sessions lies inside the 12 3DC
 participants' range on every measure of the report (from 0 for the
 distances in FLOOR_ZERO). The population is the first `--keep` kept seeds in
-seed order; the default subject is the kept seed whose screening accuracy is
-nearest the 3DC median. Prints one line per candidate (kept, or the measures
+seed order; the default subject is the population's seed whose screening
+accuracy is nearest the 3DC median among those that `python -m hal_sim
+--fast --subject N` never holds on a signal fault (at the paper's front-end
+gain 1000 half the population reaches the ADC's rail; the simulator has no
+gain setting). Prints one line per candidate (kept, or the measures
 outside) and the population; with --json the last line is
 {"population": [...], "default_subject": N, "candidates": {seed: {...}}}.
 """
@@ -52,6 +55,17 @@ def outside(med, real):
         if not lo - 1e-9 <= v <= max(r) + 1e-9:
             out.append((k, v))
     return out
+
+
+def hold_windows(subject):
+    """Windows the hand spends holding on a signal fault in `python -m hal_sim
+    --fast --subject N` (default script and weights): at the paper's front-end
+    gain 1000 a strong subject's contractions reach the ADC's rail, and the
+    device's rail check holds the hand (the simulator has no gain setting)."""
+    import subprocess
+    r = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--subject", str(subject), "--json"],
+                       capture_output=True, text=True, cwd=ROOT, check=True)
+    return int(json.loads(r.stdout.strip().splitlines()[-1])["hold_windows"])
 
 
 def main(argv=None):
@@ -100,10 +114,16 @@ def main(argv=None):
     if len(pop) < a.keep:
         print("only %d of %d candidates kept (wanted %d): give more --candidates" % (len(kept), len(cands), a.keep))
     target = statistics.median(real["raw_accuracy"])
-    default = min(pop, key=lambda s: abs(result[s]["median"]["raw_accuracy"] - target)) if pop else None
+    for s in pop:
+        result[s]["hold_windows"] = hold_windows(s)
+    unclipped = [s for s in pop if result[s]["hold_windows"] == 0]
+    default = min(unclipped, key=lambda s: abs(result[s]["median"]["raw_accuracy"] - target)) if unclipped else None
+    print("hold windows in python -m hal_sim --fast --subject N (the rail at gain 1000): %s" % ", ".join(
+        "%d: %d" % (s, result[s]["hold_windows"]) for s in pop))
     print("population (%d of %d candidates kept, first %d): %s" % (len(kept), len(cands), len(pop),
                                                                    ", ".join(map(str, pop))))
-    print("default subject (screening accuracy nearest the 3DC median %.3f): %s" % (target, default))
+    print("default subject (screening accuracy nearest the 3DC median %.3f, no hold window): %s"
+          % (target, default))
     if a.json:
         print(json.dumps({"population": pop, "default_subject": default, "candidates": result}))
     return 0

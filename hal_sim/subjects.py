@@ -38,9 +38,11 @@ from hal_sim.calibration import MEASURED
 # median over 3 screening sessions (seeds of their own) lies inside the 3DC range on every
 # measure of the report (`python benchmarks/sim_population.py`: 17 of 30 kept; 8 of the 13
 # rejected are harder than every participant). The default subject is the one whose
-# screening accuracy is nearest the 3DC median (seed 12: 0.914, 3DC 0.915).
+# screening accuracy is nearest the 3DC median among those `python -m hal_sim --fast` never holds
+# on a signal fault (at the paper's gain 1000 seeds 7, 8, 12, 13, 23 and 25 reach the ADC rail):
+# seed 4, 0.918 (3DC 0.915).
 DEFAULT_SUBJECTS = (2, 4, 5, 7, 8, 9, 10, 12, 13, 14, 23, 25)
-DEFAULT_SUBJECT = 12
+DEFAULT_SUBJECT = 4
 EASY = "easy"
 MUSCLES = ("flexor", "extensor", "rotator")
 CLASS_NAMES = config.CLASS_NAMES          # ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")

@@ -4,7 +4,7 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.recordings --out build/simrec --subject-seed 12 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
+    python -m hal_sim.recordings --out build/simrec --subject-seed 4 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
 
