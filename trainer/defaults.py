@@ -40,6 +40,7 @@ def regenerate(rec_dir, out_dir, quiet=False):
     """Simulate the recordings into `rec_dir`, fit both modules into `out_dir`;
     returns {name: fit result}."""
     rec = Path(rec_dir)
+    clear_recordings(rec)
     recordings.main(["--out", str(rec)] + REC_ARGS)
     res = {}
     for feature_set, name in TARGETS:
@@ -56,6 +57,15 @@ def regenerate(rec_dir, out_dir, quiet=False):
                   % (name, feature_set, 100 * r["test_accuracy_device"], 100 * r["test_accuracy_float"],
                      100 * r["test_accuracy_lda"], r["checksum"]))
     return res
+
+
+def clear_recordings(rec):
+    """Remove the simulated recordings (sim_*.npz) an earlier run left in
+    `rec`/train and `rec`/test: `trainer fit` trains on every recording in
+    the folder, so another subject's sessions would join the training set."""
+    for sub in ("train", "test"):
+        for p in sorted((Path(rec) / sub).glob("sim_*.npz")):
+            p.unlink()
 
 
 def check(committed_dir, tolerance=TOLERANCE_PP):
@@ -85,7 +95,7 @@ def main(argv=None):
 
     ap = Parser(prog="python -m trainer.defaults", description=__doc__,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--recordings", default=str(ROOT / "build" / "simrec"), help="where the simulated recordings go")
+    ap.add_argument("--recordings", default=str(ROOT / "build" / "simrec"), help="where the simulated recordings go (its earlier sim_*.npz are removed first)")
     ap.add_argument("--out-dir", default=str(ROOT / "device"), help="where the weights modules go")
     ap.add_argument("--check", action="store_true",
                     help="regenerate in a temp folder and compare with the modules in --out-dir (exit 1 if off)")
