@@ -71,7 +71,8 @@ SUBJECT = "easy"        # default simulated subject: its classifier starts no mo
                         # not ask for, so all travel is the fault's (on the calibrated subject 1, --subject 1,
                         # a wrist movement the classifier adds mid-grasp, timed differently after a reset,
                         # reads as 2.8 deg; README, Safety)
-SUBJECTS = ("easy", "1")   # --subject choices: the easy subject and the calibrated one of the weights
+SUBJECTS = ("easy", "1")   # --subject choices: the easy subject and the calibrated subject 1 (the weights'
+                           # subject until session 5; now they are subject 4's, so 1 sees more classifier errors)
 SESSION_SEED = 11       # session noise (pinned)
 T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed
 T_GRASP = 1.6           # s: still closing on the object

@@ -7,7 +7,7 @@ use, old rule against new, and what that means for a Pico's flash.
 1. Sessions: the default `python -m hal_sim` session (`hal_sim.scenario.
    DEFAULT_STEPS`, prompted, 25.5 s, a gesture about every 1.6 s: dense,
    continuous use) per calibrated subject and session seed, the device App
-   in-process on the shipped weights (a subject other than 1 makes more false
+   in-process on the shipped weights (a subject other than theirs, DEFAULT_SUBJECT, makes more false
    movements with them: more settle events, so more writes). Each session
    feeds the commanded posture to three keepers at once, so every rule sees
    the same movements: the App's own (`new`, hand_config defaults), one with

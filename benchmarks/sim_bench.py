@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 from hal_sim import session  # noqa: E402
 from host.checks import UsageError, int_span  # noqa: E402
 from hal_sim.scenario import Scenario  # noqa: E402
+from hal_sim.subjects import DEFAULT_SUBJECT  # noqa: E402
 from hal_sim.world import World  # noqa: E402
 
 
@@ -88,8 +89,8 @@ def main(argv=None):
         return 2
     model = session.load_weights(a.weights)
     rows = []
-    print("default scenario %.1f s, subject 1, weights %s; load average %.2f"
-          % (Scenario(fs=model.fs).seconds, a.weights or "device/weights.py", os.getloadavg()[0]))
+    print("default scenario %.1f s, subject %s, weights %s; load average %.2f"
+          % (Scenario(fs=model.fs).seconds, DEFAULT_SUBJECT, a.weights or "device/weights.py", os.getloadavg()[0]))
     print("%5s %9s %9s %8s %8s %7s %6s %9s %9s %9s %6s" % (
         "seed", "accuracy", "acc(all)", "delay", "rawdelay", "missed", "false", "x(dma)", "x(frame)",
         "x(mpy)", "same"))

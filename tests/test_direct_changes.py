@@ -178,6 +178,8 @@ def test_calibration_replay_of_a_continuous_stream_equals_the_device():
 # --- a calibrated module on the simulated subject ---
 
 DIRECT_STRETCH = "rest:1,open:1.5,wrist_cw:1.5,grasp:1.5,wrist_ccw:1.5,open:1.5,grasp:1.5,rest:1.5"
+SUBJECT = 12             # trained and run on the same calibrated subject, one whose onset ramp
+                         # (0.45 s) is short against the 1.5-s holds (slow starters need longer)
 
 
 def _fit(tmp, direct, reps, seeds=(1001, 1002)):
@@ -186,7 +188,7 @@ def _fit(tmp, direct, reps, seeds=(1001, 1002)):
     paths = []
     for s in seeds:
         p = str(tmp / ("r%d.npz" % s))
-        save_recording(p, recordings.simulate_recording(s, subject=1, reps=reps, hold_s=2.0, rest_s=1.5,
+        save_recording(p, recordings.simulate_recording(s, subject=SUBJECT, reps=reps, hold_s=2.0, rest_s=1.5,
                                                         direct=direct))
         paths.append(p)
     out = str(tmp / "w.py")
@@ -207,7 +209,7 @@ def _with_control(path, **control):
 
 def _sim(model, script, seed):
     sc = Scenario.parse(script, fs=model.fs)
-    world = World(seed=seed, scenario=sc, fs=model.fs, prompted=True)
+    world = World(seed=seed, scenario=sc, fs=model.fs, prompted=True, subject=SUBJECT)
     _, log = session.run_inprocess(world, sc.seconds, model=model)
     return session.summarize(world, log, model.class_names, 1.0)
 

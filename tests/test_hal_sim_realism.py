@@ -181,8 +181,8 @@ def test_sim_realism_json_has_the_same_keys_for_real_and_sim(tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     r = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", "sim_realism.py"), "--json",
-                        "--participants", "2", "--subjects", "1"], capture_output=True, text=True, cwd=ROOT,
-                       timeout=600)
+                        "--participants", "2", "--subjects", "1", "--sessions", "1", "--jobs", "1"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.strip().splitlines()[-1])
     assert set(res) == {"real", "sim"}
@@ -196,6 +196,28 @@ def test_sim_realism_json_has_the_same_keys_for_real_and_sim(tmp_path):
     rev = res["sim"]["raw_accuracy_reverse"][0]       # trained on the second block, scored on the first
     assert 0.7 < rev < 0.995 and rev != acc
     assert res["sim"]["accuracy_block_swap"][0] == pytest.approx(abs(acc - rev), abs=2e-4)
+
+
+def test_a_sim_subjects_figure_is_the_median_of_its_sessions():
+    """Per key the median over sessions (unmeasurable ones skipped), the rest
+    exposure summed; with an odd count a real session's value."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("sim_realism", os.path.join(ROOT, "benchmarks", "sim_realism.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sessions = []
+    for i, acc in enumerate((0.80, 0.95, 0.90)):
+        r = {k: float(i) for k in mod.KEYS}
+        r["raw_accuracy"] = acc
+        r["pre_log_dev"] = float("nan") if i == 1 else 0.2 + i
+        r["accuracy_block_swap"] = (0.07, 0.01, 0.02)[i]
+        r["_rest_onsets"], r["_rest_minutes"] = i, 0.3
+        sessions.append(r)
+    m = mod.subject_median(sessions)
+    assert m["raw_accuracy"] == 0.90 and m["accuracy_block_swap"] == 0.02   # not the means 0.883 / 0.033
+    assert m["pre_log_dev"] == pytest.approx(1.2)                         # median of the two measured
+    assert m["_rest_onsets"] == 3 and m["_rest_minutes"] == pytest.approx(0.9)
+    assert m["error_later"] == 1.0
 
 
 def _rest_levels(subject, seed, prompted=False):

@@ -324,7 +324,8 @@ def test_posture_wear_old_and_new_rule_on_one_session():
     write per settle event without mid-movement records; with them every
     posture is within 30 degrees of the record."""
     from hal_sim.session import load_weights
-    r = _bench("posture_wear").session(load_weights(), 1, 1)
+    from hal_sim.subjects import DEFAULT_SUBJECT
+    r = _bench("posture_wear").session(load_weights(), DEFAULT_SUBJECT, 1)     # the weights' subject
     assert r["settle_events"] >= 5
     for k in ("old", "settled"):
         assert 1 <= r[k]["writes"] <= r["settle_events"] and r[k]["errors"] == 0
