@@ -36,7 +36,7 @@ from hal_sim.calibration import MEASURED
 
 # The population `benchmarks/sim_realism.py` scores: the first 12 of seeds 1-30 whose
 # median over 3 screening sessions (seeds of their own) lies inside the 3DC range on every
-# measure of the report (`python benchmarks/sim_population.py`: 17 of 30 kept; 8 of the 13
+# measure of the report (`python benchmarks/sim_population.py`: 15 of 30 kept; 8 of the 15
 # rejected are harder than every participant). The default subject is the one whose
 # screening accuracy is nearest the 3DC median among those `python -m hal_sim --fast` never holds
 # on a signal fault (at the paper's gain 1000 seeds 7, 8, 12, 13, 23 and 25 reach the ADC rail):
