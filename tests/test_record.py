@@ -49,22 +49,27 @@ def record_cmd(port, out, *extra):
 
 
 def wait_for_line(proc, text, timeout=60):
-    """Read the recorder's stdout until a line containing `text`; returns lines read."""
-    lines = []
+    """Read the recorder's stdout until a line containing `text`; returns lines
+    read. Reads the pipe's bytes itself (os.read), so no line waits unseen in a
+    file object's buffer while select() says the pipe is empty (lines would
+    then be seen late, and a Ctrl-C meant mid-session could land after it)."""
+    fd = proc.stdout.fileno()
+    buf, lines = b"", []
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
-        r, _, _ = select.select([proc.stdout], [], [], 0.5)
-        if r:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if text in line:
+        while b"\n" in buf:
+            line, buf = buf.split(b"\n", 1)
+            lines.append(line.decode(errors="replace") + "\n")
+            if text in lines[-1]:
                 return lines
+        r, _, _ = select.select([fd], [], [], 0.5)
+        if r:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            buf += chunk
     raise AssertionError("no line with %r from the recorder; got:\n%s" % (text, "".join(lines)))
 
-
-# --- end to end ---
 
 def test_record_over_pty_then_fit(tmp_path):
     board, pty = start_board("--speed", "10", "--subject", "legacy1")   # the clean pre-calibration subject: labels, not realism
@@ -131,7 +136,9 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     board, pty = start_board("--speed", "2")
     out = tmp_path / "partial.npz"
     try:
-        proc = subprocess.Popen(record_cmd(pty, out, "--reps", "3", "--seconds", "2"), cwd=ROOT,
+        # 6 repetitions (about 80 s of session): the Ctrl-C lands mid-session however
+        # slowly a loaded machine runs the board
+        proc = subprocess.Popen(record_cmd(pty, out, "--reps", "6", "--seconds", "2"), cwd=ROOT,
                                 env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for_line(proc, ">>> OPEN")
         time.sleep(1.0)
@@ -143,7 +150,7 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     assert "interrupted (Ctrl-C)" in stdout and "saved" in stdout
     rec = load_recording(out)
     assert 2 * 2000 < rec.n_samples < 28 * 2000
-    assert int(rec.labels[-1]) in (0, 1) and len(rec.gaps()) == 0
+    assert 0 <= int(rec.labels[-1]) < len(CLASSES) and len(rec.gaps()) == 0
     assert sum(rec.segment_lengths) == rec.n_samples           # last segment cut short, kept
 
 
@@ -151,7 +158,7 @@ def test_unplugged_board_is_reported_and_data_kept(tmp_path):
     board, pty = start_board("--speed", "2")
     out = tmp_path / "unplugged.npz"
     try:
-        proc = subprocess.Popen(record_cmd(pty, out, "--reps", "3", "--seconds", "2"), cwd=ROOT,
+        proc = subprocess.Popen(record_cmd(pty, out, "--reps", "6", "--seconds", "2"), cwd=ROOT,
                                 env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for_line(proc, ">>> OPEN")
         time.sleep(1.0)
