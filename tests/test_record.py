@@ -132,14 +132,21 @@ def test_gaps_are_reported_and_never_filled(tmp_path):
     assert rec.class_names == ("rest", "open", "grasp")
 
 
+def _sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     board, pty = start_board("--speed", "2")
     out = tmp_path / "partial.npz"
     try:
         # 6 repetitions (about 80 s of session): the Ctrl-C lands mid-session however
         # slowly a loaded machine runs the board
+        # the recorder as a terminal starts it: Ctrl-C not ignored (a job started in the
+        # background of a script inherits SIGINT ignored, and Python then keeps it so)
         proc = subprocess.Popen(record_cmd(pty, out, "--reps", "6", "--seconds", "2"), cwd=ROOT,
-                                env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=_sigint_default)
         wait_for_line(proc, ">>> OPEN")
         time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
