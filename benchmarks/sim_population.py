@@ -61,7 +61,9 @@ def hold_windows(subject):
     """Windows the hand spends holding on a signal fault in `python -m hal_sim
     --fast --subject N` (default script and weights): at the paper's front-end
     gain 1000 a strong subject's contractions reach the ADC's rail, and the
-    device's rail check holds the hand (the simulator has no gain setting)."""
+    device's rail check holds the hand (the simulator has no gain setting).
+    The other signal checks use the shipped weights' per-user limits, so run
+    it again after regenerating them for a new default subject."""
     import subprocess
     r = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--subject", str(subject), "--json"],
                        capture_output=True, text=True, cwd=ROOT, check=True)

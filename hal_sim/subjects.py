@@ -124,9 +124,10 @@ CAL_VARIATION_X = 1.25            # effort / jitter sd drawn in the 3DC range x 
 CAL_OVERSHOOT = (0.2, 0.8)        # onset overshoot (x the rise), decays after the ramp
 CAL_COCONTRACTION = (0.2, 0.6)    # extra activation of all muscles while changing gesture
 CAL_DRIFT_BASE = (0.052, 0.031)  # late - early part of a hold (level sd, pattern) of the sim without
-                                  # drift (ramp settling and fluctuation), emg_stats' measure, and its
-CAL_DRIFT_MEAN_BASE = (0.116, -0.123, -0.22)  # level mean: a + b x ramp_on (s) + c x overshoot (fit over
-                                  # subjects 1-12 without drift, 3 sessions each; residual sd 0.018)
+                                  # drift (ramp settling and fluctuation), emg_stats' measure
+CAL_DRIFT_MEAN_BASE = (0.116, -0.123, -0.22)  # ... its level mean, per subject: a + b x ramp_on (s) +
+                                  # c x overshoot (fit over subjects 1-12 without drift, 3 screening
+                                  # sessions each; residual sd 0.018)
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s) ...
 CAL_DRIFT_PATTERN_GAIN_S = 0.83   # ... and for the per-channel part (read 0.059 at 0.92 for a 0.064 median)
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
