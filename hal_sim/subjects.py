@@ -99,6 +99,9 @@ CAL_WANDER_UV = (1.0, 3.0)
 CAL_LEVEL_CLIP = (-2.2, 1.2)      # subject level (log) within these x its sd (3DC: -2.5 .. +1.2)
 CAL_RESID_CLIP = 1.5              # pattern residuals within +/- this x their sd
 CAL_RATIO_MARGIN = (1.1, 0.85)    # drawn class RMS ratios within (1.1 x min, 0.85 x max) of 3DC (the measure reads higher)
+CAL_RATIO_LOG_SHIFT = (0.041, 0.061, 0.089, -0.115)  # added to the mean log pattern of open, grasp, wrist_a,
+                                  # wrist_b: the sim's rms_ratio medians over seeds 1-150 (3 screening
+                                  # sessions each) read 7.35, 6.22, 6.02, 9.70 without it, 3DC 7.66, 6.61, 6.58, 8.64
 CAL_MIN_DISTANCE = 0.40           # closest two gestures (rest included), log RMS over 3 channels;
                                   # 11 of the 12 3DC participants are at least this far apart (0.399;
                                   # one: 0.24)
@@ -129,7 +132,8 @@ CAL_DRIFT_MEAN_BASE = (0.116, -0.123, -0.22)  # ... its level mean, per subject:
                                   # c x overshoot (fit over subjects 1-12 without drift, 3 screening
                                   # sessions each; residual sd 0.018)
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s) ...
-CAL_DRIFT_PATTERN_GAIN_S = 0.83   # ... and for the per-channel part (read 0.059 at 0.92 for a 0.064 median)
+CAL_DRIFT_PATTERN_GAIN_S = 0.73   # ... and for the per-channel part (median over seeds 1-150, 3 screening
+                                  # sessions each: 0.059 at 0.83 for 3DC's 0.064)
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
                                   # the 3DC spread
 CAL_REST_JITTER_X = 1.35         # rest jitter sd drawn in the 3DC range x this (the measure read a median
@@ -267,7 +271,7 @@ class Subject:
         redrawn from the same seeded stream."""
         _check_seed(seed)
         rng = np.random.default_rng(np.random.SeedSequence([0xCA1B, int(seed)]))
-        mean = np.array(M["pattern_log_mean"])           # [4 active, 3 channels]
+        mean = np.array(M["pattern_log_mean"]) + np.array(CAL_RATIO_LOG_SHIFT)[:, None]   # [4 active, 3 channels]
         resid = np.array(M["pattern_resid_log_sd"])
         g, c = mean.shape[0] + 1, mean.shape[1]
         # the subject level (how far gestures stand above rest, all alike) follows a
