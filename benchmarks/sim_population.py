@@ -12,7 +12,8 @@ participants' range on every measure of the report (from 0 for the
 distances in FLOOR_ZERO). The population is the `--keep` kept seeds with
 the most margin (`choose`): starting from the first `--keep` in seed order,
 single swaps with the other kept seeds while they raise the population's
-worst slack over the measures, a measure's slack being the smaller of (its
+slacks over the measures (worst first, then the next worst ...), a measure's
+slack being the smaller of (its
 median's tolerance left) / tolerance and (the distance of its lowest and
 highest member inside the 3DC range; not the low end when it is 0, a rate's
 or distance's floor) / the measure's session noise (the pooled sd of a
@@ -97,10 +98,10 @@ def session_noise(sessions):
     return noise
 
 
-def slack(pop, med, real, tol, noise):
-    """(worst slack, its key) of population `pop` (see the module docstring);
-    >= 0 when every measure passes on the screening figures `med`."""
-    worst = (float("inf"), None)
+def slacks(pop, med, real, tol, noise):
+    """[(slack, key)] of population `pop` per measure, worst first (see the
+    module docstring); a slack >= 0 passes on the screening figures `med`."""
+    out = []
     for k in sr.KEYS:
         r = [v for v in real[k] if v is not None and np.isfinite(v)]
         v = [med[s][k] for s in pop if med[s][k] is not None and np.isfinite(med[s][k])]
@@ -108,18 +109,21 @@ def slack(pop, med, real, tol, noise):
             continue
         lo = 0.0 if k in sr.FLOOR_ZERO else min(r)
         room = [max(r) - max(v)] + ([min(v) - lo] if lo != 0.0 else [])   # 0: a rate's or distance's floor
-        end = min(room) / noise[k]
         mid = (tol[k] - abs(statistics.median(v) - statistics.median(r))) / tol[k]
-        worst = min(worst, (min(end, mid), k))
-    return worst
+        out.append((min(min(room) / noise[k], mid), k))
+    return sorted(out)
 
 
 def choose(kept, size, med, real, tol, noise):
     """`size` of the `kept` seeds: the first `size`, then the single swap with
-    a kept seed outside that raises the worst slack most (ties: the first in
-    seed order), until none raises it."""
-    pop = list(kept[:size])
-    best = slack(pop, med, real, tol, noise)[0]
+    a kept seed outside that raises the slacks most, compared worst first
+    (the worst, then the next ...; ties: the first swap in seed order), until
+    none raises them."""
+    def score(p):
+        return [round(v, 9) for v, _ in slacks(p, med, real, tol, noise)]
+
+    pop = sorted(kept[:size])
+    best = score(pop)
     while True:
         move = None
         for i in range(len(pop)):
@@ -127,11 +131,11 @@ def choose(kept, size, med, real, tol, noise):
                 if s in pop:
                     continue
                 trial = sorted(pop[:i] + [s] + pop[i + 1:])
-                score = slack(trial, med, real, tol, noise)[0]
-                if score > best + 1e-12:
-                    best, move = score, trial
+                sc = score(trial)
+                if sc > best:
+                    best, move = sc, trial
         if move is None:
-            return sorted(pop)
+            return pop
         pop = move
 
 
@@ -223,8 +227,8 @@ def main(argv=None):
         print("only %d of %d candidates kept (wanted %d): give more --candidates" % (len(kept), len(cands), a.keep))
     tol, noise = tolerances(real, minutes), session_noise(per)
     pop = choose(kept, a.keep, med, real, tol, noise)
-    first = slack(kept[:a.keep], med, real, tol, noise)
-    worst = slack(pop, med, real, tol, noise)
+    first = slacks(kept[:a.keep], med, real, tol, noise)
+    chosen = slacks(pop, med, real, tol, noise)
     target = statistics.median([v for v in real["raw_accuracy"] if v is not None])
     for s in pop:
         result[s]["hold_windows"] = hold_windows(s)
@@ -232,8 +236,9 @@ def main(argv=None):
     default = min(unclipped, key=lambda s: abs(result[s]["median"]["raw_accuracy"] - target)) if unclipped else None
     print("hold windows in python -m hal_sim --fast --subject N (the rail at gain 1000): %s" % ", ".join(
         "%d: %d" % (s, result[s]["hold_windows"]) for s in pop))
-    print("worst slack: first %d kept %.2f (%s), chosen %.2f (%s)" % (len(kept[:a.keep]), first[0], first[1],
-                                                                   worst[0], worst[1]))
+    print("worst slacks: first %d kept %s; chosen %s" % (
+        len(kept[:a.keep]), ", ".join("%s %.2f" % (k, v) for v, k in first[:3]),
+        ", ".join("%s %.2f" % (k, v) for v, k in chosen[:3])))
     print("population (%d of %d candidates kept, %d chosen): %s" % (len(kept), len(cands), len(pop),
                                                                   ", ".join(map(str, pop))))
     print("default subject (screening accuracy nearest the 3DC median %.3f, no hold window): %s"

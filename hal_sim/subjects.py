@@ -34,15 +34,15 @@ import numpy as np
 from device import config
 from hal_sim.calibration import MEASURED
 
-# The population `benchmarks/sim_realism.py` scores: the first 12 of seeds 1-30 whose
-# median over 3 screening sessions (seeds of their own) lies inside the 3DC range on every
-# measure of the report (`python benchmarks/sim_population.py`: 15 of 30 kept; 8 of the 15
-# rejected are harder than every participant). The default subject is the one whose
-# screening accuracy is nearest the 3DC median among those `python -m hal_sim --fast` never holds
-# on a signal fault (at the paper's gain 1000 seeds 7, 8, 12, 13, 23 and 25 reach the ADC rail):
-# seed 4, 0.918 (3DC 0.915).
-DEFAULT_SUBJECTS = (2, 4, 5, 7, 8, 9, 10, 12, 13, 14, 23, 25)
-DEFAULT_SUBJECT = 4
+# The population `benchmarks/sim_realism.py` scores (`python benchmarks/sim_population.py`):
+# of seeds 1-40, the 18 whose median over 3 screening sessions (seeds of their own) lies inside
+# the 3DC range on every measure of the report are kept (13 of the 22 rejected are harder than
+# every participant: screening accuracy below 3DC's lowest, 0.860), and of those the 12 with the most
+# margin to the ranges' ends and the median tolerances. The default subject is the one whose
+# screening accuracy is nearest the 3DC median among those `python -m hal_sim --fast` never
+# holds on a signal fault: seed 18, 0.9175 (3DC 0.915).
+DEFAULT_SUBJECTS = (2, 3, 8, 9, 10, 11, 12, 18, 25, 26, 31, 35)
+DEFAULT_SUBJECT = 18
 EASY = "easy"
 MUSCLES = ("flexor", "extensor", "rotator")
 CLASS_NAMES = config.CLASS_NAMES          # ("rest", "open", "grasp", "wrist_cw", "wrist_ccw")

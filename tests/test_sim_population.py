@@ -31,11 +31,11 @@ def test_choose_prefers_members_away_from_the_range_ends():
         for k in sr.FLOOR_ZERO:
             m[k] = 0.05
     kept = sorted(med)
-    first = sp.slack(kept[:2], med, real, tol, noise)[0]
+    first = sp.slacks(kept[:2], med, real, tol, noise)[0][0]
     pop = sp.choose(kept, 2, med, real, tol, noise)
     assert first < 0.3
     assert set(pop) <= {3, 4, 5, 6}
-    assert sp.slack(pop, med, real, tol, noise)[0] > first
+    assert sp.slacks(pop, med, real, tol, noise)[0][0] > first
 
 
 def test_slack_is_negative_when_the_median_misses_its_tolerance():
@@ -46,7 +46,7 @@ def test_slack_is_negative_when_the_median_misses_its_tolerance():
     for m in med.values():
         for k in sr.FLOOR_ZERO:
             m[k] = 0.05
-    score, key = sp.slack([1, 2, 3], med, real, tol, noise)
+    score, key = sp.slacks([1, 2, 3], med, real, tol, noise)[0]
     assert score == pytest.approx(1.0 - 2.5)
     assert key in sr.KEYS
 
@@ -72,3 +72,19 @@ def test_screened_file_without_a_candidate_is_a_usage_error(tmp_path, capsys):
     p.write_text(json.dumps({"candidates": {"1": {"sessions": []}}, "real": _real(), "real_minutes": [0.3]}))
     assert sp.main(["--screened", str(p), "--candidates", "1-2"]) == 2
     assert "no screening for seeds 2" in capsys.readouterr().err
+
+
+def test_choose_raises_the_next_worst_slack_when_the_worst_cannot_move():
+    real = _real()
+    tol = {k: 100.0 for k in sr.KEYS}             # medians never bind
+    noise = {k: 1.0 for k in sr.KEYS}
+    keys = [k for k in sr.KEYS if k not in sr.FLOOR_ZERO]
+    med = {s: _med(5.0) for s in (1, 2, 3)}
+    for m in med.values():
+        for k in sr.FLOOR_ZERO:
+            m[k] = 0.05
+    for m in med.values():
+        m[keys[0]] = 0.5                          # every seed is near one end: the worst slack is fixed
+    med[2][keys[1]] = 1.0                         # seed 2 is also near an end on another measure
+    pop = sp.choose([1, 2, 3], 2, med, real, tol, noise)
+    assert pop == [1, 3]
