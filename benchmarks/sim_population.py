@@ -12,9 +12,9 @@ participants' range on every measure of the report (from 0 for the
 distances in FLOOR_ZERO). The population is the first `--keep` kept seeds in
 seed order; the default subject is the population's seed whose screening
 accuracy is nearest the 3DC median among those that `python -m hal_sim
---fast --subject N` never holds on a signal fault (at the paper's front-end
-gain 1000 half the population reaches the ADC's rail; the simulator has no
-gain setting). Prints one line per candidate (kept, or the measures
+--fast --subject N` never holds on the ADC's rail at the subject's fitted
+front-end gain (`hal_sim.fitting`; at the paper's 1000 half the population
+reaches the rail). Prints one line per candidate (kept, or the measures
 outside) and the population; with --json the last line is
 {"population": [...], "default_subject": N, "candidates": {seed: {...}}}.
 """
@@ -58,16 +58,13 @@ def outside(med, real):
 
 
 def hold_windows(subject):
-    """Windows the hand spends holding on a signal fault in `python -m hal_sim
-    --fast --subject N` (default script and weights): at the paper's front-end
-    gain 1000 a strong subject's contractions reach the ADC's rail, and the
-    device's rail check holds the hand (the simulator has no gain setting).
-    The other signal checks use the shipped weights' per-user limits, so run
-    it again after regenerating them for a new default subject."""
-    import subprocess
-    r = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--subject", str(subject), "--json"],
-                       capture_output=True, text=True, cwd=ROOT, check=True)
-    return int(json.loads(r.stdout.strip().splitlines()[-1])["hold_windows"])
+    """Windows the hand spends holding in `python -m hal_sim --fast --subject N
+    --gain G` (default script) at the subject's fitted front-end gain G
+    (`hal_sim.fitting`), with the shipped weights minus their per-user
+    QUALITY_* limits (fitted on another subject at another gain), so only
+    hand_config's rail and flat rules hold: `gain_fitting.rail_holds`."""
+    import gain_fitting
+    return gain_fitting.rail_holds(subject)
 
 
 def main(argv=None):
@@ -120,7 +117,7 @@ def main(argv=None):
         result[s]["hold_windows"] = hold_windows(s)
     unclipped = [s for s in pop if result[s]["hold_windows"] == 0]
     default = min(unclipped, key=lambda s: abs(result[s]["median"]["raw_accuracy"] - target)) if unclipped else None
-    print("hold windows in python -m hal_sim --fast --subject N (the rail at gain 1000): %s" % ", ".join(
+    print("hold windows in python -m hal_sim --fast --subject N (the rail at the fitted gain): %s" % ", ".join(
         "%d: %d" % (s, result[s]["hold_windows"]) for s in pop))
     print("population (%d of %d candidates kept, first %d): %s" % (len(kept), len(cands), len(pop),
                                                                    ", ".join(map(str, pop))))

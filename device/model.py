@@ -23,6 +23,11 @@ Fields (all required):
   CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
 Optional block (signal quality, see `load_quality`): QUALITY_* per-channel
   limits and QUALITY_CHECKSUM.
+Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
+  (V/V, 0 = unknown) of the recordings it was trained on, and GAIN_CHECKSUM;
+  information for the host (the board's gain is a jumper set at fitting), a
+  module without it (written before the field) reads as LEGACY_GAIN. Older
+  loaders ignore both blocks.
 See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
@@ -156,7 +161,31 @@ def load_model(module, expect=None):
     check_control(f, where)
     m = Model(f, where)
     m.quality = load_quality(module, where, f)
+    m.gain = load_gain(module, where)
     return m
+
+
+# --- front-end gain (information: hal_sim runs its board at it; trainer fit writes it) ---
+GAIN_FIELDS = (("GAIN", "i"),)
+LEGACY_GAIN = 1000                 # V/V: a module without GAIN (every one before the field: the paper's gain)
+GAIN_MAX = 1000000                 # V/V, sanity bound
+
+
+def load_gain(module, where):
+    """The validated GAIN of `module` (V/V, 0 = unknown), LEGACY_GAIN if it has none."""
+    if not hasattr(module, "GAIN_CHECKSUM"):
+        if hasattr(module, "GAIN"):
+            _fail(where, "has GAIN but no GAIN_CHECKSUM")
+        return LEGACY_GAIN
+    g = _get(module, where, "GAIN", "i")
+    stored = _get(module, where, "GAIN_CHECKSUM", "i")
+    got = checksum_of(lambda n: g, GAIN_FIELDS)
+    if got != stored:
+        _fail(where, "GAIN_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
+              % (stored, got))
+    if not 0 <= g <= GAIN_MAX:
+        _fail(where, "GAIN %d outside 0..%d (V/V, 0 = unknown)" % (g, GAIN_MAX))
+    return g
 
 
 # --- signal-quality limits (device.quality; written by trainer.quality) ---

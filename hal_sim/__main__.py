@@ -5,12 +5,15 @@
                       [--interpreter cpython|micropython] [--board-pty] [--fault TYPE:chN@T+D ...]
                       [--live [--snapshot FILE.png]]
                       [--subject N|easy|legacyN] [--shift-mm MM] [--drift-hours H] [--fatigue F]
-                      [--arm side|front|up] [--day N]
+                      [--arm side|front|up] [--day N] [--gain 250|500|1000|2000]
 
 Prints live progress (stderr), then a summary (stdout); with --json the last
 line of stdout is one JSON object. `--live` shows the session in the live
 view `trainer monitor` shows for a board (`hal_sim.live`); `--snapshot
-FILE.png` runs it headless and writes the view. Exit status 0 after a
+FILE.png` runs it headless and writes the view. The simulated board's
+front-end gain is the one the weights were trained at (set at fitting:
+`python -m hal_sim.fitting`); `--gain N` sets another (a warning line says
+the classifier then sees a scaled signal). Exit status 0 after a
 completed run, 2 on bad input (one line naming the problem, checked before
 the session starts: `hal_sim.cli_checks`), 130 on Ctrl-C.
 """
@@ -50,6 +53,10 @@ def build_parser():
     p.add_argument("--object-closure", type=float, default=None, metavar="FRAC",
                    help="closure (0..1) at which the fingers meet the object (default 0.55)")
     p.add_argument("--weights", metavar="FILE", help="weights module to load instead of device/weights.py")
+    from hal_sim.emg import GAIN, GAIN_STEPS
+    p.add_argument("--gain", type=int, default=None, metavar="N",
+                   help="front-end gain of the simulated board, V/V: %s (default: the weights' GAIN, the one "
+                        "set at fitting; %d for weights without one)" % (", ".join(map(str, GAIN_STEPS)), GAIN))
     p.add_argument("--interpreter", choices=("cpython", "micropython"), default="cpython",
                    help="where the device code runs (default cpython, in this process)")
     p.add_argument("--board-pty", action="store_true",
@@ -113,9 +120,10 @@ def make_world(args, model):
         if not args.seconds > 0:
             raise ValueError("--seconds must be > 0, got %r" % args.seconds)
         sc = sc.fitted(args.seconds)
-    from hal_sim import changes, subjects
+    from hal_sim import changes, cli_checks, subjects
     world = World(seed=args.seed, scenario=sc, fs=model.fs, subject=subjects.named(args.subject), obj=obj,
-                  record_emg=bool(args.plot), changes=changes.from_args(args), prompted=True)
+                  record_emg=bool(args.plot), changes=changes.from_args(args), prompted=True,
+                  gain=getattr(args, "board_gain", None) or cli_checks.board_gain(model, args.gain)[0])
     from hal_sim import signal_faults
     world.signal_faults = signal_faults.apply(world, args.fault, seed=args.seed)
     if world.channels != model.channels:
@@ -147,6 +155,9 @@ def _main(argv=None):
     except Exception as e:           # WeightsError, FileNotFoundError, syntax errors in the file
         return _fail("cannot load weights%s: %s" % (" " + args.weights if args.weights else "", e))
     cli_checks.check_model(args, model, world_adc=(sim_emg.ADC_MIN, sim_emg.ADC_MAX))
+    args.board_gain, warning = cli_checks.board_gain(model, args.gain)
+    if warning and not args.replay:
+        print("python -m hal_sim: warning: %s" % warning, file=sys.stderr)
     if args.board_pty:
         try:
             board_pty = _optional("hal_sim.board_pty", "--board-pty")
@@ -218,7 +229,8 @@ def _main(argv=None):
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
                 "changes": ch.as_dict() if ch is not None and ch.active else None,
                 "interpreter": args.interpreter, "replay": args.replay,
-                "weights": args.weights or "device/weights.py", "fast": bool(args.fast)})
+                "weights": args.weights or "device/weights.py", "fast": bool(args.fast),
+                "gain": None if args.replay else args.board_gain, "weights_gain": model.gain})
     if args.replay:
         res["unscored_classes"] = list(world.emg.unmapped)
     print(session.format_summary(res, model.class_names))

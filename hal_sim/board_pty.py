@@ -150,7 +150,7 @@ def build_parser():
 
 def main(args=None):
     """`args`: argv list, or the namespace of `python -m hal_sim` (seed,
-    subject, speed, fast, weights, block are used when present)."""
+    subject, speed, fast, weights, block, gain are used when present)."""
     if args is None or isinstance(args, (list, tuple)):
         args = build_parser().parse_args(args)
     from hal_sim.clock import Pacer
@@ -162,7 +162,9 @@ def main(args=None):
         print("board_pty: --speed must be > 0, got %r" % speed, file=sys.stderr)
         return 2
     model = load_weights(getattr(args, "weights", None))
-    world = World(seed=getattr(args, "seed", 1), fs=model.fs, subject=getattr(args, "subject", None))
+    from hal_sim.cli_checks import board_gain
+    gain = getattr(args, "board_gain", None) or board_gain(model, getattr(args, "gain", None))[0]
+    world = World(seed=getattr(args, "seed", 1), fs=model.fs, subject=getattr(args, "subject", None), gain=gain)
     world.set_gesture(config.CLASS_NAMES[config.REST])
     block = getattr(args, "block", None) or DEFAULT_BLOCK
     pacer = None if getattr(args, "fast", False) else Pacer(speed)

@@ -18,6 +18,15 @@ def _check_subject(spec):
 
 
 def check_args(args):
+    gain = getattr(args, "gain", None)
+    if gain is not None:
+        from hal_sim.emg import GAIN_STEPS
+        if gain not in GAIN_STEPS:
+            checks.fail("--gain must be one of %s (the board's front-end gain steps, V/V), got %r"
+                        % (", ".join(map(str, GAIN_STEPS)), gain))
+        if args.replay is not None:
+            checks.fail("--gain sets the simulated board's front end; a --replay plays its recording "
+                        "as it was recorded")
     checks.positive(args.seconds, "--seconds")
     if args.speed is not None:
         checks.positive(args.speed, "--speed")
@@ -89,4 +98,25 @@ def check_model(args, model, world_adc=None):
                         % (args.replay_channels, ",".join(map(str, el)), ",".join(map(str, el))))
 
 
-__all__ = ["check_args", "check_model", "UsageError"]
+def board_gain(model, requested=None):
+    """(gain, warning or None) of the simulated board: `requested` (--gain,
+    checked by check_args), else the gain the weights were trained at (the
+    jumper was set when the user was fitted and trained); weights of unknown
+    gain (0) run at the paper's GAIN. The warning is one line for stderr when
+    the board's gain is not the weights' (the classifier sees a scaled signal)."""
+    from hal_sim.emg import GAIN, GAIN_STEPS
+    trained = getattr(model, "gain", 0)
+    if requested is not None:
+        if trained and requested != trained:
+            return requested, ("--gain %d but the weights were trained at gain %d: the classifier sees the "
+                               "signal scaled x%.3g" % (requested, trained, requested / trained))
+        return requested, None
+    if trained in GAIN_STEPS:
+        return trained, None
+    if trained:
+        return GAIN, ("the weights were trained at gain %d, which is not a step of the simulated board (%s): "
+                      "running at %d" % (trained, ", ".join(map(str, GAIN_STEPS)), GAIN))
+    return GAIN, None
+
+
+__all__ = ["check_args", "check_model", "board_gain", "UsageError"]

@@ -36,10 +36,12 @@ Electrode i sees  v_i = sum_j X_ij e_j + n_i + mains_i + wander_i + offset_i
   training data were recorded).
 
 Front end and ADC (the board): AD620 instrumentation amplifier G = 100 (as in
-the paper), second stage G = 10, total `GAIN` = 1000 V/V; output biased at mid
-rail 1.65 V; 12-bit ADC at 3.3 V reference: counts = round(2048 + v * GAIN /
+the paper), second stage G = 10, total `GAIN` = 1000 V/V by default; the
+second stage's gain is a jumper set at fitting to one of `GAIN_STEPS`
+(`SimEMG(gain=...)`, `hal_sim.fitting` chooses it); output biased at mid
+rail 1.65 V; 12-bit ADC at 3.3 V reference: counts = round(2048 + v * gain /
 (3.3 V / 4096)), clipped to 0..4095 (amplifier saturation). One count is
-`UV_PER_COUNT` = 0.806 uV at the electrodes.
+`uv_per_count(gain)` microvolts at the electrodes (0.806 uV at 1000).
 
 The output is a function of (subject, seed, gesture timeline) only: the
 noise carriers are made in fixed chunks from their own seeded streams and the
@@ -57,8 +59,18 @@ VREF_V = 3.3
 ADC_MID = 2048                   # mid-rail bias, counts
 ADC_MIN = 0
 ADC_MAX = (1 << ADC_BITS) - 1
-GAIN = 1000.0                    # front-end voltage gain (AD620 x100, then x10)
-COUNTS_PER_UV = GAIN * 1e-6 / (VREF_V / (1 << ADC_BITS))
+GAIN = 1000                      # the paper's front-end voltage gain (AD620 x100, then x10), V/V
+# The board's gain steps (V/V): the second stage (after the AC coupling) takes
+# x2.5, x5, x10 or x20 by a jumper while the AD620 stays at x100 (a dry
+# electrode's DC offset, up to a few hundred mV, would saturate it above
+# that). Octave steps (6 dB) place a fitted subject's strongest contraction
+# between half and all of the fitting headroom whoever wears it; the four
+# span the 3DC-calibrated population (DEFAULT_SUBJECTS' strongest and weakest
+# channels differ 4x at 1000). Below 250 rest falls to a few counts (the
+# device's flat-channel check, hand_config.FLAT_MAD_Q4, sits at 0.5); above
+# 2000 a DC offset of 40 uV is already 100 counts off mid-rail.
+GAIN_STEPS = (250, 500, 1000, 2000)
+COUNTS_PER_UV = GAIN * 1e-6 / (VREF_V / (1 << ADC_BITS))      # at GAIN
 UV_PER_COUNT = 1.0 / COUNTS_PER_UV
 
 HP_HZ = 20.0                     # front-end high-pass corner (2nd order)
@@ -115,9 +127,28 @@ def shaping_fir(fs, fl, fh, taps=FIR_TAPS):
     return h / np.sqrt(np.sum(h ** 2))
 
 
-def to_counts(uv):
-    """Electrode microvolts -> ADC counts (int32), as the board's front end + ADC."""
-    return np.clip(np.rint(ADC_MID + np.asarray(uv) * COUNTS_PER_UV), ADC_MIN, ADC_MAX).astype(np.int32)
+def counts_per_uv(gain=GAIN):
+    """ADC counts per electrode microvolt at front-end `gain` (V/V)."""
+    return gain * 1e-6 / (VREF_V / (1 << ADC_BITS))
+
+
+def uv_per_count(gain=GAIN):
+    """Electrode microvolts per ADC count at front-end `gain` (V/V)."""
+    return 1.0 / counts_per_uv(gain)
+
+
+def check_gain(gain):
+    """`gain` as an int if it is one of GAIN_STEPS, else ValueError naming them."""
+    if isinstance(gain, bool) or gain not in GAIN_STEPS:
+        raise ValueError("front-end gain %r is not one of the board's steps %s"
+                         % (gain, ", ".join(map(str, GAIN_STEPS))))
+    return int(gain)
+
+
+def to_counts(uv, gain=GAIN):
+    """Electrode microvolts -> ADC counts (int32), as the board's front end at
+    `gain` (V/V) + ADC."""
+    return np.clip(np.rint(ADC_MID + np.asarray(uv) * counts_per_uv(gain)), ADC_MIN, ADC_MAX).astype(np.int32)
 
 
 class _Chunked:
@@ -271,15 +302,21 @@ class Background(_Chunked):
 class SimEMG:
     """EMG source following a gesture timeline: a `Scenario`, or a gesture set
     with `set_gesture` (which overrides the scenario from the current sample
-    until `set_gesture(None)`). `read(n)` -> int32 [n, C] ADC counts."""
+    until `set_gesture(None)`). `read(n)` -> int32 [n, C] ADC counts.
+    `gain`: the board's front-end gain (V/V, one of GAIN_STEPS); `effort`:
+    every gesture repetition's effort (x pattern) instead of the subject's
+    draw (a fitting session's strongest contraction, `hal_sim.fitting`)."""
 
     adc_min = ADC_MIN
     adc_max = ADC_MAX
     adc_bits = ADC_BITS
-    gain = GAIN
 
     def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ, donning=None, prompted=False,
-                 preview=False):
+                 preview=False, gain=GAIN, effort=None):
+        self.gain = check_gain(gain)
+        self.effort = None if effort is None else float(effort)
+        if self.effort is not None and not self.effort > 0:
+            raise ValueError("effort must be > 0 (x the pattern), got %r" % effort)
         self.subject = subject
         self.scenario = scenario
         self.fs = int(fs)
@@ -400,6 +437,8 @@ class SimEMG:
             effort = ev.uniform(*self._rep_force) if g != config.REST else 1.0
         else:
             effort = float(np.exp(ev.normal(0.0, self._rep_effort_sd))) if g != config.REST else 1.0
+        if self.effort is not None and g != config.REST:
+            effort = self.effort         # drawn all the same: the other draws do not move
         rv = self._rest_variation(g)
         if rv is not None:
             self._noise_k = rv
@@ -507,7 +546,7 @@ class SimEMG:
             k = min(n, s["art_until"] - t0)
             dt = (np.arange(t0, t0 + k) - s["art_t0"]) / self.fs
             uv[:, :k] += amp * np.exp(-dt / ARTIFACT_TAU_S) * np.sin(2 * np.pi * f * dt + ph)
-        return np.ascontiguousarray(to_counts(uv).T)
+        return np.ascontiguousarray(to_counts(uv, self.gain).T)
 
     def _drop_lookahead(self):
         self._buf = self._empty

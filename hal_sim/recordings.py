@@ -13,11 +13,13 @@ Sessions of one subject differ in their seed: noise, effort per repetition,
 electrode gain after re-donning (`hal_sim.emg.SESSION_GAIN_SPREAD`).
 
     python -m hal_sim.recordings --out DIR [--subject-seed 1] [--train-sessions 4]
-        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2]
+        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2] [--gain 1000]
 
 writes DIR/train/sim_sNN_kKKKK.npz and DIR/test/... (seeds TRAIN_SEED_BASE + k
 and TEST_SEED_BASE + k, never the small seeds `python -m hal_sim --seed N`
-uses), ready for `trainer fit DIR/train --test DIR/test --out ...`.
+uses), ready for `trainer fit DIR/train --test DIR/test --out ...`. `--gain`
+is the board's front-end gain (one of `hal_sim.emg.GAIN_STEPS`), set at
+fitting: `python -m hal_sim.fitting --subject N` prints the subject's.
 """
 
 import argparse
@@ -61,12 +63,14 @@ def session_steps(seed, reps=REPS, hold_s=HOLD_S, rest_s=REST_S, class_names=con
 
 def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, rest_s=REST_S,
                        fs=config.FS_HZ, session=None, changes=None, steps=None,
-                       donning=None, direct=None):
+                       donning=None, direct=None, gain=emg_mod.GAIN, effort=None):
     """One simulated session of `subject` (seed, name or Subject) -> trainer
     Recording; `changes` (hal_sim.changes.Changes) applies everyday changes;
     `steps` ([(gesture, s)], [repetition per step]) replaces the prompted session;
     `donning` (another session's seed) keeps that session's electrode placement;
-    `direct`: direct gesture changes per repetition (`session_steps`)."""
+    `direct`: direct gesture changes per repetition (`session_steps`); `gain`:
+    the board's front-end gain (V/V, one of `hal_sim.emg.GAIN_STEPS`), written
+    into the recording; `effort`: every repetition's effort (SimEMG)."""
     from host.recording import Recording
     subj = named(subject)
     if changes is not None:
@@ -75,7 +79,8 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
     n_direct = sum(1 for (a, _), (b, _) in zip(steps[:-1], steps[1:])
                    if a != subj.class_names[config.REST] and b != subj.class_names[config.REST])
     sc = Scenario(steps, fs=fs, class_names=subj.class_names)
-    src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True, preview=True)  # "next: X"
+    src = SimEMG(subj, sc, seed=seed, fs=fs, donning=donning, prompted=True, preview=True,  # "next: X"
+                 gain=gain, effort=effort)
     x = src.read(sc.samples)
     labels = sc.gesture_at(np.arange(sc.samples))
     return Recording(
@@ -84,12 +89,12 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
         segment_repetition=np.array(rep_of, dtype=np.int64),
         channel_names=subj.channel_names, class_names=subj.class_names,
         adc_bits=emg_mod.ADC_BITS, adc_min=emg_mod.ADC_MIN, adc_max=emg_mod.ADC_MAX,
-        gain=emg_mod.GAIN, subject="sim%s" % subj.name,
+        gain=src.gain, subject="sim%s" % subj.name,
         session=session if session is not None else "seed%d" % seed,
         extra={"source": "hal_sim.recordings (simulated)",
                "notes": "hal_sim subject %s, session seed %d, %d reps, hold %.2f s, rest %.2f s, "
-                        "%d direct gesture changes" % (subj.name, seed, len(set(rep_of)), hold_s, rest_s,
-                                                        n_direct)})
+                        "%d direct gesture changes, front-end gain %d"
+                        % (subj.name, seed, len(set(rep_of)), hold_s, rest_s, n_direct, src.gain)})
 
 
 def write_set(out_dir, subject, seeds, **kw):
@@ -122,7 +127,14 @@ def main(argv=None):
     ap.add_argument("--direct", type=int, default=prompts.DIRECT,
                     help="gestures per repetition that follow the one before without rest "
                          "(0..%d, default %%(default)s; 0: rest before every gesture)" % (len(config.CLASS_NAMES) - 2))
+    ap.add_argument("--gain", type=int, default=emg_mod.GAIN,
+                    help="front-end gain, V/V (%s; default %%(default)s, the paper's; "
+                         "`python -m hal_sim.fitting` fits it)" % ", ".join(map(str, emg_mod.GAIN_STEPS)))
     a = ap.parse_args(argv)
+    try:
+        emg_mod.check_gain(a.gain)
+    except ValueError as e:
+        ap.error("--gain: %s" % e)
     for name in ("train_sessions", "test_sessions", "reps"):
         if getattr(a, name) < (1 if name != "test_sessions" else 0):
             ap.error("--%s must be >= 1, got %d" % (name.replace("_", "-"), getattr(a, name)))
@@ -132,7 +144,7 @@ def main(argv=None):
         prompts.direct_count(len(config.CLASS_NAMES) - 1, a.direct)
     except ValueError as e:
         ap.error("--direct: %s" % e)
-    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct)
+    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct, gain=a.gain)
     subj = Subject.from_seed(a.subject_seed)
     made = write_set(os.path.join(a.out, "train"), subj,
                      [TRAIN_SEED_BASE + k for k in range(1, a.train_sessions + 1)], **kw)

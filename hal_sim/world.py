@@ -11,14 +11,16 @@ set with `set_gesture`) or a replayed recording (`hal_sim.replay`).
 `subject` is a Subject, a seed or a name ("easy", see `subjects.named`);
 `changes` (a `hal_sim.changes.Changes`) applies the everyday changes;
 `prompted`: the script's changes are prompts the subject reacts to (after
-the subject's reaction time), as when a user follows `python -m hal_sim`.
+the subject's reaction time), as when a user follows `python -m hal_sim`;
+`gain`: the simulated board's front-end gain (V/V, one of
+`hal_sim.emg.GAIN_STEPS`; default the paper's `GAIN`, 1000), as set at fitting.
 """
 
 import numpy as np
 
 from device import config
 from hal_sim import clock, fsr
-from hal_sim.emg import SimEMG
+from hal_sim.emg import GAIN, SimEMG
 from hal_sim.hand import GraspObject, Hand
 from hal_sim.motor import CoinMotor
 from hal_sim.scenario import Scenario
@@ -31,7 +33,7 @@ class World:
     """Subject + hand + sensors on one clock (sample index `t`, `t_us`)."""
 
     def __init__(self, seed=1, scenario=None, fs=config.FS_HZ, subject=None, obj=DEFAULT_OBJECT,
-                 hand_cfg=None, emg=None, record_emg=False, changes=None, prompted=False):
+                 hand_cfg=None, emg=None, record_emg=False, changes=None, prompted=False, gain=GAIN):
         self.seed = int(seed)
         self.changes = changes
         if emg is None:
@@ -42,7 +44,7 @@ class World:
                 scenario = Scenario(fs=fs)
             elif scenario.fs != fs:
                 raise ValueError("scenario is at %d Hz but the world runs at %d Hz" % (scenario.fs, fs))
-            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs, prompted=prompted)
+            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs, prompted=prompted, gain=gain)
         self.emg = emg
         self.subject = getattr(emg, "subject", None)
         self.scenario = getattr(emg, "scenario", None)
@@ -50,6 +52,7 @@ class World:
         self.channels = emg.channels
         self.adc_min = emg.adc_min
         self.adc_max = emg.adc_max
+        self.gain = getattr(emg, "gain", None)     # V/V; a replay's own recording gain, or None
         if obj is DEFAULT_OBJECT:
             obj = GraspObject()
         kw = {} if hand_cfg is None else {"cfg": hand_cfg}

@@ -4,7 +4,8 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.recordings --out build/simrec --subject-seed 4 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2
+    python -m hal_sim.fitting --subject 4        # the subject's front-end gain G, set at fitting
+    python -m hal_sim.recordings --out build/simrec --subject-seed 4 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2 --gain G
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
 
@@ -25,7 +26,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hal_sim import recordings
+from hal_sim import fitting, recordings
 from hal_sim.subjects import DEFAULT_SUBJECT
 from trainer import evaluate, fit
 
@@ -37,11 +38,15 @@ REC_ARGS = ["--subject-seed", str(DEFAULT_SUBJECT), "--train-sessions", "4", "--
 
 
 def regenerate(rec_dir, out_dir, quiet=False):
-    """Simulate the recordings into `rec_dir`, fit both modules into `out_dir`;
-    returns {name: fit result}."""
+    """Fit the default subject's front-end gain (`hal_sim.fitting`), simulate
+    the recordings at it into `rec_dir`, fit both modules into `out_dir` (their
+    GAIN is the recordings'); returns {name: fit result}."""
     rec = Path(rec_dir)
     clear_recordings(rec)
-    recordings.main(["--out", str(rec)] + REC_ARGS)
+    gain = fitting.fitted_gain(DEFAULT_SUBJECT)
+    if not quiet:
+        print("subject %d: %s" % (DEFAULT_SUBJECT, gain.describe()))
+    recordings.main(["--out", str(rec)] + REC_ARGS + ["--gain", str(gain.gain)])
     res = {}
     for feature_set, name in TARGETS:
         # the paper's network (9-10-5 / 24-10-5) with the per-user control calibration

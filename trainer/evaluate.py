@@ -58,6 +58,27 @@ def common_format(recs):
     return ref
 
 
+def common_gain(recs, role="TRAIN"):
+    """The front-end gain (V/V, 0 = unknown) all `recs` were recorded at;
+    FitError naming two files that differ (the weights say one gain: the
+    board's jumper is set once, at fitting)."""
+    ref = recs[0]
+    for r in recs[1:]:
+        if r.gain != ref.gain:
+            raise FitError("%s recordings disagree on the front-end gain: %s was recorded at %g, %s at %g "
+                           "(record them all at the gain set at fitting)" % (role, ref.path, ref.gain,
+                                                                            r.path, r.gain))
+    return ref.gain
+
+
+def gain_mismatch(recs, gain, what):
+    """Log one line per recording of `recs` made at another known front-end gain than `gain`."""
+    for r in recs:
+        if r.gain and gain and r.gain != gain:
+            log("warning: %s was recorded at front-end gain %g, %s at %g: scored on a signal "
+                "scaled x%.3g" % (r.path, r.gain, what, gain, r.gain / gain))
+
+
 def extract(recs, win, chs, window, feature_set, params, adc_min, adc_max):
     """Integer features [W, len(chs) * per_channel] of windows `win` of `recs`."""
     per = config.FEATURES_PER_CHANNEL[feature_set]
@@ -120,6 +141,7 @@ def run_eval(weights_path, data, plot=None):
     if tuple(ref.class_names) != tuple(m.class_names):
         raise FitError("%s has classes %s but the weights predict %s"
                        % (where, list(ref.class_names), list(m.class_names)))
+    gain_mismatch(recs, m.gain, "the weights were trained")
     chs = list(m.electrodes)
     win = windows.cut_all(recs, m.window, m.hop, 0.0)
     if len(win) == 0:

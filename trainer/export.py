@@ -93,7 +93,8 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
     z = (u - mean) / std, u = transform(features). `meta` keys: n_channels, fs,
     window, hop, adc_min, adc_max, feature_set, feature_params, transform,
     class_names, electrodes (optional), u_max (optional [F]: largest u seen, for
-    the "linear" transform's input shifts)."""
+    the "linear" transform's input shifts), gain (optional: the recordings'
+    front-end gain, V/V, 0 = unknown; written as GAIN)."""
     W1, b1, W2, b2 = (np.asarray(a, dtype=np.float64) for a in (W1, b1, W2, b2))
     mean, std = np.asarray(mean, dtype=np.float64), np.asarray(std, dtype=np.float64)
     nh, nf = W1.shape
@@ -128,6 +129,9 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
         "VOTE_N": 0, "ONSET_K": 0, "CONF_MIN_Q14": (), "REST_GATE_Q4": (),
     }
     fields["CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n])
+    if meta.get("gain") is not None:        # the front-end gain it was trained at (device.model.load_gain)
+        fields["GAIN"] = int(round(float(meta["gain"])))
+        fields["GAIN_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.GAIN_FIELDS)
     if meta.get("quality"):          # signal-quality limits (trainer.quality)
         for name, _ in dmodel.QUALITY_FIELDS:
             fields[name] = tuple(int(v) for v in meta["quality"][name])
@@ -172,6 +176,9 @@ def render(qm, header=""):
         for name, _ in dmodel.QUALITY_FIELDS:
             lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
         lines.append("QUALITY_CHECKSUM = 0x%08x" % qm.fields["QUALITY_CHECKSUM"])
+    if "GAIN_CHECKSUM" in qm.fields:
+        lines.append("GAIN = %d" % qm.fields["GAIN"])
+        lines.append("GAIN_CHECKSUM = 0x%08x" % qm.fields["GAIN_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -216,8 +223,10 @@ def from_module(mod):
         for name, _ in dmodel.QUALITY_FIELDS:
             fields[name] = getattr(mod, name)
         fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
+    if hasattr(mod, "GAIN_CHECKSUM"):
+        fields["GAIN"], fields["GAIN_CHECKSUM"] = mod.GAIN, mod.GAIN_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,
-            "class_names": m.class_names, "electrodes": m.electrodes}
+            "class_names": m.class_names, "electrodes": m.electrodes, "gain": m.gain}
     return QuantModel(fields, meta)

@@ -31,8 +31,8 @@ from device import hand_config
 from trainer import calibrate as calib
 from trainer import export, features, lda, metrics, model, windows
 from trainer import quality as tquality
-from trainer.evaluate import (FitError, _FieldModule, calibration_text, common_format,  # noqa: F401
-                              device_predict, emit, extract, load, log, report_text, run_eval)
+from trainer.evaluate import (FitError, _FieldModule, calibration_text, common_format, common_gain,  # noqa: F401
+                              device_predict, emit, extract, gain_mismatch, load, log, report_text, run_eval)
 
 WINDOW = config.WINDOW          # default window (samples)
 HOP = config.HOP                # default hop (samples)
@@ -129,6 +129,8 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     tr_recs = load(train, "TRAIN")
     te_recs = load(test, "TEST") if test else []
     ref = common_format(tr_recs + te_recs)
+    gain = common_gain(tr_recs)
+    gain_mismatch(te_recs, gain, "the TRAIN recordings")
     class_names = list(ref.class_names)
     k = len(class_names)
     try:
@@ -199,7 +201,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     meta = {"channels": list(chs), "electrodes": list(chs), "n_channels": len(chs),
             "fs": int(round(ref.fs)), "window": window, "hop": hop, "adc_min": ref.adc_min,
             "adc_max": ref.adc_max, "feature_set": feature_set, "feature_params": params,
-            "transform": transform, "class_names": class_names}
+            "transform": transform, "class_names": class_names, "gain": gain}
     # the user's signal-quality limits, from the training recording (trainer.quality)
     meta["quality"], quality_report = tquality.fit_limits(tr_recs, chs, window, hop, ref.fs, ref.adc_min, ref.adc_max)
 
@@ -298,7 +300,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         "weight_decay": weight_decay, "n_train": int(len(win_tr)), "validation": val_desc,
         "n_test": int(len(y_ev)) if te_recs else 0, "n_evaluated": int(len(y_ev)),
         "evaluated_on": ev_name, "epochs": int(epochs), "early_stopping_accuracy": val_acc,
-        "calibration": calibration, "model": kind, "signal_quality": quality_report,
+        "calibration": calibration, "model": kind, "signal_quality": quality_report, "gain": gain,
     }
     if out:
         header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"
