@@ -13,14 +13,16 @@ set with `set_gesture`) or a replayed recording (`hal_sim.replay`).
 `prompted`: the script's changes are prompts the subject reacts to (after
 the subject's reaction time), as when a user follows `python -m hal_sim`;
 `gain`: the simulated board's front-end gain (V/V, one of
-`hal_sim.emg.GAIN_STEPS`; default the paper's `GAIN`, 1000), as set at fitting.
+`hal_sim.emg.GAIN_STEPS`), as set at fitting; default `shipped_gain()`, the
+gain the shipped weights were trained at (the board of the default user, who
+was fitted and trained; 1000, the paper's, for weights without GAIN).
 """
 
 import numpy as np
 
 from device import config
 from hal_sim import clock, fsr
-from hal_sim.emg import GAIN, SimEMG
+from hal_sim.emg import GAIN, GAIN_STEPS, SimEMG
 from hal_sim.hand import GraspObject, Hand
 from hal_sim.motor import CoinMotor
 from hal_sim.scenario import Scenario
@@ -29,11 +31,19 @@ from hal_sim.subjects import DEFAULT_SUBJECT, named
 DEFAULT_OBJECT = "default"        # sentinel: World(obj=...) default is GraspObject()
 
 
+def shipped_gain():
+    """GAIN of the shipped weights (device/weights.py) if it is a board step, else GAIN (1000)."""
+    import device.weights as shipped
+    from device.model import load_gain
+    g = load_gain(shipped, "device.weights")
+    return g if g in GAIN_STEPS else GAIN
+
+
 class World:
     """Subject + hand + sensors on one clock (sample index `t`, `t_us`)."""
 
     def __init__(self, seed=1, scenario=None, fs=config.FS_HZ, subject=None, obj=DEFAULT_OBJECT,
-                 hand_cfg=None, emg=None, record_emg=False, changes=None, prompted=False, gain=GAIN):
+                 hand_cfg=None, emg=None, record_emg=False, changes=None, prompted=False, gain=None):
         self.seed = int(seed)
         self.changes = changes
         if emg is None:
@@ -44,7 +54,8 @@ class World:
                 scenario = Scenario(fs=fs)
             elif scenario.fs != fs:
                 raise ValueError("scenario is at %d Hz but the world runs at %d Hz" % (scenario.fs, fs))
-            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs, prompted=prompted, gain=gain)
+            emg = SimEMG(subject, scenario, seed=self.seed, fs=fs, prompted=prompted,
+                         gain=shipped_gain() if gain is None else gain)
         self.emg = emg
         self.subject = getattr(emg, "subject", None)
         self.scenario = getattr(emg, "scenario", None)

@@ -133,6 +133,16 @@ def test_a_strong_subject_gets_a_lower_gain_than_a_weak_one():
     assert strong.peak_ok and strong.rest_ok and weak.peak_ok and weak.rest_ok
 
 
+def test_world_board_defaults_to_the_shipped_weights_gain(monkeypatch):
+    import device.weights as shipped
+    from hal_sim.world import World
+    assert World().emg.gain == dmodel.load_model(shipped).gain == 1000      # no GAIN: the paper's
+    monkeypatch.setattr(shipped, "GAIN", 500, raising=False)
+    monkeypatch.setattr(shipped, "GAIN_CHECKSUM", dmodel.checksum_of(lambda n: 500, dmodel.GAIN_FIELDS),
+                        raising=False)
+    assert World().emg.gain == 500 and World(gain=2000).emg.gain == 2000
+
+
 def _hal_sim_json(argv, capsys):
     status = hal_sim_main(argv + ["--fast", "--json"])
     out, err = capsys.readouterr()
@@ -146,6 +156,18 @@ def test_strong_subject_at_its_fitted_gain_never_holds_on_the_rail(capsys):
     at_1000, _ = _hal_sim_json(["--subject", str(STRONG), "--gain", "1000"], capsys)
     assert at_1000["hold_windows"] > 50 and at_1000["bad_reason"] == "rail"
     assert at_fit["hold_windows"] == 0 and at_fit["gain"] == g
+
+
+def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
+    """At 250 rest's sample steps are mostly within device.quality.FLAT_STEP:
+    the fitted flat-run limit (training max x margin) would pass the window,
+    which the weights format refuses (a fit at that gain failed to load)."""
+    from trainer import quality as tquality
+    rec = simulate_recording(1001, subject=WEAK, reps=1, gain=250)
+    fields, report = tquality.fit_limits([rec], [0, 1, 2], 128, 64, rec.fs, 0, 4095)
+    runs = [r["QUALITY_RUN_MAX"] for r in report["channels"]]
+    assert any(r["train"] * r["margin"] > 128 for r in runs)           # the clamp is needed here
+    assert all(0 < v <= 128 for v in fields["QUALITY_RUN_MAX"])
 
 
 # --- the weights say their gain ---

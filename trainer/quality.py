@@ -170,6 +170,10 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
             row[dq.LIMIT_FIELDS[L]] = {"train": ext, "margin": m, "limit": val, "over": where}
         lim[c, dq.L_MAINS_DIFF] = mains_gate
         lim[c, dq.L_LEVEL_Q4] = level
+        # a run never passes the window: at a low front-end gain rest's steps are mostly within
+        # FLAT_STEP and the margin would pass it (the device refuses a limit above WINDOW)
+        lim[c, dq.L_RUN_MAX] = min(lim[c, dq.L_RUN_MAX], window)
+        row[dq.LIMIT_FIELDS[dq.L_RUN_MAX]]["limit"] = int(lim[c, dq.L_RUN_MAX])
         lim[c, dq.L_STEP_Q4] = min(lim[c, dq.L_STEP_Q4], 16 * span)
         lim[c, dq.L_TREND] = min(lim[c, dq.L_TREND], 2 * span)
         lim[c, dq.L_WTREND] = min(lim[c, dq.L_WTREND], 2 * span)
