@@ -1,13 +1,13 @@
 """Front-end gain fitted per subject, and what it does to the rail.
 
-    python benchmarks/gain_fitting.py [--subjects 2,4,...] [--json]
+    python benchmarks/gain_fitting.py [--subjects 2,4,...] [--weights FILE] [--json]
 
 For each subject (default hal_sim.subjects.DEFAULT_SUBJECTS): the gain
 `hal_sim.fitting` fits from its fitting session (peak and quietest rest RMS
 there, counts), and the hold windows of `python -m hal_sim --fast --subject
 N --gain G --json` at the paper's 1000 and at the fitted gain:
 
-  all      with the shipped weights (every signal check: their per-user
+  all      with the shipped weights (or --weights; every signal check: their per-user
            QUALITY_* limits were fitted on one subject at one gain, so a
            subject at another gain can hold on "contact"/"dropout" too);
   rail     with the shipped weights minus their QUALITY_* block
@@ -28,7 +28,7 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from host.checks import EXIT_USAGE, Parser, UsageError, int_span  # noqa: E402
+from host.checks import EXIT_USAGE, Parser, UsageError, int_span, weights_file  # noqa: E402
 
 PAPER_GAIN = 1000
 
@@ -77,24 +77,27 @@ def main(argv=None):
     ap = Parser(prog="benchmarks/gain_fitting.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--subjects", default=",".join(map(str, DEFAULT_SUBJECTS)),
                     help="subject seeds (default DEFAULT_SUBJECTS: %(default)s)")
+    ap.add_argument("--weights", metavar="FILE", default=None, help="weights module (default device/weights.py)")
     ap.add_argument("--json", action="store_true", help="last line: {subject: figures}")
     try:
         a = ap.parse_args(argv)
         subjects = int_span(a.subjects, 0, 10 ** 5, "--subjects")
+        if a.weights is not None:
+            weights_file(a.weights, "--weights")
     except UsageError as e:
         print("benchmarks/gain_fitting.py: error: %s" % e, file=sys.stderr)
         return EXIT_USAGE
     out = {}
     print("subject  fitted  peak  rest  | holds at 1000: all  rail | at fitted: all  rail")
     with tempfile.TemporaryDirectory() as tmp:
-        rail_w = rail_only_weights(os.path.join(tmp, "rail_only.py"))
+        rail_w = rail_only_weights(os.path.join(tmp, "rail_only.py"), a.weights)
         for s in subjects:
             fit = fitted_gain(s)
             row = {"gain": fit.gain, "peak_counts": round(float(fit.peak_counts.max()), 1),
                    "rest_rms_counts": round(float(fit.rest_rms_counts.min()), 2),
                    "peak_ok": fit.peak_ok, "rest_ok": fit.rest_ok}
             for tag, g in (("1000", PAPER_GAIN), ("fitted", fit.gain)):
-                row["holds_%s" % tag], row["reason_%s" % tag] = hold_windows(s, g)
+                row["holds_%s" % tag], row["reason_%s" % tag] = hold_windows(s, g, a.weights)
                 row["rail_holds_%s" % tag] = hold_windows(s, g, rail_w)[0]
             out[s] = row
             print("%7d  %6d  %4.0f  %4.1f  |  %17d %5d | %14d %5d%s"

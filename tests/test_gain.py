@@ -136,11 +136,14 @@ def test_a_strong_subject_gets_a_lower_gain_than_a_weak_one():
 def test_world_board_defaults_to_the_shipped_weights_gain(monkeypatch):
     import device.weights as shipped
     from hal_sim.world import World
-    assert World().emg.gain == dmodel.load_model(shipped).gain == 1000      # no GAIN: the paper's
-    monkeypatch.setattr(shipped, "GAIN", 500, raising=False)
-    monkeypatch.setattr(shipped, "GAIN_CHECKSUM", dmodel.checksum_of(lambda n: 500, dmodel.GAIN_FIELDS),
+    assert World().emg.gain == dmodel.load_model(shipped).gain
+    monkeypatch.setattr(shipped, "GAIN", 250, raising=False)
+    monkeypatch.setattr(shipped, "GAIN_CHECKSUM", dmodel.checksum_of(lambda n: 250, dmodel.GAIN_FIELDS),
                         raising=False)
-    assert World().emg.gain == 500 and World(gain=2000).emg.gain == 2000
+    assert World().emg.gain == 250 and World(gain=2000).emg.gain == 2000
+    monkeypatch.delattr(shipped, "GAIN")
+    monkeypatch.delattr(shipped, "GAIN_CHECKSUM")
+    assert World().emg.gain == 1000                  # weights written before the field: the paper's
 
 
 def _hal_sim_json(argv, capsys):
@@ -172,20 +175,23 @@ def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
 
 # --- the weights say their gain ---
 def _weights_at(tmp_path, gain, name="w_gain.py"):
-    """The shipped weights re-exported with GAIN = gain."""
+    """The shipped weights re-exported with GAIN = gain (None: without the
+    GAIN block, as written before the field)."""
     import device.weights as shipped
     qm = export.from_module(shipped)
-    qm.meta["gain"] = gain
-    fields = dict(qm.fields, GAIN=gain)
-    fields["GAIN_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.GAIN_FIELDS)
+    fields = {k: v for k, v in qm.fields.items() if k not in ("GAIN", "GAIN_CHECKSUM")}
+    if gain is not None:
+        fields["GAIN"] = gain
+        fields["GAIN_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.GAIN_FIELDS)
     path = tmp_path / name
     export.write_weights_module(path, export.QuantModel(fields, qm.meta))
     return path
 
 
 def test_weights_gain_field_loads_and_guards(tmp_path):
-    import device.weights as shipped
-    assert dmodel.load_model(shipped).gain == dmodel.LEGACY_GAIN == 1000   # written before the field
+    old = _weights_at(tmp_path, None, "w_old.py")
+    assert "GAIN" not in old.read_text()
+    assert dmodel.load_model(export.load_weights_module(old)).gain == dmodel.LEGACY_GAIN == 1000
     path = _weights_at(tmp_path, 500)
     text = path.read_text()
     assert "\nGAIN = 500\n" in text
@@ -203,8 +209,9 @@ def test_weights_gain_field_loads_and_guards(tmp_path):
 
 def test_weights_gain_loads_under_micropython(tmp_path):
     _weights_at(tmp_path, 2000, "w_mpy.py")
-    out = run_micropython("from device.model import load_model\nimport w_mpy\nm = load_model(w_mpy)\n"
-                          "import device.weights as s\nprint(m.gain, load_model(s).gain)",
+    _weights_at(tmp_path, None, "w_mpy_old.py")
+    out = run_micropython("from device.model import load_model\nimport w_mpy, w_mpy_old\n"
+                          "print(load_model(w_mpy).gain, load_model(w_mpy_old).gain)",
                           extra_path=[tmp_path])
     assert out.split() == ["2000", "1000"]
 
@@ -248,8 +255,9 @@ def test_hal_sim_board_follows_the_weights_gain_and_warns_on_override(tmp_path, 
     assert [ln for ln in err.splitlines() if "warning" in ln] == [
         "python -m hal_sim: warning: --gain 1000 but the weights were trained at gain 500: "
         "the classifier sees the signal scaled x2"]
-    r, err = _hal_sim_json(["--seconds", "2"], capsys)          # shipped weights: no GAIN, 1000
-    assert r["gain"] == 1000 and "warning" not in err
+    r, err = _hal_sim_json(["--weights", str(_weights_at(tmp_path, None, "w_old.py")), "--seconds", "2"],
+                           capsys)                            # written before the field: 1000
+    assert r["gain"] == 1000 and r["weights_gain"] == 1000 and "warning" not in err
 
 
 @pytest.mark.parametrize("argv, msg", [
