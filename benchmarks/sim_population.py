@@ -21,10 +21,10 @@ candidate's single screening sessions). So a population
 picked on screening sessions still passes on the report's fresh ones.
 The default subject is the population's seed whose screening
 accuracy is nearest the 3DC median among those that `python -m hal_sim
---fast --subject N` never holds on a signal fault (at the paper's front-end
-gain 1000 half the population reaches the ADC's rail; the simulator has no
-gain setting). Prints one line per candidate (kept, or the measures
-outside), the population and its worst slack; with --json the last line is
+--fast --subject N` never holds on the ADC's rail at the subject's fitted
+front-end gain (`hal_sim.fitting`; at the paper's 1000 half the population
+reaches the rail). Prints one line per candidate (kept, or the measures
+outside), the population and its worst slacks; with --json the last line is
 {"population": [...], "default_subject": N, "candidates": {seed: {...}},
 "real": {...}, "real_minutes": [...]}; `--screened FILE` reads such a line
 (the screening of an earlier run) instead of screening again.
@@ -140,16 +140,13 @@ def choose(kept, size, med, real, tol, noise):
 
 
 def hold_windows(subject):
-    """Windows the hand spends holding on a signal fault in `python -m hal_sim
-    --fast --subject N` (default script and weights): at the paper's front-end
-    gain 1000 a strong subject's contractions reach the ADC's rail, and the
-    device's rail check holds the hand (the simulator has no gain setting).
-    The other signal checks use the shipped weights' per-user limits, so run
-    it again after regenerating them for a new default subject."""
-    import subprocess
-    r = subprocess.run([sys.executable, "-m", "hal_sim", "--fast", "--subject", str(subject), "--json"],
-                       capture_output=True, text=True, cwd=ROOT, check=True)
-    return int(json.loads(r.stdout.strip().splitlines()[-1])["hold_windows"])
+    """Windows the hand spends holding in `python -m hal_sim --fast --subject N
+    --gain G` (default script) at the subject's fitted front-end gain G
+    (`hal_sim.fitting`), with the shipped weights minus their per-user
+    QUALITY_* limits (fitted on another subject at another gain), so only
+    hand_config's rail and flat rules hold: `gain_fitting.rail_holds`."""
+    import gain_fitting
+    return gain_fitting.rail_holds(subject)
 
 
 def screen(cands, data, jobs):
@@ -234,7 +231,7 @@ def main(argv=None):
         result[s]["hold_windows"] = hold_windows(s)
     unclipped = [s for s in pop if result[s]["hold_windows"] == 0]
     default = min(unclipped, key=lambda s: abs(result[s]["median"]["raw_accuracy"] - target)) if unclipped else None
-    print("hold windows in python -m hal_sim --fast --subject N (the rail at gain 1000): %s" % ", ".join(
+    print("hold windows in python -m hal_sim --fast --subject N (the rail at the fitted gain): %s" % ", ".join(
         "%d: %d" % (s, result[s]["hold_windows"]) for s in pop))
     print("worst slacks: first %d kept %s; chosen %s" % (
         len(kept[:a.keep]), ", ".join("%s %.2f" % (k, v) for v, k in first[:3]),
