@@ -44,7 +44,7 @@ def rail_only_weights(path, src=None):
     else:
         mod = export.load_weights_module(src)
     qm = export.from_module(mod)
-    quality = {n for n, _ in dmodel.QUALITY_FIELDS} | {"QUALITY_CHECKSUM"}
+    quality = {n for n, _ in dmodel.quality_fields(True)} | {"QUALITY_CHECKSUM"}
     fields = {k: v for k, v in qm.fields.items() if k not in quality}
     export.write_weights_module(path, export.QuantModel(fields, qm.meta))
     return path

@@ -22,7 +22,8 @@ Fields (all required):
       checked by `check_control`
   CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
 Optional block (signal quality, see `load_quality`): QUALITY_* per-channel
-  limits and QUALITY_CHECKSUM.
+  limits, QUALITY_RUN_REF (optional in the block: the flat run's reference,
+  absent in modules written before it) and QUALITY_CHECKSUM.
 Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
   (V/V, 0 = unknown) of the recordings it was trained on, and GAIN_CHECKSUM;
   information for the host (the board's gain is a jumper set at fitting), a
@@ -35,7 +36,7 @@ calibration) are refused with a message to refit them.
 from device import config
 from device.features_td import var_shift
 from device.model_arrays import Model  # noqa: F401  (device.model.Model)
-from device.quality import LIMIT_FIELDS, window_shift
+from device.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 2
@@ -161,6 +162,8 @@ def load_model(module, expect=None):
     check_control(f, where)
     m = Model(f, where)
     m.quality = load_quality(module, where, f)
+    # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
+    m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
     m.gain = load_gain(module, where)
     return m
 
@@ -194,6 +197,18 @@ def load_gain(module, where):
 #: them (older weights) gets `quality = None`, and the device then keeps only
 #: the rail and flat rules of hand_config.
 QUALITY_FIELDS = tuple((n, "t") for n in LIMIT_FIELDS)
+#: QUALITY_RUN_REF (int): the flat run's reference (`device.quality` S_RUN):
+#: RUN_REF_FIRST in what `trainer fit` writes; a module without it (written
+#: before the field, its QUALITY_RUN_MAX fitted on previous-sample runs) reads
+#: as RUN_REF_PREV. When present it is inside QUALITY_CHECKSUM, so a loader
+#: that does not know the field refuses the module instead of judging its
+#: limits by the other rule.
+RUN_REF_FIELDS = (("QUALITY_RUN_REF", "i"),)
+
+
+def quality_fields(has_run_ref):
+    """The fields QUALITY_CHECKSUM covers (with or without QUALITY_RUN_REF)."""
+    return QUALITY_FIELDS + RUN_REF_FIELDS if has_run_ref else QUALITY_FIELDS
 
 
 def load_quality(module, where, f):
@@ -201,18 +216,23 @@ def load_quality(module, where, f):
     `device.quality` L_* order), or None if the module has none. `f`: the
     already validated main fields."""
     if not hasattr(module, "QUALITY_CHECKSUM"):
-        for n, _ in QUALITY_FIELDS:
+        for n, _ in QUALITY_FIELDS + RUN_REF_FIELDS:
             if hasattr(module, n):
                 _fail(where, "has %s but no QUALITY_CHECKSUM" % n)
         return None
     q = {}
-    for n, kind in QUALITY_FIELDS:
+    fields = quality_fields(hasattr(module, RUN_REF_FIELDS[0][0]))
+    for n, kind in fields:
         q[n] = _get(module, where, n, kind)
     stored = _get(module, where, "QUALITY_CHECKSUM", "i")
-    got = checksum_of(lambda n: q[n], QUALITY_FIELDS)
+    got = checksum_of(lambda n: q[n], fields)
     if got != stored:
         _fail(where, "QUALITY_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
               % (stored, got))
+    ref = q.get(RUN_REF_FIELDS[0][0], RUN_REF_PREV)
+    if ref not in (RUN_REF_PREV, RUN_REF_FIRST):
+        _fail(where, "QUALITY_RUN_REF %d is neither %d (previous sample) nor %d (the run's first sample)"
+              % (ref, RUN_REF_PREV, RUN_REF_FIRST))
     ch, n, hop = f["CHANNELS"], f["WINDOW"], f["HOP"]
     span = f["ADC_MAX"] - f["ADC_MIN"]
     if 16 * hop * span >= config.SMALL_INT:

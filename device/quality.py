@@ -17,8 +17,16 @@ Figures per channel c at stats[c*NSTAT + S_*] (N window, H hop, d = x - m with
 m the window's floor mean, g[i] = |x[i] - x[i-1]|):
   S_DIFF   sum of g over the newest hop (counts): below the user's limit =
            contact lost to the noise floor (lift-off, stuck, flat)
-  S_RUN    longest run of steps g <= FLAT_STEP in the window (samples): above
-           the limit = a dropout (the signal sits at one level)
+  S_RUN    longest flat run in the window (samples): above the limit = a
+           dropout (the signal sits at one level). A run continues while
+           |x[i] - r| <= FLAT_STEP, r its reference: the run's first sample
+           (P_RUN_REF 1, RUN_REF_FIRST: weights with QUALITY_RUN_REF = 1) or
+           the previous sample (0, RUN_REF_PREV: older weights, a run of
+           steps g <= FLAT_STEP). A lost electrode's +/-1 LSB noise stays
+           within 2 counts of any of its samples either way, but a quiet
+           channel's slow wander only passes the previous-sample test: at a
+           low front-end gain its small steps chain into long runs, while it
+           leaves the first sample's band as fast as at a high gain
   S_MAINS  notch residual of the newest hop, Q8 ratio: min over 50 and 60 Hz
            of sum |d[i+1] + d[i-1] - K_f d[i]| * 32 // (S_DIFF // 8 + 1), with
            K_f = 2 cos(2 pi f / fs) in Q12. A steady 50 or 60 Hz tone satisfies
@@ -119,7 +127,9 @@ STAT_NAMES = ("diff", "run", "mains", "abs", "mean", "step", "drift", "step_r", 
 
 MAINS_HZ = (50, 60)     # mains frequencies checked (Hz)
 K_Q = const(12)  # notch coefficients in Q12
-FLAT_STEP = const(2)  # g <= this (counts) continues a flat run (+/-1 LSB noise stays flat)
+FLAT_STEP = const(2)  # within this (counts) of its reference a flat run goes on (+/-1 LSB noise stays flat)
+RUN_REF_PREV = const(0)   # S_RUN's reference: the previous sample (weights without QUALITY_RUN_REF)
+RUN_REF_FIRST = const(1)  # ... the run's first sample (QUALITY_RUN_REF = 1, what trainer.quality fits)
 BASE_SHIFT = const(3)  # baseline EMA weight 1/8 per window
 
 # parameter slots of `measure`'s p (array('i'))
@@ -132,7 +142,8 @@ P_K60 = const(5)
 P_TDEN = const(6)  # hn * hn - 1 (>= 1), hn = samples in the newest hop
 P_WDEN = const(7)  # N * N - 1, the whole window's trend denominator
 P_WSHIFT = const(8)  # window trend on x >> this (`window_shift`: 0 for spans up to 32767 at N = 128)
-P_SIZE = const(9)  # slots of `judge`'s jp (array('i'))
+P_RUN_REF = const(9)  # S_RUN's reference: RUN_REF_PREV or RUN_REF_FIRST
+P_SIZE = const(10)  # slots of `measure`'s p (array('i'))
 J_CH = const(0)         # channels
 J_HN = const(1)         # samples in the newest hop
 J_CLIP = const(2)       # rail samples per window that make REASON_RAIL
@@ -184,6 +195,7 @@ def measure(buf, base, p, st):
     tden = p[P_TDEN]
     wden = p[P_WDEN]
     wsh = p[P_WSHIFT]
+    first = p[P_RUN_REF]
     o = 0
     for c in range(p[P_CH]):
         b = base + c * p[P_STRIDE]
@@ -207,6 +219,7 @@ def measure(buf, base, p, st):
         ws = 0
         p2 = buf[b] - m
         p1 = p2
+        a = p2                  # the flat run's reference
         for i in range(b, e):
             x = buf[i]
             xs = x >> wsh
@@ -217,15 +230,21 @@ def measure(buf, base, p, st):
                 ab -= d
             else:
                 ab += d
-            g = d - p1
+            g = d - a
             if g < 0:
                 g = -g
             if g <= FLAT_STEP:
                 run += 1
                 if run > best:
                     best = run
+                if not first:
+                    a = d
             else:
                 run = 0
+                a = d
+            g = d - p1
+            if g < 0:
+                g = -g
             if i >= hb:
                 dif += g
                 hs += x
@@ -288,6 +307,7 @@ class Quality:
         self.p[P_TDEN] = self.hop_n * self.hop_n - 1 if self.hop_n > 1 else 1
         self.p[P_WDEN] = n * n - 1
         self.p[P_WSHIFT] = window_shift(n, model.adc_max - model.adc_min)
+        self.p[P_RUN_REF] = getattr(model, "quality_run_ref", RUN_REF_PREV)
         self.stats = array("i", bytes(4 * NSTAT * ch))
         self.clip_max = (n * cfg.CLIP_MAX_PCT + 99) // 100
         # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4

@@ -6,10 +6,11 @@ ImportError, SyntaxError or AttributeError and `device.quality` keeps viper.
 `measure(buf, base, p, st)` is viper: it copies `p` and the data addresses
 into the scratch table `_TAB` and calls `_measure(_TAB)`. `_TAB` bytes:
 0 &buf[base], 4 stride (bytes), 8 channels, 12 N, 16 H, 20 K50, 24 K60,
-28 TDEN, 32 WDEN, 36 window shift, 40 &st; the rest is the routine's scratch
-(44 channels left, 48 channel address, 52 m, 56-68 r8-r11, 72 &st[c*NSTAT],
-76 sum y, 80 sum of its prefix sums, 84 S_ABS, 88 longest flat run, 92 S_DIFF,
-96 hop sum, 100 sum of its prefix sums, 104 min notch residual, 108 hn, 112 &hop).
+28 TDEN, 32 WDEN, 36 window shift, 40 &st, 116 P_RUN_REF; the rest is the
+routine's scratch (44 channels left, 48 channel address, 52 m, 56-68 r8-r11,
+72 &st[c*NSTAT], 76 sum y, 80 sum of its prefix sums, 84 S_ABS, 88 longest
+flat run, 92 S_DIFF, 96 hop sum, 100 sum of its prefix sums, 104 min notch
+residual, 108 hn, 112 &hop).
 Not re-entrant (one table): main loop only.
 
 Same integers as the definition, in four passes per channel (window: sums;
@@ -29,7 +30,7 @@ from array import array
 
 import micropython
 
-_TAB = array("i", bytes(4 * 29))
+_TAB = array("i", bytes(4 * 30))
 
 
 @micropython.asm_thumb
@@ -80,8 +81,11 @@ def _measure(r0):
     bl(L21)
     mov(r7, r11)
     str(r0, [r7, 52])           # m = S // N
-    # ---- window: r0 address, r1 m, r2 sum|d|, r3 run, r4 best, r5 previous d, r6 d, r7 |.|; r8 end
+    # ---- window: r0 address, r1 m, r2 sum|d|, r3 run, r4 best, r5 the run's reference d,
+    # r6 d, r7 |.|; r8 end, r9 P_RUN_REF
     mov(r1, r0)
+    ldr(r0, [r7, 116])
+    mov(r9, r0)
     ldr(r0, [r7, 48])
     ldr(r2, [r7, 12])
     lsl(r2, r2, 1)
@@ -100,20 +104,25 @@ def _measure(r0):
     neg(r7, r7)
     label(L3)                   # PBABS
     add(r2, r2, r7)
-    sub(r7, r6, r5)             # d - previous d
+    sub(r7, r6, r5)             # d - the reference
     bpl(L4)
     neg(r7, r7)
     label(L4)                   # PBG
-    mov(r5, r6)
     cmp(r7, 2)                  # FLAT_STEP
     bhi(L5)
     add(r3, 1)
     cmp(r3, r4)
-    bls(L6)
+    bls(L26)
     mov(r4, r3)
+    label(L26)                  # PBREF
+    mov(r7, r9)
+    cmp(r7, 0)
+    bne(L6)                     # RUN_REF_FIRST: the reference stays
+    mov(r5, r6)                 # RUN_REF_PREV: the previous sample
     b(L6)
     label(L5)                   # PBRESET
     mov(r3, 0)
+    mov(r5, r6)                 # a new run starts here
     label(L6)                   # PBNEXT
     add(r0, 2)
     data(2, 0x4540)  # cmp r0, r8
@@ -358,4 +367,5 @@ def measure(buf, base: int, p, st):
     t[8] = q[7]
     t[9] = q[8]
     t[10] = uint(ptr32(st))
+    t[29] = q[9]
     _measure(_TAB)

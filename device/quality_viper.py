@@ -25,6 +25,7 @@ def measure(buf, base: int, p, st):
     tden = int(q[6])
     wden = int(q[7])
     wsh = int(q[8])
+    first = int(q[9])                       # P_RUN_REF
     o = 0
     c = 0
     while c < ch:
@@ -51,6 +52,7 @@ def measure(buf, base: int, p, st):
         ws = 0
         p2 = int(s16[b]) - m
         p1 = p2
+        a = p2                              # the flat run's reference
         i = b
         while i < e:
             x = int(s16[i])
@@ -60,15 +62,21 @@ def measure(buf, base: int, p, st):
             d = x - m
             g = d >> 30
             ab += (d ^ g) - g
-            g = d - p1
+            g = d - a
             t = g >> 30
             g = (g ^ t) - t
             if g <= 2:                      # FLAT_STEP
                 run += 1
                 if run > best:
                     best = run
+                if first == 0:
+                    a = d
             else:
                 run = 0
+                a = d
+            g = d - p1
+            t = g >> 30
+            g = (g ^ t) - t
             if i >= hb:
                 dif += g
                 hs += x

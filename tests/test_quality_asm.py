@@ -1,8 +1,10 @@
-"""The inline-Thumb signal-quality figures (`device/quality_asm.py`) equal the
-definition (`device.quality.measure`) on every target where it exists, heap
-locked: short and long windows, 12- and 16-bit spans, noise, full-scale
-square waves, flat signals and ramps, hops shorter than and equal to the
-window, every configuration inside the bounds `device.model.load_quality` checks."""
+"""The inline-Thumb and viper signal-quality figures (`device/quality_asm.py`,
+`device/quality_viper.py`) equal the definition (`device.quality.measure`) on
+every target where they exist, heap locked: short and long windows, 12- and
+16-bit spans, noise, full-scale square waves, flat signals, ramps and a slow
+wander of small steps, hops shorter than and equal to the window, both flat-run
+references (P_RUN_REF), every configuration inside the bounds
+`device.model.load_quality` checks."""
 
 import pytest
 
@@ -17,9 +19,10 @@ try:
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None, A is not None and Q.IMPLS[Q.DEFAULT] is A.measure)
+V = Q.IMPLS.get("viper")
 
 
-def case(n, h, span, kind):
+def case(n, h, span, kind, ref):
     ch = 3 if n <= 256 else 1
     stride = n + 5
     buf = array("H", bytes(2 * (ch * stride + 4)))
@@ -34,8 +37,11 @@ def case(n, h, span, kind):
             buf[i] = span // 2 + seed % 5 - 2           # flat (+-2 counts)
         elif kind == 3:
             buf[i] = min(span, i * 37)                  # rising ramp into the rail
-        else:
+        elif kind == 4:
             buf[i] = max(0, span - i * 53)              # falling ramp
+        else:
+            t = (i // 3) % 80                           # slow wander: steps of 0-1, range 40
+            buf[i] = span // 2 + (t if t < 40 else 80 - t) - 20
     p = array("i", bytes(4 * Q.P_SIZE))
     hn = h if h < n - 1 else n - 2
     p[Q.P_N], p[Q.P_STRIDE], p[Q.P_CH], p[Q.P_HOP] = n, stride, ch, h
@@ -43,23 +49,29 @@ def case(n, h, span, kind):
     p[Q.P_TDEN] = hn * hn - 1 if hn > 1 else 1
     p[Q.P_WDEN] = n * n - 1
     p[Q.P_WSHIFT] = Q.window_shift(n, span)
+    p[Q.P_RUN_REF] = ref
     want = array("i", bytes(4 * Q.NSTAT * ch))
     got = array("i", bytes(4 * Q.NSTAT * ch))
+    vip = array("i", bytes(4 * Q.NSTAT * ch))
     heap_lock()
     try:
         Q.measure(buf, 2, p, want)
         if A is not None:
             A.measure(buf, 2, p, got)
+        if V is not None:
+            V(buf, 2, p, vip)
     finally:
         heap_unlock()
-    print(n, h, span, kind, (got == want) if A is not None else None, min(want), max(want))
+    print(n, h, span, kind, (got == want) if A is not None else None, min(want), max(want), ref,
+          vip == want, want[Q.S_RUN])
 
 
 for n, h, span in ((3, 1, 4095), (4, 2, 65535), (5, 3, 4095), (100, 32, 4095), (128, 64, 4095),
                    (128, 64, 65535), (128, 128, 4095), (1024, 64, 65535), (1024, 256, 4095)):
     assert 16 * h * span < 1 << 30 and 2 * h * h * span < 1 << 30
-    for kind in range(5):
-        case(n, h, span, kind)
+    for kind in range(6):
+        for ref in (Q.RUN_REF_PREV, Q.RUN_REF_FIRST):
+            case(n, h, span, kind, ref)
 """
 
 
@@ -68,13 +80,20 @@ def test_asm_quality_figures_equal_the_definition_heap_locked(mcu):
     lines = run_micropython(CASES).strip().splitlines()
     asm = "asm" in kernel_impls(mcu)
     assert lines[0] == "asm %s %s" % (asm, asm)        # and it is the default where it exists
-    assert len(lines) == 1 + 9 * 5
+    assert len(lines) == 1 + 9 * 6 * 2
     negative = 0
+    runs = {}
     for ln in lines[1:]:
         cols = ln.split()
         assert cols[4] == ("True" if asm else "None"), ln
+        assert cols[8] == "True", ln                      # viper (every MicroPython target here)
         negative += int(cols[5]) < 0
+        runs[tuple(cols[:4]) + (cols[7],)] = int(cols[9])
     assert negative >= 2          # falling ramps give negative slopes
+    # the two references differ where they should: the wander's small steps chain into one
+    # window-long run from the previous sample, but leave the first sample's +/-2 band fast
+    assert runs[("128", "64", "4095", "5", "0")] == 129 and runs[("128", "64", "4095", "5", "1")] < 16
+    assert runs[("128", "64", "4095", "1", "0")] == runs[("128", "64", "4095", "1", "1")] == 2  # no step is flat
 
 
 # `judge` (the rules on the measured figures): the viper twin equals the

@@ -335,7 +335,8 @@ def test_weights_quality_fields_are_validated():
     m.QUALITY_RUN_MAX = (999,) + W.QUALITY_RUN_MAX[1:]
     with pytest.raises(dmodel.WeightsError, match="QUALITY_CHECKSUM"):
         dmodel.load_model(m)
-    m.QUALITY_CHECKSUM = dmodel.checksum_of(lambda n: getattr(m, n), dmodel.QUALITY_FIELDS)
+    m.QUALITY_CHECKSUM = dmodel.checksum_of(lambda n: getattr(m, n),
+                                            dmodel.quality_fields(hasattr(m, "QUALITY_RUN_REF")))
     with pytest.raises(dmodel.WeightsError, match="QUALITY_RUN_MAX value 999 outside"):
         dmodel.load_model(m)
     del m.QUALITY_CHECKSUM
@@ -511,7 +512,8 @@ def test_trainer_limits_never_trip_on_their_own_training_windows():
         recs = [load_recording(p) for p in sorted(glob.glob(tmp + "/train/*.npz"))]
     r = recs[0]
     fields, rep = tq.fit_limits(recs, [0, 1, 2], 128, 64, r.fs, r.adc_min, r.adc_max)
-    assert sorted(fields) == sorted(dq.LIMIT_FIELDS) and all(len(v) == 3 for v in fields.values())
+    assert sorted(fields) == sorted(dq.LIMIT_FIELDS + ("QUALITY_RUN_REF",))
+    assert all(len(fields[n]) == 3 for n in dq.LIMIT_FIELDS) and fields["QUALITY_RUN_REF"] == dq.RUN_REF_FIRST
     lim = tq.flat(fields)
     for rec in recs:
         for s, n, _ in tq.segments(rec):

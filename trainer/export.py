@@ -135,7 +135,11 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
     if meta.get("quality"):          # signal-quality limits (trainer.quality)
         for name, _ in dmodel.QUALITY_FIELDS:
             fields[name] = tuple(int(v) for v in meta["quality"][name])
-        fields["QUALITY_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.QUALITY_FIELDS)
+        ref = dmodel.RUN_REF_FIELDS[0][0]
+        if ref in meta["quality"]:   # the flat run's reference (absent: limits fitted before it)
+            fields[ref] = int(meta["quality"][ref])
+        fields["QUALITY_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n],
+                                                        dmodel.quality_fields(ref in fields))
     return QuantModel(fields, dict(meta))
 
 
@@ -175,6 +179,9 @@ def render(qm, header=""):
     if "QUALITY_CHECKSUM" in qm.fields:
         for name, _ in dmodel.QUALITY_FIELDS:
             lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
+        for name, _ in dmodel.RUN_REF_FIELDS:
+            if name in qm.fields:
+                lines.append("%s = %d" % (name, qm.fields[name]))
         lines.append("QUALITY_CHECKSUM = 0x%08x" % qm.fields["QUALITY_CHECKSUM"])
     if "GAIN_CHECKSUM" in qm.fields:
         lines.append("GAIN = %d" % qm.fields["GAIN"])
@@ -220,8 +227,9 @@ def from_module(mod):
     fields = {name: getattr(mod, name) for name, _ in dmodel.FIELDS}
     fields["CHECKSUM"] = mod.CHECKSUM
     if m.quality is not None:
-        for name, _ in dmodel.QUALITY_FIELDS:
-            fields[name] = getattr(mod, name)
+        for name, _ in dmodel.QUALITY_FIELDS + dmodel.RUN_REF_FIELDS:
+            if hasattr(mod, name):
+                fields[name] = getattr(mod, name)
         fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
     if hasattr(mod, "GAIN_CHECKSUM"):
         fields["GAIN"], fields["GAIN_CHECKSUM"] = mod.GAIN, mod.GAIN_CHECKSUM

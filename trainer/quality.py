@@ -17,6 +17,12 @@ the extreme of all the other groups (>= 1). The mains limit is judged on the
 windows whose S_DIFF exceeds MAINS_DIFF (the user's rest median x MAINS_X),
 the level above which a mains-dominated signal is a fault. LEVEL is the median
 hop mean, DRIFT the baseline's distance from it (at least span / DRIFT_FLOOR_DIV).
+Flat runs (S_RUN, QUALITY_RUN_MAX) are measured from each run's first sample
+(QUALITY_RUN_REF = RUN_REF_FIRST, written with the limits): a quiet channel's
+slow wander leaves that +/-FLAT_STEP band about as fast at any front-end
+gain, whereas its steps shrink with the gain and would chain into runs as
+long as a dropout's (at gain 500 up to the whole window: a lost electrode
+then waits for a longer run before the hold).
 """
 
 from array import array
@@ -34,20 +40,27 @@ REST_LABEL = 0
 QUIET_X = 4.0            # quiet window: mean |step| below the rest median x this
 
 
+RUN_REF = dq.RUN_REF_FIRST  # the flat run's reference the limits are fitted with (QUALITY_RUN_REF)
+
+
 class _Spec:
     def __init__(self, channels, window, hop, fs, adc_min, adc_max):
         self.channels, self.window, self.hop, self.fs = channels, window, hop, int(round(fs))
         self.adc_min, self.adc_max = adc_min, adc_max
         self.quality = None
+        self.quality_run_ref = RUN_REF
 
 
-def segment_stats(x, window, hop, fs, adc_min, adc_max, limits=None):
+def segment_stats(x, window, hop, fs, adc_min, adc_max, limits=None, run_ref=None):
     """Figures of every window of one continuous segment x [n, C] (counts):
     (stats [W, C, NSTAT], baseline [W, C] Q4, bad channel [W], reason [W]),
-    exactly as the device computes them (same module, same state)."""
+    exactly as the device computes them (same module, same state); `run_ref`:
+    S_RUN's reference (device.quality RUN_REF_*; None: RUN_REF, the fitted one)."""
     n, ch = x.shape
     spec = _Spec(ch, window, hop, fs, adc_min, adc_max)
     spec.quality = limits
+    if run_ref is not None:
+        spec.quality_run_ref = run_ref
     q = dq.Quality(spec, hand_config)
     planar = np.ascontiguousarray((np.asarray(x, dtype=np.int64) - adc_min).T).astype(np.uint16)
     buf = array("H", planar.tobytes())
@@ -129,8 +142,9 @@ def _limit(v, g, kind, floor=0):
 
 
 def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
-    """QUALITY_* fields (dict name -> tuple, one int per channel) and a report
-    dict (per channel and field: training extreme, margin, limit)."""
+    """QUALITY_* fields (dict name -> tuple, one int per channel; and
+    QUALITY_RUN_REF, one int) and a report dict (per channel and field:
+    training extreme, margin, limit; QUALITY_RUN_REF)."""
     ch = len(chs)
     span = adc_max - adc_min
     d = collect(recs, chs, window, hop, fs, adc_min, adc_max)
@@ -170,8 +184,8 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
             row[dq.LIMIT_FIELDS[L]] = {"train": ext, "margin": m, "limit": val, "over": where}
         lim[c, dq.L_MAINS_DIFF] = mains_gate
         lim[c, dq.L_LEVEL_Q4] = level
-        # a run never passes the window: at a low front-end gain rest's steps are mostly within
-        # FLAT_STEP and the margin would pass it (the device refuses a limit above WINDOW)
+        # a run never passes the window (the device refuses a limit above WINDOW): with the
+        # margin a long training run could pass it
         lim[c, dq.L_RUN_MAX] = min(lim[c, dq.L_RUN_MAX], window)
         row[dq.LIMIT_FIELDS[dq.L_RUN_MAX]]["limit"] = int(lim[c, dq.L_RUN_MAX])
         lim[c, dq.L_STEP_Q4] = min(lim[c, dq.L_STEP_Q4], 16 * span)
@@ -183,7 +197,10 @@ def fit_limits(recs, chs, window, hop, fs, adc_min, adc_max):
         row[dq.LIMIT_FIELDS[dq.L_DRIFT_Q4]]["limit"] = int(lim[c, dq.L_DRIFT_Q4])
         rep.append(row)
     fields = {name: tuple(int(v) for v in lim[:, L]) for L, name in enumerate(dq.LIMIT_FIELDS)}
-    return fields, {"windows": int(len(st)), "channels": rep}
+    fields["QUALITY_RUN_REF"] = RUN_REF
+    return fields, {"windows": int(len(st)), "channels": rep,
+                    "QUALITY_RUN_REF": {"limit": RUN_REF, "over": "the flat run's reference: %s" % (
+                        "its first sample" if RUN_REF == dq.RUN_REF_FIRST else "the previous sample")}}
 
 
 def flat(fields):
