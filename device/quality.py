@@ -242,10 +242,10 @@ def measure(buf, base, p, st):
             else:
                 run = 0
                 a = d
-            g = d - p1
-            if g < 0:
-                g = -g
             if i >= hb:
+                g = d - p1
+                if g < 0:
+                    g = -g
                 dif += g
                 hs += x
                 sj += (i - hb) * x

@@ -74,10 +74,10 @@ def measure(buf, base: int, p, st):
             else:
                 run = 0
                 a = d
-            g = d - p1
-            t = g >> 30
-            g = (g ^ t) - t
             if i >= hb:
+                g = d - p1
+                t = g >> 30
+                g = (g ^ t) - t
                 dif += g
                 hs += x
                 sj += (i - hb) * x
