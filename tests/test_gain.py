@@ -162,9 +162,11 @@ def test_strong_subject_at_its_fitted_gain_never_holds_on_the_rail(capsys):
 
 
 def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
-    """At 250 rest's sample steps are mostly within device.quality.FLAT_STEP:
-    the fitted flat-run limit (training max x margin) would pass the window,
-    which the weights format refuses (a fit at that gain failed to load)."""
+    """At 250 (a gain the fitting never picks for this weak subject: its rest
+    would fall below the 4-count floor) a quiet channel's rest stays within
+    device.quality.FLAT_STEP of one level for most of a window: the fitted
+    flat-run limit (training max x margin) would pass the window, which the
+    weights format refuses (a fit at that gain failed to load)."""
     from trainer import quality as tquality
     rec = simulate_recording(1001, subject=WEAK, reps=1, gain=250)
     fields, report = tquality.fit_limits([rec], [0, 1, 2], 128, 64, rec.fs, 0, 4095)
