@@ -23,7 +23,7 @@ from mpy import run_micropython
 from trainer import cli, export
 
 ROOT = Path(__file__).resolve().parent.parent
-STRONG, WEAK = 7, 14        # DEFAULT_SUBJECTS: 7 reaches the rail at 1000 in hal_sim's default session, 14 does not
+STRONG, WEAK = 7, 14        # seed 7 reaches the rail at 1000 in hal_sim's default session, 14 does not
 
 
 def _read(subject, gain, seed=3, seconds=4.0):
@@ -162,17 +162,21 @@ def test_strong_subject_at_its_fitted_gain_never_holds_on_the_rail(capsys):
 
 
 def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
-    """At 250 (a gain the fitting never picks for this weak subject: its rest
-    would fall below the 4-count floor) a quiet channel's rest stays within
-    device.quality.FLAT_STEP of one level for most of a window: the fitted
-    flat-run limit (training max x margin) would pass the window, which the
-    weights format refuses (a fit at that gain failed to load)."""
+    """A channel so quiet (here: a recording at 250 with one channel's
+    signal scaled to a fifth, rest about 1 count RMS) that its rest stays
+    within device.quality.FLAT_STEP of one level for most of a window: the
+    fitted flat-run limit (training max x margin) would pass the window,
+    which the weights format refuses (a fit at 500 of session 5's subject 4
+    wrote 225 > 128), so the fit clamps it to the window."""
     from trainer import quality as tquality
     rec = simulate_recording(1001, subject=WEAK, reps=1, gain=250)
+    mid = 2048
+    rec.emg[:, 0] = mid + np.round((rec.emg[:, 0].astype(np.int64) - mid) / 5).astype(rec.emg.dtype)
     fields, report = tquality.fit_limits([rec], [0, 1, 2], 128, 64, rec.fs, 0, 4095)
     runs = [r["QUALITY_RUN_MAX"] for r in report["channels"]]
-    assert any(r["train"] * r["margin"] > 128 for r in runs)           # the clamp is needed here
+    assert runs[0]["train"] * runs[0]["margin"] > 128                 # the clamp is needed here
     assert all(0 < v <= 128 for v in fields["QUALITY_RUN_MAX"])
+    assert fields["QUALITY_RUN_MAX"][0] == 128
 
 
 # --- the weights say their gain ---

@@ -4,8 +4,8 @@
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
-    python -m hal_sim.fitting --subject 4        # the subject's front-end gain G, set at fitting
-    python -m hal_sim.recordings --out build/simrec --subject-seed 4 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2 --gain G
+    python -m hal_sim.fitting --subject 18       # DEFAULT_SUBJECT's front-end gain G, set at fitting (500)
+    python -m hal_sim.recordings --out build/simrec --subject-seed 18 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2 --gain G
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
 
