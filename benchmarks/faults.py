@@ -72,7 +72,7 @@ SUBJECT = "easy"        # default simulated subject: its classifier starts no mo
                         # a wrist movement the classifier adds mid-grasp, timed differently after a reset,
                         # reads as 2.8 deg; README, Safety)
 SUBJECTS = ("easy", "1")   # --subject choices: the easy subject and the calibrated subject 1 (the weights'
-                           # subject until session 5; now they are subject 4's, so 1 sees more classifier errors)
+                           # subject until session 5; now they are subject 18's, so 1 sees more classifier errors)
 SESSION_SEED = 11       # session noise (pinned)
 T_HOLD = 3.5            # s: holding the object at the force limit, user relaxed
 T_GRASP = 1.6           # s: still closing on the object
@@ -80,6 +80,8 @@ AFTER_S = 3.0           # s of observation after the fault has ended
 STEPS = (("rest", 1.0), ("grasp", 2.0), ("rest", 30.0))
 POWER_GAP_S = 0.5       # s without power in the "power_cut_..." rows
 LATEST_FAULT_S = T_HOLD + 1.0   # s: a fault time taken from the twin's trace is at most this
+HIL_WINDOWS_DURING_GRASP = 20   # set_mode_hil_during_grasp: HIL frames for 0.64 s from the first
+                        # closing window, then SET_MODE RUN with the user still grasping
 
 
 class Trace:
@@ -127,6 +129,39 @@ def last_move_before(trace, t_end):
             last = r[0]
         prev = r[1]
     return last
+
+
+def closing_windows(trace):
+    """[(sample, record lag deg)] of the twin's windows in its grasp (STEPS'
+    grasp) while the fingers move towards the object, short of it."""
+    fs = trace.world.fs
+    g0 = int(round(STEPS[0][1] * fs))
+    start = trace.at(g0)[2][1]
+    contact = trace.world.hand.contact_deg(1)
+    out = []
+    for t, lag in trace.lags:
+        fingers = trace.at(t)[2][1]
+        if t <= g0 or lag is None or fingers <= start + 1.0:
+            continue
+        if fingers >= contact - 1.0:
+            break
+        out.append((t, lag))
+    return out
+
+
+def worst_lag_while_closing(trace):
+    """Time (s) just after the twin's closing window whose flash record is
+    furthest behind the commanded posture: a power cut there powers up that
+    far back (the known limit), whatever the subject's timing; T_GRASP if the
+    twin never closes (a subject whose classifier misses the grasp)."""
+    w = closing_windows(trace)
+    return (max(w, key=lambda x: x[1])[0] + 1) / trace.world.fs if w else T_GRASP
+
+
+def first_closing_window(trace):
+    """Time (s) just after the twin's first closing window (T_GRASP if none)."""
+    w = closing_windows(trace)
+    return (w[0][0] + 1) / trace.world.fs if w else T_GRASP
 
 
 def contact_deg(world):
@@ -239,7 +274,8 @@ def scenarios(subject=SUBJECT):
             return last_move_before(twin, int(round(T_HOLD * twin.world.fs))) / twin.world.fs + after
         S.append(("power_cut_%gs_after_last_move" % after, at, reset(POWER_GAP_S, True), POWER_GAP_S + AFTER_S,
                   False))
-    S.append(("power_cut_while_closing", T_GRASP, reset(POWER_GAP_S, True), POWER_GAP_S + AFTER_S, False, True))
+    S.append(("power_cut_while_closing", worst_lag_while_closing,
+              reset(POWER_GAP_S, True), POWER_GAP_S + AFTER_S, False, True))
     S.append(("watchdog_trip", T_HOLD, lambda sb: sb.hang(), HC.WDT_TIMEOUT_MS / 1000 + BOOT_S + AFTER_S,
               False))
     for ms in (50, 100, 200, 400):
@@ -291,7 +327,8 @@ def scenarios(subject=SUBJECT):
     S.append(("set_mode_run_during_hold", T_HOLD, hold_then(set_run), AFTER_S, True))
     S.append(("set_mode_run_during_grasp", T_GRASP, set_run, AFTER_S, True))
     S.append(("set_mode_hil_during_hold", T_HOLD, hold_then(hil(40, "run")), 40 * hop_s + AFTER_S, True))
-    S.append(("set_mode_hil_during_grasp", T_GRASP, hil(40, "run"), 40 * hop_s + AFTER_S, True))
+    S.append(("set_mode_hil_during_grasp", first_closing_window,
+              hil(HIL_WINDOWS_DURING_GRASP, "run"), HIL_WINDOWS_DURING_GRASP * hop_s + AFTER_S, True))
 
     def near_wrap(sb):
         sb.app.clf.ring.start_at((1 << 30) - 3000)
@@ -352,6 +389,11 @@ def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=Fals
         sb.boot()
         if not faulty:
             # a fault time from the twin's trace comes before LATEST_FAULT_S
+            tr.lags = []
+
+            def lag(app, sb=sb, tr=tr):
+                tr.lags.append((sb.world.t, record_lag_deg(sb)))
+            sb.on_window = lag
             t_end = (t_fault if not callable(t_fault) else LATEST_FAULT_S) + seconds
             sb.run_until(int(round(t_end * world.fs)))
             out[False] = (tr, sb, world)
