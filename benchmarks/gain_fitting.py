@@ -28,9 +28,8 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+from hal_sim.emg import GAIN as PAPER_GAIN  # noqa: E402
 from host.checks import EXIT_USAGE, Parser, UsageError, int_span, weights_file  # noqa: E402
-
-PAPER_GAIN = 1000
 
 
 def rail_only_weights(path, src=None):

@@ -39,9 +39,12 @@ from hal_sim import emg as emg_mod
 from hal_sim.subjects import DEFAULT_SUBJECT, named
 
 # The peak rule's constants were chosen on hal_sim's default script with session seeds 101-110 (not
-# the `python -m hal_sim` default 1): the highest step of every DEFAULT_SUBJECTS subject whose sessions
+# the `python -m hal_sim` default 1), on session 5's population (seeds 2, 4, 5, 7-10, 12-14, 23, 25,
+# before session 6 recalibrated the subjects): the highest step of every subject whose sessions
 # never put 10 % of a window at a rail (the device's rail check) is the one fitted (seeds 9 and 14:
 # 1000, the others 500); a headroom of 0.9 gives seed 14 2000, which reaches the rail in 3 windows.
+# On session 6's population (`python benchmarks/gain_fitting.py`): seed 9 1000, seed 2 250, the
+# others 500, and none of them reaches the rail at its fitted gain.
 PEAK_PERCENTILE = 99.9      # of |sample - mid-rail| over the whole fitting recording, per channel
 HEADROOM_FRAC = 0.8         # ... at most this share of half the ADC range (2048 counts) on every channel
 # Rest at 4 counts RMS: the quantisation noise (1/12 count^2) is 0.5 % of its power, and the quietest
