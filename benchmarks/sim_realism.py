@@ -74,9 +74,14 @@ GAP_S = 1.5                                  # unrecorded rest before each elici
 CYCLES = 4
 ORDER = ("rest", 3, 4, "grasp", "open")     # 3DC's stored order (labels 0, 3, 4, 2, 1)
 BREAK_HOURS = 5.0 / 60.0
-SEED_BASE = 3000                             # seeds of a sim subject's first session (train, test)
+SEED_BASE = 3000                             # seeds of a sim subject's session in the everyday-change table
+REPORT_SEED_BASE = 1003000                   # seeds of a sim subject's first report session (train, test)
 SESSION_SEED_STEP = 100000                   # ... and of its next sessions
-SESSIONS = 3                                 # sessions per sim subject (odd); its figure is their median
+SESSIONS = 9                                 # sessions per sim subject (odd); its figure is their median
+# Session 6 chose 9 sessions (was 3) from the screening's session noise: a subject's single sessions
+# spread by 2.2-4.4 x less than the 3DC range on 8 measures, so 3 left one range end out at random.
+# The report's sessions moved from 3000+ to 1003000+ so the 9 are fresh: the 3-session report and
+# an experiment with 6 more (3000+ ... 803000+) had been seen.
 EARLY_S = 0.5
 TOL_REL = 0.25                               # medians within 25 % of the 3DC median, except:
 TOL_ABS = {"raw_accuracy": 0.03, "raw_accuracy_reverse": 0.03, "accuracy_block_swap": 0.03,
@@ -249,7 +254,7 @@ def sim_recordings(subject, tmp, test_changes=None, seed_base=SEED_BASE):
 
 def session_base(k):
     """Seed base of a sim subject's k-th session (k = 0, 1, ...)."""
-    return SEED_BASE + SESSION_SEED_STEP * k
+    return REPORT_SEED_BASE + SESSION_SEED_STEP * k
 
 
 def sim_subject(subject, tmp, seed_base=SEED_BASE):
