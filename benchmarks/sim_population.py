@@ -5,7 +5,7 @@
 
 Every candidate seed runs SCREEN_SESSIONS sessions of the realism protocol
 (`sim_realism.py`: train on 4 cycles, test on 4 more) with screening seeds
-of their own (SCREEN_BASE, SCREEN_STEP apart; the report's are SEED_BASE +
+of their own (SCREEN_BASE, SCREEN_STEP apart; the report's are REPORT_SEED_BASE +
 k x SESSION_SEED_STEP, so no session is scored twice). A candidate is kept
 when the median of its screening sessions lies inside the 12 3DC
 participants' range on every measure of the report (from 0 for the

@@ -2,7 +2,7 @@
 through the same pipeline and protocol.
 
     python benchmarks/sim_realism.py [--json] [--data ../shared/datasets/3dc]
-        [--participants 1-12] [--subjects 2,4,...] [--sessions 3] [--jobs 2]
+        [--participants 1-12] [--subjects 2,3,...] [--sessions 9] [--jobs 2]
         [--skip-real] [--changes]
 
 Protocol (both): 4 cycles of the 5 gestures, each held 5 s from a prompt, in
