@@ -70,8 +70,6 @@ GAIN = 1000                      # the paper's front-end voltage gain (AD620 x10
 # device's flat-channel check, hand_config.FLAT_MAD_Q4, sits at 0.5); above
 # 2000 a DC offset of 40 uV is already 100 counts off mid-rail.
 GAIN_STEPS = (250, 500, 1000, 2000)
-COUNTS_PER_UV = GAIN * 1e-6 / (VREF_V / (1 << ADC_BITS))      # at GAIN
-UV_PER_COUNT = 1.0 / COUNTS_PER_UV
 
 HP_HZ = 20.0                     # front-end high-pass corner (2nd order)
 LP_HZ = 450.0                    # anti-alias low-pass corner (4th order)
