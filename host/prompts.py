@@ -12,6 +12,14 @@ protocol of recordings made before direct changes were prompted.
 
 DIRECT = 2      # gestures per repetition entered directly from the previous one (default)
 
+# Named protocols: (repetitions, seconds per gesture, seconds of rest; None =
+# the gesture's seconds). "full"
+# is the training session (`trainer fit`); "refit" the short session `trainer
+# refit` adapts yesterday's weights with: every gesture once, 4 x 5 s of
+# gestures and 3 x 3 s of rest (2 direct changes with 4 gestures), 29 s in all.
+PROTOCOLS = {"full": (5, 3.0, None), "refit": (1, 5.0, 3.0)}
+PROTOCOL = "full"
+
 
 def direct_count(n_gestures, direct=None):
     """Direct changes per repetition for `n_gestures`: `direct`, or DIRECT capped

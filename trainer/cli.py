@@ -28,6 +28,7 @@ COMMANDS = {
     "record": ("trainer.record", "guided recording session from a board over serial"),
     "monitor": ("trainer.monitor", "live view of a board: EMG, decision, angles, forces, vibration"),
     "convert": ("trainer.convert", "CSV/TSV files or per-gesture folders -> a recording (.npz)"),
+    "refit": ("trainer.refit", "adapt a weights module to a short new recording (re-fit in a minute)"),
 }
 
 
@@ -111,7 +112,8 @@ def _check_compare(a):
     _check_channels_syntax(a.channels)
 
 
-CHECKS = {"fit": _check_fit, "eval": _check_eval, "compare": _check_compare}
+CHECKS = {"fit": _check_fit, "eval": _check_eval, "compare": _check_compare,
+          "refit": lambda a: importlib.import_module("trainer.refit").check_args(a)}
 
 
 def _user_errors():

@@ -245,9 +245,21 @@ class Screen:
             self.bar.close()
 
 
+def _protocol(args):
+    """Fill --reps/--seconds/--rest-seconds not given from --protocol (`host.prompts.PROTOCOLS`)."""
+    reps, seconds, rest = prompts.PROTOCOLS[getattr(args, "protocol", None) or prompts.PROTOCOL]
+    if args.reps is None:
+        args.reps = reps
+    if args.seconds is None:
+        args.seconds = seconds
+    if args.rest_seconds is None and rest is not None:
+        args.rest_seconds = rest
+
+
 def _check_args(args):
     """Every option checked before the port is opened (RecordError naming it)."""
     from host import checks
+    _protocol(args)
     try:
         checks.at_least(args.reps, 1, "--reps")
         checks.positive(args.seconds, "--seconds")
@@ -423,10 +435,20 @@ def add_parser(subparsers):
                    help="serial port or pyserial URL (e.g. /dev/ttyACM0, COM3, or the pty printed "
                         "by `python -m hal_sim --board-pty`)")
     p.add_argument("--out", required=True, metavar="FILE", help="recording to write (.npz format)")
-    p.add_argument("--reps", type=int, default=5, help="repetitions of every gesture (default %(default)s)")
-    p.add_argument("--seconds", type=float, default=3.0, help="seconds per gesture (default %(default)s)")
+    p.add_argument("--protocol", default=prompts.PROTOCOL, choices=sorted(prompts.PROTOCOLS),
+                   help="full = a training session (default); refit = every gesture once, %g s each, "
+                        "%g s rest (%g s in all with 4 gestures): the recording `trainer refit` needs"
+                        % (prompts.PROTOCOLS["refit"][1], prompts.PROTOCOLS["refit"][2],
+                           4 * prompts.PROTOCOLS["refit"][1] + 3 * prompts.PROTOCOLS["refit"][2]))
+    p.add_argument("--reps", type=int, default=None,
+                   help="repetitions of every gesture (default %d; --protocol refit: %d)"
+                        % (prompts.PROTOCOLS["full"][0], prompts.PROTOCOLS["refit"][0]))
+    p.add_argument("--seconds", type=float, default=None,
+                   help="seconds per gesture (default %g; --protocol refit: %g)"
+                        % (prompts.PROTOCOLS["full"][1], prompts.PROTOCOLS["refit"][1]))
     p.add_argument("--rest-seconds", type=float, default=None,
-                   help="seconds of rest before each gesture and at the end (default: --seconds)")
+                   help="seconds of rest before each gesture and at the end (default: --seconds; "
+                        "--protocol refit: %g)" % prompts.PROTOCOLS["refit"][2])
     p.add_argument("--direct", type=int, default=None, metavar="N",
                    help="gestures per repetition that follow the one before without rest "
                         "(default %d, at most one fewer than the gestures; 0: rest before every "
