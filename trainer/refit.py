@@ -219,20 +219,22 @@ def refit_layers(old_qm, u, y, n_classes, kind=KIND, penalty=PENALTY, iterations
                  LDA through the same integer kernel (`lda.as_network`)
       "net+lda"  both, their logits summed (`joined`)
       "renorm"   the old network on the new normalisation alone
-    The windows are augmented at the gains in `gains` for the fits."""
+    The input map is fitted on the windows augmented at the gains in `gains`
+    (on the TRAIN files it helped the map, 0.764 -> 0.769 mean, and not the LDA,
+    0.759 -> 0.756)."""
     init, _, _ = dequantize(old_qm)
     mean, std = fit.normaliser(u)
-    ua, ya = augmented(u, y, old_qm.fields["CHANNELS"], old_qm.fields["FEATURES"], gains)
-    z = fit.normalise(ua, mean, std)
+    z = fit.normalise(u, mean, std)
     if kind not in KINDS:
         raise ValueError("kind must be one of %s, got %r" % (", ".join(KINDS), kind))
     if kind == "renorm":
         return init, mean, std
     parts = []
     if kind in ("net", "net+lda"):
-        parts.append(input_map(z, ya, init, penalty, iterations))
+        ua, ya = augmented(u, y, old_qm.fields["CHANNELS"], old_qm.fields["FEATURES"], gains)
+        parts.append(input_map(fit.normalise(ua, mean, std), ya, init, penalty, iterations))
     if kind in ("lda", "net+lda"):
-        parts.append(lda.as_network(lda.LDA().fit(z, ya, n_classes), fit.normalise(u, mean, std)))
+        parts.append(lda.as_network(lda.LDA().fit(z, y, n_classes), z))
     return (parts[0] if len(parts) == 1 else joined(*parts)), mean, std
 
 
