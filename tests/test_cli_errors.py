@@ -101,6 +101,12 @@ CASES = [
     ("trainer", ["fit", "{rec.npz}", "--out", "{tmp}/w.py", "--trim-ms", "-1"], "--trim-ms"),
     ("trainer", ["fit", "{rec.npz}", "--out", "{tmp}/w.py", "--lr", "0"], "--lr"),
     ("trainer", ["fit", "{rec.npz}", "--test", "{tmp}/none.npz", "--out", "{tmp}/w.py"], "no such file"),
+    # trainer refit
+    ("trainer", ["refit"], "required"),
+    ("trainer", ["refit", "{rec.npz}", "{w.py}", "--out", "{tmp}/n.py"], "not a weights module"),
+    ("trainer", ["refit", "{w.py}", "{tmp}/missing.npz", "--out", "{tmp}/n.py"], "no such file"),
+    ("trainer", ["refit", "{w.py}", "{rec.npz}", "--out", "{tmp}/n.py"], "too short"),
+    ("trainer", ["refit", "{w.py}", "{rec.npz}", "--out", "{w.py}", "--force"], "OLD_WEIGHTS"),
     # trainer eval
     ("trainer", ["eval", "{rec.npz}", "{w.py}"], "weights module comes first"),
     ("trainer", ["eval", "{tmp}/missing.py", "{rec.npz}"], "no such weights module"),

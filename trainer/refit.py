@@ -3,33 +3,43 @@ to a short new recording (one repetition of each gesture, about 30 s:
 `trainer record --protocol refit`).
 
 What changes between two donnings is mostly where the electrodes sit and how
-well they touch the skin; what the user does with their muscles stays. So the
-re-fit keeps the old model's shape (features, feature parameters, hidden
-layer, classes) and
+well they touch the skin; the gestures stay. The re-fit keeps the old model's
+features and feature parameters, classes, window and hop, and
   1. re-estimates the input normalisation (mean and spread of every
      transformed feature) on the new recording (`fit.normaliser`);
-  2. warm-starts the network from the old weights (dequantised,
-     `dequantize`) and trains it on the new windows with a penalty that pulls
-     every weight back towards its old value (L2-SP: PENALTY x |w - w_old|^2,
-     not towards 0), so a few seconds per gesture move the class boundaries
-     to where the new sites put them without forgetting what the old model
-     knew from its longer recording;
-  3. refreshes every block fitted to the signal: the signal-quality limits
-     (`trainer.quality.fit_limits`) and the control calibration (rest gate,
-     confidence thresholds, VOTE_N/ONSET_K: `trainer.calibrate`, the same
-     search `trainer fit` runs), from the new recording only.
+  2. warm-starts from the old network (dequantised, `dequantize`): the old
+     network, frozen, is fed through an affine map of its inputs z -> A z + c
+     fitted on the new windows with a penalty pulling A to the identity and c
+     to 0 (`input_map`; folded into the first layer), so the old decision
+     structure is moved onto the new sites rather than learnt again from 30 s;
+  3. re-estimates the class statistics (class means and pooled covariance:
+     an LDA through the same integer kernel, `lda.as_network`) on the new
+     windows, and runs both side by side as one network whose logits are the
+     sum of the two (`joined`: F-(H+K)-K, the device's kernel unchanged);
+  4. refreshes every block fitted to the signal from the new recording only:
+     the signal-quality limits (`trainer.quality.fit_limits`) and the control
+     calibration (rest gate, confidence thresholds, VOTE_N/ONSET_K:
+     `trainer.calibrate`, the search `trainer fit` runs).
 
-One repetition gives no repetitions to hold out, so for the cross-validated
-steps (quality margins, control calibration) every segment is cut at its
-middle into two halves that act as two repetitions (`split_halves`: the
-second half starts a new run, as after a sample-counter gap). A fresh fit on
-the same short recording (`trainer fit` on `split_halves` of it) is the
-baseline the re-fit must beat (`benchmarks/refit.py`).
+One repetition has no repetition to hold out, so for the cross-validated steps
+(quality margins, control calibration) every segment is cut at its middle into
+two halves that act as two repetitions (`split_halves`: the second half starts
+a new run, as after a sample-counter gap). A fresh fit on the same short
+recording (`trainer fit` on `split_halves` of it) is the baseline the re-fit
+must beat (`benchmarks/refit.py`).
 
-PENALTY, ITERATIONS and the normalisation were chosen on the 3DC TRAIN files
-only (benchmarks/refit.py --tune: old model on cycles 1-4 at channels 0,3,7,
-re-fit on cycle 1 at the sites rotated by one electrode, scored on cycles 2-4
-at those sites; the test files were not read).
+Chosen on the 3DC TRAIN files only (the old weights fitted on a participant's
+train file at channels 0,3,7; the short recording its cycle 1 with the armband
+turned one electrode either way; window accuracy on its cycles 2-4 at those
+sites, 12 participants x 2 directions, mean; the test files were not read):
+a fresh LDA 0.759 (a fresh net 0.717); the old network renormalised only
+0.563 (2 participants); fine-tuning all its weights from the old ones (L2
+towards them, 0.03 / 0.3) 0.742 / 0.658; the input map (PENALTY 0.05 / 0.1 / 0.2 / 1.0: 0.766
+/ 0.769 / 0.759 / 0.716; per-channel 3x3 blocks only 0.733); the map beside
+the LDA (KIND "net+lda") 0.771, ahead of the fresh LDA for 14 of the 24;
+amplitude copies (AUGMENT) helped the map (0.764 -> 0.769) but not the LDA
+(0.759 -> 0.756), so only the map is fitted on them. Choosing the mix per user
+by cross-validation on the two halves scored lower (0.768) than the fixed sum.
 """
 
 import os
@@ -44,7 +54,7 @@ from host.recording import COUNTER_MOD, Recording
 from trainer import calibrate as calib
 from trainer import export, features, fit, lda, metrics, windows
 from trainer import quality as tquality
-from trainer.evaluate import FitError, calibration_text, emit, extract, load, log
+from trainer.evaluate import FitError, _json_default, calibration_text, extract, load, log
 
 PENALTY = 0.1             # input map: loss += PENALTY * (|A - I|^2 + |c|^2)
 ITERATIONS = 100          # L-BFGS iterations of the input map
@@ -124,9 +134,9 @@ def split_halves(rec):
                      sample_counter=counter, path=rec.path, extra=rec.extra)
 
 
-def check_recording(rec, m):
+def check_recording(rec, m, min_gesture_s=MIN_GESTURE_S):
     """RefitError unless `rec` fits the old model `m`: same rate, ADC range and
-    classes, the model's electrodes present, and MIN_GESTURE_S of windows of
+    classes, the model's electrodes present, and `min_gesture_s` of windows of
     every class."""
     where = rec.path or "RECORDING"
     if int(round(rec.fs)) != m.fs:
@@ -142,7 +152,7 @@ def check_recording(rec, m):
         raise RefitError("%s has classes %s but OLD_WEIGHTS predict %s"
                          % (where, ",".join(rec.class_names), ",".join(m.class_names)))
     win = windows.cut(rec, m.window, m.hop)
-    need = int(np.ceil(MIN_GESTURE_S * rec.fs / m.hop))
+    need = int(np.ceil(min_gesture_s * rec.fs / m.hop))
     counts = np.bincount(win.labels, minlength=len(m.class_names)) if len(win) else \
         np.zeros(len(m.class_names), dtype=np.int64)
     short = ["%s %.1f s" % (c, counts[i] * m.hop / rec.fs) for i, c in enumerate(m.class_names)
@@ -150,7 +160,7 @@ def check_recording(rec, m):
     if short:
         raise RefitError("%s is too short: every gesture needs %.1f s (one repetition of each; "
                          "`trainer record --protocol refit`), it has %s"
-                         % (where, MIN_GESTURE_S, ", ".join(short)))
+                         % (where, min_gesture_s, ", ".join(short)))
 
 
 # --- the warm-started network and the new class statistics ---
@@ -304,7 +314,7 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     if test:
         te = load(test, "--test")
         for r in te:
-            check_recording_format(r, m)
+            check_recording(r, m, 0.0)
         w_te = windows.cut_all(te, window, hop, 0.0)
         f_te = extract(te, w_te, chs, window, fset, params, m.adc_min, m.adc_max)
         sc = metrics.scores(w_te.labels, qm.predict(f_te)[0], list(m.class_names))
@@ -331,28 +341,29 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     return result
 
 
-def check_recording_format(rec, m):
-    """`check_recording` without the length check (for scoring files)."""
-    saved = globals()["MIN_GESTURE_S"]
-    try:
-        globals()["MIN_GESTURE_S"] = 0.0
-        check_recording(rec, m)
-    finally:
-        globals()["MIN_GESTURE_S"] = saved
+def report_text(r):
+    """The human-readable report of `run_refit`'s result."""
+    lines = ["re-fitted %s in %.1f s on %.1f s of recording (%s): %d windows, device accuracy on "
+             "the recording %.1f%%" % (r["old_weights"], r["refit_seconds"], r["recording_s"],
+                                      r["recording"], r["n_windows"], 100 * r["recording_accuracy_device"])]
+    if r.get("test_accuracy_device") is not None:
+        lines.append("on --test: accuracy %.1f%%, balanced %.1f%%"
+                     % (100 * r["test_accuracy_device"], 100 * r["test_balanced_accuracy_device"]))
+    if r.get("calibration"):
+        lines.append("control: " + calibration_text(r["calibration"]))
+    if r.get("out"):
+        lines.append("wrote %s (checksum %s); the old module is unchanged" % (r["out"], r["checksum"]))
+    return "\n".join(lines)
 
 
 def _cmd_refit(args):
+    import json
     r = run_refit(args.old_weights, args.recording, args.out, calibrate=not args.no_calibration,
                   test=args.test or ())
-    if not args.json:
-        log("re-fitted in %.1f s on %.1f s of recording: %d windows, device accuracy on the "
-            "recording %.1f%%%s" % (r["refit_seconds"], r["recording_s"], r["n_windows"],
-                                   100 * r["recording_accuracy_device"],
-                                   "" if r.get("test_accuracy_device") is None else
-                                   ", on --test %.1f%%" % (100 * r["test_accuracy_device"])))
-        if r.get("out"):
-            log("wrote %s" % r["out"])
-    emit(r, args.json) if args.json else None
+    print(report_text(r))
+    if args.json:
+        print(json.dumps(r, sort_keys=True, default=_json_default))
+    sys.stdout.flush()
     return 0
 
 
