@@ -225,3 +225,10 @@ def test_refit_command_writes_a_module_the_device_loads(bad, tmp_path):
     from device import model as dmodel
     m = dmodel.load_model(export.load_weights_module(out))
     assert m.class_names == dmodel.load_model(export.load_weights_module(bad / "old.py")).class_names
+
+
+def test_record_protocol_must_be_known(tmp_path, capsys):
+    status = cli.main(["record", "--port", "/dev/null-nothing", "--out", str(tmp_path / "r.npz"),
+                       "--protocol", "bogus"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "bogus" in err

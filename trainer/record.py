@@ -2,6 +2,7 @@
 
     trainer record --port /dev/ttyACM0 --reps 5 --seconds 3 --out day1.npz
     trainer record --port /dev/pts/5 --reps 2 --seconds 2 --out /tmp/rec   # python -m hal_sim --board-pty
+    trainer record --port /dev/ttyACM0 --protocol refit --out today.npz   # 29 s, for `trainer refit`
 
 Like the screen-guided training of research toolkits: the board streams raw
 EMG (`device.stream_mode`, the hand held still) while the screen prompts each
