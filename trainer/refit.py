@@ -54,7 +54,8 @@ from host.recording import COUNTER_MOD, Recording
 from trainer import calibrate as calib
 from trainer import export, features, fit, lda, metrics, windows
 from trainer import quality as tquality
-from trainer.evaluate import FitError, _json_default, calibration_text, extract, load, log
+from trainer.evaluate import (FitError, _FieldModule, _json_default, calibration_text, device_predict,
+                              extract, load, log)
 
 PENALTY = 0.1             # input map: loss += PENALTY * (|A - I|^2 + |c|^2)
 ITERATIONS = 100          # L-BFGS iterations of the input map
@@ -69,7 +70,6 @@ KIND_TEXT = {"net+lda": "the old network through a fitted input map beside the n
              "lda": "LDA discriminants of the new class statistics",
              "renorm": "the old network on the new normalisation"}
 MIN_GESTURE_S = 2.0       # each class needs at least this much recording (s of windows)
-SEED = 0
 
 
 class RefitError(FitError):
@@ -310,7 +310,12 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
               "calibration": calibration,
               "signal_quality": quality_report, "fit_seconds": fit_seconds}
     f_tr = extract([split], win, chs, window, fset, params, m.adc_min, m.adc_max)
-    result["recording_accuracy_device"] = float(np.mean(qm.predict(f_tr)[0] == y))
+    pred, _ = qm.predict(f_tr)
+    pred_dev, _ = device_predict(_FieldModule(qm.fields), f_tr)     # the device's own kernel
+    if np.any(pred_dev != pred):
+        raise RuntimeError("integer emulation and device kernel disagree on %d of %d windows"
+                           % (int(np.sum(pred_dev != pred)), len(pred)))
+    result["recording_accuracy_device"] = float(np.mean(pred_dev == y))
     if test:
         te = load(test, "--test")
         for r in te:
