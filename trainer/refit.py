@@ -29,9 +29,11 @@ recording (`trainer fit` on `split_halves` of it) is the baseline the re-fit
 must beat (`benchmarks/refit.py`).
 
 Chosen on the 3DC TRAIN files only (the old weights fitted on a participant's
-train file at channels 0,3,7; the short recording its cycle 1 with the armband
-turned one electrode either way; window accuracy on its cycles 2-4 at those
-sites, 12 participants x 2 directions, mean; the test files were not read):
+train file at channels 0,3,7 with `--model net --no-calibration`; the short
+recording its cycle 1 with the armband turned one electrode either way; window
+accuracy of the float layers on its cycles 2-4 at those sites, 12 participants
+x 2 directions, mean; throwaway scripts, the protocol `benchmarks/refit.py
+--tune` runs with the benchmark's own fits; the test files were not read):
 a fresh LDA 0.759 (a fresh net 0.717); the old network renormalised only
 0.563 (2 participants); fine-tuning all its weights from the old ones (L2
 towards them, 0.03 / 0.3) 0.742 / 0.658; the input map (PENALTY 0.05 / 0.1 / 0.2 / 1.0: 0.766
