@@ -248,7 +248,7 @@ def record_lag_deg(sb):
     from device import posture as PO
     n = len(sb.app.angles)
     rec = array("i", bytes(4 * n))
-    if PO.decode(sb.hal.posture_store.load(), n, rec) < 0:
+    if PO.read_newest(sb.hal.posture_store, n, rec)[0] < 0:
         return None
     return max(abs(sb.app.angles[i] - rec[i]) for i in range(n)) / 10.0
 

@@ -17,8 +17,9 @@ use, old rule against new, and what that means for a Pico's flash.
    writes per settle event, and the largest distance (degrees, per servo)
    between the commanded posture and the record, in settled windows and in
    any window: what a power cut there makes the power-up command.
-2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` (in
-   place, as it does on LittleFS, and with temp file + rename, as elsewhere) under
+2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` (two
+   slot files rewritten in place, alternately) and, for reference, by one file
+   written to a temporary name and renamed over the record, under
    the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system, with
    the rp2 port's progsize=256) on a RAM block device of a Pico's geometry (LFS_BLOCKS blocks of
    4096 bytes, the 1.4 MB file system of a 2 MB Pico) counting the erases of
@@ -204,22 +205,37 @@ for name in os.listdir("device"):
             f.write(src)
 s = os.statvfs("/flash")
 free = s[3]
-st = FileStore("/flash/posture.bin", in_place=IN_PLACE)
+
+
+class RenameStore:
+    # the reference: one record in one file, written to a temporary file renamed over it
+    slots = 1
+    def save(self, i, buf):
+        with open("/flash/posture.tmp", "wb") as f:
+            f.write(buf)
+        try:
+            os.rename("/flash/posture.tmp", "/flash/posture.bin")
+        except OSError:
+            os.remove("/flash/posture.bin")
+            os.rename("/flash/posture.tmp", "/flash/posture.bin")
+
+
+st = FileStore("/flash/posture") if IN_PLACE else RenameStore()
 buf = bytearray(record_len(3))
 e0 = array("i", dev.erases)
 for k in range(SAVES):
-    encode(buf, [600 + k % 700, 600, 900], 3, k & 0xFFFF)
-    st.save(buf)
+    encode(buf, [600 + k % 700, 600, 900], 3, k)
+    st.save(k % st.slots, buf)
 e = [dev.erases[i] - e0[i] for i in range(BLOCKS)]
-print("LFS", SAVES, sum(e), max(e), sum(1 for x in e if x), free, int(st.in_place))
+print("LFS", SAVES, sum(e), max(e), sum(1 for x in e if x), free, int(IN_PLACE))
 """
 
 
-def lfs_wear(saves, in_place=None):
+def lfs_wear(saves, in_place=True):
     """(records, erases, erases of the most-erased block, blocks erased at
     least once, free blocks with the firmware's device/ files on the file
-    system, 1 if the store wrote in place). `in_place`: FileStore's argument
-    (None: its own choice, in place on LittleFS; False: temp + rename)."""
+    system, 1 if in place). `in_place`: the shipped FileStore (two slot
+    files rewritten in place); False: the reference, one file by temp + rename."""
     code = LFS_SCRIPT.replace("BLOCK_BYTES", str(LFS_BLOCK_BYTES)).replace("BLOCKS", str(LFS_BLOCKS)) \
         .replace("SAVES", str(saves)).replace("IN_PLACE", repr(in_place))
     env = dict(os.environ, MICROPYPATH=ROOT + os.pathsep + ".frozen")
@@ -289,17 +305,15 @@ def main(argv=None):
     if a.lfs_saves:
         saves, erases, worst, touched, free, in_place = lfs_wear(a.lfs_saves)
         r_saves, r_erases, r_worst, r_touched, _, _ = lfs_wear(a.lfs_saves, in_place=False)
-        if not in_place:
-            raise RuntimeError("FileStore did not see LittleFS (vfs.mount() listing missing?)")
         per_rec = erases / saves
         res["lfs"] = {"saves": saves, "erases": erases, "worst_block_erases": worst, "blocks_erased": touched,
                       "blocks": LFS_BLOCKS, "free_blocks": free,
                       "rename": {"erases": r_erases, "worst_block_erases": r_worst, "blocks_erased": r_touched}}
         print("LittleFS (micropython vfs.VfsLfs2, progsize 256, %d x %d-byte blocks, device/ on it: %d free), "
               "%d records each:" % (LFS_BLOCKS, LFS_BLOCK_BYTES, free, saves))
-        print("  FileStore on LittleFS (in place): %d block erases (%.4f per record); most-erased block %d, "
+        print("  FileStore on LittleFS (two slot files, in place): %d block erases (%.4f per record); most-erased block %d, "
               "%d blocks erased" % (erases, per_rec, worst, touched))
-        print("  temp file + rename (in_place=False, as on FAT): %d block erases (%.4f per record); most-erased "
+        print("  reference: one file, temp file + rename: %d block erases (%.4f per record); most-erased "
               "block %d, %d blocks erased" % (r_erases, r_erases / r_saves, r_worst, r_touched))
         r_per_rec = r_erases / r_saves
         # how uneven the spread is once the allocator has been round the free blocks: the

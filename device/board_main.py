@@ -5,7 +5,7 @@
 
 `build` makes the application (default weights `device/weights.py`, default
 configuration `device/hand_config.py`) with the posture store of the HAL
-(`hal.posture_store`, else the file POSTURE_FILE; `hal.posture_fast` if the
+(`hal.posture_store`, else the slot files POSTURE_FILE.0/.1; `hal.posture_fast` if the
 port has reset-surviving RAM) and the hardware watchdog (`hal.watchdog(ms)`
 if the HAL has one), and the `device.board_loop.Board` that serves the link
 in MODE_RUN: with no host the hand runs exactly as `app.run()`. The
@@ -71,7 +71,7 @@ from device.app import App  # noqa: E402
 from device.board_loop import Board  # noqa: E402
 packed(False)
 
-POSTURE_FILE = "posture.bin"        # in the board's working directory (/ on a board)
+POSTURE_FILE = "posture"            # slot files posture.0, posture.1 in the board's working directory
 NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
 STATUS_BOOT_ERROR = 3               # hal.status code: LED on phase of the boot-error blink
 BLINK_PERIOD_US = 2000000           # three 150 ms blinks, 150 ms apart, every 2 s

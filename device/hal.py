@@ -13,9 +13,9 @@ Optional members (safety, see README "Safety"): `guard` (attribute the App
 sets to its `device.watchdog.Guard`; the sampling path calls
 `guard.tick(n)` for every n samples taken, from an IRQ if need be),
 `watchdog(timeout_ms)` (starts the hardware watchdog, returns an object with
-`feed()` or None), `posture_store` (non-volatile `load()`/`save(buf)`) and
-`posture_fast` (reset-surviving RAM `read()`/`write(buf)`) for
-`device.posture`, `missed` (samples the sampling timer could not take).
+`feed()` or None), `posture_store` (non-volatile) and `posture_fast`
+(reset-surviving RAM), slot stores for `device.posture` (`slots` >= 2,
+`load(i)` -> bytes or None, `save(i, buf)`), `missed` (samples the sampling timer could not take).
 """
 
 

@@ -1,64 +1,89 @@
 """The hand's last posture, kept across resets, watchdog resets and power-off.
 
-At boot the application commands the saved posture (`PostureKeeper.restore`),
-so a reset in the middle of a grasp keeps the grip: the servos are told to
-stay where they were last told to be. Two places, both optional:
+At boot `PostureKeeper.restore()` gives back the last commanded posture,
+validated, or None with the reason in `status` (R_EMPTY: nothing was ever
+written, a first boot; R_INVALID: records exist but none passes its checks).
+What the servos do with None is the caller's decision (`device.app`).
+
+Two places, both optional, each a *slot store* with `slots` (>= 2) slots:
+`load(i)` -> the bytes of slot i or None, `save(i, buf)`:
 
 - `fast`: memory that survives a reset but not power-off (RP2040 watchdog
   scratch registers, ESP32 RTC memory, `SimRtc` in hal_sim). Written every
   window the commanded posture changes; no wear, allocation-free.
-- `store`: a non-volatile record (`FileStore`: a 14-byte file, so a power
-  cut leaves the old or the new record, never half of one: on LittleFS
-  (rp2, ESP32) rewritten in place, since LittleFS commits a file atomically
-  when it is closed; elsewhere written to a temporary name and renamed over
-  the old one; `MemStore` in hal_sim). Written:
+- `store`: non-volatile (`FileStore`: one small file per slot, on any file
+  system, FAT included; CircuitPython `NvmStore`; `MemStore` in hal_sim).
+
+Every write goes to the slot that does not hold the newest valid record,
+with the next generation; reading takes the newest valid slot. So a power
+cut or reset at any byte of a write, on any backend, leaves the previous
+record readable (tests/test_posture_slots.py cuts every byte of every
+write: `hal_sim.flash.CutStore`). A failed write (OSError: a full flash) is
+retried on the same slot (the newest valid one is never overwritten) and
+is a visible fault: `failing` (STATE flag, LED code, `App.store_errors`),
+`errors`, `last_error`; it never moves the hand. Writes of `store`:
   - when the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS) more
     than one window's slew step (`lag_dd`: SERVO_SLEW_DDPS x hop, as
-    `device.servo`) from the record on any servo: at once. A power cut after
-    a settled movement then restores a posture within one slew step of
-    where the servos were, never a jump;
+    `device.servo`) from the record on any servo: at once;
   - when it has settled with a smaller change (a servo moved at least
     POSTURE_SAVE_MIN_DD): at most once per POSTURE_SAVE_MIN_S;
   - during a movement, each time a servo gets more than
-    POSTURE_MOVING_SAVE_DD from the record (0: off): a power cut
-    mid-movement, or within the settle time after it, restores a posture
-    at most that far from where the servos were commanded. That is still a
-    jump (the servos have no position feedback): only a write per window of
-    movement would bound it by one slew step, at a flash write every 32 ms
-    of movement (a loop stall: a Pico runs no code from its flash while
-    programming it).
-  At most one write per settle event (after it the record equals the
-  posture) and one per POSTURE_MOVING_SAVE_DD of movement, so flash wear
-  follows the user's movements, not time. A failing store is counted
-  (`errors`, `last_error`), retried at most once per POSTURE_SAVE_MIN_S,
-  and never stops the hand.
+    POSTURE_MOVING_SAVE_DD from the record (0: off).
+  At most one write per settle event and one per POSTURE_MOVING_SAVE_DD of
+  movement; a failing store is retried at most once per POSTURE_SAVE_MIN_S.
 
-Record (both places): b"MH", version 1, servo count n, n x int16 angles
-(deci-degrees, little-endian), generation u16, checksum u16 (Fletcher-16
-over the bytes before it). A record that fails any check is ignored.
+What a power cut restores (the servos have no position feedback, so this is
+how far the power-up command can be from where they were commanded):
+  - cut while settled, no write under way: within one slew step (`lag_dd`);
+  - cut during a movement, or during any write (the write is lost, the
+    previous record is read): within POSTURE_MOVING_SAVE_DD + one slew step
+    on every servo (the record was at most POSTURE_MOVING_SAVE_DD away the
+    window before the write, and the posture moves at most one slew step per
+    window). The write that follows a grasp is such a write: a cut during it
+    restores the last mid-movement record, at most that far back.
+  A reset (RAM kept) restores the posture of the last window exactly, or,
+  torn mid-write, that of the window before (one slew step).
+
+Record: b"MH", RECORD_VERSION, servo count n, n x int16 angles
+(deci-degrees, little-endian), generation u8 (serial number: a is newer
+than b if (a - b) mod 256 is 1..127), CRC-32 (device.frames) of the bytes
+before it. A record is rejected if it is short, of another version or servo
+count, fails its CRC, or has an angle outside its servo's travel
+(SERVO_MIN_DD..SERVO_MAX_DD): never clamped into it. A slot that reads as
+None, empty, all 0x00 or all 0xFF counts as empty (erased), not invalid.
 """
 
 from array import array
 
+from device.frames import crc32_into
 from device.servo import slew_step_dd
 
-RECORD_VERSION = 1
+RECORD_VERSION = 2
+SLOTS = 2               # slots per store (the newest valid one is never overwritten)
+GEN_MASK = 0xFF         # generation: u8 serial number
 _MAGIC0 = 0x4D          # "M"
 _MAGIC1 = 0x48          # "H"
 _COUNT_MAX = (1 << 30) - 1   # write / error counters stop here (small ints on 32-bit ports)
 
+# restore() outcome (`PostureKeeper.status`)
+R_NONE = 0              # restore() not called yet
+R_FAST = 1              # restored from the reset-surviving RAM
+R_STORE = 2             # restored from the non-volatile store
+R_EMPTY = 3             # no record anywhere: a first boot (restore() -> None)
+R_INVALID = 4           # records exist, none valid (torn, corrupt, out of range, other format)
+STATUS_NAMES = ("none", "fast", "store", "empty", "invalid")
+
+_crc = bytearray(4)     # decode's CRC scratch (decode runs at boot, not per window)
+
 
 def record_len(n):
-    return 4 + 2 * n + 4
+    return 4 + 2 * n + 1 + 4
 
 
-def _fletcher(b, n):
-    s1 = 0
-    s2 = 0
-    for i in range(n):
-        s1 = (s1 + b[i]) % 255
-        s2 = (s2 + s1) % 255
-    return (s2 << 8) | s1
+def newer(a, b):
+    """Generation `a` is newer than `b` (serial numbers mod 256)."""
+    d = (a - b) & GEN_MASK
+    return 0 < d < 0x80
 
 
 def encode(buf, pos, n, gen):
@@ -74,157 +99,231 @@ def encode(buf, pos, n, gen):
         buf[p] = v & 0xFF
         buf[p + 1] = v >> 8
         p += 2
-    buf[p] = gen & 0xFF
-    buf[p + 1] = (gen >> 8) & 0xFF
-    c = _fletcher(buf, p + 2)
-    buf[p + 2] = c & 0xFF
-    buf[p + 3] = c >> 8
+    buf[p] = gen & GEN_MASK
+    crc32_into(buf, 0, p + 1, buf, p + 1)
 
 
-def decode(b, n, out):
+def is_empty(b):
+    """None, no bytes, or all 0x00 / all 0xFF (erased flash, cleared RAM)."""
+    if b is None or len(b) == 0:
+        return True
+    v = b[0]
+    if v != 0 and v != 0xFF:
+        return False
+    for i in range(len(b)):
+        if b[i] != v:
+            return False
+    return True
+
+
+def decode(b, n, out, lo=None, hi=None):
     """Angles of a valid record `b` into `out[:n]`; returns its generation,
-    or -1 if `b` is missing, short, of another version or corrupt."""
+    or -1 if `b` is missing, short, of another version or servo count,
+    fails its CRC, or (with `lo`/`hi`, per servo) has an angle outside
+    lo[i]..hi[i] (`out` is then left unchanged)."""
     if b is None or len(b) < record_len(n):
         return -1
     if b[0] != _MAGIC0 or b[1] != _MAGIC1 or b[2] != RECORD_VERSION or b[3] != n:
         return -1
     p = 4 + 2 * n
-    if _fletcher(b, p + 2) != b[p + 2] | (b[p + 3] << 8):
+    c = _crc
+    crc32_into(b, 0, p + 1, c, 0)
+    if c[0] != b[p + 1] or c[1] != b[p + 2] or c[2] != b[p + 3] or c[3] != b[p + 4]:
         return -1
+    if lo is not None:
+        for i in range(n):
+            v = b[4 + 2 * i] | (b[5 + 2 * i] << 8)
+            v = v - 0x10000 if v & 0x8000 else v
+            if v < lo[i] or v > hi[i]:
+                return -1
     for i in range(n):
         v = b[4 + 2 * i] | (b[5 + 2 * i] << 8)
         out[i] = v - 0x10000 if v & 0x8000 else v
-    return b[p] | (b[p + 1] << 8)
+    return b[p]
 
 
-def on_littlefs(path):
-    """True if `path` lies on MicroPython's LittleFS (`vfs.VfsLfs1/2`, whose
-    files are committed atomically at close); False if not or unknown (no
-    `vfs.mount()` listing before MicroPython 1.24, CPython)."""
-    try:
-        import os
-        import vfs
-        if not path.startswith("/"):
-            path = os.getcwd().rstrip("/") + "/" + path
-        best = None
-        n = -1
-        for fs, mnt in vfs.mount():
-            m = mnt.rstrip("/")
-            if (path == m or path.startswith(m + "/")) and len(m) > n:
-                best = fs
-                n = len(m)
-        return best is not None and "VfsLfs" in str(type(best))
-    except Exception:
-        return False
+def read_newest(st, n, out, lo=None, hi=None):
+    """The newest valid record of slot store `st` into `out`: (generation,
+    slot), or (-1, -1) if none is valid (allocates: boot, tests, tools)."""
+    best = -1
+    slot = -1
+    tmp = array("i", bytes(4 * n))
+    for i in range(st.slots):
+        try:
+            g = decode(st.load(i), n, tmp, lo, hi)
+        except Exception:
+            g = -1
+        if g >= 0 and (best < 0 or newer(g, best)):
+            best = g
+            slot = i
+            for j in range(n):
+                out[j] = tmp[j]
+    return best, slot
 
 
 class FileStore:
-    """A record in a small file. `in_place` (default: `on_littlefs(path)`):
-    rewritten in place (LittleFS: atomic at close; about a quarter of the
-    flash erases of the other way, `benchmarks/posture_wear.py`); else
-    written to `path + ".tmp"` and renamed over `path`."""
+    """One small file per slot (`path + ".0"`, `path + ".1"`) on any file
+    system. A slot is rewritten in place (opened "r+b" when it already has
+    the record's size, so on FAT no cluster is freed or allocated and the
+    other slot's file is not touched; on LittleFS the file is committed at
+    close); a new slot file is created with "wb". No rename is needed: a
+    cut mid-write tears only the slot being written. What no slot layout
+    can cover is the file system's own metadata (FAT rewrites the directory
+    sector in place; LittleFS is copy-on-write)."""
 
-    def __init__(self, path="posture.bin", in_place=None):
-        self.path = path
-        self.tmp = path + ".tmp"
-        self.in_place = on_littlefs(path) if in_place is None else bool(in_place)
+    def __init__(self, path="posture", slots=SLOTS):
+        self.slots = slots
+        self.paths = [path + "." + str(i) for i in range(slots)]
         self.writes = 0
 
-    def load(self):
-        """The record, or None. If the file is missing (a power cut between
-        the remove and the rename of a file system whose rename does not
-        replace), the complete temporary file stands in for it."""
-        for p in (self.path, self.tmp):
-            try:
-                with open(p, "rb") as f:
-                    return f.read()
-            except OSError:
-                pass
-        return None
-
-    def save(self, buf):
-        if self.in_place:
-            with open(self.path, "wb") as f:
-                f.write(buf)
-            if self.writes < _COUNT_MAX:
-                self.writes += 1
-            return
-        import os
-        with open(self.tmp, "wb") as f:
-            f.write(buf)
+    def load(self, i):
         try:
-            os.rename(self.tmp, self.path)
-        except OSError:             # a file system whose rename does not replace (FAT)
-            try:
-                os.remove(self.path)
-            except OSError:
-                pass
-            os.rename(self.tmp, self.path)
+            with open(self.paths[i], "rb") as f:
+                return f.read()
+        except OSError:
+            return None
+
+    def save(self, i, buf):
+        import os
+        p = self.paths[i]
+        mode = "wb"
+        try:
+            if os.stat(p)[6] == len(buf):
+                mode = "r+b"
+        except OSError:
+            pass
+        with open(p, mode) as f:
+            f.write(buf)
         if self.writes < _COUNT_MAX:
             self.writes += 1
 
 
 class MemStore:
-    """Simulated non-volatile store (hal_sim): survives resets and power-off
-    of the simulated board; counts writes (flash wear)."""
+    """Simulated non-volatile slot store (hal_sim): survives resets and
+    power-off of the simulated board; counts writes (flash wear).
+    `fail = True`: every write raises OSError (a full flash)."""
 
-    def __init__(self):
-        self.data = None
+    def __init__(self, slots=SLOTS):
+        self.slots = slots
+        self.data = [None] * slots
         self.writes = 0
-        self.fail = False           # fault knob: writes raise OSError
+        self.fail = False
 
-    def load(self):
-        return None if self.data is None else bytes(self.data)
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
 
-    def save(self, buf):
+    def save(self, i, buf):
         if self.fail:
-            raise OSError(5)
-        self.data = bytes(buf)
+            raise OSError(28)           # ENOSPC
+        self.data[i] = bytes(buf)
         if self.writes < _COUNT_MAX:
             self.writes += 1
 
 
 class SimRtc:
-    """Simulated reset-surviving RAM (hal_sim): kept over a reset, lost at
-    power-off (`power_off()`)."""
+    """Simulated reset-surviving RAM (hal_sim), `slots` slots: kept over a
+    reset, lost at power-off (`power_off()`); writes allocation-free once
+    each slot has been written."""
 
-    def __init__(self):
-        self.data = None
+    def __init__(self, slots=SLOTS):
+        self.slots = slots
+        self.data = [None] * slots
         self.writes = 0
 
-    def read(self):
-        return None if self.data is None else bytes(self.data)
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
 
-    def write(self, buf):
-        if self.data is None or len(self.data) != len(buf):
-            self.data = bytearray(len(buf))
-        d = self.data
-        for i in range(len(buf)):
-            d[i] = buf[i]
+    def save(self, i, buf):
+        d = self.data[i]
+        if d is None or len(d) != len(buf):
+            d = self.data[i] = bytearray(len(buf))
+        for j in range(len(buf)):
+            d[j] = buf[j]
         if self.writes < _COUNT_MAX:
             self.writes += 1
 
     def power_off(self):
-        self.data = None
+        for i in range(self.slots):
+            self.data[i] = None
+
+
+class _Place:
+    """One backend's slot state: the generation and slot of its newest valid
+    record, and the slot written next (the oldest)."""
+
+    def __init__(self, st):
+        self.st = st
+        self.gen = -1           # generation of the newest valid record, -1 none
+        self.slot = -1          # its slot
+        self.next = 0           # slot to write next
+        self.found = R_EMPTY    # after scan: R_EMPTY, R_INVALID or (a record) R_STORE
+
+    def scan(self, n, out, tmp, lo, hi):
+        """Newest valid record into `out`; True if there is one."""
+        st = self.st
+        best = -1
+        slot = -1
+        bad = False
+        for i in range(st.slots):
+            try:
+                b = st.load(i)
+            except Exception:
+                bad = True
+                continue
+            g = decode(b, n, tmp, lo, hi)
+            if g < 0:
+                if not is_empty(b):
+                    bad = True
+                continue
+            if best < 0 or newer(g, best):
+                best = g
+                slot = i
+                for j in range(n):
+                    out[j] = tmp[j]
+        self.gen = best
+        self.slot = slot
+        self.next = 0 if slot < 0 else (slot + 1) % st.slots
+        self.found = R_STORE if best >= 0 else (R_INVALID if bad else R_EMPTY)
+        return best >= 0
+
+    def write(self, buf, pos, n):
+        """Record `pos` in the next slot (raises what the backend raises;
+        the slot and generation move on only after a complete write)."""
+        g = (self.gen + 1) & GEN_MASK
+        encode(buf, pos, n, g)
+        self.st.save(self.next, buf)
+        self.gen = g
+        self.slot = self.next
+        self.next = (self.next + 1) % self.st.slots
 
 
 class PostureKeeper:
     """Saves the commanded posture (see the module docstring) and gives it
-    back at boot. `writes` counts non-volatile writes, `errors` failed ones;
-    `lag_dd` (array('i'), per servo) is the largest difference from the
-    record a settled posture may keep (one window's slew step)."""
+    back at boot. `writes` counts non-volatile writes, `errors` failed ones
+    (either place), `failing` is True while the last write of the store
+    failed; `lag_dd` (array('i'), per servo) is the largest difference from
+    the record a settled posture may keep (one window's slew step);
+    `status` (R_*) and `source` ("fast", "store" or None) say what
+    `restore()` found; `rejected` counts slots that held something invalid."""
 
     def __init__(self, n, cfg, hop_us, store=None, fast=None):
         self.n = n
         self.store = store
         self.fast = fast
+        self._st = _Place(store) if store is not None else None
+        self._ft = _Place(fast) if fast is not None else None
         self.buf = bytearray(record_len(n))
         self.last = array("i", bytes(4 * n))
         self.saved = array("i", bytes(4 * n))
         self.restored = array("i", bytes(4 * n))
+        self._tmp = array("i", bytes(4 * n))
+        self._tmp2 = array("i", bytes(4 * n))
+        self.lo = array("i", cfg.SERVO_MIN_DD[:n])
+        self.hi = array("i", cfg.SERVO_MAX_DD[:n])
         self.lag_dd = array("i", [slew_step_dd(s, hop_us) for s in cfg.SERVO_SLEW_DDPS[:n]])
         self.has_saved = False
-        self.gen = 0
         self.still = 0
         self.settle = cfg.POSTURE_SETTLE_WINDOWS
         self.min_dd = cfg.POSTURE_SAVE_MIN_DD
@@ -233,49 +332,67 @@ class PostureKeeper:
         self.min_windows = cfg.POSTURE_SAVE_MIN_S * (1000000 // hop_us)
         self.since = self.min_windows
         self.pending = False        # moved since the last decision on a settled posture
-        self.failing = False        # the last write failed
+        self.failing = False        # the last write of the store failed
         self.writes = 0
         self.errors = 0
         self.last_error = None
-        self.source = None          # where `restore` found the posture: "fast", "store" or None
+        self.status = R_NONE
+        self.source = None
+        self.rejected = 0
+
+    @property
+    def gen(self):
+        """Generation of the store's newest record (-1: none)."""
+        return self._st.gen if self._st is not None else -1
 
     def restore(self):
-        """The saved posture (array('i'), deci-degrees) or None (first boot)."""
+        """The saved posture (array('i'), deci-degrees, every angle inside
+        its servo's travel) or None; `status` says which: R_FAST, R_STORE,
+        R_EMPTY (nothing was ever written) or R_INVALID (records, none
+        valid). Also finds each place's slot to write next."""
         out = self.restored
-        best = -1
-        if self.fast is not None:
-            try:
-                best = decode(self.fast.read(), self.n, out)
-            except Exception:
-                best = -1
-            if best >= 0:
-                self.source = "fast"
-        if best < 0 and self.store is not None:
-            try:
-                best = decode(self.store.load(), self.n, out)
-            except Exception as e:
-                self.last_error = e
-                best = -1
-            if best >= 0:
-                self.source = "store"
-        if best < 0:
+        n = self.n
+        got_fast = False
+        got_store = False
+        bad = False
+        self.rejected = 0
+        if self._ft is not None:
+            got_fast = self._ft.scan(n, out, self._tmp, self.lo, self.hi)
+            bad = self._ft.found == R_INVALID
+        if self._st is not None:
+            got_store = self._st.scan(n, self._tmp2, self._tmp, self.lo, self.hi)
+            bad = bad or self._st.found == R_INVALID
+            if got_store:
+                for i in range(n):
+                    self.saved[i] = self._tmp2[i]
+        self.has_saved = got_store
+        if bad:
+            self.rejected += 1
+        if got_fast:
+            self.status = R_FAST
+            self.source = "fast"
+        elif got_store:
+            self.status = R_STORE
+            self.source = "store"
+            for i in range(n):
+                out[i] = self._tmp2[i]
+        else:
+            self.status = R_INVALID if bad else R_EMPTY
+            self.source = None
             return None
-        self.gen = best
-        for i in range(self.n):
-            self.saved[i] = out[i]
+        for i in range(n):
             self.last[i] = out[i]
-        self.has_saved = self.source == "store"
         return out
 
     def begin(self, pos):
-        """The posture commanded at boot (restored or first boot): remembered
-        as the current one; written at once if nothing was saved yet."""
+        """The posture commanded at boot (restored or not): remembered as the
+        current one; written to the store at once unless its record is it."""
         for i in range(self.n):
             self.last[i] = pos[i]
         self.still = 0
         self.pending = True
         self._fast(pos)
-        if not self.has_saved:
+        if not self.has_saved or self._differs(pos):
             self.pending = not self._save(pos)
 
     def update(self, pos):
@@ -306,6 +423,12 @@ class PostureKeeper:
             elif self.since >= self.min_windows or (due == 2 and not self.failing):
                 self.pending = not self._save(pos)
 
+    def _differs(self, pos):
+        for i in range(self.n):
+            if pos[i] != self.saved[i]:
+                return True
+        return False
+
     def _far(self, pos, dd):
         """A servo is more than `dd` from the record (or there is none)."""
         if not self.has_saved:
@@ -332,30 +455,28 @@ class PostureKeeper:
                 due = 1
         return due
 
+    def _error(self, e):
+        if self.errors < _COUNT_MAX:
+            self.errors += 1
+        self.last_error = e
+
     def _fast(self, pos):
-        if self.fast is None:
+        if self._ft is None:
             return
-        encode(self.buf, pos, self.n, self.gen)
         try:
-            self.fast.write(self.buf)
+            self._ft.write(self.buf, pos, self.n)
         except Exception as e:
-            if self.errors < _COUNT_MAX:
-                self.errors += 1
-            self.last_error = e
+            self._error(e)
 
     def _save(self, pos):
-        """Write the record of `pos`; False if the store failed."""
+        """Write the record of `pos` to the store; False if it failed."""
         self.since = 0
-        if self.store is None:
+        if self._st is None:
             return True
-        self.gen = (self.gen + 1) & 0xFFFF
-        encode(self.buf, pos, self.n, self.gen)
         try:
-            self.store.save(self.buf)
+            self._st.write(self.buf, pos, self.n)
         except Exception as e:
-            if self.errors < _COUNT_MAX:
-                self.errors += 1
-            self.last_error = e
+            self._error(e)
             self.failing = True
             return False
         for i in range(self.n):

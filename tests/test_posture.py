@@ -37,7 +37,7 @@ def keeper(store=None, cfg=hc):
 
 def record(k):
     out = array("i", [0, 0, 0])
-    assert PO.decode(k.store.load(), 3, out) >= 0
+    assert PO.read_newest(k.store, 3, out)[0] >= 0
     return list(out)
 
 
@@ -210,10 +210,12 @@ class FailingStore:
     def __init__(self):
         self.attempts = 0
 
-    def load(self):
+    slots = 2
+
+    def load(self, i):
         return None
 
-    def save(self, buf):
+    def save(self, i, buf):
         self.attempts += 1
         raise OSError(28)                                 # ENOSPC
 
@@ -246,20 +248,22 @@ from array import array
 from device import hand_config as hc
 from device import posture as PO
 
-class RamStore:                     # a store whose save copies into preallocated RAM
+class RamStore:                     # a slot store whose save copies into preallocated RAM
+    slots = 2
     def __init__(self):
-        self.d = bytearray(PO.record_len(3))
+        self.d = [bytearray(PO.record_len(3)), bytearray(PO.record_len(3))]
         self.writes = 0
-    def load(self):
-        return bytes(self.d)
-    def save(self, buf):
-        d = self.d
-        for i in range(len(buf)):
-            d[i] = buf[i]
+    def load(self, i):
+        return bytes(self.d[i])
+    def save(self, i, buf):
+        d = self.d[i]
+        for j in range(len(buf)):
+            d[j] = buf[j]
         self.writes += 1
 
 fast = PO.SimRtc()
-fast.write(bytearray(PO.record_len(3)))     # its buffer exists before the heap is locked
+for i in range(2):
+    fast.save(i, bytearray(PO.record_len(3)))     # its buffers exist before the heap is locked
 st = RamStore()
 k = PO.PostureKeeper(3, hc, 32000, st, fast)
 pos = array("i", hc.SAFE_POSTURE_DD)
@@ -282,7 +286,7 @@ try:
 finally:
     micropython.heap_unlock()
 out = array("i", [0, 0, 0])
-print("RESULT", k.writes, st.writes, k.errors, PO.decode(st.load(), 3, out) >= 0)
+print("RESULT", k.writes, st.writes, k.errors, PO.read_newest(st, 3, out)[0] >= 0)
 """
 
 
@@ -370,22 +374,22 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     now = list(sb.app.angles)
     assert max(abs(a - b) for a, b in zip(now, before)) > 2 * STEP[1]
     fast = array("i", [0, 0, 0])
-    assert PO.decode(sb.hal.posture_fast.read(), 3, fast) >= 0 and list(fast) == now
+    assert PO.read_newest(sb.hal.posture_fast, 3, fast)[0] >= 0 and list(fast) == now
     rec = array("i", [0, 0, 0])
-    assert PO.decode(sb.hal.posture_store.load(), 3, rec) >= 0
+    assert PO.read_newest(sb.hal.posture_store, 3, rec)[0] >= 0
     assert max(abs(rec[i] - now[i]) for i in range(3)) <= MOVING
     sb.reset(0.5, power_off=True)                         # a power cut: the flash record
     assert max(abs(sb.app.angles[i] - now[i]) for i in range(3)) <= MOVING
 
 
-LFS_CUTS = r"""
+FS_CUTS = r"""
 import os, vfs
 from array import array
-from device.posture import FileStore, decode, encode, on_littlefs, record_len
+from device.posture import FileStore, encode, read_newest, record_len
 
 
 class Flash:
-    # rp2.Flash's block protocol on RAM; after `cut` block operations the power is gone
+    # a block device on RAM (rp2.Flash's protocol); after `cut` block operations the power is gone
     def __init__(self, bs, n):
         self.bs = bs
         self.n = n
@@ -404,8 +408,9 @@ class Flash:
 
     def writeblocks(self, b, buf, off=None):
         if off is None:
-            for i in range(len(buf) // self.bs):
-                self.ioctl(6, b + i)
+            if self.bs == 4096:             # NOR flash (LittleFS): erase before programming
+                for i in range(len(buf) // self.bs):
+                    self.ioctl(6, b + i)
             off = 0
         if self.live():
             a = b * self.bs + off
@@ -422,85 +427,91 @@ class Flash:
         return 0
 
 
-def mount(dev):
-    vfs.mount(vfs.VfsLfs2(dev, progsize=256), "/f")
+def mount(dev, kind):
+    vfs.mount(vfs.VfsLfs2(dev, progsize=256) if kind == "lfs" else vfs.VfsFat(dev), "/f")
 
 
-print("POSIX", on_littlefs("posture.bin"))
-for in_place in (None, False):
-    dev = Flash(4096, 24)
-    vfs.VfsLfs2.mkfs(dev, progsize=256)
-    mount(dev)
-    st = FileStore("/f/posture.bin", in_place=in_place)
+for kind in ("lfs", "fat"):
+    dev = Flash(4096, 24) if kind == "lfs" else Flash(512, 256)
+    if kind == "lfs":
+        vfs.VfsLfs2.mkfs(dev, progsize=256)
+    else:
+        vfs.VfsFat.mkfs(dev)
+    mount(dev, kind)
+    st = FileStore("/f/posture")
     buf = bytearray(record_len(3))
     out = array("i", [0, 0, 0])
     cuts = old = new = bad = 0
     for k in range(1, 41):
-        encode(buf, [k, 600, 900], 3, k)
+        slot = (k - 1) % 2
+        encode(buf, [k + 100, 600, 900], 3, k)
         snap = bytes(dev.mv)                    # the flash before this record
         dev.ops = 0
-        st.save(buf)
+        st.save(slot, buf)
         total = dev.ops                         # block operations of one record
         for c in range(total + 1):
             vfs.umount("/f")
             dev.mv[:] = snap
             dev.ops = 0
             dev.cut = c                         # power lost after c operations of the record
-            mount(dev)
+            mount(dev, kind)
             try:
-                st.save(buf)
+                st.save(slot, buf)
             except OSError:
                 pass
-            vfs.umount("/f")
+            try:
+                vfs.umount("/f")
+            except OSError:
+                pass
             dev.cut = -1
-            mount(dev)                          # power back: what is on the flash
-            g = decode(st.load(), 3, out)
+            mount(dev, kind)                    # power back: what is on the flash
+            g, _ = read_newest(st, 3, out, (100, 50, 0), (1600, 1700, 1800))
             cuts += 1
-            if g == k and list(out) == [k, 600, 900]:
+            if g == k and list(out) == [k + 100, 600, 900]:
                 new += 1
-            elif g == k - 1 or (k == 1 and g < 0):
+            elif (g == k - 1 and list(out) == [k + 99, 600, 900]) or (k == 1 and g < 0):
                 old += 1
             else:
                 bad += 1
         vfs.umount("/f")
         dev.mv[:] = snap
         dev.ops = 0
-        mount(dev)
-        st.save(buf)
-    print("MODE", int(st.in_place), cuts, old, new, bad)
+        mount(dev, kind)
+        st.save(slot, buf)
+    print("FS", kind, cuts, old, new, bad)
     vfs.umount("/f")
 """
 
 
 @pytest.mark.mcu(targets=("unix-x64",))
-def test_a_power_cut_at_any_flash_operation_of_a_record_leaves_the_old_or_the_new_one():
-    """The real MicroPython LittleFS (rp2's progsize 256): FileStore writes in
-    place there (committed at close), or with temp + rename when told; the
-    power lost after every block operation of 40 records in turn, remounted:
-    the record read back is the previous or the new one, never corrupt."""
-    out = run_micropython(LFS_CUTS)
-    assert "POSIX False" in out                               # the unix port's own files: not LittleFS
-    modes = {}
+def test_a_power_cut_at_any_block_operation_of_a_record_leaves_the_old_or_the_new_one():
+    """The real MicroPython LittleFS (rp2's progsize 256) and FAT (no
+    atomic rename), FileStore's two slot files: the power lost after every
+    block operation of 40 records in turn, remounted: the newest valid
+    record is the previous or the new one, never another or none."""
+    out = run_micropython(FS_CUTS)
+    kinds = {}
     for line in out.splitlines():
-        if line.startswith("MODE"):
-            m, cuts, old, new, bad = (int(x) for x in line.split()[1:])
-            modes[m] = (cuts, old, new, bad)
-    assert set(modes) == {0, 1}                               # in place on LittleFS by default
-    for m, (cuts, old, new, bad) in modes.items():
-        assert bad == 0 and cuts >= 80 and old >= 40 and new >= 40, (m, modes[m])
-    assert modes[0][0] > modes[1][0]                          # rename: more flash operations per record
+        if line.startswith("FS "):
+            kind, cuts, old, new, bad = line.split()[1:]
+            kinds[kind] = (int(cuts), int(old), int(new), int(bad))
+    assert set(kinds) == {"lfs", "fat"}
+    for kind, (cuts, old, new, bad) in kinds.items():
+        assert bad == 0 and cuts >= 80 and old >= 40 and new >= 40, (kind, kinds[kind])
 
 
-def test_file_store_in_place_writes_no_temporary_file(tmp_path):
-    path = str(tmp_path / "posture.bin")
-    assert PO.FileStore(path).in_place is False               # CPython: not LittleFS, temp + rename
-    st = PO.FileStore(path, in_place=True)
+def test_file_store_writes_its_slots_in_place_with_no_temporary_file(tmp_path):
+    base = str(tmp_path / "posture")
+    st = PO.FileStore(base)
+    assert st.slots == 2 and st.load(0) is None and st.load(1) is None
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [700, 800, 900], 3, 5)
-    st.save(buf)
+    st.save(1, buf)
+    PO.encode(buf, [710, 800, 900], 3, 6)
+    st.save(0, buf)
     out = array("i", [0, 0, 0])
-    assert PO.decode(st.load(), 3, out) == 5 and list(out) == [700, 800, 900]
-    assert not (tmp_path / "posture.bin.tmp").exists() and st.writes == 1
+    assert PO.read_newest(st, 3, out) == (6, 0) and list(out) == [710, 800, 900]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["posture.0", "posture.1"] and st.writes == 2
 
 
 def test_posture_wear_command_prints_its_figures(capsys):

@@ -54,23 +54,16 @@ def test_posture_record_round_trip_and_corruption_is_refused():
     assert PO.decode(bytes(buf[:-1]), 3, out) == -1 and PO.decode(None, 3, out) == -1
 
 
-def test_file_store_writes_by_rename_and_a_torn_temp_file_is_harmless(tmp_path):
-    path = str(tmp_path / "posture.bin")
-    st = PO.FileStore(path)
-    assert st.load() is None
+def test_file_store_a_torn_slot_file_is_harmless(tmp_path):
+    base = str(tmp_path / "posture")
+    st = PO.FileStore(base)
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [600, 700, 800], 3, 1)
-    st.save(buf)
-    assert not os.path.exists(path + ".tmp") and st.load() == bytes(buf)
-    with open(path + ".tmp", "wb") as f:           # a power cut during the next write
-        f.write(b"MH\x01")
+    st.save(0, buf)
+    with open(base + ".1", "wb") as f:                 # a power cut during the next write
+        f.write(b"MH\x02")
     out = array("i", [0, 0, 0])
-    assert PO.decode(st.load(), 3, out) == 1 and list(out) == [600, 700, 800]
-    os.remove(path)                                    # cut between remove and rename (FAT)
-    PO.encode(buf, [610, 700, 800], 3, 2)
-    with open(path + ".tmp", "wb") as f:
-        f.write(buf)
-    assert PO.decode(st.load(), 3, out) == 2 and list(out) == [610, 700, 800]
+    assert PO.read_newest(st, 3, out) == (1, 0) and list(out) == [600, 700, 800]
 
 
 class StoreHAL(FakeHAL):
@@ -91,7 +84,7 @@ def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
     turned = moved[2] - hc.SAFE_POSTURE_DD[2]
     assert hal.posture_store.writes == 2 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
     out = array("i", [0, 0, 0])
-    assert PO.decode(hal.posture_store.load(), 3, out) >= 0 and list(out) == moved
+    assert PO.read_newest(hal.posture_store, 3, out)[0] >= 0 and list(out) == moved
     pulses = list(hal.pulse)
     app2, _ = fake_app([REST], hal)                    # reset: a new App on the same board
     assert list(app2.angles) == moved and list(hal.pulse) == pulses
@@ -121,13 +114,16 @@ def test_a_failing_store_never_stops_the_hand():
     assert not app.hold and app.posture.errors >= 1 and app.angles[2] > hc.SAFE_POSTURE_DD[2]
 
 
-def test_a_restored_posture_outside_the_travel_is_clamped():
+def test_a_record_outside_the_travel_is_rejected_not_clamped():
     hal = StoreHAL()
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [0, 1790, 900], 3, 3)
-    hal.posture_store.save(buf)
+    hal.posture_store.save(0, buf)
+    k = PO.PostureKeeper(3, hc, 32000, hal.posture_store, hal.posture_fast)
+    assert k.restore() is None and k.status == PO.R_INVALID
     app, _ = fake_app([REST], hal)
-    assert list(app.angles) == [hc.SERVO_MIN_DD[0], hc.SERVO_MAX_DD[1], 900]
+    assert app.posture.status == PO.R_INVALID
+    assert list(app.angles) != [hc.SERVO_MIN_DD[0], hc.SERVO_MAX_DD[1], 900]
 
 
 # --- overruns, deadline, counters ---------------------------------------------
@@ -642,7 +638,7 @@ print("NOWDT", len(machine.wdts), b.app.guard.wdt is None)
                env=mpy_env([STANDINS]), timeout=120)
     assert p.returncode == 0, p.stderr
     assert "WDT 1 %d 20 20" % hc.WDT_TIMEOUT_MS in p.stdout and "NOWDT 0 True" in p.stdout
-    assert (tmp_path / "posture.bin").exists()           # the first-boot record, written by rename
+    assert (tmp_path / "posture.0").exists()             # the first-boot record, in slot 0
 
 
 @pytest.mark.mcu
@@ -662,17 +658,20 @@ class Mem:       # machine.mem32 stand-in; addresses are long ints on 32-bit por
     def __getitem__(self, a):
         return self.w[self.slot[a]]
 ram = ScratchRam(Mem())
-print("EMPTY", ram.read())
+print("EMPTY", ram.load(0), ram.load(1))
 buf = bytearray(PO.record_len(3))
-PO.encode(buf, [1500, 1650, 900], 3, 0)
+PO.encode(buf, [1500, 1650, 900], 3, 200)
 micropython.heap_lock()
 try:
-    ram.write(buf)
+    ram.save(1, buf)
 finally:
     micropython.heap_unlock()
+PO.encode(buf, [1510, 1650, 900], 3, 201)
+ram.save(0, buf)
 out = array("i", [0, 0, 0])
-print("BACK", PO.decode(ram.read(), 3, out), list(out))
-ram.mem.w[2] ^= 1 << 3
-print("CORRUPT", ram.read())
+print("BACK", PO.decode(ram.load(1), 3, out), list(out), PO.read_newest(ram, 3, out), list(out))
+ram.mem.w[0] ^= 1 << 3                  # slot 0 torn: the other slot's record
+print("CORRUPT", PO.decode(ram.load(0), 3, out), PO.is_empty(ram.load(0)), PO.read_newest(ram, 3, out), list(out))
 """, extra_path=[STANDINS])
-    assert "EMPTY None" in out and "BACK 0 [1500, 1650, 900]" in out and "CORRUPT None" in out
+    assert "EMPTY None None" in out and "BACK 200 [1500, 1650, 900] (201, 0) [1510, 1650, 900]" in out
+    assert "CORRUPT -1 False (200, 1) [1500, 1650, 900]" in out

@@ -19,6 +19,7 @@ import supervisor
 
 from boards.circuitpython import pins
 from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
+from device.posture import record_len
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 _US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
@@ -28,18 +29,32 @@ _CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 819
 
 
 class NvmStore:
-    """The posture record (device.posture) in `microcontroller.nvm` (flash
-    emulation: device.posture rate-limits the writes)."""
+    """The posture (device.posture) in `microcontroller.nvm`: `slots`
+    records of `length` bytes, slot i at offset + i * (len(nvm) // slots),
+    so the two halves of the nvm hold the two slots. A power cut while a
+    slot's bytes are programmed tears only that slot. The nvm is flash
+    emulated by erasing and rewriting a whole erase unit: where both halves
+    lie in one unit (SAMD51: 8 KB nvm, one 8 KB block; RP2040: one 4 KB
+    sector) a cut during that erase can lose both slots; restore() then
+    finds no valid record (R_EMPTY/R_INVALID), never a wrong posture."""
 
-    def __init__(self, nvm, offset=0):
+    slots = 2
+
+    def __init__(self, nvm, length, offset=0):
         self.nvm = nvm
-        self.off = offset
+        self.len = length
+        half = (len(nvm) - offset) // 2
+        if half < length:
+            raise ValueError("nvm of %d bytes holds no two %d-byte records" % (len(nvm), length))
+        self.offs = (offset, offset + half)
 
-    def load(self):
-        return bytes(self.nvm[self.off:self.off + 14])
+    def load(self, i):
+        o = self.offs[i]
+        return bytes(self.nvm[o:o + self.len])
 
-    def save(self, buf):
-        self.nvm[self.off:self.off + len(buf)] = buf
+    def save(self, i, buf):
+        o = self.offs[i]
+        self.nvm[o:o + len(buf)] = buf
 
 
 def _pin(name):
@@ -82,8 +97,8 @@ class CircuitPythonHAL(BoardHAL):
         self.posture_store = None
         try:
             import microcontroller
-            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 14:
-                self.posture_store = NvmStore(microcontroller.nvm)
+            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 2 * record_len(self.servos):
+                self.posture_store = NvmStore(microcontroller.nvm, record_len(self.servos))
         except (ImportError, AttributeError):
             pass
 

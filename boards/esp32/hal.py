@@ -15,6 +15,7 @@ from machine import ADC, Pin, Timer
 
 from boards.esp32 import pins
 from boards.machine_hal import MachineHAL
+from device.posture import record_len
 
 try:
     from time import ticks_diff, ticks_add
@@ -30,17 +31,38 @@ _SAT = 0x3FFFFFFF
 
 
 class RtcRam:
-    """The posture record (device.posture) in `machine.RTC().memory()`."""
+    """The posture (device.posture) in `machine.RTC().memory()`: `slots`
+    records of `length` bytes side by side in one image, loaded from the
+    RTC memory at start (so the slot not written keeps its record); a save
+    copies one slot into the image and writes the image (a reset during it
+    tears only that slot). Writes allocation-free."""
 
-    def __init__(self, rtc):
+    slots = 2
+
+    def __init__(self, rtc, length):
         self.rtc = rtc
+        self.len = length
+        self.image = bytearray(2 * length)
+        try:
+            b = rtc.memory()
+            for j in range(min(len(b), len(self.image))):
+                self.image[j] = b[j]
+        except Exception:
+            pass
 
-    def write(self, buf):
-        self.rtc.memory(buf)
+    def save(self, i, buf):
+        im = self.image
+        o = i * self.len
+        for j in range(self.len):
+            im[o + j] = buf[j]
+        self.rtc.memory(im)
 
-    def read(self):
+    def load(self, i):
         b = self.rtc.memory()
-        return b if b else None
+        o = i * self.len
+        if not b or len(b) < o + self.len:
+            return None
+        return bytes(b[o:o + self.len])
 
 
 def _adc(pin):
@@ -72,7 +94,7 @@ class Esp32HAL(MachineHAL):
         import machine
         if hasattr(machine, "RTC"):
             try:
-                self.posture_fast = RtcRam(machine.RTC())
+                self.posture_fast = RtcRam(machine.RTC(), record_len(self.servos))
             except Exception:
                 self.posture_fast = None
 

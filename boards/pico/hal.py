@@ -20,43 +20,51 @@ from boards.machine_hal import MachineHAL
 from boards.pico import pins
 
 _SCRATCH0 = 0x4005800C          # RP2040 WATCHDOG_SCRATCH0 (4-7 belong to the boot ROM)
-_MAGIC = 0x1D0E
+_TORN = b"torn"                 # what `load` gives for a slot whose check fails (not empty)
 
 
 class ScratchRam:
-    """The posture record (device.posture) in watchdog scratch registers 0-2:
-    word 0 a magic, 1 = a0 | a1 << 12, 2 = a2 | check << 12 (angles 0..4095
-    deci-degrees, 12-bit check), all small ints; allocation-free writes."""
+    """The posture (device.posture, 3 servos) in watchdog scratch registers
+    0-3: two slots of two words, slot i in registers 2i and 2i+1:
+    w0 = a0 | a1 << 12 | (gen & 63) << 24, w1 = a2 | (gen >> 6) << 12 |
+    crc14 << 14 (angles 0..4095 deci-degrees, gen the record's u8
+    generation, crc14 the low 14 bits of its CRC-32). Every word < 2**30
+    (small ints, allocation-free writes); a slot torn by a reset between its
+    two words fails its check (`load` -> a non-empty invalid record), the
+    other slot holds the window before."""
+
+    slots = 2
 
     def __init__(self, mem32):
         self.mem = mem32
         # addresses above 2**30 are long ints on the board: computed once here,
         # so a write per window does no long-int arithmetic (no allocation)
-        self.a0 = _SCRATCH0
-        self.a1 = _SCRATCH0 + 4
-        self.a2 = _SCRATCH0 + 8
+        self.addr = [(_SCRATCH0 + 8 * i, _SCRATCH0 + 8 * i + 4) for i in range(2)]
 
-    def write(self, buf):
-        a0 = buf[4] | (buf[5] << 8)
-        a1 = buf[6] | (buf[7] << 8)
-        a2 = buf[8] | (buf[9] << 8)
+    def save(self, i, buf):
+        a0 = (buf[4] | (buf[5] << 8)) & 0xFFF
+        a1 = (buf[6] | (buf[7] << 8)) & 0xFFF
+        a2 = (buf[8] | (buf[9] << 8)) & 0xFFF
+        g = buf[10]
+        c = buf[11] | ((buf[12] & 0x3F) << 8)
+        w = self.addr[i]
         m = self.mem
-        m[self.a0] = _MAGIC
-        m[self.a1] = (a0 & 0xFFF) | ((a1 & 0xFFF) << 12)
-        m[self.a2] = (a2 & 0xFFF) | (((a0 * 3 + a1 * 5 + a2 * 7 + _MAGIC) & 0xFFF) << 12)
+        m[w[0]] = a0 | (a1 << 12) | ((g & 0x3F) << 24)
+        m[w[1]] = a2 | ((g >> 6) << 12) | (c << 14)
 
-    def read(self):
-        from device.posture import encode
+    def load(self, i):
+        from device.posture import encode, record_len
+        w = self.addr[i]
         m = self.mem
-        if m[self.a0] != _MAGIC:
-            return None
-        w1 = m[self.a1]
-        w2 = m[self.a2]
-        a = (w1 & 0xFFF, (w1 >> 12) & 0xFFF, w2 & 0xFFF)
-        if (w2 >> 12) & 0xFFF != (a[0] * 3 + a[1] * 5 + a[2] * 7 + _MAGIC) & 0xFFF:
-            return None
-        buf = bytearray(14)
-        encode(buf, a, 3, 0)
+        w0 = m[w[0]]
+        w1 = m[w[1]]
+        if w0 == 0 and w1 == 0:
+            return None                 # cleared at power-on: empty
+        buf = bytearray(record_len(3))
+        encode(buf, (w0 & 0xFFF, (w0 >> 12) & 0xFFF, w1 & 0xFFF), 3,
+               ((w0 >> 24) & 0x3F) | (((w1 >> 12) & 3) << 6))
+        if buf[11] | ((buf[12] & 0x3F) << 8) != (w1 >> 14) & 0x3FFF:
+            return _TORN
         return buf
 
 

@@ -1,0 +1,88 @@
+"""Simulated posture stores that fail the way real ones do (device.posture's
+slot-store contract: `slots`, `load(i)`, `save(i, buf)`).
+
+- `CutStore(model)`: the power is cut at byte `cut_byte` of the write
+  number `cut_write` (0-based, counting every `save`): the slot keeps the
+  first `cut_byte` bytes of the new record and, after them, per `model`:
+  "old" its previous bytes (RAM, or a sector rewritten in place), "erased"
+  0xFF (NOR flash: erase, then program), "truncated" nothing (a file
+  system that truncated the file first). `save` then raises `PowerCut`
+  and the store is `dead` (later writes change nothing) until `revive()`.
+- `FullStore`: every write raises OSError(ENOSPC), as a full flash does.
+"""
+
+from device.posture import SLOTS
+
+MODELS = ("old", "erased", "truncated")
+ENOSPC = 28
+
+
+class PowerCut(Exception):
+    """The simulated power went away in the middle of a store write."""
+
+
+class CutStore:
+    def __init__(self, model="old", slots=SLOTS):
+        if model not in MODELS:
+            raise ValueError("model must be one of %s, got %r" % (", ".join(MODELS), model))
+        self.model = model
+        self.slots = slots
+        self.data = [None] * slots
+        self.saves = 0              # save calls so far (complete or cut)
+        self.writes = 0             # complete writes
+        self.cut_write = -1         # the save call the power is cut in (-1: never)
+        self.cut_byte = 0           # bytes of it that reach the slot
+        self.dead = False
+        self.cut_slot = -1          # the slot that was being written at the cut
+
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
+
+    def save(self, i, buf):
+        if self.dead:
+            raise PowerCut("no power")
+        k = self.saves
+        self.saves += 1
+        new = bytes(buf)
+        if k != self.cut_write:
+            self.data[i] = new
+            self.writes += 1
+            return
+        c = self.cut_byte
+        old = self.data[i]
+        if self.model == "truncated":
+            torn = new[:c]
+        elif self.model == "erased":
+            torn = new[:c] + b"\xff" * (len(new) - c)
+        else:
+            rest = (old or b"")[c:len(new)]
+            torn = new[:c] + rest + b"\x00" * (len(new) - c - len(rest))
+        self.data[i] = torn
+        self.dead = True
+        self.cut_slot = i
+        raise PowerCut("power cut at byte %d of write %d (slot %d)" % (c, k, i))
+
+    def revive(self):
+        """Power back: writes work again, no further cut planned."""
+        self.dead = False
+        self.cut_write = -1
+
+
+class FullStore:
+    """A store whose every write raises OSError(ENOSPC); reads what `data`
+    holds (preset it to a record to model a flash that filled up later)."""
+
+    def __init__(self, slots=SLOTS):
+        self.slots = slots
+        self.data = [None] * slots
+        self.attempts = 0
+        self.writes = 0
+
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
+
+    def save(self, i, buf):
+        self.attempts += 1
+        raise OSError(ENOSPC)
