@@ -63,4 +63,4 @@ class MachineHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led(1 if code == 1 or code == 3 else 0)
+            self._led(1 if code == 1 or code == 3 or code == 4 else 0)   # device.status

@@ -22,8 +22,8 @@ window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
 HOLD_EXIT_REST_WINDOWS confident rest windows in a row with a clean signal
 (the user's muscles), never by a link command. Opt-in: an FSR that reads
 as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
-The watchdog (`guard.fed()`) is fed after every window that came out of
-the classifier; a classifier that raises does not feed it.
+The watchdog (`guard.fed()`) is fed only after a window that completed
+without an exception (classifier, control, drivers); see `step()`.
 
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
@@ -47,6 +47,7 @@ from device.control import Smoother, Hand, actions_for
 from device.gate import Gate, control_of
 from device.quality import Quality, REASON_OK
 from device.servo import Servos
+from device.status import StoreFaultBlink
 from device.tactile import Tactile
 from device.ticks import ticks_diff as _ticks_diff
 from device.posture import PostureKeeper
@@ -134,6 +135,9 @@ class App:
             guard = Guard(hal, cfg.DEADLINE_HOPS * model.hop,
                           getattr(hal, "wdt", None), self.tactile.n)
         self.guard = guard
+        self.store_errors = 0       # failed posture-store writes (device.posture)
+        self.store_fault = False    # the last posture-store write failed (STATE flag, LED blink)
+        self.blink = StoreFaultBlink(hal, self.hop_us)
         # a HAL that counts samples its timer could not take (ESP32: `missed`)
         self._has_missed = hasattr(hal, "missed")
         self._missed = hal.missed if self._has_missed else 0
@@ -255,13 +259,19 @@ class App:
     # --- loop ---
     def step(self):
         """One loop iteration: True if a window was processed (or failed into
-        hold), False after `hal.poll()` if none was ready."""
+        hold), False after `hal.poll()` if none was ready. Only a window that
+        went through the whole path (classifier, control, drivers) without an
+        exception feeds the watchdog (`guard.fed()`): a failed window holds
+        the hand (FAULT_EXCEPTION) and counts as missed for the software
+        deadline, which trips after DEADLINE_HOPS hops of them (motors off),
+        and the hardware watchdog, no longer fed, resets the board after
+        WDT_TIMEOUT_MS. After each window `store_errors` (failed posture
+        writes) and `store_fault` (the last one failed) are updated and the
+        LED shows the store-fault blink (`device.status`)."""
         try:
             c = self.clf.step()
         except Exception as e:
-            self.last_error = e
-            self.fault(FAULT_EXCEPTION)
-            self.windows += 1
+            self._failed(e)
             self.hal.poll()
             return True
         if c < 0:
@@ -270,12 +280,23 @@ class App:
         try:
             self._window(c)
         except Exception as e:
-            self.last_error = e
-            self.fault(FAULT_EXCEPTION)
+            self._failed(e)
+            return True
         w = self.windows
         self.windows = 0 if w == _SAT else w + 1
-        self.guard.fed()            # a window came out of the pipeline and was acted on
+        self.guard.fed()            # this window completed: the loop is healthy
+        p = self.posture
+        self.store_errors = p.errors
+        self.store_fault = p.failing
+        self.blink.step(p.failing, self.hold)
         return True
+
+    def _failed(self, e):
+        """A window whose path raised: hold, counted; the watchdog is not fed."""
+        self.last_error = e
+        self.fault(FAULT_EXCEPTION)
+        w = self.windows
+        self.windows = 0 if w == _SAT else w + 1
 
     def _losses(self):
         """Lost windows and deadline trips since the last window -> hold."""

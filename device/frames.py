@@ -63,6 +63,9 @@ TYPE_NAMES = {
 SF_STATE = 0x01     # send a T_STATE frame per classified window
 SF_CLASSIFY = 0x02  # keep classifying while streaming (reported, never acted on)
 
+# T_STATE flags (payload byte 8): bit0 hold, bit1 streaming, bit2 HIL, and
+ST_STORE_FAULT = 0x08   # the last posture-store write failed (device.posture)
+
 # modes (C_SET_MODE, INFO)
 MODE_IDLE = 0       # hand held still, nothing sent unprompted
 MODE_RUN = 1        # normal prosthesis operation

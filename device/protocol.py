@@ -118,6 +118,7 @@ def parse_state(b, off, length):
     if p - off != length:
         raise ProtocolError("STATE payload is %d bytes, its fields need %d" % (length, p - off))
     d["hold"] = d["flags"] & 1
+    d["store_fault"] = 1 if d["flags"] & ST_STORE_FAULT else 0
     return d
 
 

@@ -188,9 +188,12 @@ class StreamMode:
 
 
 def send_state(link, enc, app, flags, decision):
-    """T_STATE frame of `app` (flags bit0 hold, bit1 streaming, bit2 HIL)."""
+    """T_STATE frame of `app` (flags bit0 hold, bit1 streaming, bit2 HIL,
+    bit3 ST_STORE_FAULT: the last posture-store write failed)."""
     if app.hold:
         flags |= 1
+    if app.posture.failing:
+        flags |= P.ST_STORE_FAULT
     n = _pl.put_state(enc.buf, P.HEADER, app.windows, decision, app.raw_class, app.confidence,
                     flags, app.angles, app.duty, app.forces, app.faults,
                     app.lost_windows, app.bad_reason, app.bad_channel)

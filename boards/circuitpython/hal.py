@@ -19,18 +19,19 @@ import supervisor
 
 from boards.circuitpython import pins
 from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
-from device.posture import record_len
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 _US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
 _CAL_MS_MAX = 1 << 28            # burst time (ms) counted per calibration at most
 _SPIN_MAX = 100000               # busy-loop iterations per frame at most
+_SLOT_BYTES = 32                 # NvmStore slot (a posture record of up to 11 servos)
 _CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 8191 < 2**30
 
 
 class NvmStore:
-    """The posture (device.posture) in `microcontroller.nvm`: `slots`
-    records of `length` bytes, slot i at offset + i * (len(nvm) // slots),
+    """The posture (device.posture) in `microcontroller.nvm`: two slots of
+    `length` bytes (a record of up to 11 servos), slot i at offset + i *
+    (len(nvm) - offset) // 2,
     so the two halves of the nvm hold the two slots. A power cut while a
     slot's bytes are programmed tears only that slot. The nvm is flash
     emulated by erasing and rewriting a whole erase unit: where both halves
@@ -40,7 +41,7 @@ class NvmStore:
 
     slots = 2
 
-    def __init__(self, nvm, length, offset=0):
+    def __init__(self, nvm, length=_SLOT_BYTES, offset=0):
         self.nvm = nvm
         self.len = length
         half = (len(nvm) - offset) // 2
@@ -97,8 +98,8 @@ class CircuitPythonHAL(BoardHAL):
         self.posture_store = None
         try:
             import microcontroller
-            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 2 * record_len(self.servos):
-                self.posture_store = NvmStore(microcontroller.nvm, record_len(self.servos))
+            if microcontroller.nvm is not None and len(microcontroller.nvm) >= 2 * _SLOT_BYTES:
+                self.posture_store = NvmStore(microcontroller.nvm)
         except (ImportError, AttributeError):
             pass
 
@@ -199,4 +200,4 @@ class CircuitPythonHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led.value = code == 1 or code == 3
+            self._led.value = code == 1 or code == 3 or code == 4     # device.status

@@ -15,7 +15,6 @@ from machine import ADC, Pin, Timer
 
 from boards.esp32 import pins
 from boards.machine_hal import MachineHAL
-from device.posture import record_len
 
 try:
     from time import ticks_diff, ticks_add
@@ -31,15 +30,15 @@ _SAT = 0x3FFFFFFF
 
 
 class RtcRam:
-    """The posture (device.posture) in `machine.RTC().memory()`: `slots`
-    records of `length` bytes side by side in one image, loaded from the
-    RTC memory at start (so the slot not written keeps its record); a save
-    copies one slot into the image and writes the image (a reset during it
-    tears only that slot). Writes allocation-free."""
+    """The posture (device.posture) in `machine.RTC().memory()`: two slots
+    of `length` bytes (a record of up to 11 servos) side by side in one image,
+    loaded from the RTC memory at start (so the slot not written keeps its
+    record); a save copies one slot into the image and writes the image (a
+    reset during it tears only that slot). Writes allocation-free."""
 
     slots = 2
 
-    def __init__(self, rtc, length):
+    def __init__(self, rtc, length=32):
         self.rtc = rtc
         self.len = length
         self.image = bytearray(2 * length)
@@ -53,7 +52,7 @@ class RtcRam:
     def save(self, i, buf):
         im = self.image
         o = i * self.len
-        for j in range(self.len):
+        for j in range(len(buf)):
             im[o + j] = buf[j]
         self.rtc.memory(im)
 
@@ -94,7 +93,7 @@ class Esp32HAL(MachineHAL):
         import machine
         if hasattr(machine, "RTC"):
             try:
-                self.posture_fast = RtcRam(machine.RTC(), record_len(self.servos))
+                self.posture_fast = RtcRam(machine.RTC())
             except Exception:
                 self.posture_fast = None
 
