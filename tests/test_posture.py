@@ -523,3 +523,119 @@ def test_posture_wear_command_prints_its_figures(capsys):
     assert lfs["saves"] == 300 and 0 < lfs["erases"] < lfs["rename"]["erases"]   # in place: fewer erases
     for k in ("old", "settled", "new"):
         assert lfs[k]["years"] > lfs[k]["years_rename"] > 0 and lfs[k]["nvm_days"] > 0
+
+
+FAT_TWO_CUTS = r"""
+import os, vfs
+from array import array
+from device import posture as PO
+
+
+class Disk:
+    # 512-byte sectors on RAM; after `cut` sector writes the power is gone
+    def __init__(self, n):
+        self.mv = memoryview(bytearray(512 * n))
+        self.n = n
+        self.ops = 0
+        self.cut = -1
+
+    def readblocks(self, b, buf, off=0):
+        a = b * 512 + off
+        buf[:] = self.mv[a:a + len(buf)]
+
+    def writeblocks(self, b, buf, off=0):
+        self.ops += 1
+        if self.cut < 0 or self.ops <= self.cut:
+            a = b * 512 + off
+            self.mv[a:a + len(buf)] = buf
+
+    def ioctl(self, op, arg):
+        if op == 4:
+            return self.n
+        if op == 5:
+            return 512
+        return 0
+
+
+try:                                        # the store of this tree: slots, or one record (the old API)
+    st = PO.FileStore("/f/posture", slots=2)
+    SLOTS = True
+except TypeError:
+    st = PO.FileStore("/f/posture.bin", in_place=False)
+    SLOTS = False
+
+
+def save(k, buf):
+    if SLOTS:
+        st.save((k - 1) % 2, buf)
+    else:
+        st.save(buf)
+
+
+def read(out):
+    if SLOTS:
+        return PO.read_newest(st, 3, out)[0]
+    return PO.decode(st.load(), 3, out)
+
+
+def cycle(dev, cut, k, buf):
+    # one save of record k with the power lost after `cut` sector writes, then power back
+    vfs.mount(vfs.VfsFat(dev), "/f")
+    dev.ops = 0
+    dev.cut = cut
+    try:
+        save(k, buf)
+    except OSError:
+        pass
+    try:
+        vfs.umount("/f")
+    except OSError:
+        pass
+    dev.cut = -1
+    return dev.ops
+
+
+dev = Disk(256)
+vfs.VfsFat.mkfs(dev)
+buf = bytearray(PO.record_len(3))
+out = array("i", [0, 0, 0])
+for k in (1, 2):
+    PO.encode(buf, [100 + k, 600, 900], 3, k)
+    cycle(dev, -1, k, buf)
+base = bytes(dev.mv)
+runs = lost = 0
+for k in range(3, 9):
+    dev.mv[:] = base
+    PO.encode(buf, [100 + k, 600, 900], 3, k)
+    n1 = cycle(dev, -1, k, buf)
+    PO.encode(buf, [101 + k, 600, 900], 3, k + 1)
+    n2 = cycle(dev, -1, k + 1, buf)
+    for c1 in range(n1 + 1):
+        for c2 in range(n2 + 1):
+            dev.mv[:] = base
+            PO.encode(buf, [100 + k, 600, 900], 3, k)
+            cycle(dev, c1, k, buf)              # a cut in record k ...
+            PO.encode(buf, [101 + k, 600, 900], 3, k + 1)
+            cycle(dev, c2, k + 1, buf)          # ... and another in record k + 1
+            vfs.mount(vfs.VfsFat(dev), "/f")
+            g = read(out)
+            vfs.umount("/f")
+            runs += 1
+            if g < 0 or list(out)[1:] != [600, 900] or not 99 + k <= out[0] <= 101 + k:
+                lost += 1
+    base = bytes(dev.mv)
+print("TWO_CUTS", runs, lost)
+"""
+
+
+@pytest.mark.mcu(targets=("unix-x64",))
+def test_two_power_cuts_in_a_row_on_fat_keep_a_record():
+    """FAT (MicroPython's VfsFat: rename does not replace), the power lost
+    during one record and again during the next, at every sector write of
+    each: a valid record (one of the last three) is always read back. The
+    single-file temp + rename store lost it (a cut between its remove and
+    rename leaves only the temporary file, which the next save truncates)."""
+    out = run_micropython(FAT_TWO_CUTS)
+    line = [x for x in out.splitlines() if x.startswith("TWO_CUTS")][0].split()
+    runs, lost = int(line[1]), int(line[2])
+    assert runs >= 50 and lost == 0, (runs, lost)
