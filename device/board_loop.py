@@ -12,6 +12,14 @@ KEEPALIVE -> nothing (the host is there). C_SIM_GESTURE goes to
 it). LOAD_WEIGHTS is refused (ERR_UNSUPPORTED). A frame of another protocol
 version gets NAK ERR_VERSION. Unknown commands get NAK ERR_UNKNOWN.
 
+Link hygiene: SET_MODE to the mode the board is in is acked and changes
+nothing (the pipeline is not reset). An intact frame whose payload breaks its
+layout (a length outside `_PAYLOAD_LEN`, a SIM_GESTURE that is not printable
+ASCII) is counted (`malformed`) and answered NAK ERR_BAD_ARG; it is not a
+link fault. `poll_link` handles at most LINK_POLL_FRAMES frames and reads at
+most LINK_POLL_BYTES bytes per call, so a flood of frames cannot starve the
+control loop.
+
 Safety: no command moves the hand or clears a hold. SET_MODE RUN resumes from
 where the hand is (`App.resume`: no posture change, hold kept until the
 user's muscles leave it); streaming and idle hold the hand still
@@ -49,6 +57,12 @@ STALE_US = 500000           # a half frame older than this (us) is given up on a
 MAX_LINK_FAULTS = 16        # a RUN board stops reading the link after this many faults in a row
 LINK_POLL_STEPS = 32        # a RUN board reads the link after every window or stream frame,
                             # and at least every this many loop steps (samples on a Pico)
+LINK_POLL_FRAMES = 8        # frames handled per poll_link call at most ...
+LINK_POLL_BYTES = 256       # ... and bytes read per call at most: the rest waits for the next pass
+GESTURE_MAX_BYTES = 64      # SIM_GESTURE payload: printable ASCII, at most this long
+# payload lengths (min, max) of the commands with a fixed layout; longer or shorter is malformed
+_PAYLOAD_LEN = {P.C_GET_INFO: (0, 0), P.C_START_STREAM: (0, 3), P.C_STOP_STREAM: (0, 0),
+                P.C_SET_MODE: (1, 2), P.C_SIM_GESTURE: (0, GESTURE_MAX_BYTES), P.C_KEEPALIVE: (0, 0)}
 _CR = 0x0D
 _CTRL_C = 0x03
 SERVOS = 3                  # INFO of a board without a HAL (the HIL side of a simulation)
@@ -97,6 +111,7 @@ class Board:
         self.home = mode
         self.standalone = mode == P.MODE_RUN and hal is not None
         self.link_faults = 0            # link faults so far
+        self.malformed = 0              # intact frames whose payload broke its layout (NAKed)
         self._fault_run = 0             # ... since the last frame handled without one
         self.offline = False            # MAX_LINK_FAULTS reached: the link is no longer read
         self.repl_escape = bool(getattr(link, "repl_escape", False))
@@ -174,6 +189,11 @@ class Board:
         if dec.version != P.VERSION:
             self.nak(t, seq, P.ERR_VERSION)
             return False
+        if self._malformed(t, b, p, n):
+            if self.malformed < 0x3FFFFFFF:
+                self.malformed += 1
+            self.nak(t, seq, P.ERR_BAD_ARG)
+            return False
         if t == P.C_GET_INFO:
             self.info()
         elif self.boot_error and t != P.C_KEEPALIVE:
@@ -217,6 +237,18 @@ class Board:
             self.nak(t, seq, P.ERR_UNKNOWN)
         return False
 
+    def _malformed(self, t, b, p, n):
+        """The payload of command `t` breaks its layout: a length outside
+        _PAYLOAD_LEN, or a SIM_GESTURE that is not printable ASCII."""
+        r = _PAYLOAD_LEN.get(t)
+        if r is not None and not r[0] <= n <= r[1]:
+            return True
+        if t == P.C_SIM_GESTURE:
+            for i in range(p, p + n):
+                if not 0x20 <= b[i] <= 0x7E:
+                    return True
+        return False
+
     def set_mode(self, mode, t=P.C_SET_MODE, seq=0):
         if mode == P.MODE_HIL:
             if self.mode == P.MODE_HIL:
@@ -238,6 +270,9 @@ class Board:
             return False
         if mode == P.MODE_STREAM:
             self.nak(t, seq, P.ERR_BAD_ARG)     # use START_STREAM (it carries the parameters)
+            return False
+        if mode == self.mode:
+            self.ack(t, seq)                    # already there: nothing is reset
             return False
         was_hil = self.mode == P.MODE_HIL
         self._enter(mode)
@@ -297,16 +332,28 @@ class Board:
 
     # --- loop ---
     def poll_link(self):
-        """Handle every frame that has arrived (non-blocking)."""
+        """Handle the frames that have arrived (non-blocking), at most
+        LINK_POLL_FRAMES frames and LINK_POLL_BYTES bytes read per call, so
+        no traffic can starve the control loop; what is left waits in the
+        decoder or the link for the next call (`_link_due` asks for it)."""
         dec = self.dec
         rx = self.rx
+        frames = 0
+        nbytes = 0
         while True:
             if self._pending_hil:
                 return                  # what follows belongs to the HIL run
+            if frames >= LINK_POLL_FRAMES:
+                self._link_due = True
+                return
             t = dec.poll()
             if t != P.NONE:
+                frames += 1
                 self.safe_handle(dec)
                 continue
+            if nbytes >= LINK_POLL_BYTES:
+                self._link_due = True
+                return
             got = self.link.read_available(rx)
             if not got:
                 if self.standalone and dec.n != dec.r:
@@ -314,6 +361,7 @@ class Board:
                 return
             if self.hal is not None:
                 self._rx_t = self.hal.ticks_us()
+            nbytes += got
             if self.standalone and self.repl_escape:
                 self._escape(rx, got)
             dec.feed(rx, 0, got)
