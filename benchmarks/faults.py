@@ -246,9 +246,10 @@ def record_lag_deg(sb):
     flash record, or None without a valid record."""
     from array import array
     from device import posture as PO
+    from hal_sim import flash as FL
     n = len(sb.app.angles)
     rec = array("i", bytes(4 * n))
-    if PO.read_newest(sb.hal.posture_store, n, rec)[0] < 0:
+    if FL.read_newest(sb.hal.posture_store, n, rec)[0] < 0:
         return None
     return max(abs(sb.app.angles[i] - rec[i]) for i in range(n)) / 10.0
 

@@ -106,7 +106,8 @@ def session(model, subject, seed):
     """One default session; per rule: writes after boot, settle events, lags."""
     from device import hand_config
     from device.app import App
-    from device.posture import MemStore, PostureKeeper
+    from device.posture import PostureKeeper
+    from hal_sim.flash import MemStore
     from hal_sim.hal import SimHAL
     from hal_sim.scenario import Scenario
     from hal_sim.subjects import named

@@ -4,7 +4,8 @@ blink phase), stopping the sampling timer, idling, the microsecond clock and
 the hardware watchdog (`watchdog(ms)` -> `machine.WDT`, started by
 `device.board_main` only once the application runs). Each board's hal.py
 adds its sampling timer/IRQ (`start_emg`, `_tick`, which also ticks the
-software deadline `guard`), FSR reading, pin set-up and its reset-surviving
+software deadline `guard` and, through `_late`, counts the samples a late
+IRQ could not take in `missed`), FSR reading, pin set-up and its reset-surviving
 RAM for the posture (`posture_fast`).
 """
 
@@ -15,9 +16,28 @@ from machine import PWM, Pin
 
 from boards.hal_common import DUTY_FULL, BoardHAL, check_duty_u16, check_pulse_us
 
+try:
+    from time import ticks_add, ticks_diff
+except ImportError:                      # only for CPython tools that import this file
+    def ticks_diff(a, b):
+        return a - b
+
+    def ticks_add(a, b):
+        return a + b
+
+LATE_PERIODS = 4        # a sampling call this many periods behind its schedule: the samples in between are lost
+_SAT = 0x3FFFFFFF
+# the sampling IRQ's clock: time.ticks_us on a board; a `machine` module with its own
+# ticks_us (the tests' stand-in: simulated time, one period per timer fire) takes precedence
+_irq_us = getattr(machine, "ticks_us", None) or time.ticks_us
+
 
 class MachineHAL(BoardHAL):
     guard = None            # device.watchdog.Guard, ticked by the sampling IRQ
+    missed = 0              # samples the sampling IRQ could not take (`_late`; App._losses reads it)
+    late_max_us = 0         # worst lateness of a sampling call below LATE_PERIODS periods
+    period_us = 500
+    _due = 0
     posture_store = None    # None: device.board_main uses a file (device.posture.FileStore)
     posture_fast = None     # reset-surviving RAM, set by the board HAL if the chip has it
 
@@ -42,6 +62,31 @@ class MachineHAL(BoardHAL):
         self._timer = None
         self._ring = None
 
+    def _schedule(self, period_us):
+        """Start the sampling schedule (`start_emg`): the first call is due
+        one period from now."""
+        self.period_us = period_us
+        self._due = ticks_add(_irq_us(), period_us)
+
+    def _late(self):
+        """Called by the sampling IRQ before it takes a frame: a call more
+        than LATE_PERIODS periods behind its schedule (the IRQ was held off:
+        interrupts disabled by a flash write, a long critical section) counts
+        the periods in between as `missed` samples and resynchronises;
+        `late_max_us` is the worst lateness below that. Allocation-free,
+        counters saturate below 2**30."""
+        now = _irq_us()
+        late = ticks_diff(now, self._due)
+        p = self.period_us
+        if late > LATE_PERIODS * p:
+            m = self.missed + late // p
+            self.missed = m if m < _SAT else _SAT
+            self._due = now
+            late = 0
+        elif late > self.late_max_us:
+            self.late_max_us = late
+        self._due = ticks_add(self._due, p)
+
     def stop_emg(self):
         if self._timer is not None:
             self._timer.deinit()
@@ -63,4 +108,4 @@ class MachineHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led(1 if code == 1 or code == 3 or code == 4 else 0)   # device.status
+            self._led(1 if code == 1 or code == 3 or code == 4 else 0)   # device.hal: 1 run, 3 boot-error blink, 4 store-fault blink

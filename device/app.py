@@ -47,7 +47,6 @@ from device.control import Smoother, Hand, actions_for
 from device.gate import Gate, control_of
 from device.quality import Quality, REASON_OK
 from device.servo import Servos
-from device.status import StoreFaultBlink
 from device.tactile import Tactile
 from device.ticks import ticks_diff as _ticks_diff
 from device.posture import PostureKeeper
@@ -62,6 +61,9 @@ FAULT_STALL = 5         # the software deadline tripped (loop stalled)
 FAULT_OVERRUN = 6       # sustained window loss
 FAULT_FSR = 7           # an FSR reads as disconnected (hand_config FSR_OPEN_MAX_COUNTS)
 _SAT = 0x3FFFFFFF       # counters saturate here (small ints on a 32-bit port)
+# hal.status codes of the store-fault blink (device.hal; 1 running, 2 hold)
+STATUS_STORE_ON = 4     # LED on (the blink of a holding hand)
+STATUS_STORE_OFF = 5    # LED off (the blink of a running hand)
 
 
 class App:
@@ -135,9 +137,7 @@ class App:
             guard = Guard(hal, cfg.DEADLINE_HOPS * model.hop,
                           getattr(hal, "wdt", None), self.tactile.n)
         self.guard = guard
-        self.store_errors = 0       # failed posture-store writes (device.posture)
-        self.store_fault = False    # the last posture-store write failed (STATE flag, LED blink)
-        self.blink = StoreFaultBlink(hal, self.hop_us)
+        self._blink = False         # the LED shows a store-fault blink phase (step())
         # a HAL that counts samples its timer could not take (ESP32: `missed`)
         self._has_missed = hasattr(hal, "missed")
         self._missed = hal.missed if self._has_missed else 0
@@ -265,13 +265,18 @@ class App:
         the hand (FAULT_EXCEPTION) and counts as missed for the software
         deadline, which trips after DEADLINE_HOPS hops of them (motors off),
         and the hardware watchdog, no longer fed, resets the board after
-        WDT_TIMEOUT_MS. After each window `store_errors` (failed posture
-        writes) and `store_fault` (the last one failed) are updated and the
-        LED shows the store-fault blink (`device.status`)."""
+        WDT_TIMEOUT_MS. While the posture store's last write failed
+        (`posture.failing`; `posture.errors` counts them) the LED is inverted
+        in windows 0-7 and 16-23 of every 64 (two 256 ms blinks every 2 s at
+        a 32 ms hop: STATUS_STORE_ON / STATUS_STORE_OFF); nothing else
+        changes, the hand is not touched."""
         try:
             c = self.clf.step()
         except Exception as e:
-            self._failed(e)
+            self.last_error = e
+            self.fault(FAULT_EXCEPTION)
+            w = self.windows
+            self.windows = 0 if w == _SAT else w + 1
             self.hal.poll()
             return True
         if c < 0:
@@ -280,23 +285,20 @@ class App:
         try:
             self._window(c)
         except Exception as e:
-            self._failed(e)
+            self.last_error = e
+            self.fault(FAULT_EXCEPTION)     # no feed: this window did not complete
+            w = self.windows
+            self.windows = 0 if w == _SAT else w + 1
             return True
         w = self.windows
         self.windows = 0 if w == _SAT else w + 1
         self.guard.fed()            # this window completed: the loop is healthy
-        p = self.posture
-        self.store_errors = p.errors
-        self.store_fault = p.failing
-        self.blink.step(p.failing, self.hold)
+        b = self.posture.failing and not w & 0x28
+        if b != self._blink:
+            self._blink = b
+            h = self.hold
+            self.hal.status((STATUS_STORE_ON if h else STATUS_STORE_OFF) if b else (2 if h else 1))
         return True
-
-    def _failed(self, e):
-        """A window whose path raised: hold, counted; the watchdog is not fed."""
-        self.last_error = e
-        self.fault(FAULT_EXCEPTION)
-        w = self.windows
-        self.windows = 0 if w == _SAT else w + 1
 
     def _losses(self):
         """Lost windows and deadline trips since the last window -> hold."""

@@ -59,10 +59,10 @@ LINK_POLL_STEPS = 32        # a RUN board reads the link after every window or s
                             # and at least every this many loop steps (samples on a Pico)
 LINK_POLL_FRAMES = 8        # frames handled per poll_link call at most ...
 LINK_POLL_BYTES = 256       # ... and bytes read per call at most: the rest waits for the next pass
-GESTURE_MAX_BYTES = 64      # SIM_GESTURE payload: printable ASCII, at most this long
-# payload lengths (min, max) of the commands with a fixed layout; longer or shorter is malformed
+# payload lengths (min, max) of the commands with a fixed layout, bytes; outside: malformed
+# (SIM_GESTURE: printable ASCII, at most 64 bytes)
 _PAYLOAD_LEN = {P.C_GET_INFO: (0, 0), P.C_START_STREAM: (0, 3), P.C_STOP_STREAM: (0, 0),
-                P.C_SET_MODE: (1, 2), P.C_SIM_GESTURE: (0, GESTURE_MAX_BYTES), P.C_KEEPALIVE: (0, 0)}
+                P.C_SET_MODE: (1, 2), P.C_SIM_GESTURE: (0, 64), P.C_KEEPALIVE: (0, 0)}
 _CR = 0x0D
 _CTRL_C = 0x03
 SERVOS = 3                  # INFO of a board without a HAL (the HIL side of a simulation)
@@ -189,7 +189,13 @@ class Board:
         if dec.version != P.VERSION:
             self.nak(t, seq, P.ERR_VERSION)
             return False
-        if self._malformed(t, b, p, n):
+        r = _PAYLOAD_LEN.get(t)
+        bad = r is not None and not r[0] <= n <= r[1]
+        if t == P.C_SIM_GESTURE:
+            for i in range(p, p + n):
+                if not 0x20 <= b[i] <= 0x7E:
+                    bad = True
+        if bad:                         # an intact frame whose payload breaks its layout
             if self.malformed < 0x3FFFFFFF:
                 self.malformed += 1
             self.nak(t, seq, P.ERR_BAD_ARG)
@@ -235,18 +241,6 @@ class Board:
                 self.nak(t, seq, P.ERR_MODE)
         else:
             self.nak(t, seq, P.ERR_UNKNOWN)
-        return False
-
-    def _malformed(self, t, b, p, n):
-        """The payload of command `t` breaks its layout: a length outside
-        _PAYLOAD_LEN, or a SIM_GESTURE that is not printable ASCII."""
-        r = _PAYLOAD_LEN.get(t)
-        if r is not None and not r[0] <= n <= r[1]:
-            return True
-        if t == P.C_SIM_GESTURE:
-            for i in range(p, p + n):
-                if not 0x20 <= b[i] <= 0x7E:
-                    return True
         return False
 
     def set_mode(self, mode, t=P.C_SET_MODE, seq=0):
@@ -339,7 +333,7 @@ class Board:
         dec = self.dec
         rx = self.rx
         frames = 0
-        nbytes = 0
+        n = 0                           # bytes read
         while True:
             if self._pending_hil:
                 return                  # what follows belongs to the HIL run
@@ -351,7 +345,7 @@ class Board:
                 frames += 1
                 self.safe_handle(dec)
                 continue
-            if nbytes >= LINK_POLL_BYTES:
+            if n >= LINK_POLL_BYTES:
                 self._link_due = True
                 return
             got = self.link.read_available(rx)
@@ -361,7 +355,7 @@ class Board:
                 return
             if self.hal is not None:
                 self._rx_t = self.hal.ticks_us()
-            nbytes += got
+            n += got
             if self.standalone and self.repl_escape:
                 self._escape(rx, got)
             dec.feed(rx, 0, got)

@@ -72,8 +72,8 @@ class HAL:
         raise NotImplementedError
 
     def status(self, code):
-        """Optional status LED/buzzer (`device.status`): 0 off, 1 running,
-        2 hold/fault, 3 the on phase of the boot-error blink
-        (device.board_main), 4 / 5 the LED-on / LED-off phases of the
-        posture-store fault blink."""
+        """Optional status LED/buzzer: 0 off, 1 running, 2 hold/fault, 3 the
+        on phase of the boot-error blink (device.board_main), 4 / 5 the
+        LED-on / LED-off phases of the posture-store fault blink
+        (device.app STATUS_STORE_ON / STATUS_STORE_OFF)."""
         return None

@@ -9,19 +9,22 @@ Two places, both optional, each a *slot store* with `slots` (>= 2) slots:
 `load(i)` -> the bytes of slot i or None, `save(i, buf)`:
 
 - `fast`: memory that survives a reset but not power-off (RP2040 watchdog
-  scratch registers, ESP32 RTC memory, `SimRtc` in hal_sim). Written every
-  window the commanded posture changes; no wear, allocation-free.
+  scratch registers, ESP32 RTC memory, `hal_sim.flash.SimRtc`). Written
+  every window the commanded posture changes; no wear, allocation-free.
 - `store`: non-volatile (`FileStore`: one small file per slot, on any file
-  system, FAT included; CircuitPython `NvmStore`; `MemStore` in hal_sim).
+  system, FAT included; CircuitPython `NvmStore`; `hal_sim.flash.MemStore`).
 
 Every write goes to the slot that does not hold the newest valid record,
 with the next generation; reading takes the newest valid slot. So a power
 cut or reset at any byte of a write, on any backend, leaves the previous
 record readable (tests/test_posture_slots.py cuts every byte of every
-write: `hal_sim.flash.CutStore`). A failed write (OSError: a full flash) is
+write: `hal_sim.flash.CutStore`). Every identifier here is compiled on the
+board at boot (a qstr each): the simulated stores and the tools' reader
+(`hal_sim.flash.read_newest`) live in hal_sim. A failed write (OSError: a full flash) is
 retried on the same slot (the newest valid one is never overwritten) and
-is a visible fault: `failing` (STATE flag, LED code, `App.store_errors`),
-`errors`, `last_error`; it never moves the hand. Writes of `store`:
+is a visible fault: `failing` (STATE flag ST_STORE_FAULT, the LED's
+store-fault blink, `device.app`), `errors` (the App's counter:
+`app.posture.errors`), `last_error`; it never moves the hand. Writes of `store`:
   - when the posture has settled (unchanged for POSTURE_SETTLE_WINDOWS) more
     than one window's slew step (`lag_dd`: SERVO_SLEW_DDPS x hop, as
     `device.servo`) from the record on any servo: at once;
@@ -59,19 +62,16 @@ from device.frames import crc32_into
 from device.servo import slew_step_dd
 
 RECORD_VERSION = 2
-SLOTS = 2               # slots per store (the newest valid one is never overwritten)
-GEN_MASK = 0xFF         # generation: u8 serial number
+SLOTS = 2               # slots per place (the newest valid one is never overwritten)
 _MAGIC0 = 0x4D          # "M"
 _MAGIC1 = 0x48          # "H"
 _COUNT_MAX = (1 << 30) - 1   # write / error counters stop here (small ints on 32-bit ports)
 
-# restore() outcome (`PostureKeeper.status`)
-R_NONE = 0              # restore() not called yet
+# restore() outcome (`PostureKeeper.status`; 0 before restore() runs)
 R_FAST = 1              # restored from the reset-surviving RAM
 R_STORE = 2             # restored from the non-volatile store
 R_EMPTY = 3             # no record anywhere: a first boot (restore() -> None)
 R_INVALID = 4           # records exist, none valid (torn, corrupt, out of range, other format)
-STATUS_NAMES = ("none", "fast", "store", "empty", "invalid")
 
 _crc = bytearray(4)     # decode's CRC scratch (decode runs at boot, not per window)
 
@@ -80,15 +80,9 @@ def record_len(n):
     return 4 + 2 * n + 1 + 4
 
 
-def newer(a, b):
-    """Generation `a` is newer than `b` (serial numbers mod 256)."""
-    d = (a - b) & GEN_MASK
-    return 0 < d < 0x80
-
-
 def encode(buf, pos, n, gen):
     """Write the record of `pos[:n]` (deci-degrees) with generation `gen`
-    into `buf` (record_len(n) bytes); allocation-free."""
+    (u8) into `buf` (record_len(n) bytes); allocation-free."""
     buf[0] = _MAGIC0
     buf[1] = _MAGIC1
     buf[2] = RECORD_VERSION
@@ -99,21 +93,8 @@ def encode(buf, pos, n, gen):
         buf[p] = v & 0xFF
         buf[p + 1] = v >> 8
         p += 2
-    buf[p] = gen & GEN_MASK
+    buf[p] = gen & 0xFF
     crc32_into(buf, 0, p + 1, buf, p + 1)
-
-
-def is_empty(b):
-    """None, no bytes, or all 0x00 / all 0xFF (erased flash, cleared RAM)."""
-    if b is None or len(b) == 0:
-        return True
-    v = b[0]
-    if v != 0 and v != 0xFF:
-        return False
-    for i in range(len(b)):
-        if b[i] != v:
-            return False
-    return True
 
 
 def decode(b, n, out, lo=None, hi=None):
@@ -142,25 +123,6 @@ def decode(b, n, out, lo=None, hi=None):
     return b[p]
 
 
-def read_newest(st, n, out, lo=None, hi=None):
-    """The newest valid record of slot store `st` into `out`: (generation,
-    slot), or (-1, -1) if none is valid (allocates: boot, tests, tools)."""
-    best = -1
-    slot = -1
-    tmp = array("i", bytes(4 * n))
-    for i in range(st.slots):
-        try:
-            g = decode(st.load(i), n, tmp, lo, hi)
-        except Exception:
-            g = -1
-        if g >= 0 and (best < 0 or newer(g, best)):
-            best = g
-            slot = i
-            for j in range(n):
-                out[j] = tmp[j]
-    return best, slot
-
-
 class FileStore:
     """One small file per slot (`path + ".0"`, `path + ".1"`) on any file
     system. A slot is rewritten in place (opened "r+b" when it already has
@@ -171,21 +133,22 @@ class FileStore:
     can cover is the file system's own metadata (FAT rewrites the directory
     sector in place; LittleFS is copy-on-write)."""
 
-    def __init__(self, path="posture", slots=SLOTS):
-        self.slots = slots
-        self.paths = [path + "." + str(i) for i in range(slots)]
+    slots = SLOTS
+
+    def __init__(self, path="posture"):
+        self.path = path
         self.writes = 0
 
     def load(self, i):
         try:
-            with open(self.paths[i], "rb") as f:
+            with open(self.path + "." + str(i), "rb") as f:
                 return f.read()
         except OSError:
             return None
 
     def save(self, i, buf):
         import os
-        p = self.paths[i]
+        p = self.path + "." + str(i)
         mode = "wb"
         try:
             if os.stat(p)[6] == len(buf):
@@ -198,107 +161,6 @@ class FileStore:
             self.writes += 1
 
 
-class MemStore:
-    """Simulated non-volatile slot store (hal_sim): survives resets and
-    power-off of the simulated board; counts writes (flash wear).
-    `fail = True`: every write raises OSError (a full flash)."""
-
-    def __init__(self, slots=SLOTS):
-        self.slots = slots
-        self.data = [None] * slots
-        self.writes = 0
-        self.fail = False
-
-    def load(self, i):
-        d = self.data[i]
-        return None if d is None else bytes(d)
-
-    def save(self, i, buf):
-        if self.fail:
-            raise OSError(28)           # ENOSPC
-        self.data[i] = bytes(buf)
-        if self.writes < _COUNT_MAX:
-            self.writes += 1
-
-
-class SimRtc:
-    """Simulated reset-surviving RAM (hal_sim), `slots` slots: kept over a
-    reset, lost at power-off (`power_off()`); writes allocation-free once
-    each slot has been written."""
-
-    def __init__(self, slots=SLOTS):
-        self.slots = slots
-        self.data = [None] * slots
-        self.writes = 0
-
-    def load(self, i):
-        d = self.data[i]
-        return None if d is None else bytes(d)
-
-    def save(self, i, buf):
-        d = self.data[i]
-        if d is None or len(d) != len(buf):
-            d = self.data[i] = bytearray(len(buf))
-        for j in range(len(buf)):
-            d[j] = buf[j]
-        if self.writes < _COUNT_MAX:
-            self.writes += 1
-
-    def power_off(self):
-        for i in range(self.slots):
-            self.data[i] = None
-
-
-class _Place:
-    """One backend's slot state: the generation and slot of its newest valid
-    record, and the slot written next (the oldest)."""
-
-    def __init__(self, st):
-        self.st = st
-        self.gen = -1           # generation of the newest valid record, -1 none
-        self.slot = -1          # its slot
-        self.next = 0           # slot to write next
-        self.found = R_EMPTY    # after scan: R_EMPTY, R_INVALID or (a record) R_STORE
-
-    def scan(self, n, out, tmp, lo, hi):
-        """Newest valid record into `out`; True if there is one."""
-        st = self.st
-        best = -1
-        slot = -1
-        bad = False
-        for i in range(st.slots):
-            try:
-                b = st.load(i)
-            except Exception:
-                bad = True
-                continue
-            g = decode(b, n, tmp, lo, hi)
-            if g < 0:
-                if not is_empty(b):
-                    bad = True
-                continue
-            if best < 0 or newer(g, best):
-                best = g
-                slot = i
-                for j in range(n):
-                    out[j] = tmp[j]
-        self.gen = best
-        self.slot = slot
-        self.next = 0 if slot < 0 else (slot + 1) % st.slots
-        self.found = R_STORE if best >= 0 else (R_INVALID if bad else R_EMPTY)
-        return best >= 0
-
-    def write(self, buf, pos, n):
-        """Record `pos` in the next slot (raises what the backend raises;
-        the slot and generation move on only after a complete write)."""
-        g = (self.gen + 1) & GEN_MASK
-        encode(buf, pos, n, g)
-        self.st.save(self.next, buf)
-        self.gen = g
-        self.slot = self.next
-        self.next = (self.next + 1) % self.st.slots
-
-
 class PostureKeeper:
     """Saves the commanded posture (see the module docstring) and gives it
     back at boot. `writes` counts non-volatile writes, `errors` failed ones
@@ -306,23 +168,25 @@ class PostureKeeper:
     failed; `lag_dd` (array('i'), per servo) is the largest difference from
     the record a settled posture may keep (one window's slew step);
     `status` (R_*) and `source` ("fast", "store" or None) say what
-    `restore()` found; `rejected` counts slots that held something invalid."""
+    `restore()` found. Per place (index 0 `fast`, 1 `store`): `gen` the
+    generation of its newest valid record (-1 none), `slot` its slot, `next`
+    the slot written next (the other one)."""
 
     def __init__(self, n, cfg, hop_us, store=None, fast=None):
         self.n = n
         self.store = store
         self.fast = fast
-        self._st = _Place(store) if store is not None else None
-        self._ft = _Place(fast) if fast is not None else None
         self.buf = bytearray(record_len(n))
         self.last = array("i", bytes(4 * n))
         self.saved = array("i", bytes(4 * n))
         self.restored = array("i", bytes(4 * n))
-        self._tmp = array("i", bytes(4 * n))
-        self._tmp2 = array("i", bytes(4 * n))
+        self.tmp = array("i", bytes(4 * n))
         self.lo = array("i", cfg.SERVO_MIN_DD[:n])
         self.hi = array("i", cfg.SERVO_MAX_DD[:n])
         self.lag_dd = array("i", [slew_step_dd(s, hop_us) for s in cfg.SERVO_SLEW_DDPS[:n]])
+        self.gen = array("i", [-1, -1])
+        self.slot = array("i", [-1, -1])
+        self.next = array("i", [0, 0])
         self.has_saved = False
         self.still = 0
         self.settle = cfg.POSTURE_SETTLE_WINDOWS
@@ -336,14 +200,8 @@ class PostureKeeper:
         self.writes = 0
         self.errors = 0
         self.last_error = None
-        self.status = R_NONE
+        self.status = 0
         self.source = None
-        self.rejected = 0
-
-    @property
-    def gen(self):
-        """Generation of the store's newest record (-1: none)."""
-        return self._st.gen if self._st is not None else -1
 
     def restore(self):
         """The saved posture (array('i'), deci-degrees, every angle inside
@@ -351,38 +209,74 @@ class PostureKeeper:
         R_EMPTY (nothing was ever written) or R_INVALID (records, none
         valid). Also finds each place's slot to write next."""
         out = self.restored
-        n = self.n
-        got_fast = False
-        got_store = False
-        bad = False
-        self.rejected = 0
-        if self._ft is not None:
-            got_fast = self._ft.scan(n, out, self._tmp, self.lo, self.hi)
-            bad = self._ft.found == R_INVALID
-        if self._st is not None:
-            got_store = self._st.scan(n, self._tmp2, self._tmp, self.lo, self.hi)
-            bad = bad or self._st.found == R_INVALID
-            if got_store:
-                for i in range(n):
-                    self.saved[i] = self._tmp2[i]
-        self.has_saved = got_store
-        if bad:
-            self.rejected += 1
-        if got_fast:
+        a = self.load(0, out)
+        b = self.load(1, self.saved)
+        self.has_saved = b == R_STORE
+        if a == R_STORE:
             self.status = R_FAST
             self.source = "fast"
-        elif got_store:
+        elif b == R_STORE:
             self.status = R_STORE
             self.source = "store"
-            for i in range(n):
-                out[i] = self._tmp2[i]
+            for i in range(self.n):
+                out[i] = self.saved[i]
         else:
-            self.status = R_INVALID if bad else R_EMPTY
+            self.status = R_INVALID if a == R_INVALID or b == R_INVALID else R_EMPTY
             self.source = None
             return None
-        for i in range(n):
+        for i in range(self.n):
             self.last[i] = out[i]
         return out
+
+    def load(self, j, out):
+        """Newest valid record of place `j` (0 fast, 1 store) into `out`:
+        R_STORE if there is one, else R_INVALID (a slot holds something that
+        fails its checks, or reading raised) or R_EMPTY (every slot None,
+        empty, all 0x00 or all 0xFF: erased). Sets gen[j], slot[j], next[j]."""
+        st = self.fast if j == 0 else self.store
+        self.gen[j] = -1
+        self.slot[j] = -1
+        self.next[j] = 0
+        if st is None:
+            return R_EMPTY
+        n = self.n
+        tmp = self.tmp
+        r = R_EMPTY
+        for i in range(SLOTS):
+            try:
+                b = st.load(i)
+            except Exception:
+                r = R_INVALID
+                continue
+            g = decode(b, n, tmp, self.lo, self.hi)
+            if g < 0:
+                if b is not None and len(b):
+                    v = b[0]
+                    for x in b:
+                        if x != v or (v != 0 and v != 0xFF):
+                            r = R_INVALID
+                            break
+                continue
+            d = (g - self.gen[j]) & 0xFF
+            if self.gen[j] < 0 or 0 < d < 0x80:      # newer (serial numbers mod 256)
+                self.gen[j] = g
+                self.slot[j] = i
+                self.next[j] = (i + 1) % SLOTS
+                for k in range(n):
+                    out[k] = tmp[k]
+        return R_STORE if self.gen[j] >= 0 else r
+
+    def write(self, j, pos):
+        """Record `pos` in the next slot of place `j` (raises what the
+        backend raises; slot and generation move on only after a complete
+        write, so the newest valid record is never overwritten)."""
+        g = (self.gen[j] + 1) & 0xFF
+        encode(self.buf, pos, self.n, g)
+        s = self.next[j]
+        (self.fast if j == 0 else self.store).save(s, self.buf)
+        self.gen[j] = g
+        self.slot[j] = s
+        self.next[j] = (s + 1) % SLOTS
 
     def begin(self, pos):
         """The posture commanded at boot (restored or not): remembered as the
@@ -392,7 +286,11 @@ class PostureKeeper:
         self.still = 0
         self.pending = True
         self._fast(pos)
-        if not self.has_saved or self._differs(pos):
+        d = not self.has_saved
+        for i in range(self.n):
+            if pos[i] != self.saved[i]:
+                d = True
+        if d:
             self.pending = not self._save(pos)
 
     def update(self, pos):
@@ -423,12 +321,6 @@ class PostureKeeper:
             elif self.since >= self.min_windows or (due == 2 and not self.failing):
                 self.pending = not self._save(pos)
 
-    def _differs(self, pos):
-        for i in range(self.n):
-            if pos[i] != self.saved[i]:
-                return True
-        return False
-
     def _far(self, pos, dd):
         """A servo is more than `dd` from the record (or there is none)."""
         if not self.has_saved:
@@ -455,28 +347,27 @@ class PostureKeeper:
                 due = 1
         return due
 
-    def _error(self, e):
-        if self.errors < _COUNT_MAX:
-            self.errors += 1
-        self.last_error = e
-
     def _fast(self, pos):
-        if self._ft is None:
+        if self.fast is None:
             return
         try:
-            self._ft.write(self.buf, pos, self.n)
+            self.write(0, pos)
         except Exception as e:
-            self._error(e)
+            if self.errors < _COUNT_MAX:
+                self.errors += 1
+            self.last_error = e
 
     def _save(self, pos):
         """Write the record of `pos` to the store; False if it failed."""
         self.since = 0
-        if self._st is None:
+        if self.store is None:
             return True
         try:
-            self._st.write(self.buf, pos, self.n)
+            self.write(1, pos)
         except Exception as e:
-            self._error(e)
+            if self.errors < _COUNT_MAX:
+                self.errors += 1
+            self.last_error = e
             self.failing = True
             return False
         for i in range(self.n):

@@ -1,5 +1,11 @@
-"""Simulated posture stores that fail the way real ones do (device.posture's
-slot-store contract: `slots`, `load(i)`, `save(i, buf)`).
+"""Simulated posture stores (device.posture's slot-store contract:
+`slots`, `load(i)`, `save(i, buf)`), the ones that fail the way real ones
+do, and the tools' reader of a store. Not compiled on a board (every name in
+device/ costs a qstr there), so it also runs under MicroPython.
+
+- `MemStore`: non-volatile, survives resets and power-off of the simulated
+  board, counts writes; `fail = True` makes every write raise OSError.
+- `SimRtc`: reset-surviving RAM, lost at `power_off()`.
 
 - `CutStore(model)`: the power is cut at byte `cut_byte` of the write
   number `cut_write` (0-based, counting every `save`): the slot keeps the
@@ -9,12 +15,85 @@ slot-store contract: `slots`, `load(i)`, `save(i, buf)`).
   system that truncated the file first). `save` then raises `PowerCut`
   and the store is `dead` (later writes change nothing) until `revive()`.
 - `FullStore`: every write raises OSError(ENOSPC), as a full flash does.
+- `read_newest(st, n, out)`: the newest valid record of a store, as the
+  board reads it at boot; `is_empty(b)`: an erased or missing slot.
 """
 
-from device.posture import SLOTS
+from array import array
+
+from device import hand_config
+from device.posture import SLOTS, PostureKeeper, R_STORE
 
 MODELS = ("old", "erased", "truncated")
 ENOSPC = 28
+
+
+def read_newest(st, n, out):
+    """The newest valid record of slot store `st` (servo travel of
+    device.hand_config) into `out`: (generation, slot), (-1, -1) if none."""
+    k = PostureKeeper(n, hand_config, 32000, st, None)
+    tmp = array("i", bytes(4 * n))
+    if k.load(1, tmp) != R_STORE:
+        return -1, -1
+    for i in range(n):
+        out[i] = tmp[i]
+    return k.gen[1], k.slot[1]
+
+
+def is_empty(b):
+    """None, no bytes, or all 0x00 / all 0xFF (erased flash, cleared RAM)."""
+    return b is None or len(b) == 0 or bytes(b) in (bytes(len(b)), b"\xff" * len(b))
+
+
+class MemStore:
+    """Simulated non-volatile slot store: survives resets and power-off of
+    the simulated board; counts writes (flash wear). `fail = True`: every
+    write raises OSError (a full flash)."""
+
+    def __init__(self, slots=SLOTS):
+        self.slots = slots
+        self.data = [None] * slots
+        self.writes = 0
+        self.fail = False
+
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
+
+    def save(self, i, buf):
+        if self.fail:
+            raise OSError(ENOSPC)
+        self.data[i] = bytes(buf)
+        if self.writes < (1 << 30) - 1:
+            self.writes += 1
+
+
+class SimRtc:
+    """Simulated reset-surviving RAM, `slots` slots: kept over a reset, lost
+    at power-off (`power_off()`); writes allocation-free once each slot has
+    been written."""
+
+    def __init__(self, slots=SLOTS):
+        self.slots = slots
+        self.data = [None] * slots
+        self.writes = 0
+
+    def load(self, i):
+        d = self.data[i]
+        return None if d is None else bytes(d)
+
+    def save(self, i, buf):
+        d = self.data[i]
+        if d is None or len(d) != len(buf):
+            d = self.data[i] = bytearray(len(buf))
+        for j in range(len(buf)):
+            d[j] = buf[j]
+        if self.writes < (1 << 30) - 1:
+            self.writes += 1
+
+    def power_off(self):
+        for i in range(self.slots):
+            self.data[i] = None
 
 
 class PowerCut(Exception):

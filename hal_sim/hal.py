@@ -12,7 +12,7 @@ is the world's (`ticks_us` wraps at 2**30 like MicroPython's). With a
 
 Every servo pulse the device writes goes through the world's slew checker
 (`hal_sim.invariants`). The simulated board has a posture store that
-survives resets and power-off (`posture_store`, `device.posture.MemStore`)
+survives resets and power-off (`posture_store`, `hal_sim.flash.MemStore`)
 and reset-surviving RAM (`posture_fast`, `SimRtc`, lost at power-off); the
 sampling path ticks the device's software deadline (`guard`, set by the
 App) like a board's timer IRQ. Fault knobs: `hal_sim.faults`.
@@ -21,7 +21,7 @@ App) like a board's timer IRQ. Fault knobs: `hal_sim.faults`.
 import numpy as np
 
 from device.hal import HAL
-from device.posture import MemStore, SimRtc
+from hal_sim.flash import MemStore, SimRtc
 from hal_sim import clock
 
 DEFAULT_BLOCK = 32

@@ -197,7 +197,8 @@ from device.ringbuf import RingBuffer
 hal = HALCLASS()
 ring = RingBuffer(3, 128, 64, 0, 4095)
 hal.start_emg(ring)
-hal._due = time.ticks_add(time.ticks_us(), -20000)     # 20 ms behind: 20 frames lost at 1 kHz
+machine.timers[0].fire(5)
+machine.delay_us(20000)                                # IRQs held off 20 ms: 20 frames lost at 1 kHz
 machine.timers[0].fire(1)
 print("MISSED", hal.missed, ring.written)
 """)

@@ -15,6 +15,7 @@ STANDINS = Path(__file__).resolve().parent / "standins"
 
 from device import hand_config as hc  # noqa: E402
 from device import posture as PO  # noqa: E402
+from hal_sim import flash as FL  # noqa: E402
 from device.app import App  # noqa: E402
 from device.servo import slew_step_dd  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
@@ -30,14 +31,14 @@ SETTLED_ONLY = hc.Config(POSTURE_MOVING_SAVE_DD=0)
 
 
 def keeper(store=None, cfg=hc):
-    k = PO.PostureKeeper(3, cfg, HOP_US, store if store is not None else PO.MemStore(), PO.SimRtc())
+    k = PO.PostureKeeper(3, cfg, HOP_US, store if store is not None else FL.MemStore(), FL.SimRtc())
     k.begin(array("i", hc.SAFE_POSTURE_DD))
     return k
 
 
 def record(k):
     out = array("i", [0, 0, 0])
-    assert PO.read_newest(k.store, 3, out)[0] >= 0
+    assert FL.read_newest(k.store, 3, out)[0] >= 0
     return list(out)
 
 
@@ -76,8 +77,8 @@ def test_a_settled_move_beyond_the_slew_step_is_written_as_soon_as_it_settles():
 
 def test_power_cut_after_a_settled_large_move_restores_the_new_posture_within_one_step():
     hal = FakeHAL()
-    hal.posture_store = PO.MemStore()
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_store = FL.MemStore()
+    hal.posture_fast = FL.SimRtc()
     # grasp for a while, then 3 windows of wrist (8.7 deg: more than its 6.4 deg step), then rest
     script = [REST] * 3 + [GRASP] * 12 + [REST] * 4 + [CW] * 3 + [REST] * 30
     app = App(hal, classifier=ScriptedClassifier(bytes(script)))
@@ -190,8 +191,8 @@ def test_a_long_movement_gets_a_record_every_30_degrees():
 
 def test_power_cut_mid_movement_steps_at_most_the_moving_record_distance():
     hal = FakeHAL()
-    hal.posture_store = PO.MemStore()
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_store = FL.MemStore()
+    hal.posture_fast = FL.SimRtc()
     app = App(hal, classifier=ScriptedClassifier(bytes([REST] * 70 + [CW] * 200)))
     app.start()
     while app.windows < 70 + 25:                          # about 60 deg into a wrist turn
@@ -261,9 +262,7 @@ class RamStore:                     # a slot store whose save copies into preall
             d[j] = buf[j]
         self.writes += 1
 
-fast = PO.SimRtc()
-for i in range(2):
-    fast.save(i, bytearray(PO.record_len(3)))     # its buffers exist before the heap is locked
+fast = RamStore()                   # the reset-surviving RAM: the same kind of store
 st = RamStore()
 k = PO.PostureKeeper(3, hc, 32000, st, fast)
 pos = array("i", hc.SAFE_POSTURE_DD)
@@ -286,7 +285,7 @@ try:
 finally:
     micropython.heap_unlock()
 out = array("i", [0, 0, 0])
-print("RESULT", k.writes, st.writes, k.errors, PO.read_newest(st, 3, out)[0] >= 0)
+print("RESULT", k.writes, st.writes, k.errors, k.load(1, out) == PO.R_STORE, fast.writes)
 """
 
 
@@ -294,8 +293,8 @@ print("RESULT", k.writes, st.writes, k.errors, PO.read_newest(st, 3, out)[0] >= 
 def test_the_write_path_allocates_nothing_under_heap_lock():
     out = run_micropython(HEAP)
     line = [x for x in out.splitlines() if x.startswith("RESULT")][0].split()
-    writes, st_writes, errors, ok = int(line[1]), int(line[2]), int(line[3]), line[4]
-    assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True"
+    writes, st_writes, errors, ok, fast = int(line[1]), int(line[2]), int(line[3]), line[4], int(line[5])
+    assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True" and fast > writes
 
 
 def _bench(name):
@@ -374,9 +373,9 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     now = list(sb.app.angles)
     assert max(abs(a - b) for a, b in zip(now, before)) > 2 * STEP[1]
     fast = array("i", [0, 0, 0])
-    assert PO.read_newest(sb.hal.posture_fast, 3, fast)[0] >= 0 and list(fast) == now
+    assert FL.read_newest(sb.hal.posture_fast, 3, fast)[0] >= 0 and list(fast) == now
     rec = array("i", [0, 0, 0])
-    assert PO.read_newest(sb.hal.posture_store, 3, rec)[0] >= 0
+    assert FL.read_newest(sb.hal.posture_store, 3, rec)[0] >= 0
     assert max(abs(rec[i] - now[i]) for i in range(3)) <= MOVING
     sb.reset(0.5, power_off=True)                         # a power cut: the flash record
     assert max(abs(sb.app.angles[i] - now[i]) for i in range(3)) <= MOVING
@@ -385,7 +384,8 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
 FS_CUTS = r"""
 import os, vfs
 from array import array
-from device.posture import FileStore, encode, read_newest, record_len
+from device.posture import FileStore, encode, record_len
+from hal_sim.flash import read_newest
 
 
 class Flash:
@@ -465,7 +465,7 @@ for kind in ("lfs", "fat"):
                 pass
             dev.cut = -1
             mount(dev, kind)                    # power back: what is on the flash
-            g, _ = read_newest(st, 3, out, (100, 50, 0), (1600, 1700, 1800))
+            g, _ = read_newest(st, 3, out)
             cuts += 1
             if g == k and list(out) == [k + 100, 600, 900]:
                 new += 1
@@ -510,7 +510,7 @@ def test_file_store_writes_its_slots_in_place_with_no_temporary_file(tmp_path):
     PO.encode(buf, [710, 800, 900], 3, 6)
     st.save(0, buf)
     out = array("i", [0, 0, 0])
-    assert PO.read_newest(st, 3, out) == (6, 0) and list(out) == [710, 800, 900]
+    assert FL.read_newest(st, 3, out) == (6, 0) and list(out) == [710, 800, 900]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["posture.0", "posture.1"] and st.writes == 2
 
 
@@ -529,6 +529,7 @@ FAT_TWO_CUTS = r"""
 import os, vfs
 from array import array
 from device import posture as PO
+from hal_sim import flash as FL
 
 
 class Disk:
@@ -558,9 +559,10 @@ class Disk:
 
 
 try:                                        # the store of this tree: slots, or one record (the old API)
-    st = PO.FileStore("/f/posture", slots=2)
+    st = PO.FileStore("/f/posture")
+    st.slots
     SLOTS = True
-except TypeError:
+except AttributeError:
     st = PO.FileStore("/f/posture.bin", in_place=False)
     SLOTS = False
 
@@ -574,7 +576,7 @@ def save(k, buf):
 
 def read(out):
     if SLOTS:
-        return PO.read_newest(st, 3, out)[0]
+        return FL.read_newest(st, 3, out)[0]
     return PO.decode(st.load(), 3, out)
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from device import hand_config as hc
 from device import posture as PO
+from hal_sim import flash as FL
 from device import frames as F
 from device.app import App
 from device.servo import slew_step_dd
@@ -42,8 +43,8 @@ def keeper(store, fast=None):
 # --- restore(): what it returns and why ---------------------------------------
 
 def test_first_boot_is_empty_and_garbage_is_invalid_both_none():
-    st = PO.MemStore()
-    k = keeper(st, PO.SimRtc())
+    st = FL.MemStore()
+    k = keeper(st, FL.SimRtc())
     assert k.restore() is None and k.status == PO.R_EMPTY
     st.data[0] = b"\xff" * N                      # erased flash: still empty
     st.data[1] = b"\x00" * N
@@ -51,7 +52,7 @@ def test_first_boot_is_empty_and_garbage_is_invalid_both_none():
     assert k.restore() is None and k.status == PO.R_EMPTY
     st.data[1] = b"MH\x02\x03 garbage 1234"
     k = keeper(st)
-    assert k.restore() is None and k.status == PO.R_INVALID and k.rejected == 1
+    assert k.restore() is None and k.status == PO.R_INVALID
 
 
 @pytest.mark.parametrize("bad", [
@@ -61,7 +62,7 @@ def test_first_boot_is_empty_and_garbage_is_invalid_both_none():
     rec([600, 600, 900], 1, version=1),            # another format, valid CRC
 ], ids=["below", "above", "servo_count", "version"])
 def test_a_record_of_another_format_or_outside_the_travel_is_rejected_not_clamped(bad):
-    st = PO.MemStore()
+    st = FL.MemStore()
     st.data[0] = bad
     k = keeper(st)
     assert k.restore() is None and k.status == PO.R_INVALID
@@ -71,14 +72,14 @@ def test_a_record_of_another_format_or_outside_the_travel_is_rejected_not_clampe
 
 
 def test_the_newest_generation_wins_across_the_u8_wrap():
-    st = PO.MemStore()
+    st = FL.MemStore()
     k = keeper(st)
     k.restore()
     out = array("i", [0, 0, 0])
     for g in range(600):
         pos = array("i", [100 + g % 1400, 600, 900])
         assert k._save(pos)
-        assert PO.read_newest(st, 3, out)[0] == g & 0xFF and list(out) == list(pos)
+        assert FL.read_newest(st, 3, out)[0] == g & 0xFF and list(out) == list(pos)
         k2 = keeper(st)
         assert list(k2.restore()) == list(pos)
 
@@ -153,7 +154,7 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
     write that follows the grasp is among them."""
     hal = FakeHAL()
     hal.posture_store = CutStore("erased")
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_fast = FL.SimRtc()
     app = grasp_app(hal, GRASP_SCRIPT)
     app.start()
     assert hal.posture_store.writes == 1
@@ -174,13 +175,13 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
             hal.posture_store = CutStore("erased")
             hal.posture_store.cut_write = w
             hal.posture_store.cut_byte = c
-            hal.posture_fast = PO.SimRtc()
+            hal.posture_fast = FL.SimRtc()
             app = grasp_app(hal, GRASP_SCRIPT)
             app.start()
             while not hal.posture_store.dead:
                 app.step()
             at_cut = list(app.angles)
-            assert app.store_fault and not app.hold         # the cut write looked like a failure
+            assert app.posture.failing and not app.hold     # the cut write looked like a failure
             hal.posture_fast.power_off()
             hal.posture_store.revive()
             app2 = grasp_app(hal, [REST])
@@ -200,7 +201,7 @@ def test_a_reset_tearing_the_ram_copy_restores_the_window_before(model):
     such a write restores the previous window's posture (one slew step)."""
     for c in range(N):
         hal = FakeHAL()
-        hal.posture_store = PO.MemStore()
+        hal.posture_store = FL.MemStore()
         hal.posture_fast = CutStore(model)
         app = grasp_app(hal, [REST] * 5 + [GRASP] * 40)
         app.start()
@@ -247,7 +248,7 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     full = FullStore()
     full.data[1] = rec([600, 600, 1200], 40)      # written before the flash filled up
     hal.posture_store = full
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_fast = FL.SimRtc()
     codes = []
     status = hal.status
 
@@ -259,9 +260,9 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     app.start()
     assert list(app.angles) == [600, 600, 1200] and app.posture.status == PO.R_STORE
     twin = FakeHAL()
-    twin.posture_store = PO.MemStore()
+    twin.posture_store = FL.MemStore()
     twin.posture_store.data[1] = full.data[1]
-    twin.posture_fast = PO.SimRtc()
+    twin.posture_fast = FL.SimRtc()
     twin_app = grasp_app(twin, [REST] * 10 + [CW] * 20 + [REST] * 200)
     twin_app.start()
     for t in range(1, 200):
@@ -271,10 +272,10 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
             twin_app.step()
         assert list(app.angles) == list(twin_app.angles)       # the fault moves nothing
         assert app.hold == twin_app.hold
-    assert app.store_fault and app.store_errors >= 2 and full.attempts == app.store_errors
-    assert not twin_app.store_fault
+    assert app.posture.failing and app.posture.errors >= 2 and full.attempts == app.posture.errors
+    assert not twin_app.posture.failing
     assert app.angles[2] > 1200                                 # the hand worked on
-    assert PO.STATUS_NAMES[app.posture.status] == "store"
+    assert app.posture.source == "store"
     assert 5 in codes and codes.count(5) >= 2                   # the store-fault blink (LED off phases)
     link = Capture()
     enc = F.Encoder()
@@ -290,7 +291,7 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
 
 
 def test_a_failed_write_never_overwrites_the_newest_valid_slot():
-    class Flaky(PO.MemStore):
+    class Flaky(FL.MemStore):
         def __init__(self):
             super().__init__()
             self.calls = []
@@ -310,7 +311,7 @@ def test_a_failed_write_never_overwrites_the_newest_valid_slot():
         ok = k._save(pos)
         assert ok == (j not in st.fail_at)
         assert k.failing == (not ok)
-        g, slot = PO.read_newest(st, 3, out)
+        g, slot = FL.read_newest(st, 3, out)
         assert st.calls[-1] != slot or ok               # a failing write went to the other slot
     assert st.calls == [0, 1, 0, 0, 0, 0, 1, 0]
 
@@ -322,6 +323,7 @@ BACKENDS = r"""
 from array import array
 from device import hand_config as hc
 from device import posture as PO
+from hal_sim import flash as FL
 from boards.circuitpython.hal import NvmStore
 import machine
 machine.configure("esp32")
@@ -405,7 +407,7 @@ ram.save(0, rec([600, 600, 900], 7))
 ram = RtcRam(rtc)                   # a reset: a new HAL on the same RTC memory
 ram.save(1, rec([620, 600, 900], 8))
 out = array("i", [0, 0, 0])
-print("RTC1", PO.read_newest(ram, 3, out), list(out), PO.decode(ram.load(0), 3, out))
+print("RTC1", FL.read_newest(ram, 3, out), list(out), PO.decode(ram.load(0), 3, out))
 """
 
 

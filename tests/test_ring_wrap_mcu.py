@@ -49,9 +49,20 @@ def ring_commit():
     return got, r.written, r.take_lost()
 
 def app_loop():
-    from device.posture import SimRtc
+    class Ram:                          # reset-surviving RAM, written whenever the posture changes
+        slots = 2
+        def __init__(self):
+            self.d = [bytearray(15), bytearray(15)]
+            self.writes = 0
+        def load(self, i):
+            return bytes(self.d[i])
+        def save(self, i, buf):
+            d = self.d[i]
+            for j in range(len(buf)):
+                d[j] = buf[j]
+            self.writes += 1
     hal = FakeHAL()
-    hal.posture_fast = SimRtc()         # reset-surviving RAM, written whenever the posture changes
+    hal.posture_fast = Ram()
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 20 + [3] * 30)))
     app.start()
     app.clf.ring.start_at(START)

@@ -17,6 +17,7 @@ STANDINS = Path(__file__).resolve().parent / "standins"
 from device import frames as F  # noqa: E402
 from device import hand_config as hc  # noqa: E402
 from device import posture as PO  # noqa: E402
+from hal_sim import flash as FL  # noqa: E402
 from device import protocol as P  # noqa: E402
 from device.app import FAULT_FSR, FAULT_OVERRUN, FAULT_STALL, App  # noqa: E402
 from device.ringbuf import RingBuffer, wrap_add, wrap_diff  # noqa: E402
@@ -63,14 +64,14 @@ def test_file_store_a_torn_slot_file_is_harmless(tmp_path):
     with open(base + ".1", "wb") as f:                 # a power cut during the next write
         f.write(b"MH\x02")
     out = array("i", [0, 0, 0])
-    assert PO.read_newest(st, 3, out) == (1, 0) and list(out) == [600, 700, 800]
+    assert FL.read_newest(st, 3, out) == (1, 0) and list(out) == [600, 700, 800]
 
 
 class StoreHAL(FakeHAL):
     def __init__(self):
         super().__init__()
-        self.posture_store = PO.MemStore()
-        self.posture_fast = PO.SimRtc()
+        self.posture_store = FL.MemStore()
+        self.posture_fast = FL.SimRtc()
 
 
 def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
@@ -84,7 +85,7 @@ def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
     turned = moved[2] - hc.SAFE_POSTURE_DD[2]
     assert hal.posture_store.writes == 2 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
     out = array("i", [0, 0, 0])
-    assert PO.read_newest(hal.posture_store, 3, out)[0] >= 0 and list(out) == moved
+    assert FL.read_newest(hal.posture_store, 3, out)[0] >= 0 and list(out) == moved
     pulses = list(hal.pulse)
     app2, _ = fake_app([REST], hal)                    # reset: a new App on the same board
     assert list(app2.angles) == moved and list(hal.pulse) == pulses
@@ -649,6 +650,7 @@ machine.configure("rp2")
 from array import array
 from boards.pico.hal import ScratchRam
 from device import posture as PO
+from device import hand_config as hc
 class Mem:       # machine.mem32 stand-in; addresses are long ints on 32-bit ports:
     def __init__(self):     # looked up, not computed with (that would allocate)
         self.w = array("i", [0] * 4)
@@ -669,9 +671,10 @@ finally:
 PO.encode(buf, [1510, 1650, 900], 3, 201)
 ram.save(0, buf)
 out = array("i", [0, 0, 0])
-print("BACK", PO.decode(ram.load(1), 3, out), list(out), PO.read_newest(ram, 3, out), list(out))
+k = PO.PostureKeeper(3, hc, 32000, ram, None)
+print("BACK", PO.decode(ram.load(1), 3, out), list(out), k.load(1, out), k.gen[1], k.slot[1], list(out))
 ram.mem.w[0] ^= 1 << 3                  # slot 0 torn: the other slot's record
-print("CORRUPT", PO.decode(ram.load(0), 3, out), PO.is_empty(ram.load(0)), PO.read_newest(ram, 3, out), list(out))
+print("CORRUPT", PO.decode(ram.load(0), 3, out), ram.load(0) is None, k.load(1, out), k.gen[1], k.slot[1], list(out))
 """, extra_path=[STANDINS])
-    assert "EMPTY None None" in out and "BACK 200 [1500, 1650, 900] (201, 0) [1510, 1650, 900]" in out
-    assert "CORRUPT -1 False (200, 1) [1500, 1650, 900]" in out
+    assert "EMPTY None None" in out and "BACK 200 [1500, 1650, 900] 2 201 0 [1510, 1650, 900]" in out
+    assert "CORRUPT -1 False 2 200 1 [1500, 1650, 900]" in out

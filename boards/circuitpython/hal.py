@@ -2,7 +2,10 @@
 
 `poll()` fills the ring with one hop of frames in a paced burst (no user
 interrupts on CircuitPython), ticks the software deadline (`guard`) and
-recalibrates the pacing from `supervisor.ticks_ms()`. `ticks_us()` is a
+recalibrates the pacing from `supervisor.ticks_ms()`. Between two bursts the
+loop processes a window and no sample is taken; a gap longer than one hop
+(the loop held up: a collection, an nvm write, the link) counts the samples
+beyond that hop in `missed` (App._losses: lost windows). `ticks_us()` is a
 microsecond clock wrapping at 2**30 (accumulated from the 2**29-ms
 `supervisor.ticks_ms`, so `device.ticks.ticks_diff` works across its wrap).
 Watchdog: `microcontroller.watchdog` (RESET mode). Posture store:
@@ -24,6 +27,8 @@ _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 _US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
 _CAL_MS_MAX = 1 << 28            # burst time (ms) counted per calibration at most
 _SPIN_MAX = 100000               # busy-loop iterations per frame at most
+_GAP_MS_MAX = 1 << 17            # a gap counted as at most this (ms): x 4000 Hz stays below 2**30
+_SAT = 0x3FFFFFFF
 _SLOT_BYTES = 32                 # NvmStore slot (a posture record of up to 11 servos)
 _CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 8191 < 2**30
 
@@ -93,6 +98,9 @@ class CircuitPythonHAL(BoardHAL):
         self._cal_ms = 0          # measured burst time since the last correction (ms)
         self._cal_frames = 0      # frames in those bursts
         self.bursts = 0
+        self.missed = 0           # samples not taken: gaps between bursts longer than a hop
+        self._hop_ms = 0
+        self._end_ms = -1         # end of the last burst (ms), -1: none since start_emg
         self._ms = supervisor.ticks_ms()
         self._us = 0
         self.posture_store = None
@@ -120,6 +128,8 @@ class CircuitPythonHAL(BoardHAL):
             raise ValueError("CircuitPythonHAL samples 3 EMG channels, the ring has %d" % ring.channels)
         self._ring = ring
         self.hop = ring.hop
+        self._hop_ms = ring.hop * 1000 // self.fs
+        self._end_ms = -1
 
     def stop_emg(self):
         self._ring = None
@@ -136,6 +146,13 @@ class CircuitPythonHAL(BoardHAL):
         spin = self.spin
         n = 0
         t0 = supervisor.ticks_ms()
+        e = self._end_ms
+        if e >= 0:
+            # the loop held up beyond one hop since the last burst: those samples are lost
+            excess = ((t0 - e) & _TICKS_MASK) - self._hop_ms
+            if excess > 0:
+                m = self.missed + (excess if excess < _GAP_MS_MAX else _GAP_MS_MAX) * self.fs // 1000
+                self.missed = m if m < _SAT else _SAT
         while n < self.hop and not ring.ready():
             f[0] = a0.value >> 4
             f[1] = a1.value >> 4
@@ -150,6 +167,7 @@ class CircuitPythonHAL(BoardHAL):
         g = self.guard
         if g is not None:
             g.tick(n)
+        self._end_ms = supervisor.ticks_ms()
         self.bursts += 1
         if self.bursts >= pins.CAL_HOPS:
             self._calibrate()
@@ -200,4 +218,4 @@ class CircuitPythonHAL(BoardHAL):
 
     def status(self, code):
         if self._led is not None:
-            self._led.value = code == 1 or code == 3 or code == 4     # device.status
+            self._led.value = code == 1 or code == 3 or code == 4     # device.hal: 1 run, 3 boot-error blink, 4 store-fault blink

@@ -2,29 +2,18 @@
 
 Sampling: soft periodic Timer at `fs`; each callback reads one frame of
 `read_u16() >> 4` counts (0..4095) into a preallocated array and pushes it.
-It tracks an ideal schedule (`_due`, ticks_us) to report `late_max_us` and
-`missed` frames, and ticks the software deadline (`guard`); nothing in it
+It tracks an ideal schedule (`MachineHAL._late`) to report `late_max_us` and
+`missed` frames (App._losses counts them as lost windows), and ticks the software deadline (`guard`); nothing in it
 allocates and its counters saturate below 2**30. Posture across resets: RTC
 memory (`RtcRam`, survives reset and deep sleep, not power-off).
 """
 
-import time
 from array import array
 
 from machine import ADC, Pin, Timer
 
 from boards.esp32 import pins
 from boards.machine_hal import MachineHAL
-
-try:
-    from time import ticks_diff, ticks_add
-except ImportError:                      # only for CPython tools that import this file
-    def ticks_diff(a, b):
-        return a - b
-
-    def ticks_add(a, b):
-        return a + b
-
 
 _SAT = 0x3FFFFFFF
 
@@ -79,15 +68,14 @@ class Esp32HAL(MachineHAL):
             raise ValueError("Esp32HAL: fs %r Hz outside 100..4000" % (fs,))
         self.fs = fs
         self.period_us = 1000000 // fs
+        self.missed = 0
+        self.late_max_us = 0
         self._a0 = _adc(pins.EMG_ADC_PINS[0])
         self._a1 = _adc(pins.EMG_ADC_PINS[1])
         self._a2 = _adc(pins.EMG_ADC_PINS[2])
         self._fsr = [_adc(p) for p in pins.FSR_ADC_PINS]
         self._frame = array("H", (0, 0, 0))
         self._init_outputs(pins)         # servo/motor PWM, LED
-        self._due = 0
-        self.late_max_us = 0
-        self.missed = 0
         self.frames = 0
         self._tick_cb = self._tick
         import machine
@@ -98,18 +86,8 @@ class Esp32HAL(MachineHAL):
                 self.posture_fast = None
 
     def _tick(self, _t):
-        # scheduled (soft) callback: one frame, lateness bookkeeping, no allocation
-        now = time.ticks_us()
-        late = ticks_diff(now, self._due)
-        p = self.period_us
-        if late > 4 * p:                 # ticks were dropped: resynchronise
-            m = self.missed + late // p
-            self.missed = m if m < _SAT else _SAT
-            self._due = now
-            late = 0
-        elif late > self.late_max_us:
-            self.late_max_us = late
-        self._due = ticks_add(self._due, p)
+        # scheduled (soft) callback: lateness bookkeeping (`missed`), one frame, no allocation
+        self._late()
         f = self._frame
         f[0] = self._a0.read_u16() >> 4
         f[1] = self._a1.read_u16() >> 4
@@ -126,7 +104,7 @@ class Esp32HAL(MachineHAL):
             raise ValueError("Esp32HAL samples 3 EMG channels, the ring has %d" % ring.channels)
         self.stop_emg()
         self._ring = ring
-        self._due = ticks_add(time.ticks_us(), self.period_us)
+        self._schedule(self.period_us)
         self._timer = Timer(pins.SAMPLE_TIMER_ID)
         self._timer.init(mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb)
 

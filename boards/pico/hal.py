@@ -3,8 +3,11 @@
 Sampling: a hard Timer IRQ at `fs` reads the three ADC inputs into a
 preallocated frame (`read_u16() >> 4`: always 0..4095, so `push_frame` can
 never raise in the IRQ), pushes it into the ring and ticks the software
-deadline (`guard`: no window for DEADLINE_HOPS hops -> motors off). The IRQ
-allocates nothing and its counters stay below 2**30. The loop sleeps in
+deadline (`guard`: no window for DEADLINE_HOPS hops -> motors off). An IRQ
+more than LATE_PERIODS periods behind its schedule (interrupts held off, e.g.
+by a flash write) counts the samples it could not take in `missed`
+(`MachineHAL._late`), which App._losses turns into lost windows and, when
+sustained, a hold. The IRQ allocates nothing and its counters stay below 2**30. The loop sleeps in
 `machine.idle()` between windows. Posture across resets: the RP2040's
 watchdog scratch registers 0-3 (`ScratchRam`, survive a reset and a
 watchdog reset, not power-off).
@@ -74,6 +77,9 @@ class PicoHAL(MachineHAL):
     def __init__(self, fs=pins.FS_HZ):
         pins.check()
         self.fs = fs
+        self.period_us = 1000000 // fs
+        self.missed = 0                                  # samples a late IRQ could not take
+        self.late_max_us = 0
         self._a0 = ADC(Pin(pins.EMG_ADC_PINS[0]))
         self._a1 = ADC(Pin(pins.EMG_ADC_PINS[1]))
         self._a2 = ADC(Pin(pins.EMG_ADC_PINS[2]))
@@ -94,7 +100,9 @@ class PicoHAL(MachineHAL):
 
     # --- EMG ---
     def _tick(self, _t):
-        # hard IRQ: no allocation, no exception (counts are 0..4095 by construction)
+        # hard IRQ: no allocation, no exception (counts are 0..4095 by construction);
+        # a late IRQ (interrupts held off) counts the samples it could not take in `missed`
+        self._late()
         f = self._frame
         f[0] = self._a0.read_u16() >> 4
         f[1] = self._a1.read_u16() >> 4
@@ -109,6 +117,7 @@ class PicoHAL(MachineHAL):
             raise ValueError("PicoHAL samples 3 EMG channels, the ring has %d" % ring.channels)
         self.stop_emg()
         self._ring = ring
+        self._schedule(self.period_us)
         try:
             self._timer = Timer(-1, mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb, hard=True)
         except TypeError:

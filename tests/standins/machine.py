@@ -8,8 +8,10 @@ enforces, raising ValueError like (or stricter than) the real port would:
   LEDC frequencies, no PWM on input-only pins;
 - Timer: rp2 virtual only (id -1), esp32 ids 0..3 and `hard=True` rejected;
 - SPI: rp2 SPI0/SPI1 pin sets; MCP3208 emulated, CS must be low.
-`idle()` fires every running Timer once (one sample period passes) with the
-heap locked, so a callback that allocates fails the test.
+`idle()` fires every running Timer once (one sample period passes on the
+simulated clock `ticks_us()`, which the board HALs' sampling bookkeeping
+reads; `delay_us(us)` makes the next fire late) with the heap locked, so a
+callback that allocates fails the test.
 Sources of values: `adc_source(gpio, n)` -> 0..65535, `mcp_source(ch)` -> 0..4095.
 """
 
@@ -40,11 +42,27 @@ adc_source = _default_adc
 mcp_source = _default_mcp
 
 
+_now = [0]          # simulated microseconds: a timer fire advances them by its period
+
+
+def ticks_us():
+    """Simulated clock of the sampling IRQ (boards.machine_hal uses it when
+    the `machine` module has one): one timer period per fire, `delay_us` for
+    a late IRQ; wraps at 2**30 like time.ticks_us."""
+    return _now[0]
+
+
+def delay_us(us):
+    """Simulated time passes without a timer fire (IRQs held off)."""
+    _now[0] = (_now[0] + us) & ((1 << 30) - 1)
+
+
 def configure(profile):
     global PROFILE, adc_source, mcp_source
     if profile not in ("rp2", "esp32"):
         raise ValueError("unknown profile %r" % profile)
     PROFILE = profile
+    _now[0] = 0
     pins.clear()
     pwms.clear()
     adcs.clear()
@@ -214,6 +232,7 @@ class Timer:
             raise ValueError("Timer needs freq or period")
         self.mode = mode
         self.f = freq
+        self.period = period
         self.callback = callback
         self.hard = bool(hard) if hard is not None else False
         self.running = True
@@ -223,7 +242,9 @@ class Timer:
 
     def fire(self, n=1):
         cb = self.callback
+        p = 1000000 // self.f if self.f > 0 else 1000 * self.period
         for _ in range(n):
+            _now[0] = (_now[0] + p) & ((1 << 30) - 1)
             micropython.heap_lock()
             try:
                 cb(self)
