@@ -55,6 +55,18 @@ def test_first_boot_is_empty_and_garbage_is_invalid_both_none():
     assert k.restore() is None and k.status == PO.R_INVALID
 
 
+def test_an_erased_byte_in_place_of_a_zero_byte_is_caught():
+    """0x00 -> 0xFF (a byte left erased by a torn flash write): a Fletcher-16
+    sum mod 255 cannot see it, the CRC-32 does."""
+    buf = bytearray(PO.record_len(3))
+    PO.encode(buf, [768, 600, 900], 3, 5)              # 768 = 0x0300: its low byte is 0x00
+    out = array("i", [0, 0, 0])
+    assert PO.decode(bytes(buf), 3, out) == 5
+    assert buf[4] == 0x00
+    buf[4] = 0xFF                                      # would read as 1023 deci-degrees
+    assert PO.decode(bytes(buf), 3, out) == -1
+
+
 @pytest.mark.parametrize("bad", [
     rec([0, 600, 900], 1),                         # thumb below its travel (100)
     rec([600, 1790, 900], 1),                      # fingers above theirs (1700)
@@ -403,7 +415,16 @@ class Rtc:
 rtc = Rtc()
 ram = RtcRam(rtc)
 print("RTC0", ram.load(0), ram.load(1))
-ram.save(0, rec([600, 600, 900], 7))
+r7 = rec([600, 600, 900], 7)
+rtc.memory = lambda b=None: None               # the port's write: a copy, no allocation
+import micropython
+micropython.heap_lock()
+try:
+    ram.save(0, r7)
+finally:
+    micropython.heap_unlock()
+del rtc.memory
+ram.save(0, r7)
 ram = RtcRam(rtc)                   # a reset: a new HAL on the same RTC memory
 ram.save(1, rec([620, 600, 900], 8))
 out = array("i", [0, 0, 0])
