@@ -479,23 +479,21 @@ windows = app.windows
 board.run(8)
 print("WRITE", board.mode, app.hold, app.hold_reason, board.stream.active, app.windows - windows,
       servo_range() == [(d, d) for d in held], motor_max(), type(board.last_error).__name__)
-# a command that fails (SIM_GESTURE that is not text): NAK, and the hand holds
+# a malformed command (SIM_GESTURE that is not text): NAK, counted, not a link fault
 setup()
 w = attach([(30 * 64, frame(P.C_SIM_GESTURE, b"\xff\xfe"))])
 board = m.build()
 app = board.app
-until(lambda: board.link_faults > 0)
-held = servo_duty()
-reset_minmax()
+until(lambda: board.malformed > 0)
 board.run(8)
-print("CMD", board.mode, app.hold, app.hold_reason, servo_range() == [(d, d) for d in held], motor_max())
+print("CMD", board.mode, app.hold, board.link_faults, board.malformed, board.offline)
 print("HEX", w.hexout())
 """)
     mode, hold, reason, active, windows, still, motors, err = one(out, "WRITE").split()
     assert (mode, hold, reason, active, windows, still, motors) == (
         str(P.MODE_RUN), "True", "3", "False", "8", "True", "0")
     assert err == "OSError"
-    assert one(out, "CMD") == "%d True 3 True 0" % P.MODE_RUN
+    assert one(out, "CMD") == "%d False 0 1 False" % P.MODE_RUN
     frames, _ = decode(bytes.fromhex(one(out, "HEX")))
     assert [(t, P.parse_reply(t, p)[2]) for t, _, p in frames] == [(P.T_NAK, P.ERR_BAD_ARG)]
 

@@ -1,7 +1,7 @@
 """Every board HAL counts the samples it could not take (`missed`), so
 App._losses sees them: the Pico's hard timer IRQ held off (interrupts
 disabled by a flash write), the ESP32's soft timer, CircuitPython's polled
-bursts held up between two windows. Under the real MicroPython with the
+bursts held up for more than GAP_HOPS hops. Under the real MicroPython with the
 stand-in modules (tests/standins: simulated IRQ clock `machine.delay_us`,
 stand-in `supervisor.ticks_ms`)."""
 
@@ -88,18 +88,18 @@ ring = RingBuffer(3, 128, 64, 0, 4095)
 hal.start_emg(ring)
 hal.poll()
 ring.next_window()
-now[0] += 30                                # 30 ms of window processing: within one hop (64 ms)
+now[0] += 200                               # 200 ms of window and link work: within GAP_HOPS (256 ms)
 hal.poll()
 ring.next_window()
 print("NORMAL", hal.missed)
-now[0] += 64 + 100                          # held up 100 ms beyond a hop (GC, nvm write, link)
+now[0] += 256 + 100                         # held up 100 ms beyond GAP_HOPS hops (GC, nvm write, link)
 hal.poll()
 print("STALL", hal.missed)
 """
 
 
 @pytest.mark.mcu(targets=("unix-x64",))
-def test_circuitpython_counts_the_samples_of_a_gap_longer_than_a_hop():
+def test_circuitpython_counts_the_samples_of_a_gap_longer_than_gap_hops():
     out = mp(CP_GAP)
     assert "NORMAL 0" in out
     assert "STALL 100" in out

@@ -3,9 +3,10 @@
 `poll()` fills the ring with one hop of frames in a paced burst (no user
 interrupts on CircuitPython), ticks the software deadline (`guard`) and
 recalibrates the pacing from `supervisor.ticks_ms()`. Between two bursts the
-loop processes a window and no sample is taken; a gap longer than one hop
-(the loop held up: a collection, an nvm write, the link) counts the samples
-beyond that hop in `missed` (App._losses: lost windows). `ticks_us()` is a
+loop processes a window and no sample is taken (by design, not counted); a
+gap longer than GAP_HOPS hops (the loop held up: a collection, an nvm write,
+the link) counts the samples beyond that in `missed` (App._losses: lost
+windows). `ticks_us()` is a
 microsecond clock wrapping at 2**30 (accumulated from the 2**29-ms
 `supervisor.ticks_ms`, so `device.ticks.ticks_diff` works across its wrap).
 Watchdog: `microcontroller.watchdog` (RESET mode). Posture store:
@@ -27,6 +28,7 @@ _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 _US_MASK = (1 << 30) - 1         # ticks_us() wraps at 2**30 (device.ticks)
 _CAL_MS_MAX = 1 << 28            # burst time (ms) counted per calibration at most
 _SPIN_MAX = 100000               # busy-loop iterations per frame at most
+GAP_HOPS = 4                     # a gap between two bursts longer than this many hops: samples lost
 _GAP_MS_MAX = 1 << 17            # a gap counted as at most this (ms): x 4000 Hz stays below 2**30
 _SAT = 0x3FFFFFFF
 _SLOT_BYTES = 32                 # NvmStore slot (a posture record of up to 11 servos)
@@ -98,7 +100,7 @@ class CircuitPythonHAL(BoardHAL):
         self._cal_ms = 0          # measured burst time since the last correction (ms)
         self._cal_frames = 0      # frames in those bursts
         self.bursts = 0
-        self.missed = 0           # samples not taken: gaps between bursts longer than a hop
+        self.missed = 0           # samples not taken: gaps between bursts longer than GAP_HOPS hops
         self._hop_ms = 0
         self._end_ms = -1         # end of the last burst (ms), -1: none since start_emg
         self._ms = supervisor.ticks_ms()
@@ -128,7 +130,7 @@ class CircuitPythonHAL(BoardHAL):
             raise ValueError("CircuitPythonHAL samples 3 EMG channels, the ring has %d" % ring.channels)
         self._ring = ring
         self.hop = ring.hop
-        self._hop_ms = ring.hop * 1000 // self.fs
+        self._hop_ms = GAP_HOPS * ring.hop * 1000 // self.fs
         self._end_ms = -1
 
     def stop_emg(self):
@@ -148,7 +150,7 @@ class CircuitPythonHAL(BoardHAL):
         t0 = supervisor.ticks_ms()
         e = self._end_ms
         if e >= 0:
-            # the loop held up beyond one hop since the last burst: those samples are lost
+            # the loop held up beyond GAP_HOPS hops since the last burst: those samples are lost
             excess = ((t0 - e) & _TICKS_MASK) - self._hop_ms
             if excess > 0:
                 m = self.missed + (excess if excess < _GAP_MS_MAX else _GAP_MS_MAX) * self.fs // 1000
