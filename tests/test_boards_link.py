@@ -519,7 +519,9 @@ print("HEX", w.hexout())
 """)
     assert one(out, "KBI") == "False [0, 0, 0] True True"      # stopped, motors off, rest left for the REPL
     frames, _ = decode(bytes.fromhex(one(out, "HEX")))
-    assert [t for t, _, _ in frames] == [P.T_INFO]              # the in-frame 0D 03 was a payload
+    # the in-frame 0D 03 was a payload: a SIM_GESTURE that is not text, NAKed as malformed
+    assert [t for t, _, _ in frames] == [P.T_NAK, P.T_INFO]
+    assert P.parse_reply(P.T_NAK, frames[0][2])[::2] == (P.C_SIM_GESTURE, P.ERR_BAD_ARG)
     if board != "circuitpython":
         assert one(out, "KBD") == "1"                           # link closed: Ctrl-C back on
 
