@@ -138,7 +138,7 @@ class App:
                           getattr(hal, "wdt", None), self.tactile.n)
         self.guard = guard
         self._blink = False         # the LED shows a store-fault blink phase (step())
-        # a HAL that counts samples its timer could not take (ESP32: `missed`)
+        # a HAL that counts samples it could not take (`missed`: every board HAL)
         self._has_missed = hasattr(hal, "missed")
         self._missed = hal.missed if self._has_missed else 0
         self._hop = model.hop
