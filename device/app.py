@@ -22,8 +22,8 @@ window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
 HOLD_EXIT_REST_WINDOWS confident rest windows in a row with a clean signal
 (the user's muscles), never by a link command. Opt-in: an FSR that reads
 as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
-The watchdog (`guard.fed()`) is fed after every window that came out of
-the classifier; a classifier that raises does not feed it.
+The watchdog (`guard.fed()`) is fed only after a window that completed
+without an exception (classifier, control, drivers); see `step()`.
 
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
@@ -61,6 +61,9 @@ FAULT_STALL = 5         # the software deadline tripped (loop stalled)
 FAULT_OVERRUN = 6       # sustained window loss
 FAULT_FSR = 7           # an FSR reads as disconnected (hand_config FSR_OPEN_MAX_COUNTS)
 _SAT = 0x3FFFFFFF       # counters saturate here (small ints on a 32-bit port)
+# hal.status codes of the store-fault blink (device.hal; 1 running, 2 hold)
+STATUS_STORE_ON = 4     # LED on (the blink of a holding hand)
+STATUS_STORE_OFF = 5    # LED off (the blink of a running hand)
 
 
 class App:
@@ -134,7 +137,8 @@ class App:
             guard = Guard(hal, cfg.DEADLINE_HOPS * model.hop,
                           getattr(hal, "wdt", None), self.tactile.n)
         self.guard = guard
-        # a HAL that counts samples its timer could not take (ESP32: `missed`)
+        self._blink = False         # the LED shows a store-fault blink phase (step())
+        # a HAL that counts samples it could not take (`missed`: every board HAL)
         self._has_missed = hasattr(hal, "missed")
         self._missed = hal.missed if self._has_missed else 0
         self._hop = model.hop
@@ -255,13 +259,24 @@ class App:
     # --- loop ---
     def step(self):
         """One loop iteration: True if a window was processed (or failed into
-        hold), False after `hal.poll()` if none was ready."""
+        hold), False after `hal.poll()` if none was ready. Only a window that
+        went through the whole path (classifier, control, drivers) without an
+        exception feeds the watchdog (`guard.fed()`): a failed window holds
+        the hand (FAULT_EXCEPTION) and counts as missed for the software
+        deadline, which trips after DEADLINE_HOPS hops of them (motors off),
+        and the hardware watchdog, no longer fed, resets the board after
+        WDT_TIMEOUT_MS. While the posture store's last write failed
+        (`posture.failing`; `posture.errors` counts them) the LED is inverted
+        in windows 0-7 and 16-23 of every 64 (two 256 ms blinks every 2 s at
+        a 32 ms hop: STATUS_STORE_ON / STATUS_STORE_OFF); nothing else
+        changes, the hand is not touched."""
         try:
             c = self.clf.step()
         except Exception as e:
             self.last_error = e
             self.fault(FAULT_EXCEPTION)
-            self.windows += 1
+            w = self.windows
+            self.windows = 0 if w == _SAT else w + 1
             self.hal.poll()
             return True
         if c < 0:
@@ -271,10 +286,18 @@ class App:
             self._window(c)
         except Exception as e:
             self.last_error = e
-            self.fault(FAULT_EXCEPTION)
+            self.fault(FAULT_EXCEPTION)     # no feed: this window did not complete
+            w = self.windows
+            self.windows = 0 if w == _SAT else w + 1
+            return True
         w = self.windows
         self.windows = 0 if w == _SAT else w + 1
-        self.guard.fed()            # a window came out of the pipeline and was acted on
+        self.guard.fed()            # this window completed: the loop is healthy
+        b = self.posture.failing and not w & 0x28
+        if b != self._blink:
+            self._blink = b
+            h = self.hold
+            self.hal.status((STATUS_STORE_ON if h else STATUS_STORE_OFF) if b else (2 if h else 1))
         return True
 
     def _losses(self):

@@ -12,6 +12,14 @@ KEEPALIVE -> nothing (the host is there). C_SIM_GESTURE goes to
 it). LOAD_WEIGHTS is refused (ERR_UNSUPPORTED). A frame of another protocol
 version gets NAK ERR_VERSION. Unknown commands get NAK ERR_UNKNOWN.
 
+Link hygiene: SET_MODE to the mode the board is in is acked and changes
+nothing (the pipeline is not reset). An intact frame whose payload breaks its
+layout (a length outside `_PAYLOAD_LEN`, a SIM_GESTURE that is not printable
+ASCII) is counted (`malformed`) and answered NAK ERR_BAD_ARG; it is not a
+link fault. `poll_link` handles at most LINK_POLL_FRAMES frames and reads at
+most LINK_POLL_BYTES bytes per call, so a flood of frames cannot starve the
+control loop.
+
 Safety: no command moves the hand or clears a hold. SET_MODE RUN resumes from
 where the hand is (`App.resume`: no posture change, hold kept until the
 user's muscles leave it); streaming and idle hold the hand still
@@ -49,6 +57,12 @@ STALE_US = 500000           # a half frame older than this (us) is given up on a
 MAX_LINK_FAULTS = 16        # a RUN board stops reading the link after this many faults in a row
 LINK_POLL_STEPS = 32        # a RUN board reads the link after every window or stream frame,
                             # and at least every this many loop steps (samples on a Pico)
+LINK_POLL_FRAMES = 8        # frames handled per poll_link call at most ...
+LINK_POLL_BYTES = 256       # ... and bytes read per call at most: the rest waits for the next pass
+# payload lengths (min, max) of the commands with a fixed layout, bytes; outside: malformed
+# (SIM_GESTURE: printable ASCII, at most 64 bytes)
+_PAYLOAD_LEN = {P.C_GET_INFO: (0, 0), P.C_START_STREAM: (0, 3), P.C_STOP_STREAM: (0, 0),
+                P.C_SET_MODE: (1, 2), P.C_SIM_GESTURE: (0, 64), P.C_KEEPALIVE: (0, 0)}
 _CR = 0x0D
 _CTRL_C = 0x03
 SERVOS = 3                  # INFO of a board without a HAL (the HIL side of a simulation)
@@ -97,6 +111,7 @@ class Board:
         self.home = mode
         self.standalone = mode == P.MODE_RUN and hal is not None
         self.link_faults = 0            # link faults so far
+        self.malformed = 0              # intact frames whose payload broke its layout (NAKed)
         self._fault_run = 0             # ... since the last frame handled without one
         self.offline = False            # MAX_LINK_FAULTS reached: the link is no longer read
         self.repl_escape = bool(getattr(link, "repl_escape", False))
@@ -174,6 +189,17 @@ class Board:
         if dec.version != P.VERSION:
             self.nak(t, seq, P.ERR_VERSION)
             return False
+        r = _PAYLOAD_LEN.get(t)
+        bad = r is not None and not r[0] <= n <= r[1]
+        if t == P.C_SIM_GESTURE:
+            for i in range(p, p + n):
+                if not 0x20 <= b[i] <= 0x7E:
+                    bad = True
+        if bad:                         # an intact frame whose payload breaks its layout
+            if self.malformed < 0x3FFFFFFF:
+                self.malformed += 1
+            self.nak(t, seq, P.ERR_BAD_ARG)
+            return False
         if t == P.C_GET_INFO:
             self.info()
         elif self.boot_error and t != P.C_KEEPALIVE:
@@ -239,6 +265,9 @@ class Board:
         if mode == P.MODE_STREAM:
             self.nak(t, seq, P.ERR_BAD_ARG)     # use START_STREAM (it carries the parameters)
             return False
+        if mode == self.mode:
+            self.ack(t, seq)                    # already there: nothing is reset
+            return False
         was_hil = self.mode == P.MODE_HIL
         self._enter(mode)
         self.ack(t, seq)
@@ -297,16 +326,28 @@ class Board:
 
     # --- loop ---
     def poll_link(self):
-        """Handle every frame that has arrived (non-blocking)."""
+        """Handle the frames that have arrived (non-blocking), at most
+        LINK_POLL_FRAMES frames and LINK_POLL_BYTES bytes read per call, so
+        no traffic can starve the control loop; what is left waits in the
+        decoder or the link for the next call (`_link_due` asks for it)."""
         dec = self.dec
         rx = self.rx
+        frames = 0
+        n = 0                           # bytes read
         while True:
             if self._pending_hil:
                 return                  # what follows belongs to the HIL run
+            if frames >= LINK_POLL_FRAMES:
+                self._link_due = True
+                return
             t = dec.poll()
             if t != P.NONE:
+                frames += 1
                 self.safe_handle(dec)
                 continue
+            if n >= LINK_POLL_BYTES:
+                self._link_due = True
+                return
             got = self.link.read_available(rx)
             if not got:
                 if self.standalone and dec.n != dec.r:
@@ -314,6 +355,7 @@ class Board:
                 return
             if self.hal is not None:
                 self._rx_t = self.hal.ticks_us()
+            n += got
             if self.standalone and self.repl_escape:
                 self._escape(rx, got)
             dec.feed(rx, 0, got)

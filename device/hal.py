@@ -13,9 +13,9 @@ Optional members (safety, see README "Safety"): `guard` (attribute the App
 sets to its `device.watchdog.Guard`; the sampling path calls
 `guard.tick(n)` for every n samples taken, from an IRQ if need be),
 `watchdog(timeout_ms)` (starts the hardware watchdog, returns an object with
-`feed()` or None), `posture_store` (non-volatile `load()`/`save(buf)`) and
-`posture_fast` (reset-surviving RAM `read()`/`write(buf)`) for
-`device.posture`, `missed` (samples the sampling timer could not take).
+`feed()` or None), `posture_store` (non-volatile) and `posture_fast`
+(reset-surviving RAM), slot stores for `device.posture` (`slots` >= 2,
+`load(i)` -> bytes or None, `save(i, buf)`), `missed` (samples the sampling timer could not take).
 """
 
 
@@ -73,5 +73,7 @@ class HAL:
 
     def status(self, code):
         """Optional status LED/buzzer: 0 off, 1 running, 2 hold/fault, 3 the
-        on phase of the boot-error blink (device.board_main)."""
+        on phase of the boot-error blink (device.board_main), 4 / 5 the
+        LED-on / LED-off phases of the posture-store fault blink
+        (device.app STATUS_STORE_ON / STATUS_STORE_OFF)."""
         return None

@@ -15,6 +15,7 @@ STANDINS = Path(__file__).resolve().parent / "standins"
 
 from device import hand_config as hc  # noqa: E402
 from device import posture as PO  # noqa: E402
+from hal_sim import flash as FL  # noqa: E402
 from device.app import App  # noqa: E402
 from device.servo import slew_step_dd  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
@@ -30,14 +31,14 @@ SETTLED_ONLY = hc.Config(POSTURE_MOVING_SAVE_DD=0)
 
 
 def keeper(store=None, cfg=hc):
-    k = PO.PostureKeeper(3, cfg, HOP_US, store if store is not None else PO.MemStore(), PO.SimRtc())
+    k = PO.PostureKeeper(3, cfg, HOP_US, store if store is not None else FL.MemStore(), FL.SimRtc())
     k.begin(array("i", hc.SAFE_POSTURE_DD))
     return k
 
 
 def record(k):
     out = array("i", [0, 0, 0])
-    assert PO.decode(k.store.load(), 3, out) >= 0
+    assert FL.read_newest(k.store, 3, out)[0] >= 0
     return list(out)
 
 
@@ -76,8 +77,8 @@ def test_a_settled_move_beyond_the_slew_step_is_written_as_soon_as_it_settles():
 
 def test_power_cut_after_a_settled_large_move_restores_the_new_posture_within_one_step():
     hal = FakeHAL()
-    hal.posture_store = PO.MemStore()
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_store = FL.MemStore()
+    hal.posture_fast = FL.SimRtc()
     # grasp for a while, then 3 windows of wrist (8.7 deg: more than its 6.4 deg step), then rest
     script = [REST] * 3 + [GRASP] * 12 + [REST] * 4 + [CW] * 3 + [REST] * 30
     app = App(hal, classifier=ScriptedClassifier(bytes(script)))
@@ -190,8 +191,8 @@ def test_a_long_movement_gets_a_record_every_30_degrees():
 
 def test_power_cut_mid_movement_steps_at_most_the_moving_record_distance():
     hal = FakeHAL()
-    hal.posture_store = PO.MemStore()
-    hal.posture_fast = PO.SimRtc()
+    hal.posture_store = FL.MemStore()
+    hal.posture_fast = FL.SimRtc()
     app = App(hal, classifier=ScriptedClassifier(bytes([REST] * 70 + [CW] * 200)))
     app.start()
     while app.windows < 70 + 25:                          # about 60 deg into a wrist turn
@@ -210,10 +211,12 @@ class FailingStore:
     def __init__(self):
         self.attempts = 0
 
-    def load(self):
+    slots = 2
+
+    def load(self, i):
         return None
 
-    def save(self, buf):
+    def save(self, i, buf):
         self.attempts += 1
         raise OSError(28)                                 # ENOSPC
 
@@ -246,20 +249,20 @@ from array import array
 from device import hand_config as hc
 from device import posture as PO
 
-class RamStore:                     # a store whose save copies into preallocated RAM
+class RamStore:                     # a slot store whose save copies into preallocated RAM
+    slots = 2
     def __init__(self):
-        self.d = bytearray(PO.record_len(3))
+        self.d = [bytearray(PO.record_len(3)), bytearray(PO.record_len(3))]
         self.writes = 0
-    def load(self):
-        return bytes(self.d)
-    def save(self, buf):
-        d = self.d
-        for i in range(len(buf)):
-            d[i] = buf[i]
+    def load(self, i):
+        return bytes(self.d[i])
+    def save(self, i, buf):
+        d = self.d[i]
+        for j in range(len(buf)):
+            d[j] = buf[j]
         self.writes += 1
 
-fast = PO.SimRtc()
-fast.write(bytearray(PO.record_len(3)))     # its buffer exists before the heap is locked
+fast = RamStore()                   # the reset-surviving RAM: the same kind of store
 st = RamStore()
 k = PO.PostureKeeper(3, hc, 32000, st, fast)
 pos = array("i", hc.SAFE_POSTURE_DD)
@@ -282,7 +285,7 @@ try:
 finally:
     micropython.heap_unlock()
 out = array("i", [0, 0, 0])
-print("RESULT", k.writes, st.writes, k.errors, PO.decode(st.load(), 3, out) >= 0)
+print("RESULT", k.writes, st.writes, k.errors, k.load(1, out) == PO.R_STORE, fast.writes)
 """
 
 
@@ -290,8 +293,8 @@ print("RESULT", k.writes, st.writes, k.errors, PO.decode(st.load(), 3, out) >= 0
 def test_the_write_path_allocates_nothing_under_heap_lock():
     out = run_micropython(HEAP)
     line = [x for x in out.splitlines() if x.startswith("RESULT")][0].split()
-    writes, st_writes, errors, ok = int(line[1]), int(line[2]), int(line[3]), line[4]
-    assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True"
+    writes, st_writes, errors, ok, fast = int(line[1]), int(line[2]), int(line[3]), line[4], int(line[5])
+    assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True" and fast > writes
 
 
 def _bench(name):
@@ -370,22 +373,23 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     now = list(sb.app.angles)
     assert max(abs(a - b) for a, b in zip(now, before)) > 2 * STEP[1]
     fast = array("i", [0, 0, 0])
-    assert PO.decode(sb.hal.posture_fast.read(), 3, fast) >= 0 and list(fast) == now
+    assert FL.read_newest(sb.hal.posture_fast, 3, fast)[0] >= 0 and list(fast) == now
     rec = array("i", [0, 0, 0])
-    assert PO.decode(sb.hal.posture_store.load(), 3, rec) >= 0
+    assert FL.read_newest(sb.hal.posture_store, 3, rec)[0] >= 0
     assert max(abs(rec[i] - now[i]) for i in range(3)) <= MOVING
     sb.reset(0.5, power_off=True)                         # a power cut: the flash record
     assert max(abs(sb.app.angles[i] - now[i]) for i in range(3)) <= MOVING
 
 
-LFS_CUTS = r"""
+FS_CUTS = r"""
 import os, vfs
 from array import array
-from device.posture import FileStore, decode, encode, on_littlefs, record_len
+from device.posture import FileStore, encode, record_len
+from hal_sim.flash import read_newest
 
 
 class Flash:
-    # rp2.Flash's block protocol on RAM; after `cut` block operations the power is gone
+    # a block device on RAM (rp2.Flash's protocol); after `cut` block operations the power is gone
     def __init__(self, bs, n):
         self.bs = bs
         self.n = n
@@ -404,8 +408,9 @@ class Flash:
 
     def writeblocks(self, b, buf, off=None):
         if off is None:
-            for i in range(len(buf) // self.bs):
-                self.ioctl(6, b + i)
+            if self.bs == 4096:             # NOR flash (LittleFS): erase before programming
+                for i in range(len(buf) // self.bs):
+                    self.ioctl(6, b + i)
             off = 0
         if self.live():
             a = b * self.bs + off
@@ -422,85 +427,91 @@ class Flash:
         return 0
 
 
-def mount(dev):
-    vfs.mount(vfs.VfsLfs2(dev, progsize=256), "/f")
+def mount(dev, kind):
+    vfs.mount(vfs.VfsLfs2(dev, progsize=256) if kind == "lfs" else vfs.VfsFat(dev), "/f")
 
 
-print("POSIX", on_littlefs("posture.bin"))
-for in_place in (None, False):
-    dev = Flash(4096, 24)
-    vfs.VfsLfs2.mkfs(dev, progsize=256)
-    mount(dev)
-    st = FileStore("/f/posture.bin", in_place=in_place)
+for kind in ("lfs", "fat"):
+    dev = Flash(4096, 24) if kind == "lfs" else Flash(512, 256)
+    if kind == "lfs":
+        vfs.VfsLfs2.mkfs(dev, progsize=256)
+    else:
+        vfs.VfsFat.mkfs(dev)
+    mount(dev, kind)
+    st = FileStore("/f/posture")
     buf = bytearray(record_len(3))
     out = array("i", [0, 0, 0])
     cuts = old = new = bad = 0
     for k in range(1, 41):
-        encode(buf, [k, 600, 900], 3, k)
+        slot = (k - 1) % 2
+        encode(buf, [k + 100, 600, 900], 3, k)
         snap = bytes(dev.mv)                    # the flash before this record
         dev.ops = 0
-        st.save(buf)
+        st.save(slot, buf)
         total = dev.ops                         # block operations of one record
         for c in range(total + 1):
             vfs.umount("/f")
             dev.mv[:] = snap
             dev.ops = 0
             dev.cut = c                         # power lost after c operations of the record
-            mount(dev)
+            mount(dev, kind)
             try:
-                st.save(buf)
+                st.save(slot, buf)
             except OSError:
                 pass
-            vfs.umount("/f")
+            try:
+                vfs.umount("/f")
+            except OSError:
+                pass
             dev.cut = -1
-            mount(dev)                          # power back: what is on the flash
-            g = decode(st.load(), 3, out)
+            mount(dev, kind)                    # power back: what is on the flash
+            g, _ = read_newest(st, 3, out)
             cuts += 1
-            if g == k and list(out) == [k, 600, 900]:
+            if g == k and list(out) == [k + 100, 600, 900]:
                 new += 1
-            elif g == k - 1 or (k == 1 and g < 0):
+            elif (g == k - 1 and list(out) == [k + 99, 600, 900]) or (k == 1 and g < 0):
                 old += 1
             else:
                 bad += 1
         vfs.umount("/f")
         dev.mv[:] = snap
         dev.ops = 0
-        mount(dev)
-        st.save(buf)
-    print("MODE", int(st.in_place), cuts, old, new, bad)
+        mount(dev, kind)
+        st.save(slot, buf)
+    print("FS", kind, cuts, old, new, bad)
     vfs.umount("/f")
 """
 
 
 @pytest.mark.mcu(targets=("unix-x64",))
-def test_a_power_cut_at_any_flash_operation_of_a_record_leaves_the_old_or_the_new_one():
-    """The real MicroPython LittleFS (rp2's progsize 256): FileStore writes in
-    place there (committed at close), or with temp + rename when told; the
-    power lost after every block operation of 40 records in turn, remounted:
-    the record read back is the previous or the new one, never corrupt."""
-    out = run_micropython(LFS_CUTS)
-    assert "POSIX False" in out                               # the unix port's own files: not LittleFS
-    modes = {}
+def test_a_power_cut_at_any_block_operation_of_a_record_leaves_the_old_or_the_new_one():
+    """The real MicroPython LittleFS (rp2's progsize 256) and FAT (no
+    atomic rename), FileStore's two slot files: the power lost after every
+    block operation of 40 records in turn, remounted: the newest valid
+    record is the previous or the new one, never another or none."""
+    out = run_micropython(FS_CUTS)
+    kinds = {}
     for line in out.splitlines():
-        if line.startswith("MODE"):
-            m, cuts, old, new, bad = (int(x) for x in line.split()[1:])
-            modes[m] = (cuts, old, new, bad)
-    assert set(modes) == {0, 1}                               # in place on LittleFS by default
-    for m, (cuts, old, new, bad) in modes.items():
-        assert bad == 0 and cuts >= 80 and old >= 40 and new >= 40, (m, modes[m])
-    assert modes[0][0] > modes[1][0]                          # rename: more flash operations per record
+        if line.startswith("FS "):
+            kind, cuts, old, new, bad = line.split()[1:]
+            kinds[kind] = (int(cuts), int(old), int(new), int(bad))
+    assert set(kinds) == {"lfs", "fat"}
+    for kind, (cuts, old, new, bad) in kinds.items():
+        assert bad == 0 and cuts >= 80 and old >= 40 and new >= 40, (kind, kinds[kind])
 
 
-def test_file_store_in_place_writes_no_temporary_file(tmp_path):
-    path = str(tmp_path / "posture.bin")
-    assert PO.FileStore(path).in_place is False               # CPython: not LittleFS, temp + rename
-    st = PO.FileStore(path, in_place=True)
+def test_file_store_writes_its_slots_in_place_with_no_temporary_file(tmp_path):
+    base = str(tmp_path / "posture")
+    st = PO.FileStore(base)
+    assert st.slots == 2 and st.load(0) is None and st.load(1) is None
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [700, 800, 900], 3, 5)
-    st.save(buf)
+    st.save(1, buf)
+    PO.encode(buf, [710, 800, 900], 3, 6)
+    st.save(0, buf)
     out = array("i", [0, 0, 0])
-    assert PO.decode(st.load(), 3, out) == 5 and list(out) == [700, 800, 900]
-    assert not (tmp_path / "posture.bin.tmp").exists() and st.writes == 1
+    assert FL.read_newest(st, 3, out) == (6, 0) and list(out) == [710, 800, 900]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["posture.0", "posture.1"] and st.writes == 2
 
 
 def test_posture_wear_command_prints_its_figures(capsys):
@@ -512,3 +523,121 @@ def test_posture_wear_command_prints_its_figures(capsys):
     assert lfs["saves"] == 300 and 0 < lfs["erases"] < lfs["rename"]["erases"]   # in place: fewer erases
     for k in ("old", "settled", "new"):
         assert lfs[k]["years"] > lfs[k]["years_rename"] > 0 and lfs[k]["nvm_days"] > 0
+
+
+FAT_TWO_CUTS = r"""
+import os, vfs
+from array import array
+from device import posture as PO
+from hal_sim import flash as FL
+
+
+class Disk:
+    # 512-byte sectors on RAM; after `cut` sector writes the power is gone
+    def __init__(self, n):
+        self.mv = memoryview(bytearray(512 * n))
+        self.n = n
+        self.ops = 0
+        self.cut = -1
+
+    def readblocks(self, b, buf, off=0):
+        a = b * 512 + off
+        buf[:] = self.mv[a:a + len(buf)]
+
+    def writeblocks(self, b, buf, off=0):
+        self.ops += 1
+        if self.cut < 0 or self.ops <= self.cut:
+            a = b * 512 + off
+            self.mv[a:a + len(buf)] = buf
+
+    def ioctl(self, op, arg):
+        if op == 4:
+            return self.n
+        if op == 5:
+            return 512
+        return 0
+
+
+try:                                        # the store of this tree: slots, or one record (the old API)
+    st = PO.FileStore("/f/posture")
+    st.slots
+    SLOTS = True
+except AttributeError:
+    st = PO.FileStore("/f/posture.bin", in_place=False)
+    SLOTS = False
+
+
+def save(k, buf):
+    if SLOTS:
+        st.save((k - 1) % 2, buf)
+    else:
+        st.save(buf)
+
+
+def read(out):
+    if SLOTS:
+        return FL.read_newest(st, 3, out)[0]
+    return PO.decode(st.load(), 3, out)
+
+
+def cycle(dev, cut, k, buf):
+    # one save of record k with the power lost after `cut` sector writes, then power back
+    vfs.mount(vfs.VfsFat(dev), "/f")
+    dev.ops = 0
+    dev.cut = cut
+    try:
+        save(k, buf)
+    except OSError:
+        pass
+    try:
+        vfs.umount("/f")
+    except OSError:
+        pass
+    dev.cut = -1
+    return dev.ops
+
+
+dev = Disk(256)
+vfs.VfsFat.mkfs(dev)
+buf = bytearray(PO.record_len(3))
+out = array("i", [0, 0, 0])
+for k in (1, 2):
+    PO.encode(buf, [100 + k, 600, 900], 3, k)
+    cycle(dev, -1, k, buf)
+base = bytes(dev.mv)
+runs = lost = 0
+for k in range(3, 9):
+    dev.mv[:] = base
+    PO.encode(buf, [100 + k, 600, 900], 3, k)
+    n1 = cycle(dev, -1, k, buf)
+    PO.encode(buf, [101 + k, 600, 900], 3, k + 1)
+    n2 = cycle(dev, -1, k + 1, buf)
+    for c1 in range(n1 + 1):
+        for c2 in range(n2 + 1):
+            dev.mv[:] = base
+            PO.encode(buf, [100 + k, 600, 900], 3, k)
+            cycle(dev, c1, k, buf)              # a cut in record k ...
+            PO.encode(buf, [101 + k, 600, 900], 3, k + 1)
+            cycle(dev, c2, k + 1, buf)          # ... and another in record k + 1
+            vfs.mount(vfs.VfsFat(dev), "/f")
+            g = read(out)
+            vfs.umount("/f")
+            runs += 1
+            if g < 0 or list(out)[1:] != [600, 900] or not 99 + k <= out[0] <= 101 + k:
+                lost += 1
+    base = bytes(dev.mv)
+print("TWO_CUTS", runs, lost)
+"""
+
+
+@pytest.mark.mcu(targets=("unix-x64",))
+def test_two_power_cuts_in_a_row_on_fat_keep_a_record():
+    """FAT (MicroPython's VfsFat: rename does not replace), the power lost
+    during one record and again during the next, at every sector write of
+    each: a valid record (one of the last three) is always read back. The
+    single-file temp + rename store lost it (a cut between its remove and
+    rename leaves only the temporary file, which the next save truncates)."""
+    out = run_micropython(FAT_TWO_CUTS)
+    line = [x for x in out.splitlines() if x.startswith("TWO_CUTS")][0].split()
+    runs, lost = int(line[1]), int(line[2])
+    assert runs >= 50 and lost == 0, (runs, lost)
