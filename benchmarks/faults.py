@@ -243,9 +243,13 @@ def _mark_windows(sb, tf_samples):
 
 def record_lag_deg(sb):
     """Largest distance (degrees, any servo) of the commanded posture from the
-    flash record, or None without a valid record."""
+    flash record, or None without a valid record; 0.0 while the servos are
+    not live (no record since boot: nothing is commanded, and the next boot
+    commands nothing either)."""
     from array import array
     from device import posture as PO
+    if not sb.app.live:
+        return 0.0
     n = len(sb.app.angles)
     rec = array("i", bytes(4 * n))
     if PO.decode(sb.hal.posture_store.load(), n, rec) < 0:

@@ -1,13 +1,15 @@
 """The device application loop; the same file runs on a board and in hal_sim.
 
     app = App(hal)          # model None -> device.weights, cfg None -> device.hand_config
-    app.start()             # saved posture (or first-boot posture), motors off, sampling on
+    app.start()             # saved posture (or limp: no record), motors off, sampling on
     app.run()               # or: while True: app.step()
 
 Fixed schedule, one pass per EMG window (every `hop` samples, 32 ms at
-2 kHz / 64): classify -> smooth -> read FSRs -> control (force limit) ->
-servo update and refresh -> tactile feedback. While no window is ready the
-loop calls `hal.poll()`.
+2 kHz / 64): classify -> smooth -> read FSRs -> `device.motion.Motion.window`
+(control with the force limit, servo update and refresh, tactile feedback).
+While no window is ready the loop calls `hal.poll()`. `self.motion` is the
+motion authority: the only writer of servo pulses and motor duty, the owner of
+the commanded posture and of the hold state; every path below asks it.
 
 Hold state (`app.hold`): motion stops, servos keep their last position
 refreshed, coin motors off. Entered on any exception in the per-window path,
@@ -19,35 +21,49 @@ fault during a signal hold takes over its reason and turns the motors off) and o
 `app.fault(code)`, on a software-deadline trip (`device.watchdog`: no window
 for DEADLINE_HOPS hops) and on sustained window loss (LOSS_WEIGHT per lost
 window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
-HOLD_EXIT_REST_WINDOWS confident rest windows in a row with a clean signal
-(the user's muscles), never by a link command. Opt-in: an FSR that reads
+HOLD_EXIT_REST_WINDOWS windows in a row whose raw class is rest at a
+confidence of at least HOLD_EXIT_CONF_Q14 (or the weights' calibrated rest
+threshold, if higher) with a clean signal (the user's muscles), never by a
+link command and never by windows the confidence gate turned into rest. Opt-in: an FSR that reads
 as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
 The watchdog (`guard.fed()`) is fed after every window that came out of
 the classifier; a classifier that raises does not feed it.
 
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
-commanded one, so a reset keeps the grip; SAFE_POSTURE_DD only at the very
-first boot); `resume()` (after streaming, HIL or idle) and `reset()` keep the
-commanded posture. `start(posture=..., hold_reason=...)` starts from a given
-posture (a HIL run starts from the board's) and, optionally, in hold.
+commanded one, so a reset keeps the grip); `resume()` (after streaming, HIL
+or idle) and `reset()` keep the commanded posture. `start(posture=...,
+hold_reason=...)` starts from a given posture (a HIL run starts from the
+board's) and, optionally, in hold. Every entry arms the grip relief: a region
+pressed above GRIP_FORCE_LIMIT_MN backs its servo off toward open (slow step,
+at most GRIP_RELIEF_MAX_DD) until within the limit (`device.motion`).
+
+Boot with no valid posture record (`posture.restore()` None, or a record
+outside a servo's travel): no opening is commanded. The servos get no pulses
+(PWM off: limp, they stay where they are), nothing is recorded, and the hand
+waits for the user's first movement: an OPEN decision, or any other movement
+while no FSR region reads contact (nothing is held, so opening drops nothing).
+Then every servo goes live at once at SAFE_POSTURE_DD (relaxed, half-flexed)
+and the posture record starts there. A close
+while something touches an FSR keeps the hand limp (its position is unknown:
+closing from a guess could open it first). `live` says whether the servos are
+commanded.
 
 Public state after a processed window: `decision` (smoothed class index),
 `raw_class`, `confidence` (Q14), `angles` (commanded servo angles,
 deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 `duty` (motor duty 0..65535, array('i')), `forces` (per region, mN),
-`hold` (bool), `windows` (count), `faults`, `last_error`, `busy_us`
+`hold` (bool), `hold_reason`, `live` (bool), `windows` (count), `faults`, `last_error`, `busy_us`
 (processing time of the last window), `lost_windows` (windows lost to
 overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
 `posture` (`device.posture.PostureKeeper`).
 """
 
 from device import hand_config
-from device.control import Smoother, Hand, actions_for
+from device.control import Smoother, actions_for
 from device.gate import Gate, control_of
+from device.motion import Motion
 from device.quality import Quality, REASON_OK
-from device.servo import Servos
-from device.tactile import Tactile
 from device.ticks import ticks_diff as _ticks_diff
 from device.posture import PostureKeeper
 from device.watchdog import Guard
@@ -96,14 +112,18 @@ class App:
         vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
         self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
         self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
-        self.servos = Servos(hal, cfg, self.hop_us)
-        self.hand = Hand(cfg, self.servos, self.hop_us)
-        self.tactile = Tactile(hal, cfg, self.hop_us)
+        # the hold-exit floor: hand_config's, raised by a calibrated rest threshold
+        exit_conf = cfg.HOLD_EXIT_CONF_Q14
+        if onset_only and conf_q14[rest] > exit_conf:
+            exit_conf = conf_q14[rest]
+        self.motion = m = Motion(hal, cfg, self.hop_us, rest, exit_conf)
+        self.servos = m.servos
+        self.hand = m.hand
+        self.tactile = m.tactile
         self.angles = self.servos.pos
         self.pulses = self.servos.pulse
         self.duty = self.tactile.duty
         self.forces = self.tactile.forces
-        self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
         # per-channel signal quality against the user's limits (device.quality)
         self.quality = Quality(model, cfg)
         self.bad_channel = -1       # channel of the last signal fault, -1 none
@@ -112,13 +132,10 @@ class App:
         self.raw_class = rest
         self.confidence = 0
         self.action = hand_config.ACTION_STOP
-        self.hold = False
-        self.hold_reason = FAULT_NONE
         self.windows = 0
         self.faults = 0
         self.last_error = None
         self.busy_us = 0
-        self._rest_run = 0
         self.started = False
         self.lost_windows = 0
         self._loss = 0
@@ -140,31 +157,53 @@ class App:
         self._hop = model.hop
 
     # --- life cycle ---
+    @property
+    def hold(self):
+        return self.motion.hold
+
+    @property
+    def hold_reason(self):
+        return self.motion.hold_reason
+
+    @property
+    def live(self):
+        return self.servos.started
+
     def start(self, posture=None, hold_reason=FAULT_NONE):
-        """Motors off, sampling on, servos at: `posture` if given (deci-degrees);
-        else the commanded posture if the servos already run; else the saved
-        one (`self.posture.restore()`); else, at the very first boot,
-        SAFE_POSTURE_DD. Angles outside a servo's travel are clamped.
+        """Motors off, sampling on, servos at: `posture` if given (deci-degrees,
+        inside every servo's travel, else ValueError); else the commanded
+        posture if the servos already run; else the saved one
+        (`self.posture.restore()`, rejected if outside a servo's travel);
+        else limp until the user's first movement (module docstring).
         `hold_reason` != FAULT_NONE starts in hold."""
         s = self.servos
+        m = self.motion
         if posture is None and not s.started:
             posture = self.posture.restore()
+            if posture is not None and not self._in_travel(posture):
+                posture = None          # rejected, not clamped
             if posture is None:
-                posture = self.cfg.SAFE_POSTURE_DD
+                m.start(None)           # no record: limp, nothing recorded
         if posture is not None:
-            p = [0] * s.n
-            for i in range(s.n):
-                a = posture[i]
-                p[i] = s.lo[i] if a < s.lo[i] else (s.hi[i] if a > s.hi[i] else a)
-            s.start(p)
-        else:
-            s.hold()
-            s.refresh()
-        self.posture.begin(s.pos)
+            m.start(posture)
+            self.posture.begin(s.pos)
+        elif s.started:
+            m.keep(True)
+            self.posture.begin(s.pos)
         self._begin_sampling()
         if hold_reason != FAULT_NONE:
             self.fault(hold_reason)
         self.hal.status(2 if self.hold else 1)
+
+    def _in_travel(self, posture):
+        s = self.servos
+        try:
+            for i in range(s.n):
+                if not s.lo[i] <= posture[i] <= s.hi[i]:
+                    return False
+        except (IndexError, TypeError):
+            return False
+        return True
 
     def resume(self):
         """Run again (after streaming, idle or HIL) from the commanded posture:
@@ -172,16 +211,14 @@ class App:
         if not self.servos.started:
             self.start()
             return
-        self.hand.stop()
-        self.servos.hold()
-        self.servos.refresh()
+        self.motion.keep(True)
         self._begin_sampling()
         self.hal.status(2 if self.hold else 1)
 
     def _begin_sampling(self):
         """Motion stopped, motors off, smoothing, ring, quality baseline and the
         stall deadline forgotten, EMG sampling on (the servos are not touched)."""
-        self.tactile.off()
+        self.motion.motors_off()
         self.smoother.reset()
         self.hand.stop()
         self.clf.reset()
@@ -195,26 +232,21 @@ class App:
 
     def take_posture(self, pos):
         """Adopt `pos` (deci-degrees) as the commanded posture without moving:
-        another App (a HIL run) drove these servos there; `resume()` follows."""
-        s = self.servos
-        for i in range(s.n):
-            s.pos[i] = pos[i]
-            s.target[i] = pos[i]
+        another App (a HIL run allowed to drive the servos) drove them there;
+        `resume()` follows."""
+        self.motion.adopt(pos)
 
     def still(self):
         """Stop motion where it is (servos refreshed at their commanded angle,
         motors off) without changing the hold state: streaming, idle, HIL."""
-        self.hand.stop()
-        self.servos.hold()
-        if self.servos.started:
-            self.servos.refresh()
-        self.tactile.off()
+        self.motion.keep()
+        self.motion.motors_off()
 
     def stop(self):
         """Stop sampling and motors; servos keep their position refreshed by the
-        PWM hardware (call `servos.release()` yourself to let them go limp)."""
+        PWM hardware (call `motion.release()` yourself to let them go limp)."""
         self.hal.stop_emg()
-        self.tactile.off()
+        self.motion.motors_off()
         self.hand.stop()
         self.started = False
         self.hal.status(0)
@@ -223,28 +255,18 @@ class App:
         """A power-on without the power cut: hold cleared, the commanded
         posture kept (no jump), motors off, buffers cleared. Only code on the
         board calls it; no link command does."""
-        self.hold = False
-        self.hold_reason = FAULT_NONE
-        self._rest_run = 0
+        self.motion.clear_hold()
         self.start()
 
     # --- hold ---
     def fault(self, code=FAULT_PIPELINE):
-        """Enter the hold state: motion stops, servos refreshed, motors off."""
-        self.hold = True
-        self.hold_reason = code
-        self._rest_run = 0
+        """Enter the hold state: motion stops, servos refreshed, motors off
+        (kept on the FSRs in a signal hold: they do not depend on the EMG)."""
         if self.faults < _SAT:
             self.faults += 1
         self.action = hand_config.ACTION_STOP
         try:
-            self.hand.stop()
-            self.servos.refresh()
-        except Exception:
-            pass
-        try:
-            if code != FAULT_SIGNAL:     # FSR feedback does not depend on the EMG
-                self.tactile.off()
+            self.motion.hold_still(code, code == FAULT_SIGNAL)
         except Exception:
             pass
         try:
@@ -331,34 +353,19 @@ class App:
             self.bad_reason = self.quality.reason
             if not self.hold:
                 self.fault(FAULT_SIGNAL)
-        if self.hold:
-            if bad < 0 and sm.gated == self.rest:
-                self._rest_run += 1
-            else:
-                self._rest_run = 0
-            self.action = hand_config.ACTION_STOP
-            self.hand.stop()
-            self.servos.update()
-            if self.hold_reason == FAULT_SIGNAL:
-                tac.drive()             # an object may be gripped: keep the feedback
-            else:
-                tac.off()
-            if self._rest_run >= self.hold_exit:
-                self.hold = False
-                self.hold_reason = FAULT_NONE
-                self._rest_run = 0
-                sm.reset()
-                self.decision = sm.out
-                self.hal.status(1)
-        else:
-            a = self.actions[d]
-            if a == hand_config.ACTION_CLOSE and tac.open_region >= 0:
-                a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
-            self.action = a
-            self.hand.update(a, tac.forces, clf.activity)
-            self.servos.update()
-            tac.drive()
-        self.posture.update(self.servos.pos)
+        m = self.motion
+        a = self.actions[d]
+        if a == hand_config.ACTION_CLOSE and tac.open_region >= 0:
+            a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
+        if m.window(a, c, clf.confidence, bad < 0, clf.activity):
+            sm.reset()                      # the user's rest left the hold
+            self.decision = sm.out
+            self.hal.status(1)
+        self.action = m.action
+        if m.went_live:
+            self.posture.begin(self.servos.pos)
+        elif self.servos.started:
+            self.posture.update(self.servos.pos)
         self.busy_us = _ticks_diff(self.hal.ticks_us(), t0)
 
     def run(self, max_windows=None):

@@ -167,8 +167,8 @@ class _NoModel:
 
 def boot_failure(hal, open_link, err, cfg=None):
     """Safe state after a failed start (module docstring); returns the Board."""
+    from device.motion import Motion, motors_off
     from device.posture import PostureKeeper
-    from device.servo import Servos
     c = cfg if cfg is not None else hand_config
     msg = "myohand: cannot start: %s" % (err,)
     msg = msg.split("\n")[0]
@@ -176,19 +176,15 @@ def boot_failure(hal, open_link, err, cfg=None):
         sys.stderr.write(msg + "\n")
     except Exception:
         pass
-    for r in range(hal.regions):
-        try:
-            hal.motor_duty(r, 0)
-        except Exception:
-            pass
+    motors_off(hal, hal.regions)
     posture = None
     try:
-        servos = Servos(hal, c, 32000)
-        keeper = PostureKeeper(servos.n, c, 32000, getattr(hal, "posture_store", None),
+        motion = Motion(hal, c, 32000, 0)
+        keeper = PostureKeeper(motion.n, c, 32000, getattr(hal, "posture_store", None),
                                getattr(hal, "posture_fast", None))
         posture = keeper.restore()
         if posture is not None:
-            servos.start(posture)       # PWM keeps the pulses: the grip is held
+            motion.start(posture)       # PWM keeps the pulses: the grip is held
     except Exception:
         pass
     hal.status(STATUS_BOOT_ERROR)

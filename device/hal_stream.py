@@ -11,8 +11,10 @@ same order of events as the in-process `hal_sim.hal.SimHAL`, which is why
 both give the same decisions.
 
 The same class runs on a real board against the simulator over USB serial:
-pass the board's own HAL as `inner` and the servo/motor commands also drive
-the real outputs (the board takes the simulator's EMG instead of its ADC).
+pass the board's own HAL as `inner` (its status LED follows the run) and,
+only with `drive_inner=True` (hand_config HIL_DRIVES_SERVOS, `device.hil`),
+the servo/motor commands also drive the real outputs (the board takes the
+simulator's EMG instead of its ADC).
 
 `link`: object with `readinto(buf, n)` (blocks for at least one byte,
 returns the count, 0 at end of stream) and `write(buf, n)` (see
@@ -39,7 +41,7 @@ class StreamHAL:
     supply_mv = 3300
 
     def __init__(self, link, channels=3, fs=2000, adc_min=0, adc_max=4095, servos=3,
-                 regions=3, inner=None, on_command=None, enc=None, dec=None):
+                 regions=3, inner=None, on_command=None, enc=None, dec=None, drive_inner=False):
         self.link = link
         self.channels = channels
         self.fs = fs
@@ -48,6 +50,7 @@ class StreamHAL:
         self.servos = servos
         self.regions = regions
         self.inner = inner
+        self.drive = inner if drive_inner else None     # the outputs HIL may drive, or None
         self.on_command = on_command
         self.enc = enc if enc is not None else P.Encoder()
         self.dec = dec if dec is not None else P.Decoder()
@@ -84,8 +87,8 @@ class StreamHAL:
     def servo_pulse_us(self, index, pulse_us):
         self.pulses[index] = pulse_us
         self._smask |= 1 << index
-        if self.inner is not None:
-            self.inner.servo_pulse_us(index, pulse_us)
+        if self.drive is not None:
+            self.drive.servo_pulse_us(index, pulse_us)
 
     def fsr_read(self, region):
         return self.fsr[region]
@@ -93,8 +96,8 @@ class StreamHAL:
     def motor_duty(self, region, duty_u16):
         self.duty[region] = duty_u16
         self._dmask |= 1 << region
-        if self.inner is not None:
-            self.inner.motor_duty(region, duty_u16)
+        if self.drive is not None:
+            self.drive.motor_duty(region, duty_u16)
 
     def status(self, code):
         self.status_code = code

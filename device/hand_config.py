@@ -33,7 +33,10 @@ OPEN_SPEED_DDPS = 2000             # 200 deg/s
 WRIST_CW_DD = 1800                 # wrist_cw turns toward this limit
 WRIST_CCW_DD = 0                   # wrist_ccw turns toward this limit
 WRIST_SPEED_DDPS = 900             # 90 deg/s: 180 degrees in 2 s
-# start-up posture (thumb, fingers, wrist): relaxed half-flexed, wrist neutral
+# the posture (thumb, fingers, wrist) the servos go live at after a boot with no
+# valid posture record, at the user's first movement (an open, or any movement
+# while no FSR reads contact; until then they get no pulses: device/motion.py):
+# relaxed half-flexed, wrist neutral
 SAFE_POSTURE_DD = (600, 600, 900)
 
 # gesture name (model CLASS_NAMES) -> motion; names not listed are an error
@@ -74,6 +77,12 @@ VOTE_N = 5                         # majority vote over the last N windows
 ONSET_K = 2                        # a movement starts after K agreeing windows
 CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
 HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold state
+# A hold is left only by the user's muscles: HOLD_EXIT_REST_WINDOWS windows in a
+# row whose *raw* classifier class is rest at or above this confidence, with a
+# clean signal (a low-confidence window is never rest for this rule, whatever the
+# gate makes of it). A weights module's calibrated rest threshold
+# (CONF_MIN_Q14[rest]) raises it, never lowers it.
+HOLD_EXIT_CONF_Q14 = 8192          # 0.50: the device's default confidence gate
 
 # --- signal quality (a saturated, lifted or disconnected electrode -> hold) ---
 # A channel with CLIP_MAX_PCT % or more of its window at an ADC rail (0 or
@@ -103,6 +112,14 @@ FORCE_FEEDBACK_MAX_MN = 6000       # vibration saturates at and above this
 GRIP_FORCE_LIMIT_MN = 5000         # closing stops when any region reaches this
 GRIP_SLOW_MN = 2000                # above this force closing slows down ...
 GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
+# At every entry (start from a record, reset, resume, the end of a HIL run) a
+# region pressed above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN makes its servo
+# back off toward open at the slow closing step per window until every region is
+# within GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD per servo (an FSR stuck
+# high cannot open the hand further). The margin leaves alone a grip that closing
+# stopped at the limit (its overshoot is one slow step's force, well below 1 N).
+GRIP_RELIEF_ABOVE_MN = 1000        # relief above 6 N, down to 5 N
+GRIP_RELIEF_MAX_DD = 200           # 20 degrees (8.8 N -> 5 N on hal_sim's object: 17)
 # coin motors: 0..2.5 V, but they do not spin below about 2 V
 MOTOR_MIN_MV = 2000                # at first contact
 MOTOR_MAX_MV = 2500                # at FORCE_FEEDBACK_MAX_MN and above
@@ -117,6 +134,13 @@ LOSS_WEIGHT = 4                    # loss score per lost window (-1 per processe
 LOSS_HOLD_SCORE = 16               # ... at this score the hand holds: 4 windows lost at once,
                                    # or more than 1 in 4 windows lost for a while
 HOST_TIMEOUT_MS = 2000             # streaming / HIL host silent this long: back to RUN, hold
+# Hardware in the loop runs the classifier on EMG from a host (SET_MODE HIL, no
+# arming): the host then decides what the classifier sees, so a board on a bench
+# or on a user must not let it move the hand. 0 (default): a HIL run computes and
+# reports the actuator commands but the board's physical servos and motors stay
+# as they are, and its hold and posture record are untouched. 1: the HIL
+# commands drive the board's outputs (a bench with no user and no object only).
+HIL_DRIVES_SERVOS = 0
 # The flash record of the posture (device/posture.py; a power cut loses the RAM copy):
 # a settled posture more than one window's slew step (SERVO_SLEW_DDPS x hop) from the
 # record on any servo is written as soon as it settles; a smaller change of at least
@@ -242,6 +266,7 @@ def check(cfg):
     _int(cfg, "ONSET_K", 1, vn)
     _int(cfg, "CONF_MIN_Q14", 0, 16384)
     _int(cfg, "HOLD_EXIT_REST_WINDOWS", 1, 1000)
+    _int(cfg, "HOLD_EXIT_CONF_Q14", 1, 16384)    # 0 would count every window as confident
     _int(cfg, "CLIP_MAX_PCT", 1, 100)
     _int(cfg, "FLAT_MAD_Q4", 0, 1 << 20)
     nr = len(cfg.REGION_NAMES)
@@ -275,6 +300,8 @@ def check(cfg):
     lim = _int(cfg, "GRIP_FORCE_LIMIT_MN", c_on, fmax)
     _int(cfg, "GRIP_SLOW_MN", 0, lim)
     _int(cfg, "GRIP_SLOW_PCT", 1, 100)
+    _int(cfg, "GRIP_RELIEF_ABOVE_MN", 0, fmax)
+    _int(cfg, "GRIP_RELIEF_MAX_DD", 0, 1800)
     m0 = _int(cfg, "MOTOR_MIN_MV", 1, 5000)
     _int(cfg, "MOTOR_MAX_MV", m0, 5000)
     _int(cfg, "MOTOR_KICK_MV", m0, 5000)
@@ -286,6 +313,7 @@ def check(cfg):
     ht = _int(cfg, "HOST_TIMEOUT_MS", 100, 60000)
     if ht >= cfg.WDT_TIMEOUT_MS:
         _bad("HOST_TIMEOUT_MS", ht, "must be shorter than WDT_TIMEOUT_MS %d" % cfg.WDT_TIMEOUT_MS)
+    _int(cfg, "HIL_DRIVES_SERVOS", 0, 1)
     _int(cfg, "POSTURE_SETTLE_WINDOWS", 1, 1000)
     _int(cfg, "POSTURE_SAVE_MIN_DD", 1, 1800)
     _int(cfg, "POSTURE_SAVE_MIN_S", 0, 3600)

@@ -2,14 +2,22 @@
 (`device.hal_stream.StreamHAL`), actuator commands back; loaded by
 `device.board_loop.Board` only when a host asks for SET_MODE HIL.
 
-Safety: the HIL app starts from the board's commanded posture and hold state
-(`App.start(posture, hold_reason)`), never from its own start posture, so
-entering HIL moves nothing; on a board it shares the board app's guard (the
-hardware watchdog is fed per HIL window) and posture keeper (the RAM copy and
-flash record follow the posture HIL drives: a reset or power cut then
-restores it, `device.posture`). Leaving HIL (SET_MODE, end of
-stream, a silent host) hands the HIL app's posture and hold back to the
-board app (`adopt`), so leaving never jumps either.
+Authority: in HIL the classifier runs on EMG the host sends, so the host
+decides what it sees; any host can ask for HIL (no arming). A host must not
+move the hand, so by default (hand_config HIL_DRIVES_SERVOS = 0) the HIL
+app's actuator commands are computed and reported (T_ACTUATORS, T_STATE)
+but never reach the board's servos or motors (`StreamHAL(drive_inner=False)`):
+they stay where the board app left them; the HIL app gets its own posture
+keeper with no store (the board's record is untouched) and leaving HIL
+adopts nothing but a fault (a HIL hold becomes the board's; the HIL app's
+leaving of a hold is never the board's). Only a board configured with
+HIL_DRIVES_SERVOS = 1 (a bench with no user) lets HIL drive its outputs; then
+the HIL app shares the board app's posture keeper (a reset or power cut
+restores where the servos are) and leaving hands its posture back (`adopt`,
+no jump). Either way the HIL app starts from the board's commanded posture
+and hold state (`App.start(posture, hold_reason)`), so entering HIL moves
+nothing, and on a board it shares the board app's guard (the hardware
+watchdog is fed per HIL window).
 """
 
 from device import frames as P
@@ -23,13 +31,20 @@ def run_hil(board, inner=None):
     stream ends; T_STATE after every window."""
     from device.app import App
     ch, fs, amin, amax, servos, regions = board.info_base
+    drive = drives_outputs(board)
     shal = StreamHAL(board.link, ch, fs, amin, amax, servos, regions, inner=inner or board.hal,
-                     on_command=board.safe_handle, enc=board.enc, dec=board.dec)
+                     on_command=board.safe_handle, enc=board.enc, dec=board.dec,
+                     drive_inner=drive)
     home = board.app
     guard = home.guard if home is not None and board.hal is not None else None
-    # the board's own servos are driven: its posture records follow them (a reset
-    # or power cut during or after the run restores where they are)
-    keeper = home.posture if guard is not None else None
+    keeper = None
+    if guard is not None:
+        if drive:
+            # the board's own servos are driven: its posture records follow them
+            keeper = home.posture
+        else:
+            from device.posture import PostureKeeper
+            keeper = PostureKeeper(home.servos.n, home.cfg, home.hop_us)    # RAM only
     app = board._hil_app = App(shal, board.model, board.cfg, guard=guard, posture=keeper)
     if home is not None and home.servos.started:
         app.start(home.servos.pos, home.hold_reason if home.hold else 0)
@@ -67,16 +82,27 @@ def run_hil(board, inner=None):
                 board.mode = P.MODE_IDLE
 
 
+def drives_outputs(board):
+    """True if this board's HIL runs may drive its servos and motors
+    (hand_config HIL_DRIVES_SERVOS; module docstring)."""
+    from device import hand_config
+    c = board.cfg if board.cfg is not None else hand_config
+    return c.HIL_DRIVES_SERVOS == 1
+
+
 def adopt(board):
-    """The board's app takes over the HIL app's commanded positions (and its
-    hold), so leaving HIL never jumps the hand."""
+    """Leaving HIL: a HIL hold becomes the board app's (a non-signal fault
+    replaces a signal hold); with HIL_DRIVES_SERVOS the board app also takes
+    over the HIL app's commanded positions, so leaving never jumps the hand.
+    Nothing here clears the board app's hold."""
     h = board._hil_app
     app = board.app
     board._hil_app = None
-    if h is None or app is None or board.hal is None or not h.servos.started:
+    if h is None or app is None or board.hal is None:
         return
     from device.app import FAULT_SIGNAL
-    app.take_posture(h.servos.pos)
+    if drives_outputs(board) and h.servos.started:
+        app.take_posture(h.servos.pos)
     if h.hold and (not app.hold or (app.hold_reason == FAULT_SIGNAL
                                      and h.hold_reason != FAULT_SIGNAL)):
         app.fault(h.hold_reason)        # a non-signal fault replaces a signal hold

@@ -2,12 +2,14 @@
 
 Each servo has calibrated end-points (pulse at 0 and at 180 degrees, within
 500..2500 us, either order) and a travel `SERVO_MIN_DD..SERVO_MAX_DD`. The
-driver never writes a pulse outside the servo's calibrated range, moves at
-most `SERVO_SLEW_DDPS * hop` per update, and rewrites every servo's pulse on
-every update, so the last position stays refreshed (a hobby servo without
-pulses goes limp). The HAL turns the pulse into 50 Hz PWM with an integer
-duty. `start(posture)` puts the hand straight to the given posture: at power
-up the real position is unknown, so there is nothing to slew from.
+driver never computes a pulse outside the servo's calibrated range, moves at
+most `SERVO_SLEW_DDPS * hop` per update, and recomputes every servo's pulse
+(`pulse`) on every update. It writes nothing: `device.motion.Motion` is the
+only code that writes the pulses to the HAL (every update, so the last
+position stays refreshed: a hobby servo without pulses goes limp; the HAL
+turns the pulse into 50 Hz PWM with an integer duty). `start(posture)` puts
+the hand straight to the given posture: at power up the real position is
+unknown, so there is nothing to slew from.
 """
 
 from array import array
@@ -35,7 +37,6 @@ class Servos:
             raise ValueError("HAL has %d servo outputs, the hand needs %d" % (hal.servos, n))
         if not 10 <= hop_us <= 500000:
             raise ValueError("hop_us %r outside 10..500000 us" % (hop_us,))
-        self.hal = hal
         self.n = n
         self.p0 = array("i", cfg.SERVO_PULSE_0_US)
         self.p180 = array("i", cfg.SERVO_PULSE_180_US)
@@ -104,7 +105,7 @@ class Servos:
 
     def update(self):
         """Move each servo toward its target by at most one slew step and
-        rewrite every pulse. Call once per window."""
+        recompute every pulse. Call once per window."""
         if not self.started:
             raise RuntimeError("servos: refresh before start(): no safe posture commanded yet")
         pos = self.pos
@@ -112,10 +113,6 @@ class Servos:
         fast = self._fast
         if fast is not None:        # the same integers, all servos in one viper call
             fast(self._tab, pos, target, self.pulse)
-            hal = self.hal
-            pulse = self.pulse
-            for i in range(self.n):
-                hal.servo_pulse_us(i, pulse[i])
             return
         step_max = self.step_max
         for i in range(self.n):
@@ -130,11 +127,10 @@ class Servos:
         self.refresh()
 
     def refresh(self):
-        """Rewrite the pulse of every servo at its commanded position (the same
+        """Recompute the pulse of every servo at its commanded position (the same
         integers as `pulse_of`, with the per-servo tables held in locals)."""
         if not self.started:
             raise RuntimeError("servos: refresh before start(): no safe posture commanded yet")
-        hal = self.hal
         pos = self.pos
         pulse = self.pulse
         lo = self.lo
@@ -160,11 +156,10 @@ class Servos:
             elif p > pmax[i]:
                 p = pmax[i]
             pulse[i] = p
-            hal.servo_pulse_us(i, p)
 
     def release(self):
-        """Stop the pulses (servos go limp). Only for shutdown, never in the loop."""
+        """No pulses (every `pulse` 0: the servos go limp once written) and no
+        commanded posture until the next `start`."""
         for i in range(self.n):
             self.pulse[i] = 0
-            self.hal.servo_pulse_us(i, 0)
         self.started = False

@@ -1,7 +1,7 @@
 """Viper twin of `device.servo.Servos.update`'s arithmetic (identical integers;
 definitions and units in that module): one slew step toward each target, then
 the pulse of every servo at its new position, for all servos in one call. The
-HAL writes stay in `Servos.update` (same calls, same order). MicroPython only:
+HAL writes are `device.motion.Motion`'s. MicroPython only:
 importing this on CPython raises ImportError, on a port without viper a SyntaxError.
 
 `tab` (array('i')): n, then n each of lo, hi, p0, p180, pmin, pmax, step_max.

@@ -153,8 +153,7 @@ class StreamMode:
         app = self.app
         if app is None:
             return
-        if app.servos.started:
-            app.servos.refresh()
+        app.motion.keep()           # pulses refreshed where they are (if live)
         if self.flags & SF_CLASSIFY:
             self._classify(s)
 

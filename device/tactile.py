@@ -12,6 +12,8 @@ Per region r (FSR r, motor r of the HAL):
   FORCE_FEEDBACK_MAX_MN and saturates above. A motor that turns on gets
   MOTOR_KICK_MV for MOTOR_KICK_MS (whole windows) to start spinning. No
   contact, no vibration: duty 0. `duty[r]` = mV * 65535 // hal.supply_mv.
+This module reads the FSRs and computes `duty`; it writes nothing:
+`device.motion.Motion` is the only code that writes motor duty to the HAL.
 """
 
 from array import array
@@ -194,14 +196,11 @@ class Tactile:
         return self.mv_min + (self.mv_max - self.mv_min) * (force_mn - f0) // (self.f_sat - f0)
 
     def drive(self):
-        """Set every motor from `forces` (call after `sense()`, once per window)."""
-        hal = self.hal
+        """Every motor's `duty` from `forces` (call after `sense()`, once per window)."""
         duty = self.duty
         mtab = self._mtab
         if mtab is not None:        # the same integers, all motors in one viper call
             _fast.motors(mtab, self.forces, self._on, self._kick, self.mv, duty)
-            for r in range(self.n):
-                hal.motor_duty(r, duty[r])
             return
         forces = self.forces
         on = self._on
@@ -235,13 +234,10 @@ class Tactile:
                     if mv < self.mv_kick:
                         mv = self.mv_kick
             mvs[r] = mv
-            d = mv * _U16 // supply
-            duty[r] = d
-            hal.motor_duty(r, d)
+            duty[r] = mv * _U16 // supply
 
     def off(self):
-        """All motors off (duty 0); the next contact starts with a kick again."""
-        hal = self.hal
+        """Every motor's `duty` 0; the next contact starts with a kick again."""
         on = self._on
         kick = self._kick
         mv = self.mv
@@ -251,4 +247,3 @@ class Tactile:
             kick[r] = 0
             mv[r] = 0
             duty[r] = 0
-            hal.motor_duty(r, 0)

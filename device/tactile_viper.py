@@ -1,8 +1,8 @@
 """Viper twin of `device.tactile.Tactile`'s arithmetic (identical integers;
 definitions and units in that module): the FSR readings' forces and the
 motors' voltages and duties, for all regions in one call each. The HAL reads
-and writes stay in `Tactile.sense` / `Tactile.drive` (same calls, same
-order). MicroPython only: importing this on CPython raises ImportError, on a
+stay in `Tactile.sense` (same calls, same order); the writes are
+`device.motion.Motion`'s. MicroPython only: importing this on CPython raises ImportError, on a
 port without viper a SyntaxError.
 
 `forces_of(tab, start, raw, forces, n)`: forces of regions 0..n-1 from `raw`

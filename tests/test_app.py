@@ -20,13 +20,17 @@ REST, OPEN, GRASP, CW, CCW = range(5)
 V25 = 2500 * 65535 // 3300           # duty of 2.5 V on the 3.3 V supply
 
 
-def make(script, conf=16000, contacts=(-1, -1, -1), cfg=None):
+def make(script, conf=16000, contacts=(-1, -1, -1), cfg=None, posture="safe"):
+    """App on a FakeHAL started at `posture` (default: SAFE_POSTURE_DD, as a
+    board whose record holds it; None: a boot with no record)."""
     hal = FakeHAL()
     for r, c in enumerate(contacts):
         hal.contact_dd[r] = c
     clf = ScriptedClassifier(bytes(script), conf)
     app = App(hal, cfg=cfg, classifier=clf)
-    app.start()
+    if posture == "safe":
+        posture = (cfg or hc).SAFE_POSTURE_DD
+    app.start(posture)
     return app, hal
 
 
@@ -40,16 +44,17 @@ def trace(app, n):
     return out
 
 
-def test_start_up_posture_is_the_configured_one():
+def test_start_commands_the_given_posture_and_rest_keeps_it():
     app, hal = make([REST])
     want = [app.servos.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
     assert list(hal.pulse) == want and list(app.angles) == list(hc.SAFE_POSTURE_DD)
     assert list(hal.duty) == [0, 0, 0] and hal.status_code == 1 and hal.emg_on
-    cfg = hc.Config(SAFE_POSTURE_DD=(300, 1200, 450))
-    app, hal = make([REST], cfg=cfg)
-    assert list(app.angles) == [300, 1200, 450]
+    app, hal = make([REST], posture=(300, 1200, 450))
+    assert list(app.angles) == [300, 1200, 450] and app.live
     trace(app, 20)                                   # rest: the hand stays there
     assert list(app.angles) == [300, 1200, 450]
+    with pytest.raises(ValueError):                  # outside the travel: refused, not clamped
+        make([REST], posture=(300, 1790, 450))
 
 
 def test_grasp_closes_until_the_force_limit_and_no_further():
@@ -112,7 +117,7 @@ def test_pulses_never_leave_calibrated_range(script, contacts):
     from array import array
     clf = ScriptedClassifier(bytes(c for c, _ in script), array("i", [q for _, q in script]))
     app = App(hal, classifier=clf)
-    app.start()
+    app.start(hc.SAFE_POSTURE_DD)
     trace(app, len(script) + 10)
     for i in range(3):
         lo = app.servos.pulse_of(i, hc.SERVO_MIN_DD[i])
@@ -249,7 +254,7 @@ print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
 def test_loop_allocates_nothing_under_heap_lock(use_model):
     out = run_micropython(HEAP.replace("USE_MODEL", str(use_model)), extra_path=[STANDINS]).split()
     assert out[0] == "110" and out[1] == "False" and out[2] == "0"
-    assert int(out[4]) >= 3 * 110
+    assert int(out[4]) >= 3 * 100                    # no record: limp until the first movement
     if not use_model:
         assert int(out[3]) > 0                       # the grasp touched: vibration ran locked too
 

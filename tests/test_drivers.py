@@ -51,11 +51,11 @@ def test_start_goes_straight_to_safe_posture_and_refreshes():
         s.refresh()
     s.start(hc.SAFE_POSTURE_DD)
     assert list(s.pos) == list(hc.SAFE_POSTURE_DD)
-    assert [hal.pulse[i] for i in range(3)] == [s.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
-    n = hal.pulse_writes
+    assert list(s.pulse) == [s.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
+    assert hal.pulse_writes == 0        # the driver computes; device.motion writes
     for _ in range(5):
-        s.update()                      # nothing to do: pulses are still rewritten
-    assert hal.pulse_writes == n + 15
+        s.update()                      # nothing to do: the pulses stay computed
+    assert list(s.pulse) == [s.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
     with pytest.raises(ValueError, match="servo 2 angle 1900"):
         s.start((600, 600, 1900))
 
@@ -77,7 +77,7 @@ def test_release_stops_pulses():
     s = Servos(hal, hc, HOP_US)
     s.start(hc.SAFE_POSTURE_DD)
     s.release()
-    assert list(hal.pulse) == [0, 0, 0]
+    assert list(s.pulse) == [0, 0, 0] and not s.started
 
 
 @settings(max_examples=60, deadline=None)
@@ -89,9 +89,12 @@ def test_pulse_never_leaves_calibrated_range(moves):
     for i, a in moves:
         s.set_target(i, a)
         s.update()
+        for j in range(3):
+            hal.servo_pulse_us(j, s.pulse[j])     # what device.motion writes
     for i in range(3):
         lo = min(hc.SERVO_PULSE_0_US[i], hc.SERVO_PULSE_180_US[i])
         hi = max(hc.SERVO_PULSE_0_US[i], hc.SERVO_PULSE_180_US[i])
+        assert hal.pulse_writes == 3 * len(moves)
         assert lo <= hal.pulse_min[i] and hal.pulse_max[i] <= hi
         assert s.pulse_of(i, hc.SERVO_MIN_DD[i]) <= hal.pulse_min[i]
         assert hal.pulse_max[i] <= s.pulse_of(i, hc.SERVO_MAX_DD[i])

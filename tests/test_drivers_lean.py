@@ -49,7 +49,6 @@ def test_refresh_writes_pulse_of_every_angle():
         for i in range(3):
             s.pos[i] = a                # also outside the travel: clamped like pulse_of
         s.refresh()
-        assert [hal.pulses[i] for i in range(3)] == [s.pulse_of(i, a) for i in range(3)]
         assert list(s.pulse) == [s.pulse_of(i, a) for i in range(3)]
 
 
@@ -81,4 +80,4 @@ def test_drive_matches_mv_of_and_kicks():
             if mv and (kick[r] or not on[r]) and mv < t.mv_kick and (kick[r] > 0 or t.kick_windows > 0):
                 mv = t.mv_kick
             assert t.mv[r] == mv, (f, r)
-            assert hal.duty[r] == t.duty[r] == mv * 65535 // hal.supply_mv
+            assert t.duty[r] == mv * 65535 // hal.supply_mv

@@ -348,19 +348,23 @@ def test_moving_record_distances_in_range_are_accepted(value):
 
 
 def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
-    """HIL on a board (its own servos driven): the board's RAM copy and flash
-    record follow the HIL app's posture, so a reset or a power cut during or
-    right after the run restores where the servos are."""
+    """HIL on a board configured to let it drive its own servos
+    (HIL_DRIVES_SERVOS = 1): the board's RAM copy and flash record follow the
+    HIL app's posture, so a reset or a power cut during or right after the
+    run restores where the servos are."""
     from hal_sim.faults import HilHost, SimBoard, SimLink
     from hal_sim.session import load_weights
     from hal_sim.world import World
     from device import frames as F
     world = World(seed=4)
-    world.set_gesture("rest")
-    sb = SimBoard(world, load_weights())
+    world.set_gesture("open")                             # the user's first movement: live
+    sb = SimBoard(world, load_weights(), cfg=hc.Config(HIL_DRIVES_SERVOS=1))
     sb.link = SimLink(world, 64)
     sb.boot()
-    sb.run_windows(70)                                    # the first-boot record is > 2 s old
+    sb.run_windows(30)
+    assert sb.app.live
+    world.set_gesture("rest")
+    sb.run_windows(70)                                    # the record is > 2 s old
     before = list(sb.app.angles)
     host = World(seed=8)
     host.set_gesture("grasp")                            # the host's subject grasps

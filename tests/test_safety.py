@@ -80,15 +80,19 @@ class StoreHAL(FakeHAL):
         self.posture_fast = PO.SimRtc()
 
 
-def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
+def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_one():
     hal = StoreHAL()
     app, _ = fake_app([REST] * 5 + [CW] * 30 + [REST] * 200, hal)
-    assert list(app.angles) == list(hc.SAFE_POSTURE_DD) and hal.posture_store.writes == 1
+    assert not app.live and hal.posture_store.writes == 0      # no record: limp, nothing saved
+    windows(app, 7)                                    # the first CW decision: live, recorded
+    live = list(hc.SAFE_POSTURE_DD)
+    assert app.live and app.angles[:2] == array("i", live[:2]) and hal.posture_store.writes == 1
+    assert 0 < app.angles[2] - live[2] <= app.servos.step_max[2]     # and its first step
     windows(app, 150)                                  # turned, then rested: settled, saved
     moved = list(app.angles)
-    assert moved[2] > hc.SAFE_POSTURE_DD[2]
+    assert moved[2] > live[2]
     # one write for the settled posture, one per 30 degrees of the turn (mid-movement records)
-    turned = moved[2] - hc.SAFE_POSTURE_DD[2]
+    turned = moved[2] - live[2]
     assert hal.posture_store.writes == 2 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
     out = array("i", [0, 0, 0])
     assert PO.decode(hal.posture_store.load(), 3, out) >= 0 and list(out) == moved
@@ -104,10 +108,10 @@ def test_first_boot_saves_the_safe_posture_and_a_reboot_restores_the_last_one():
 def test_posture_writes_are_rate_limited_and_only_after_settling():
     hal = StoreHAL()
     # wrist back and forth, each movement 8 windows, no pause: never settled
-    script = [REST] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
+    script = [REST] * 3 + [OPEN] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
     app, _ = fake_app(script, hal)
-    windows(app, 3 + 16 * 20)
-    assert hal.posture_store.writes == 1               # only the first-boot record
+    windows(app, 6 + 16 * 20)
+    assert hal.posture_store.writes == 1               # only the record made going live
     assert hal.posture_fast.writes > 100               # the reset-surviving RAM follows every change
     windows(app, 100)
     assert hal.posture_store.writes == 2
@@ -121,13 +125,14 @@ def test_a_failing_store_never_stops_the_hand():
     assert not app.hold and app.posture.errors >= 1 and app.angles[2] > hc.SAFE_POSTURE_DD[2]
 
 
-def test_a_restored_posture_outside_the_travel_is_clamped():
+def test_a_restored_posture_outside_the_travel_is_rejected_and_the_hand_stays_limp():
     hal = StoreHAL()
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [0, 1790, 900], 3, 3)
     hal.posture_store.save(buf)
     app, _ = fake_app([REST], hal)
-    assert list(app.angles) == [hc.SERVO_MIN_DD[0], hc.SERVO_MAX_DD[1], 900]
+    windows(app, 10)
+    assert not app.live and list(hal.pulse) == [0, 0, 0]      # nothing commanded, no clamp
 
 
 # --- overruns, deadline, counters ---------------------------------------------
@@ -344,6 +349,10 @@ def test_hil_starts_from_the_board_posture_and_keeps_its_hold():
 def test_boot_failure_is_visible_and_keeps_the_grip(tmp_path, capsys):
     from device import board_main
     sb = sim_board()
+    sb.world.set_gesture("open")                       # the user's first movement: live, recorded
+    sb.run_windows(40)
+    assert sb.app.live
+    sb.world.set_gesture("rest")
     sb.run_windows(40)
     a = list(sb.app.angles)
     pulses = [s.pulse_us for s in sb.world.hand.servos]
