@@ -113,13 +113,17 @@ GRIP_FORCE_LIMIT_MN = 5000         # closing stops when any region reaches this
 GRIP_SLOW_MN = 2000                # above this force closing slows down ...
 GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
 # At every entry (start from a record, reset, resume, the end of a HIL run) a
-# region pressed above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN makes its servo
-# back off toward open at the slow closing step per window until every region is
-# within GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD per servo (an FSR stuck
-# high cannot open the hand further). The margin leaves alone a grip that closing
-# stopped at the limit (its overshoot is one slow step's force, well below 1 N).
+# region pressed above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN in one of the
+# first GRIP_RELIEF_WINDOWS windows out of hold (the servos take that long to get
+# there) makes its servo back off toward open at the slow closing step per window
+# until every region is within GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD
+# per servo (an FSR stuck high cannot open the hand further). The margin leaves
+# alone a grip that closing stopped at the limit (its overshoot is one slow step's
+# force, well below 1 N).
 GRIP_RELIEF_ABOVE_MN = 1000        # relief above 6 N, down to 5 N
-GRIP_RELIEF_MAX_DD = 200           # 20 degrees (8.8 N -> 5 N on hal_sim's object: 17)
+GRIP_RELIEF_WINDOWS = 16           # 0.5 s: an SG90 turns 180 degrees in 0.3 s unloaded
+GRIP_RELIEF_MAX_DD = 500           # 50 degrees (hal_sim's object with the fingers commanded at
+                                   # CLOSED_DD: 8.8 N at stall, within 5 N 43 degrees back)
 # coin motors: 0..2.5 V, but they do not spin below about 2 V
 MOTOR_MIN_MV = 2000                # at first contact
 MOTOR_MAX_MV = 2500                # at FORCE_FEEDBACK_MAX_MN and above
@@ -301,6 +305,7 @@ def check(cfg):
     _int(cfg, "GRIP_SLOW_MN", 0, lim)
     _int(cfg, "GRIP_SLOW_PCT", 1, 100)
     _int(cfg, "GRIP_RELIEF_ABOVE_MN", 0, fmax)
+    _int(cfg, "GRIP_RELIEF_WINDOWS", 1, 1000)
     _int(cfg, "GRIP_RELIEF_MAX_DD", 0, 1800)
     m0 = _int(cfg, "MOTOR_MIN_MV", 1, 5000)
     _int(cfg, "MOTOR_MAX_MV", m0, 5000)

@@ -25,9 +25,9 @@ What it enforces, in one place:
   threshold) with a clean signal. While on hold nothing moves (the grip
   relief below waits for the hold to end).
 - Grip force at every entry: `start`, `keep(entry=True)` and `adopt` arm a
-  relief: in the first window out of hold, a region above
-  GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN starts it (else it disarms);
-  then each window a region above GRIP_FORCE_LIMIT_MN makes its servo
+  relief: in one of the first GRIP_RELIEF_WINDOWS windows out of hold, a
+  region above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN starts it (else it
+  disarms); then each window a region above GRIP_FORCE_LIMIT_MN makes its servo
   (REGION_SERVO) back off toward OPEN_DD at the slow closing step
   (CLOSE_SPEED_DDPS x GRIP_SLOW_PCT, below the slew step), by at most
   GRIP_RELIEF_MAX_DD per servo, until every region is within the limit;
@@ -101,6 +101,8 @@ class Motion:
         self.relief_step = max(1, h.close_step * h.slow_q8 >> 8)
         self.relief_max = cfg.GRIP_RELIEF_MAX_DD
         self.relief_above = cfg.GRIP_FORCE_LIMIT_MN + cfg.GRIP_RELIEF_ABOVE_MN
+        self.relief_windows = cfg.GRIP_RELIEF_WINDOWS
+        self._relief_wait = 0       # windows left for a region to pass relief_above
         self.relief_left = array("i", bytes(4 * 2))
         self.relieving = False
         self._relief_on = False
@@ -221,6 +223,7 @@ class Motion:
         if not s.started:
             if action == _OPEN or (action != _STOP and self._untouched()):
                 s.start(self.live_dd)       # then this window's step, as from a record
+                self._arm()
                 self.went_live = True
             else:
                 action = _STOP
@@ -248,6 +251,7 @@ class Motion:
         self.relief_left[1] = m
         self.relieving = m > 0
         self._relief_on = False     # a region passed relief_above since the entry
+        self._relief_wait = self.relief_windows
 
     def _relieve(self):
         # a region above the limit: its servo's target backs off toward open
@@ -259,7 +263,10 @@ class Motion:
                 if f[r] > self.relief_above:
                     self._relief_on = True
             if not self._relief_on:
-                self.relieving = False  # the entry's grip is within the limit's margin
+                w = self._relief_wait - 1
+                self._relief_wait = w
+                if w <= 0:
+                    self.relieving = False  # the entry's grip is within the limit's margin
                 return
         over0 = False
         over1 = False
