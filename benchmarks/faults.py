@@ -248,7 +248,7 @@ def record_lag_deg(sb):
     commands nothing either)."""
     from array import array
     from device import posture as PO
-    if not sb.app.live:
+    if not sb.app.servos.started:
         return 0.0
     n = len(sb.app.angles)
     rec = array("i", bytes(4 * n))

@@ -22,7 +22,7 @@ fault during a signal hold takes over its reason and turns the motors off) and o
 for DEADLINE_HOPS hops) and on sustained window loss (LOSS_WEIGHT per lost
 window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
 HOLD_EXIT_REST_WINDOWS windows in a row whose raw class is rest at a
-confidence of at least HOLD_EXIT_CONF_Q14 (or the weights' calibrated rest
+confidence of at least CONF_MIN_Q14 (or the weights' calibrated rest
 threshold, if higher) with a clean signal (the user's muscles), never by a
 link command and never by windows the confidence gate turned into rest. Opt-in: an FSR that reads
 as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
@@ -35,8 +35,8 @@ commanded one, so a reset keeps the grip); `resume()` (after streaming, HIL
 or idle) and `reset()` keep the commanded posture. `start(posture=...,
 hold_reason=...)` starts from a given posture (a HIL run starts from the
 board's) and, optionally, in hold. Every entry arms the grip relief: a region
-pressed above GRIP_FORCE_LIMIT_MN backs its servo off toward open (slow step,
-at most GRIP_RELIEF_MAX_DD) until within the limit (`device.motion`).
+pressed well above GRIP_FORCE_LIMIT_MN backs its servo off toward open (slow
+step, at most GRIP_RELIEF_MAX_DD) until within the limit (`device.motion`).
 
 Boot with no valid posture record (`posture.restore()` None, or a record
 outside a servo's travel): no opening is commanded. The servos get no pulses
@@ -46,14 +46,14 @@ while no FSR region reads contact (nothing is held, so opening drops nothing).
 Then every servo goes live at once at SAFE_POSTURE_DD (relaxed, half-flexed)
 and the posture record starts there. A close
 while something touches an FSR keeps the hand limp (its position is unknown:
-closing from a guess could open it first). `live` says whether the servos are
-commanded.
+closing from a guess could open it first). `servos.started` says whether the
+servos are commanded.
 
 Public state after a processed window: `decision` (smoothed class index),
 `raw_class`, `confidence` (Q14), `angles` (commanded servo angles,
 deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 `duty` (motor duty 0..65535, array('i')), `forces` (per region, mN),
-`hold` (bool), `hold_reason`, `live` (bool), `windows` (count), `faults`, `last_error`, `busy_us`
+`hold` (bool), `hold_reason` (copies of `motion`'s), `windows` (count), `faults`, `last_error`, `busy_us`
 (processing time of the last window), `lost_windows` (windows lost to
 overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
 `posture` (`device.posture.PostureKeeper`).
@@ -113,10 +113,10 @@ class App:
         self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
         self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
         # the hold-exit floor: hand_config's, raised by a calibrated rest threshold
-        exit_conf = cfg.HOLD_EXIT_CONF_Q14
-        if onset_only and conf_q14[rest] > exit_conf:
-            exit_conf = conf_q14[rest]
-        self.motion = m = Motion(hal, cfg, self.hop_us, rest, exit_conf)
+        c = cfg.CONF_MIN_Q14 if cfg.CONF_MIN_Q14 > 0 else 1
+        if onset_only and conf_q14[rest] > c:
+            c = conf_q14[rest]
+        self.motion = m = Motion(hal, cfg, self.hop_us, rest, c)
         self.servos = m.servos
         self.hand = m.hand
         self.tactile = m.tactile
@@ -132,6 +132,8 @@ class App:
         self.raw_class = rest
         self.confidence = 0
         self.action = hand_config.ACTION_STOP
+        self.hold = False
+        self.hold_reason = FAULT_NONE
         self.windows = 0
         self.faults = 0
         self.last_error = None
@@ -157,18 +159,6 @@ class App:
         self._hop = model.hop
 
     # --- life cycle ---
-    @property
-    def hold(self):
-        return self.motion.hold
-
-    @property
-    def hold_reason(self):
-        return self.motion.hold_reason
-
-    @property
-    def live(self):
-        return self.servos.started
-
     def start(self, posture=None, hold_reason=FAULT_NONE):
         """Motors off, sampling on, servos at: `posture` if given (deci-degrees,
         inside every servo's travel, else ValueError); else the commanded
@@ -180,30 +170,24 @@ class App:
         m = self.motion
         if posture is None and not s.started:
             posture = self.posture.restore()
-            if posture is not None and not self._in_travel(posture):
-                posture = None          # rejected, not clamped
+            if posture is not None:
+                for i in range(s.n):
+                    if not s.lo[i] <= posture[i] <= s.hi[i]:
+                        posture = None  # rejected, not clamped
+                        break
             if posture is None:
                 m.start(None)           # no record: limp, nothing recorded
         if posture is not None:
             m.start(posture)
             self.posture.begin(s.pos)
         elif s.started:
-            m.keep(True)
+            m.still()
+            m.begin()
             self.posture.begin(s.pos)
         self._begin_sampling()
         if hold_reason != FAULT_NONE:
             self.fault(hold_reason)
         self.hal.status(2 if self.hold else 1)
-
-    def _in_travel(self, posture):
-        s = self.servos
-        try:
-            for i in range(s.n):
-                if not s.lo[i] <= posture[i] <= s.hi[i]:
-                    return False
-        except (IndexError, TypeError):
-            return False
-        return True
 
     def resume(self):
         """Run again (after streaming, idle or HIL) from the commanded posture:
@@ -211,14 +195,15 @@ class App:
         if not self.servos.started:
             self.start()
             return
-        self.motion.keep(True)
+        self.motion.still()
+        self.motion.begin()
         self._begin_sampling()
         self.hal.status(2 if self.hold else 1)
 
     def _begin_sampling(self):
         """Motion stopped, motors off, smoothing, ring, quality baseline and the
         stall deadline forgotten, EMG sampling on (the servos are not touched)."""
-        self.motion.motors_off()
+        self.motion.off()
         self.smoother.reset()
         self.hand.stop()
         self.clf.reset()
@@ -234,19 +219,19 @@ class App:
         """Adopt `pos` (deci-degrees) as the commanded posture without moving:
         another App (a HIL run allowed to drive the servos) drove them there;
         `resume()` follows."""
-        self.motion.adopt(pos)
+        self.motion.take_posture(pos)
 
     def still(self):
         """Stop motion where it is (servos refreshed at their commanded angle,
         motors off) without changing the hold state: streaming, idle, HIL."""
-        self.motion.keep()
-        self.motion.motors_off()
+        self.motion.still()
+        self.motion.off()
 
     def stop(self):
         """Stop sampling and motors; servos keep their position refreshed by the
         PWM hardware (call `motion.release()` yourself to let them go limp)."""
         self.hal.stop_emg()
-        self.motion.motors_off()
+        self.motion.off()
         self.hand.stop()
         self.started = False
         self.hal.status(0)
@@ -255,7 +240,9 @@ class App:
         """A power-on without the power cut: hold cleared, the commanded
         posture kept (no jump), motors off, buffers cleared. Only code on the
         board calls it; no link command does."""
-        self.motion.clear_hold()
+        self.motion.reset()
+        self.hold = False
+        self.hold_reason = FAULT_NONE
         self.start()
 
     # --- hold ---
@@ -265,8 +252,10 @@ class App:
         if self.faults < _SAT:
             self.faults += 1
         self.action = hand_config.ACTION_STOP
+        self.hold = True
+        self.hold_reason = code
         try:
-            self.motion.hold_still(code, code == FAULT_SIGNAL)
+            self.motion.fault(code, code == FAULT_SIGNAL)
         except Exception:
             pass
         try:
@@ -357,15 +346,19 @@ class App:
         a = self.actions[d]
         if a == hand_config.ACTION_CLOSE and tac.open_region >= 0:
             a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
+        s = self.servos
+        o = s.started
         if m.window(a, c, clf.confidence, bad < 0, clf.activity):
-            sm.reset()                      # the user's rest left the hold
+            self.hold = False               # the user's rest left the hold
+            self.hold_reason = FAULT_NONE
+            sm.reset()
             self.decision = sm.out
             self.hal.status(1)
         self.action = m.action
-        if m.went_live:
-            self.posture.begin(self.servos.pos)
-        elif self.servos.started:
-            self.posture.update(self.servos.pos)
+        if not o and s.started:
+            self.posture.begin(s.pos)       # live at the user's first movement
+        elif o:
+            self.posture.update(s.pos)
         self.busy_us = _ticks_diff(self.hal.ticks_us(), t0)
 
     def run(self, max_windows=None):

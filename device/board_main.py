@@ -167,7 +167,7 @@ class _NoModel:
 
 def boot_failure(hal, open_link, err, cfg=None):
     """Safe state after a failed start (module docstring); returns the Board."""
-    from device.motion import Motion, motors_off
+    from device.motion import Motion, stop
     from device.posture import PostureKeeper
     c = cfg if cfg is not None else hand_config
     msg = "myohand: cannot start: %s" % (err,)
@@ -176,7 +176,7 @@ def boot_failure(hal, open_link, err, cfg=None):
         sys.stderr.write(msg + "\n")
     except Exception:
         pass
-    motors_off(hal, hal.regions)
+    stop(hal, hal.regions)
     posture = None
     try:
         motion = Motion(hal, c, 32000, 0)

@@ -78,11 +78,10 @@ ONSET_K = 2                        # a movement starts after K agreeing windows
 CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
 HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold state
 # A hold is left only by the user's muscles: HOLD_EXIT_REST_WINDOWS windows in a
-# row whose *raw* classifier class is rest at or above this confidence, with a
-# clean signal (a low-confidence window is never rest for this rule, whatever the
-# gate makes of it). A weights module's calibrated rest threshold
-# (CONF_MIN_Q14[rest]) raises it, never lowers it.
-HOLD_EXIT_CONF_Q14 = 8192          # 0.50: the device's default confidence gate
+# row whose *raw* classifier class is rest at a confidence of at least CONF_MIN_Q14
+# (raised by a weights module's calibrated rest threshold CONF_MIN_Q14[rest]),
+# with a clean signal: a low-confidence window is never rest for this rule,
+# whatever the gate makes of it (device/motion.py).
 
 # --- signal quality (a saturated, lifted or disconnected electrode -> hold) ---
 # A channel with CLIP_MAX_PCT % or more of its window at an ADC rail (0 or
@@ -112,16 +111,13 @@ FORCE_FEEDBACK_MAX_MN = 6000       # vibration saturates at and above this
 GRIP_FORCE_LIMIT_MN = 5000         # closing stops when any region reaches this
 GRIP_SLOW_MN = 2000                # above this force closing slows down ...
 GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
-# At every entry (start from a record, reset, resume, the end of a HIL run) a
-# region pressed above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN in one of the
-# first GRIP_RELIEF_WINDOWS windows out of hold (the servos take that long to get
-# there) makes its servo back off toward open at the slow closing step per window
-# until every region is within GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD
-# per servo (an FSR stuck high cannot open the hand further). The margin leaves
-# alone a grip that closing stopped at the limit (its overshoot is one slow step's
-# force, well below 1 N).
-GRIP_RELIEF_ABOVE_MN = 1000        # relief above 6 N, down to 5 N
-GRIP_RELIEF_WINDOWS = 16           # 0.5 s: an SG90 turns 180 degrees in 0.3 s unloaded
+# At every entry (start from a record, reset, resume, the end of a HIL run) the
+# grip relief is armed until the user's first movement: once a region reads above
+# GRIP_FORCE_LIMIT_MN * 6 // 5 (closing stops at the limit, overshooting it by one
+# slow step's force: less than that), each window a region above the limit backs
+# its servo off toward open at the slow closing step until every region is within
+# GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD per servo (an FSR stuck high
+# opens that servo no further; device/motion.py).
 GRIP_RELIEF_MAX_DD = 500           # 50 degrees (hal_sim's object with the fingers commanded at
                                    # CLOSED_DD: 8.8 N at stall, within 5 N 43 degrees back)
 # coin motors: 0..2.5 V, but they do not spin below about 2 V
@@ -270,7 +266,6 @@ def check(cfg):
     _int(cfg, "ONSET_K", 1, vn)
     _int(cfg, "CONF_MIN_Q14", 0, 16384)
     _int(cfg, "HOLD_EXIT_REST_WINDOWS", 1, 1000)
-    _int(cfg, "HOLD_EXIT_CONF_Q14", 1, 16384)    # 0 would count every window as confident
     _int(cfg, "CLIP_MAX_PCT", 1, 100)
     _int(cfg, "FLAT_MAD_Q4", 0, 1 << 20)
     nr = len(cfg.REGION_NAMES)
@@ -304,8 +299,6 @@ def check(cfg):
     lim = _int(cfg, "GRIP_FORCE_LIMIT_MN", c_on, fmax)
     _int(cfg, "GRIP_SLOW_MN", 0, lim)
     _int(cfg, "GRIP_SLOW_PCT", 1, 100)
-    _int(cfg, "GRIP_RELIEF_ABOVE_MN", 0, fmax)
-    _int(cfg, "GRIP_RELIEF_WINDOWS", 1, 1000)
     _int(cfg, "GRIP_RELIEF_MAX_DD", 0, 1800)
     m0 = _int(cfg, "MOTOR_MIN_MV", 1, 5000)
     _int(cfg, "MOTOR_MAX_MV", m0, 5000)

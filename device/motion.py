@@ -15,49 +15,50 @@ What it enforces, in one place:
 - Authority: `window(action, ...)` is the only call that moves the hand
   toward a gesture's goal, and only `App` calls it, once per window of its
   own classifier (tests/test_motion.py checks the callers). Every other entry
-  (`keep`, `hold_still`, `start`, `release`) stops motion where it is. A HIL
-  App's Motion writes to its `device.hal_stream.StreamHAL`, which reaches the
-  board's outputs only with hand_config HIL_DRIVES_SERVOS = 1.
-- Hold: `hold`, `hold_reason`; entered by `hold_still(code, feedback)` (any
-  fault), left only by the rule in `window`: HOLD_EXIT_REST_WINDOWS windows
-  in a row whose raw class is rest at a confidence of at least `exit_conf`
-  (hand_config HOLD_EXIT_CONF_Q14, raised by the weights' calibrated rest
-  threshold) with a clean signal. While on hold nothing moves (the grip
-  relief below waits for the hold to end).
-- Grip force at every entry: `start`, `keep(entry=True)` and `adopt` arm a
-  relief: in one of the first GRIP_RELIEF_WINDOWS windows out of hold, a
-  region above GRIP_FORCE_LIMIT_MN + GRIP_RELIEF_ABOVE_MN starts it (else it
-  disarms); then each window a region above GRIP_FORCE_LIMIT_MN makes its servo
-  (REGION_SERVO) back off toward OPEN_DD at the slow closing step
-  (CLOSE_SPEED_DDPS x GRIP_SLOW_PCT, below the slew step), by at most
-  GRIP_RELIEF_MAX_DD per servo, until every region is within the limit;
-  then it disarms. While closing, `Hand` stops at the limit.
+  (`still`, `fault`, `start`, `take_posture`, `release`) stops motion where
+  it is. A HIL App's Motion writes to its `device.hal_stream.StreamHAL`,
+  which reaches the board's outputs only with hand_config HIL_DRIVES_SERVOS.
+- Hold: `hold`, `hold_reason`; entered by `fault(code, active)`, left only
+  by the rule in `window`: HOLD_EXIT_REST_WINDOWS windows in a row whose raw
+  class is rest at a confidence of at least `conf` (hand_config
+  CONF_MIN_Q14, raised by the weights' calibrated rest threshold) with a
+  clean signal; a low-confidence window is never rest here. While on hold
+  nothing moves (the grip relief below waits for the hold to end); `active`:
+  the motors keep following the FSRs in this hold (a signal hold).
+- Grip force at every entry: `start`, `take_posture` and `begin` (resume,
+  reset) arm a relief. Out of hold, once a region reads above
+  GRIP_FORCE_LIMIT_MN * 6 // 5 (a grip that closing stopped at the limit
+  overshoots it by one slow step's force, less than that), each window a
+  region above GRIP_FORCE_LIMIT_MN backs its servo (REGION_SERVO) off toward
+  OPEN_DD at the slow closing step (CLOSE_SPEED_DDPS x GRIP_SLOW_PCT, below
+  the slew step), by at most GRIP_RELIEF_MAX_DD per servo, until every
+  region is within the limit. The relief disarms then, when that budget is
+  spent, or at the user's first movement (from then on `Hand` stops
+  closing at the limit).
 - No record, no opening: after `start(None)` (a boot without a valid
   posture record) no pulse is written (0: the servos are limp and stay
-  where they are) and nothing is recorded, until the user's first
+  where they are), and the App records nothing, until the user's first
   movement: an OPEN decision, or any other movement while no region reads
-  contact (FORCE_CONTACT_MN: nothing held, so an opening drops nothing).
+  contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything).
   Then every servo goes live at once at SAFE_POSTURE_DD (relaxed,
-  half-flexed: with nothing held it drops nothing; on an OPEN the user asks
-  for the opening), that window's step follows, and `went_live` is set for
-  it (the App then starts the posture record there).
+  half-flexed) and that window's step follows, as from a record.
 
 Per window allocation-free, integers only, every value within +/-2**30.
 """
 
 from array import array
 
-from device import hand_config as _hc
+from device import hand_config as hc
 from device.control import Hand
 from device.servo import Servos
 from device.tactile import Tactile
 
-_STOP = _hc.ACTION_STOP
-_OPEN = _hc.ACTION_OPEN
+_STOP = hc.ACTION_STOP
+_OPEN = hc.ACTION_OPEN
 _SAT = 0x3FFFFFFF
 
 
-def motors_off(hal, regions):
+def stop(hal, regions):
     """Every coin motor off (duty 0), each write tried on its own (a board that
     failed to start: `device.board_main.boot_failure`)."""
     for r in range(regions):
@@ -69,85 +70,80 @@ def motors_off(hal, regions):
 
 class Motion:
     """See the module docstring. Attributes: `servos`, `hand`, `tactile` (the
-    drivers), `hold`, `hold_reason`, `feedback` (motors follow the FSRs in
-    this hold), `rest_run`, `exit_conf` (Q14), `action` (last applied),
-    `relieving`, `relief_left` (deci-degrees, per servo), `went_live`."""
+    drivers), `hold`, `hold_reason`, `active`, `run` (exit-rule windows so
+    far), `conf` (Q14), `action` (last applied), `relief` (array('i'):
+    deci-degrees left for thumb and fingers, armed, started)."""
 
-    def __init__(self, hal, cfg, hop_us, rest, exit_conf_q14=None):
+    def __init__(self, hal, cfg, hop_us, rest, conf=None):
         self.hal = hal
+        self.cfg = cfg
         self.servos = s = Servos(hal, cfg, hop_us)
-        self.hand = h = Hand(cfg, s, hop_us)
+        self.hand = Hand(cfg, s, hop_us)
         self.tactile = t = Tactile(hal, cfg, hop_us)
         self.n = s.n
         self.regions = t.n
         self.rest = rest
         self.hold = False
         self.hold_reason = 0
-        self.feedback = False
-        self.rest_run = 0
+        self.active = False
+        self.run = 0
         self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
-        self.exit_conf = cfg.HOLD_EXIT_CONF_Q14 if exit_conf_q14 is None else exit_conf_q14
-        if not 1 <= self.exit_conf <= 16384:
-            raise ValueError("hold-exit confidence %r outside 1..16384 (Q14)" % (self.exit_conf,))
+        self.conf = cfg.CONF_MIN_Q14 if conf is None else conf
+        if not 1 <= self.conf <= 16384:
+            raise ValueError("hold-exit confidence %r outside 1..16384 (Q14)" % (self.conf,))
         self.action = _STOP
-        self.went_live = False
-        # where the servos go live after a boot without a record (see the module docstring)
-        self.live_dd = array("i", cfg.SAFE_POSTURE_DD)
-        self.contact_mn = cfg.FORCE_CONTACT_MN
-        self.limit_mn = cfg.GRIP_FORCE_LIMIT_MN
-        self.region_servo = bytearray(cfg.REGION_SERVO)
-        # toward open, per hand servo: +1 if OPEN_DD lies above CLOSED_DD
-        self.open_sign = array("i", [1 if cfg.OPEN_DD[i] > cfg.CLOSED_DD[i] else -1 for i in range(2)])
-        self.relief_step = max(1, h.close_step * h.slow_q8 >> 8)
-        self.relief_max = cfg.GRIP_RELIEF_MAX_DD
-        self.relief_above = cfg.GRIP_FORCE_LIMIT_MN + cfg.GRIP_RELIEF_ABOVE_MN
-        self.relief_windows = cfg.GRIP_RELIEF_WINDOWS
-        self._relief_wait = 0       # windows left for a region to pass relief_above
-        self.relief_left = array("i", bytes(4 * 2))
-        self.relieving = False
-        self._relief_on = False
+        self.relief = array("i", bytes(4 * 4))
 
-    # --- writes (the only ones) ---
-    def _write_pulses(self):
+    # --- the writes (the only ones) ---
+    def refresh(self):
+        """Write every servo's pulse (`servos.pulse`)."""
         hal = self.hal
-        pulse = self.servos.pulse
+        p = self.servos.pulse
         for i in range(self.n):
-            hal.servo_pulse_us(i, pulse[i])
+            hal.servo_pulse_us(i, p[i])
 
-    def _write_duty(self):
+    def drive(self):
+        """Write every motor's duty (`tactile.duty`)."""
         hal = self.hal
-        duty = self.tactile.duty
+        d = self.tactile.duty
         for r in range(self.regions):
-            hal.motor_duty(r, duty[r])
+            hal.motor_duty(r, d[r])
 
     # --- entries: none of them moves the hand toward a goal ---
     def start(self, posture):
         """An entry at `posture` (deci-degrees, inside every servo's travel,
-        else ValueError): commanded at once, the grip relief armed. None:
-        limp (pulses 0) until the user's first movement. Motors off."""
+        else ValueError): commanded at once, the relief armed. None: limp
+        (pulses 0) until the user's first movement. Motors off."""
         s = self.servos
         if posture is None:
             s.release()
-            self._write_pulses()
+            self.refresh()
         else:
             s.start(posture)
-            self._write_pulses()
-            self._arm()
-        self.motors_off()
+            self.refresh()
+            self.begin()
+        self.off()
 
-    def keep(self, entry=False):
+    def still(self):
         """Stop where it is: targets = commanded angles, pulses rewritten
-        there (if live). `entry`: the grip relief is armed (resume, reset)."""
+        there (if live)."""
         s = self.servos
         self.hand.stop()
         if s.started:
             s.hold()
             s.refresh()
-            self._write_pulses()
-            if entry:
-                self._arm()
+            self.refresh()
 
-    def adopt(self, pos):
+    def begin(self):
+        """An entry: arm the grip relief (if live)."""
+        g = self.relief
+        k = self.cfg.GRIP_RELIEF_MAX_DD
+        g[0] = k
+        g[1] = k
+        g[2] = 1 if k > 0 and self.servos.started else 0
+        g[3] = 0
+
+    def take_posture(self, pos):
         """Adopt `pos` (deci-degrees) as the commanded posture without
         writing: another Motion drove these outputs there (a HIL run with
         HIL_DRIVES_SERVOS); the relief is armed."""
@@ -156,141 +152,133 @@ class Motion:
             s.pos[i] = pos[i]
             s.target[i] = pos[i]
         s.started = True
-        self._arm()
+        self.begin()
 
-    def motors_off(self):
+    def off(self):
+        """Every motor off."""
         self.tactile.off()
-        self._write_duty()
+        self.drive()
 
     def release(self):
         """Pulses off (servos limp), motors off: shutdown only."""
         self.servos.release()
-        self._write_pulses()
-        self.motors_off()
+        self.refresh()
+        self.off()
 
     # --- hold ---
-    def hold_still(self, code, feedback=False):
+    def fault(self, code, active=False):
         """Enter (or stay in) the hold: motion stops, pulses rewritten at the
-        commanded angles, motors off unless `feedback` (the FSRs still drive
-        them: an object may be gripped)."""
+        commanded angles, motors off unless `active` (they keep following
+        the FSRs: an object may be gripped)."""
         self.hold = True
         self.hold_reason = code
-        self.feedback = feedback
-        self.rest_run = 0
+        self.active = active
+        self.run = 0
         self.action = _STOP
         try:
-            self.keep()
+            self.still()
         finally:
-            if not feedback:
-                self.motors_off()
+            if not active:
+                self.off()
 
-    def clear_hold(self):
-        """Only `App.reset` (code on the board, a power-on without the cut)."""
+    def reset(self):
+        """Out of hold: only `App.reset` (code on the board) calls it."""
         self.hold = False
         self.hold_reason = 0
-        self.feedback = False
-        self.rest_run = 0
+        self.active = False
+        self.run = 0
 
     # --- the per-window path of the App's own classifier ---
-    def window(self, action, raw, conf_q14, clean, activity):
+    def window(self, action, raw, conf, ok, activity):
         """One window: `action` (ACTION_*) of the smoothed decision, `raw` /
-        `conf_q14` the classifier's raw class and confidence, `clean` no bad
+        `conf` the classifier's raw class and Q14 confidence, `ok` no bad
         signal, `activity` per channel (Q4 counts). Call after
         `tactile.sense()`. Returns True if this window left the hold."""
         s = self.servos
-        tac = self.tactile
-        self.went_live = False
+        t = self.tactile
         if self.hold:
-            if clean and raw == self.rest and conf_q14 >= self.exit_conf:
-                if self.rest_run < _SAT:
-                    self.rest_run += 1
+            if ok and raw == self.rest and conf >= self.conf:
+                if self.run < _SAT:
+                    self.run += 1
             else:
-                self.rest_run = 0
+                self.run = 0
             self.action = _STOP
             self.hand.stop()
             if s.started:
                 s.update()
-                self._write_pulses()
-            if self.feedback:
-                tac.drive()
+                self.refresh()
+            if self.active:
+                t.drive()
             else:
-                tac.off()
-            self._write_duty()
-            if self.rest_run >= self.hold_exit:
-                self.clear_hold()
+                t.off()
+            self.drive()
+            if self.run >= self.hold_exit:
+                self.reset()
                 return True
             return False
+        f = t.forces
         if not s.started:
-            if action == _OPEN or (action != _STOP and self._untouched()):
-                s.start(self.live_dd)       # then this window's step, as from a record
-                self._arm()
-                self.went_live = True
+            ok = action == _OPEN
+            if action != _STOP and not ok:
+                ok = True
+                for r in range(self.regions):
+                    if f[r] >= t.f_on:
+                        ok = False          # something is held: stay limp
+            if ok:
+                s.start(self.cfg.SAFE_POSTURE_DD)   # then this window's step
+                self.begin()
             else:
                 action = _STOP
         self.action = action
         if s.started:
-            self.hand.update(action, tac.forces, activity)
-            if self.relieving:
-                self._relieve()
+            h = self.hand
+            h.update(action, f, activity)
+            g = self.relief
+            if g[2]:
+                if action != _STOP:
+                    g[2] = 0                # the user moves: `Hand` limits closing
+                else:
+                    self.limit(f)
             s.update()
-            self._write_pulses()
-        tac.drive()
-        self._write_duty()
+            self.refresh()
+        t.drive()
+        self.drive()
         return False
 
-    def _untouched(self):
-        f = self.tactile.forces
-        for r in range(self.regions):
-            if f[r] >= self.contact_mn:
-                return False
-        return True
-
-    def _arm(self):
-        m = self.relief_max
-        self.relief_left[0] = m
-        self.relief_left[1] = m
-        self.relieving = m > 0
-        self._relief_on = False     # a region passed relief_above since the entry
-        self._relief_wait = self.relief_windows
-
-    def _relieve(self):
-        # a region above the limit: its servo's target backs off toward open
-        f = self.tactile.forces
-        rs = self.region_servo
-        lim = self.limit_mn
-        if not self._relief_on:
-            for r in range(self.regions):
-                if f[r] > self.relief_above:
-                    self._relief_on = True
-            if not self._relief_on:
-                w = self._relief_wait - 1
-                self._relief_wait = w
-                if w <= 0:
-                    self.relieving = False  # the entry's grip is within the limit's margin
-                return
-        over0 = False
-        over1 = False
+    def limit(self, f):
+        # an armed relief: back a servo whose region is above the limit off toward open
+        g = self.relief
+        c = self.cfg
+        lim = c.GRIP_FORCE_LIMIT_MN
+        a0 = False
+        a1 = False
         for r in range(self.regions):
             if f[r] > lim:
-                if rs[r] == 0:
-                    over0 = True
+                if c.REGION_SERVO[r] == 0:
+                    a0 = True
                 else:
-                    over1 = True
-        if not (over0 or over1):
-            self.relieving = False      # within the limit: the entry is done
+                    a1 = True
+                if f[r] > lim * 6 // 5:
+                    g[3] = 1                # far enough above the limit to act on
+        if not g[3]:
+            return
+        if not (a0 or a1):
+            g[2] = 0                        # within the limit: the entry is done
             return
         s = self.servos
-        left = self.relief_left
-        busy = False
+        h = self.hand
+        st = max(1, h.close_step * h.slow_q8 >> 8)
+        on = False
         for i in range(2):
-            if (over0 if i == 0 else over1) and left[i] > 0:
-                st = self.relief_step if self.relief_step < left[i] else left[i]
-                left[i] -= st
-                sg = self.open_sign[i]
+            k = g[i]
+            if (a0 if i == 0 else a1) and k > 0:
+                d = st if st < k else k
+                g[i] = k - d
+                sv = 1 if h.open_dd[i] > h.closed_dd[i] else -1
                 p = s.pos[i]
-                if (s.target[i] - p) * sg < st:         # unless the user opens faster
-                    s.set_target(i, p + sg * st)
-                if left[i] > 0:
-                    busy = True
-        if not busy:
-            self.relieving = False      # budget spent (an FSR that does not follow)
+                if (s.target[i] - p) * sv < d:
+                    s.set_target(i, p + sv * d)
+                if k - d > 0:
+                    on = True
+        if not on:
+            g[2] = 0                        # the budget is spent (an FSR that does not follow)

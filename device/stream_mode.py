@@ -153,7 +153,7 @@ class StreamMode:
         app = self.app
         if app is None:
             return
-        app.motion.keep()           # pulses refreshed where they are (if live)
+        app.motion.still()          # pulses refreshed where they are (if live)
         if self.flags & SF_CLASSIFY:
             self._classify(s)
 

@@ -50,7 +50,7 @@ def test_start_commands_the_given_posture_and_rest_keeps_it():
     assert list(hal.pulse) == want and list(app.angles) == list(hc.SAFE_POSTURE_DD)
     assert list(hal.duty) == [0, 0, 0] and hal.status_code == 1 and hal.emg_on
     app, hal = make([REST], posture=(300, 1200, 450))
-    assert list(app.angles) == [300, 1200, 450] and app.live
+    assert list(app.angles) == [300, 1200, 450] and app.servos.started
     trace(app, 20)                                   # rest: the hand stays there
     assert list(app.angles) == [300, 1200, 450]
     with pytest.raises(ValueError):                  # outside the travel: refused, not clamped

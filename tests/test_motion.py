@@ -109,22 +109,28 @@ def test_a_start_record_that_squeezes_is_brought_within_the_grip_limit():
     assert world.hand.holding                        # still gripped
     for i in range(2):
         assert 0 < hc.CLOSED_DD[i] - app.angles[i] <= hc.GRIP_RELIEF_MAX_DD
-    assert not app.motion.relieving and app.angles[2] == 900
+    assert not app.motion.relief[2] and app.angles[2] == 900
 
 
 def test_relief_waits_for_the_hold_and_is_bounded():
     """On hold nothing moves (the relief waits); an FSR stuck high backs its
-    servo off by at most GRIP_RELIEF_MAX_DD."""
+    servo off by at most GRIP_RELIEF_MAX_DD; the user's first movement ends
+    the relief."""
     hal = FakeHAL()
     hal.fsr[1] = 4000                                # stuck high: 30 N whatever the angle
-    app = App(hal, classifier=ScriptedClassifier(bytes([GRASP])))
+    app = App(hal, classifier=ScriptedClassifier(bytes([REST]), conf=100))     # rest, not confident
     app.start((600, 1500, 900), hold_reason=2)
     windows(app, 30)
     assert app.hold and list(app.angles) == [600, 1500, 900]
     app.reset()                                      # code on the board clears the hold
     windows(app, 300)
-    assert app.angles[1] == 1500 - hc.GRIP_RELIEF_MAX_DD and not app.motion.relieving
+    assert app.angles[1] == 1500 - hc.GRIP_RELIEF_MAX_DD and not app.motion.relief[2]
     assert app.angles[0] == 600
+    app2 = App(FakeHAL(), classifier=ScriptedClassifier(bytes([REST] * 3 + [OPEN] * 100)))
+    app2.motion.hal.fsr[1] = 4000
+    app2.start((600, 1500, 900))
+    windows(app2, 5)                                 # the user opens: the relief is over
+    assert not app2.motion.relief[2]
 
 
 # --- the hold-exit rule: the user's muscles, the raw class ------------------------
@@ -132,7 +138,7 @@ def test_relief_waits_for_the_hold_and_is_bounded():
 def test_low_confidence_grasp_never_leaves_a_signal_hold():
     """Finding: 16 windows of GRASP at confidence 0.37 (which the gate turns
     into rest) released a signal hold, and the hand then closed. Now only
-    raw rest at or above HOLD_EXIT_CONF_Q14 counts."""
+    raw rest at or above CONF_MIN_Q14 counts."""
     low = int(0.37 * 16384)
     hal = FakeHAL()
     app = App(hal, classifier=ScriptedClassifier(bytes([GRASP] * 400), conf=low))
@@ -141,7 +147,7 @@ def test_low_confidence_grasp_never_leaves_a_signal_hold():
     windows(app, 5 * hc.HOLD_EXIT_REST_WINDOWS)
     assert app.hold and list(app.angles) == list(hc.SAFE_POSTURE_DD)
     # confident raw rest leaves it after exactly HOLD_EXIT_REST_WINDOWS windows
-    app2 = App(FakeHAL(), classifier=ScriptedClassifier(bytes([REST] * 400), conf=hc.HOLD_EXIT_CONF_Q14))
+    app2 = App(FakeHAL(), classifier=ScriptedClassifier(bytes([REST] * 400), conf=hc.CONF_MIN_Q14))
     app2.start(hc.SAFE_POSTURE_DD)
     app2.fault(FAULT_SIGNAL)
     windows(app2, hc.HOLD_EXIT_REST_WINDOWS - 1)
@@ -149,7 +155,7 @@ def test_low_confidence_grasp_never_leaves_a_signal_hold():
     windows(app2, 1)
     assert not app2.hold
     # rest just below the floor, or interrupted, does not
-    app3 = App(FakeHAL(), classifier=ScriptedClassifier(bytes([REST] * 400), conf=hc.HOLD_EXIT_CONF_Q14 - 1))
+    app3 = App(FakeHAL(), classifier=ScriptedClassifier(bytes([REST] * 400), conf=hc.CONF_MIN_Q14 - 1))
     app3.start(hc.SAFE_POSTURE_DD)
     app3.fault(FAULT_SIGNAL)
     windows(app3, 4 * hc.HOLD_EXIT_REST_WINDOWS)
@@ -163,9 +169,9 @@ def test_a_calibrated_rest_threshold_raises_the_exit_floor():
         conf_min_q14 = (12000, 8000, 8000, 8000, 8000)
     clf = ScriptedClassifier(bytes([REST]), model=Cal())
     app = App(FakeHAL(), classifier=clf)
-    assert app.motion.exit_conf == 12000
-    with pytest.raises(ValueError, match="HOLD_EXIT_CONF_Q14"):
-        hc.check(hc.Config(HOLD_EXIT_CONF_Q14=0))
+    assert app.motion.conf == 12000
+    app = App(FakeHAL(), cfg=hc.Config(CONF_MIN_Q14=0), classifier=ScriptedClassifier(bytes([REST])))
+    assert app.motion.conf == 1                      # a gate without a floor: the exit keeps one
 
 
 # --- HIL never drives the board's servos unless configured -----------------------
@@ -250,9 +256,9 @@ def test_boot_without_a_record_commands_no_opening_until_the_users_first_movemen
     assert list(hal.pulse) == [0, 0, 0] and hal.posture_store.writes == 0
     windows(app, 60)                                 # rest, then a close with contact
     assert list(hal.pulse) == [0, 0, 0] and hal.pulse_max[1] == -1
-    assert hal.posture_store.writes == 0 and not app.live
+    assert hal.posture_store.writes == 0 and not app.servos.started
     windows(app, 3)                                  # the user opens: live
-    assert app.live and hal.posture_store.writes == 1
+    assert app.servos.started and hal.posture_store.writes == 1
     assert app.angles[1] <= hc.SAFE_POSTURE_DD[1] and hal.pulse[1] > 0
 
 
@@ -262,9 +268,9 @@ def test_boot_without_a_record_goes_live_on_a_close_with_nothing_touched():
     app = App(hal, classifier=clf)
     app.start()
     windows(app, 6)
-    assert list(hal.pulse) == [0, 0, 0] and not app.live
+    assert list(hal.pulse) == [0, 0, 0] and not app.servos.started
     windows(app, 1)                                  # the grasp decision, no contact
-    assert app.live and app.angles[1] > hc.SAFE_POSTURE_DD[1]
+    assert app.servos.started and app.angles[1] > hc.SAFE_POSTURE_DD[1]
 
 
 BOOT_LOCKED = r"""
@@ -287,7 +293,7 @@ run(60)
 a = list(app.angles)
 app.fault(4)
 run(90)
-print(app.live, app.hold, app.faults, app.motion.relieving, hal.pulse_writes, a == list(app.angles))
+print(app.servos.started, app.hold, app.faults, app.motion.relief[2], hal.pulse_writes, a == list(app.angles))
 """
 
 

@@ -362,7 +362,7 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     sb.link = SimLink(world, 64)
     sb.boot()
     sb.run_windows(30)
-    assert sb.app.live
+    assert sb.app.servos.started
     world.set_gesture("rest")
     sb.run_windows(70)                                    # the record is > 2 s old
     before = list(sb.app.angles)

@@ -83,10 +83,10 @@ class StoreHAL(FakeHAL):
 def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_one():
     hal = StoreHAL()
     app, _ = fake_app([REST] * 5 + [CW] * 30 + [REST] * 200, hal)
-    assert not app.live and hal.posture_store.writes == 0      # no record: limp, nothing saved
+    assert not app.servos.started and hal.posture_store.writes == 0      # no record: limp, nothing saved
     windows(app, 7)                                    # the first CW decision: live, recorded
     live = list(hc.SAFE_POSTURE_DD)
-    assert app.live and app.angles[:2] == array("i", live[:2]) and hal.posture_store.writes == 1
+    assert app.servos.started and app.angles[:2] == array("i", live[:2]) and hal.posture_store.writes == 1
     assert 0 < app.angles[2] - live[2] <= app.servos.step_max[2]     # and its first step
     windows(app, 150)                                  # turned, then rested: settled, saved
     moved = list(app.angles)
@@ -132,7 +132,7 @@ def test_a_restored_posture_outside_the_travel_is_rejected_and_the_hand_stays_li
     hal.posture_store.save(buf)
     app, _ = fake_app([REST], hal)
     windows(app, 10)
-    assert not app.live and list(hal.pulse) == [0, 0, 0]      # nothing commanded, no clamp
+    assert not app.servos.started and list(hal.pulse) == [0, 0, 0]      # nothing commanded, no clamp
 
 
 # --- overruns, deadline, counters ---------------------------------------------
@@ -351,7 +351,7 @@ def test_boot_failure_is_visible_and_keeps_the_grip(tmp_path, capsys):
     sb = sim_board()
     sb.world.set_gesture("open")                       # the user's first movement: live, recorded
     sb.run_windows(40)
-    assert sb.app.live
+    assert sb.app.servos.started
     sb.world.set_gesture("rest")
     sb.run_windows(40)
     a = list(sb.app.angles)
