@@ -119,7 +119,14 @@ def new_app(hal, *args):
     APPS.append(app)
     return app
 board_main.App = new_app
-board_main._stores = lambda hal: None   # no posture file here: every build is a first boot
+from device import posture as PO
+from device import hand_config as HC
+def live_stores(hal):
+    # no posture file here: a RAM record at SAFE_POSTURE_DD, so every build starts
+    # live there (a build without any record stays limp: tests/test_motion.py)
+    hal.posture_store = PO.MemStore()
+    PO.PostureKeeper(3, HC, 32000, hal.posture_store).begin(HC.SAFE_POSTURE_DD)
+board_main._stores = live_stores
 enc = P.Encoder()
 def frame(t, payload=b"", version=P.VERSION):
     enc.version = version
@@ -171,7 +178,9 @@ def state(app):
 def reference(windows):
     # the same hand under plain app.run(), no link at all
     setup()
-    app = new_app(HALCLASS())
+    hal = HALCLASS()
+    live_stores(hal)
+    app = new_app(hal)
     app.start()
     app.run(windows)
     s = state(app)
@@ -558,6 +567,7 @@ def test_circuitpython_boot_enables_the_data_port():
 
 HIL_BODY = r"""
 import machine
+HC.HIL_DRIVES_SERVOS = DRIVES
 board_main.App = App              # the real classifier (device.weights, 2000 Hz)
 seed = [1]
 def emg_block(index, n, amp):
@@ -574,6 +584,7 @@ for k in range(40):
 w = attach([(10 * 64, host)], timeout_ms=100)
 board = m.build()
 app = board.app
+print("BEFORE", servo_duty())
 until(lambda: board.link_faults > 0)       # HIL, then the host goes silent
 # the board's ADC was off during HIL: no conversion since the host's bytes came (at 640)
 print("HIL", board.mode, app.hold, app.hold_reason, 640 <= clock() < 640 + 64, type(board.last_error).__name__)
@@ -587,8 +598,11 @@ print("HEX", w.hexout())
 
 
 @pytest.mark.mcu(targets=LINK_TARGETS)
-def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
-    out = mp("pico", HIL_BODY)
+@pytest.mark.parametrize("drives", [0, 1])
+def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs_only_if_configured(drives):
+    """HIL reports its actuator commands; the board's real PWM follows them
+    only with HIL_DRIVES_SERVOS = 1, else it keeps the board's own pulses."""
+    out = mp("pico", HIL_BODY.replace("DRIVES", str(drives)))
     mode, hold, reason, adc_idle, err = one(out, "HIL").split()
     assert (mode, hold, reason, adc_idle, err) == (str(P.MODE_RUN), "True", "3", "True", "LinkStop")
     frames, dec = decode(bytes.fromhex(one(out, "HEX")))
@@ -605,10 +619,13 @@ def test_pico_hil_takes_emg_from_the_link_and_drives_the_outputs():
         duty.update(d)
     assert sorted(pulses) == [0, 1, 2] and sorted(duty) == [0, 1, 2]
     assert any(duty.values()) or any(s["duty"] != [0, 0, 0] for s in states)   # vibration was commanded
-    # the real PWM carries the last reported pulses (no jump when HIL ended) and motors are off
+    # the real PWM carries the last reported pulses (no jump when HIL ended), or, by
+    # default, the board's own pulses from before the run; the motors are off
     servo, motors = one(out, "OUT").split("] [")
     servo = [int(v) for v in servo.strip("[]").split(",")]
-    assert servo == [pulses[i] * 65535 // 20000 for i in range(3)]
+    before = [int(v) for v in one(out, "BEFORE").strip("[]").split(",")]
+    hil = [pulses[i] * 65535 // 20000 for i in range(3)]
+    assert servo == (hil if drives else before) and min(before) > 0     # (a moving HIL: test_motion)
     assert motors == "0, 0, 0]"
     windows, rng = one(out, "AFTER").split(" ", 1)
     assert windows == "10" and rng.startswith(str([(d, d) for d in servo]))   # held, ADC windows again
