@@ -6,7 +6,8 @@ Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
 as .mpy) and times each piece of `App._window` on its own, 20 windows each:
 k instructions per call (1 k instr = 1 us of the kit's clock), the timing
 pair's own cost included and also printed ("empty call"). The pieces are
-called in the order `_window` calls them, on the same App, so their state
+called in the order `_window` calls them (`motion.window`'s
+pieces after it), on the same App, so their state
 (smoother votes, hand motion, motor kick) is the running state. Attribute
 lookups in MicroPython go through a small global cache keyed by qstr number,
 so the same code can cost up to ~2x more or less after an unrelated import or
@@ -56,8 +57,10 @@ def t(name, f, *a):
         r = f(a[0], a[1])
     elif n == 3:
         r = f(a[0], a[1], a[2])
-    else:
+    elif n == 4:
         r = f(a[0], a[1], a[2], a[3])
+    else:
+        r = f(a[0], a[1], a[2], a[3], a[4])
     d = ticks_diff(ticks_us(), t0)
     if LOCK:
         micropython.heap_unlock()
@@ -81,9 +84,12 @@ for _ in range(R):
     t("app._bad_signal", app._bad_signal)
     q = app.quality
     t("  quality measure", q._measure, clf.ring.buf, clf.base, q.p, q.stats)
-    t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
-    t("servos.update", app.servos.update)
-    t("tactile.drive", app.tactile.drive)
+    t("motion.window (whole)", app.motion.window, app.actions[d], c, clf.confidence, True, clf.activity)
+    t("  hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
+    t("  servos.update", app.servos.update)
+    t("  motion.refresh (writes)", app.motion.refresh)
+    t("  tactile.drive", app.tactile.drive)
+    t("  motion.drive (writes)", app.motion.drive)
     t("posture.update", app.posture.update, app.servos.pos)
     t("hand.stop (hold path)", app.hand.stop)
     t("tactile.off (hold path)", app.tactile.off)

@@ -230,9 +230,9 @@ class Motion:
             else:
                 action = _STOP
         self.action = action
+        hal = self.hal
         if s.started:
-            h = self.hand
-            h.update(action, f, activity)
+            self.hand.update(action, f, activity)
             g = self.relief
             if g[2]:
                 if action != _STOP:
@@ -240,9 +240,13 @@ class Motion:
                 else:
                     self.limit(f)
             s.update()
-            self.refresh()
+            p = s.pulse                     # `refresh()` and `drive()` inline: the window's path
+            for i in range(self.n):
+                hal.servo_pulse_us(i, p[i])
         t.drive()
-        self.drive()
+        d = t.duty
+        for r in range(self.regions):
+            hal.motor_duty(r, d[r])
         return False
 
     def limit(self, f):
