@@ -15,7 +15,8 @@ version gets NAK ERR_VERSION. Unknown commands get NAK ERR_UNKNOWN.
 Safety: no command moves the hand or clears a hold. SET_MODE RUN resumes from
 where the hand is (`App.resume`: no posture change, hold kept until the
 user's muscles leave it); streaming and idle hold the hand still
-(`App.still`); a HIL run starts from the board's posture and hold state.
+(`App.still`); a HIL run starts from the board's posture and hold state and
+drives the board's outputs only with hand_config HIL_DRIVES_SERVOS (`device.hil`).
 A host silent for more than HOST_TIMEOUT_MS while streaming or with the
 board left idle (in HIL: the link's read timeout) is a link fault: the
 board runs the hand again (RUN) from where it is, on hold.

@@ -46,8 +46,9 @@ def run_hil(board, inner=None):
             from device.posture import PostureKeeper
             keeper = PostureKeeper(home.servos.n, home.cfg, home.hop_us)    # RAM only
     app = board._hil_app = App(shal, board.model, board.cfg, guard=guard, posture=keeper)
-    if home is not None and home.servos.started:
-        app.start(home.servos.pos, home.hold_reason if home.hold else 0)
+    if home is not None:                  # the board's posture (or limp) and hold
+        app.start(home.servos.pos if home.servos.started else None,
+                  home.hold_reason if home.hold else 0)
     else:
         app.start()
     link = board.link

@@ -9,7 +9,9 @@ The far end runs `device.link_main` (the same device files as in-process):
 `micropython -m device.link_main --weights MOD` with MICROPYPATH set
 (interpreter="micropython"), the same under CPython (interpreter="cpython"),
 or a real board reached through `port` (a pyserial device or URL) whose
-firmware serves `device.link_main.Board`. Handshake: GET_INFO (the protocol
+firmware serves `device.link_main.Board` (its own servos and motors follow the
+run only if its hand_config sets HIL_DRIVES_SERVOS = 1; by default it computes
+and reports the commands and its outputs stay where they are, `device.hil`). Handshake: GET_INFO (the protocol
 version is checked: VersionError if it differs), SET_MODE HIL. Then, per
 block of `block` samples: the device reports its actuator commands
 (T_ACTUATORS) when it wants more EMG; the bridge applies them to the world,
