@@ -38,7 +38,7 @@ from device.app import App
 import device.bench as B
 hal = B.BenchHAL()
 app = App(hal, classifier=Classifier(load_model(weights), kernels.DEFAULT))
-app.start()
+app.start(app.cfg.SAFE_POSTURE_DD)     # as from a record: the servos live
 hal.feed(app.model.window - app.model.hop)
 R = 20
 names = []

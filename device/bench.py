@@ -179,7 +179,7 @@ def bench_app(impl, reps=REPS):
     hal = BenchHAL()
     gc.collect()
     app = App(hal, classifier=Classifier(load_model(weights), impl))
-    app.start()
+    app.start(app.cfg.SAFE_POSTURE_DD)      # as from a record: the servos live
     hal.feed(app.model.window - app.model.hop)
     tot = 0
     for _ in range(reps):
