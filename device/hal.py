@@ -60,7 +60,7 @@ class HAL:
 
     def servo_pulse_us(self, index, pulse_us):
         """Drive servo `index` with `pulse_us` microseconds at 50 Hz; 0 stops the
-        pulses (the servo goes limp)."""
+        pulses (the servo goes limp). Only `device.motion` calls it."""
         raise NotImplementedError
 
     def fsr_read(self, region):
@@ -68,7 +68,9 @@ class HAL:
         raise NotImplementedError
 
     def motor_duty(self, region, duty_u16):
-        """Coin motor of `region`: PWM duty 0..65535 of `supply_mv`."""
+        """Coin motor of `region`: PWM duty 0..65535 of `supply_mv`. Only
+        `device.motion` calls it (and, with duty 0, the deadline's
+        `device.watchdog.Guard.tick`)."""
         raise NotImplementedError
 
     def status(self, code):
