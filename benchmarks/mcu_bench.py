@@ -176,7 +176,7 @@ from time import ticks_us, ticks_diff
 import device.app, device.bench as B
 hal = B.BenchHAL()
 app = device.app.App(hal)
-app.start()
+app.start(app.cfg.SAFE_POSTURE_DD)   # as from a record: the servos live
 hal.feed(app.model.window - app.model.hop)
 tot = [0, 0]
 for i in range(40):
