@@ -53,7 +53,7 @@ def app_loop():
     hal = FakeHAL()
     hal.posture_fast = SimRtc()         # reset-surviving RAM, written whenever the posture changes
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 20 + [3] * 30)))
-    app.start()
+    app.start(app.cfg.SAFE_POSTURE_DD)  # live from the start (a limp boot: tests/test_motion.py)
     app.clf.ring.start_at(START)
     n = app.windows
     micropython.heap_lock()
