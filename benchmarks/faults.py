@@ -243,10 +243,14 @@ def _mark_windows(sb, tf_samples):
 
 def record_lag_deg(sb):
     """Largest distance (degrees, any servo) of the commanded posture from the
-    flash record, or None without a valid record."""
+    flash record, or None without a valid record; 0.0 while the servos are
+    not live (no record since boot: nothing is commanded, and the next boot
+    commands nothing either)."""
     from array import array
     from device import posture as PO
     from hal_sim import flash as FL
+    if not sb.app.servos.started:
+        return 0.0
     n = len(sb.app.angles)
     rec = array("i", bytes(4 * n))
     if FL.read_newest(sb.hal.posture_store, n, rec)[0] < 0:
