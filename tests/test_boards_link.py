@@ -124,7 +124,8 @@ from device import hand_config as HC
 def live_stores(hal):
     # no posture file here: a RAM record at SAFE_POSTURE_DD, so every build starts
     # live there (a build without any record stays limp: tests/test_motion.py)
-    hal.posture_store = PO.MemStore()
+    from hal_sim.flash import MemStore
+    hal.posture_store = MemStore()
     PO.PostureKeeper(3, HC, 32000, hal.posture_store).begin(HC.SAFE_POSTURE_DD)
 board_main._stores = live_stores
 enc = P.Encoder()

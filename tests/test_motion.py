@@ -13,6 +13,7 @@ import pytest
 from device import frames as F
 from device import hand_config as hc
 from device import posture as PO
+from hal_sim import flash as FL
 from device.app import FAULT_SIGNAL, App
 from handfakes import FakeHAL, ScriptedClassifier
 import mpy
@@ -81,7 +82,7 @@ def _squeezing_start(cfg=None):
     hal = SimHAL(world)
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [hc.CLOSED_DD[0], hc.CLOSED_DD[1], 900], 3, 1)    # fully closed on the object
-    hal.posture_store.save(buf)
+    hal.posture_store.save(0, buf)
     app = App(hal, cfg=cfg, classifier=ScriptedClassifier(bytes([REST])))
     app.start()
     return app, world
@@ -248,7 +249,7 @@ def test_boot_without_a_record_commands_no_opening_until_the_users_first_movemen
     close while an FSR reads contact keeps them limp, and the first OPEN
     makes them live at SAFE_POSTURE_DD."""
     hal = FakeHAL()
-    hal.posture_store = PO.MemStore()
+    hal.posture_store = FL.MemStore()
     hal.fsr[1] = 2500                                # the fingers press something
     clf = ScriptedClassifier(bytes([REST] * 20 + [GRASP] * 40 + [OPEN] * 10))
     app = App(hal, classifier=clf)
