@@ -9,16 +9,18 @@ non-zero pulses, whatever happens in between: a reset, a PWM gap (0 = no
 pulses, the servo limp), a mode change, a HIL run. The very first pulse a
 servo ever gets is exempt (first boot: nothing was commanded before).
 
-Every checker made is registered; `tests/conftest.py` asserts after each
-test that none saw a violation, so every simulator run in the test suite
-is checked. `python benchmarks/faults.py` reports `max_step_deg` from it.
+Every checker made is registered with a strong reference (a World that a
+test dropped, held only by a local variable, is still checked);
+`tests/conftest.py` calls `check_all()` after each test, which fails on any
+violation of any checker made since `forget_all()`, so every simulator run
+in the test suite is checked. A test that makes a jump on purpose clears
+that checker's `violations` itself. `python benchmarks/faults.py` reports
+`max_step_deg` from it.
 """
-
-import weakref
 
 from device import config, hand_config
 
-_LIVE = weakref.WeakSet()
+_MADE = []              # every SlewChecker since the last forget_all(), strongly held
 
 
 def step_dd(slew_ddps, hop_us):
@@ -40,7 +42,7 @@ class SlewChecker:
         self.max_step_dd = [0.0] * n
         self.violations = []
         self.writes = 0
-        _LIVE.add(self)
+        _MADE.append(self)
 
     def angle_dd(self, i, pulse_us):
         return (pulse_us - self.p0[i]) * 1800.0 / (self.p180[i] - self.p0[i])
@@ -66,8 +68,25 @@ class SlewChecker:
 
 
 def live_checkers():
-    return list(_LIVE)
+    """Every checker made since the last `forget_all()` (alive or not elsewhere)."""
+    return list(_MADE)
 
 
 def forget_all():
-    _LIVE.clear()
+    del _MADE[:]
+
+
+class InvariantViolation(AssertionError):
+    """A commanded servo step beyond the slew step, seen by a SlewChecker."""
+
+
+def check_all():
+    """Raise InvariantViolation naming the first violations of every checker
+    made since `forget_all()` that saw one; then forget them all (either way)."""
+    bad = [c.violations[:5] for c in _MADE if c.violations]
+    n = len(_MADE)
+    forget_all()
+    if bad:
+        raise InvariantViolation("servo commands jumped by more than the slew step (%d of %d checkers): %r"
+                                 % (len(bad), n, bad))
+    return n

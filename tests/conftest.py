@@ -65,7 +65,9 @@ def mcu(request):
 def _slew_invariant():
     """Safety invariant over every test that runs the simulator: no servo
     command the device gave moved by more than the slew step per window
-    (hal_sim.invariants.SlewChecker sees every write)."""
+    (hal_sim.invariants.SlewChecker sees every write). Every checker made
+    during the test is held and checked here, whether or not its World is
+    still referenced (tests/test_invariants.py proves it)."""
     try:
         from hal_sim import invariants
     except ImportError:             # the simulator's extra is not installed
@@ -73,6 +75,4 @@ def _slew_invariant():
         return
     invariants.forget_all()
     yield
-    bad = [(c, c.violations[:5]) for c in invariants.live_checkers() if c.violations]
-    invariants.forget_all()
-    assert not bad, "servo commands jumped by more than the slew step: %r" % [v for _, v in bad]
+    invariants.check_all()
