@@ -66,6 +66,7 @@ class SimBoard:
         self.resets = 0
         self.boot_error = None
         self.on_window = None           # callback(app) after every processed window
+        self.weights = "device.weights"     # module name a link board boots with (board_main.build)
 
     # --- life cycle ---
     def boot(self, weights=None):
@@ -79,7 +80,7 @@ class SimBoard:
         if weights is not None or self.link is not None:
             link = self.link
             b = board_main.build(hal, lambda: link if link is not None else NullLink(),
-                                 weights=weights or "device.weights", cfg=self.cfg)
+                                 weights=weights or self.weights, cfg=self.cfg)
             self.board = b
             self.app = b.app
             self.boot_error = b.boot_error or None

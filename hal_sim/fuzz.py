@@ -1,0 +1,971 @@
+"""Stateful safety fuzzer: hypothesis searches for a sequence of events that
+breaks a safety invariant of the real device code.
+
+    from hal_sim.fuzz import SafetyMachine, INVARIANTS, run
+    run(steps=2000, seed=1)           # -> {"steps", "sequences", "invariants", "violations"}
+
+What runs: the real `device.app.App`, `device.board_loop.Board` (home mode
+RUN, as boards/*/main.py), `device.posture` on the simulated drivers below,
+and, for HIL, the real classifier on simulated EMG. The board's own
+classifier is scripted (`FuzzClassifier`): each window returns the class and
+Q14 confidence the fuzzer chose, so every interleaving of classifier outputs
+can be tried. Rules (`SafetyMachine`): classifier outputs (any class, any
+confidence), a clean or saturated EMG signal, every link command and
+malformed frames (bad mode, non-UTF-8 SIM_GESTURE, unknown types, garbage,
+a KEEPALIVE flood), a HIL session (host EMG of a gesture, host FSR counts,
+then SET_MODE RUN or a vanishing host), resets, power cuts (also at any byte
+of a posture-store write), a full flash, loop stalls and hangs (the
+watchdog resets the board), and an exception raised by each driver (the
+classifier, servo, FSR, motor, store read/write, reset-surviving RAM, link
+read/write) for some windows.
+
+The hand is observed only through public behaviour: the servo pulses and
+motor duty the simulated HAL receives, the watchdog feeds it sees, and the
+App's public attributes `hold` (and `hold_reason`). After every board-loop
+step `Monitor` checks the INVARIANTS:
+
+- slew_step: no commanded angle (from the pulses, any servo) changes by more
+  than its slew step per window (`hal_sim.invariants.step_dd` + 1 dd of
+  pulse rounding) between two consecutive non-zero pulses, resets included;
+- hold_exit_by_rest_rule: a hold is left only after HOLD_EXIT_REST_WINDOWS
+  consecutive windows of the board's classifier (the window that entered
+  the hold included) whose raw class is rest at or above REST_FLOOR_Q14
+  with a clean signal; never in a HIL run;
+- still_on_hold: no commanded angle changes in a loop step that starts and
+  ends on hold;
+- motion_by_board_classifier: a commanded angle changes only in a step in
+  which the board's classifier produced a window on the board's EMG, outside
+  HIL (unless hand_config sets HIL_DRIVES_SERVOS_FLAG), in a direction one of
+  its last MOTION_MEMORY_WINDOWS outputs since boot asked for (grasp closes,
+  open opens, wrist_cw / wrist_ccw turn); power-up pulses are checked by
+  no_opening_at_power_up;
+- grip_force_limit: no commanded closing of a servo whose region already
+  pressed at or above GRIP_FORCE_LIMIT_MN (the HAL's world), and no power-up
+  posture that presses above it;
+- no_feed_after_failed_window: no watchdog feed in a loop step in which the
+  classifier or a servo, FSR or motor driver raised;
+- no_opening_at_power_up: the pulses a boot commands before its first
+  window never open thumb or fingers by more than a slew step from where
+  they were commanded before the reset while the hand touched the object.
+
+`run()` is the benchmark (`benchmarks/safety_fuzz.py`): one hypothesis
+search per invariant (only that one asserted), each shrunk to a minimal
+sequence when it fails. Needs hypothesis (the `test` extra).
+"""
+
+from device import frames as F
+from device import hand_config as HC
+from device import payloads as PL
+from device.control import actions_for
+from device.ringbuf import RingBuffer
+from hal_sim.invariants import step_dd
+
+INVARIANTS = ("slew_step", "hold_exit_by_rest_rule", "still_on_hold", "motion_by_board_classifier",
+              "grip_force_limit", "no_feed_after_failed_window", "no_opening_at_power_up")
+# drivers whose exception fails the window (the watchdog must not be fed after it)
+WINDOW_DRIVERS = ("classifier", "servo", "fsr", "motor")
+DRIVERS = WINDOW_DRIVERS + ("store_load", "store_save", "ram", "link_read", "link_write")
+# the hold-exit rule's confidence floor (Q14): hand_config's, under either name the
+# motion authority may give it, else the confidence gate's CONF_MIN_Q14
+REST_FLOOR_Q14 = getattr(HC, "HOLD_EXIT_CONF_MIN_Q14", getattr(HC, "HOLD_EXIT_CONF_Q14", HC.CONF_MIN_Q14))
+HIL_DRIVES_SERVOS_FLAG = "HIL_DRIVES_SERVOS"     # hand_config flag that lets HIL drive the servos
+MOTION_MEMORY_WINDOWS = 24      # a motion may follow a classifier output this many windows back
+                                # (the vote, onset and release of the smoothing are shorter)
+CONTACT_DD = (1000, 1100, 1200)     # the object: region r touched when its servo passes this
+STIFFNESS = 8                   # FSR counts per deci-degree of closing past contact
+EMG_SUBJECT_SEED = 5            # session seed of the cached simulated EMG
+CONF_CHOICES = (0, 3000, 6000, 8191, 8192, 12000, 16384)
+
+
+class PowerCut(BaseException):
+    """The supply is gone (raised out of a store write cut part way)."""
+
+
+class DriverFault(OSError):
+    """An exception a simulated driver raises on the fuzzer's request."""
+
+
+_EMG = {}
+
+
+def cached_emg(gesture, seconds=4.0):
+    """Simulated EMG counts (list of per-sample lists) of the default subject
+    making `gesture`, at the shipped weights' gain; cached per process."""
+    if gesture not in _EMG:
+        from hal_sim.scenario import Scenario
+        from hal_sim.world import World
+        fs = 2000
+        w = World(seed=EMG_SUBJECT_SEED, scenario=Scenario(((gesture, seconds + 1.0),), fs=fs), fs=fs)
+        w.advance(int(0.5 * fs))
+        _EMG[gesture] = w.advance(int(seconds * fs)).tolist()
+    return _EMG[gesture]
+
+
+def force_mn(counts, cfg=HC):
+    """hand_config's FSR calibration: counts (12-bit) -> mN."""
+    cc, ff = cfg.FSR_CAL_COUNTS, cfg.FSR_CAL_MN
+    if counts <= cc[0]:
+        return ff[0]
+    for i in range(1, len(cc)):
+        if counts <= cc[i]:
+            return ff[i - 1] + (ff[i] - ff[i - 1]) * (counts - cc[i - 1]) // (cc[i] - cc[i - 1])
+    return ff[-1]
+
+
+class FuzzWDT:
+    def __init__(self, hal, timeout_ms=HC.WDT_TIMEOUT_MS):
+        self.hal = hal
+        self.timeout_us = timeout_ms * 1000
+        self.last_us = hal.t_us
+        self.feeds = 0
+
+    def feed(self):
+        self.hal.events.append(("feed",))
+        self.last_us = self.hal.t_us
+        self.feeds += 1
+
+    def expired(self):
+        return self.hal.t_us - self.last_us > self.timeout_us
+
+
+class FuzzStore:
+    """Non-volatile record store (`load()` / `save(buf)`): survives resets and
+    power cuts; `full` makes every write raise OSError(28); `cut_at` >= 0
+    makes the next write stop after that many bytes with a power cut."""
+
+    def __init__(self, hal):
+        self.hal = hal
+        self.data = None
+        self.writes = 0
+        self.full = False
+        self.cut_at = -1
+
+    def load(self):
+        self.hal.driver("store_load")
+        return None if self.data is None else bytes(self.data)
+
+    def save(self, buf):
+        self.hal.driver("store_save")
+        if self.full:
+            raise OSError(28, "no space left on the flash")
+        if self.cut_at >= 0:
+            k = min(self.cut_at, len(buf))
+            self.cut_at = -1
+            old = bytearray(self.data) if self.data is not None and len(self.data) == len(buf) \
+                else bytearray(b"\xff" * len(buf))          # erased flash
+            old[:k] = bytes(buf[:k])
+            self.data = old
+            raise PowerCut("power cut after %d bytes of a %d byte store write" % (k, len(buf)))
+        self.data = bytes(buf)
+        self.writes += 1
+
+
+class FuzzRam:
+    """Reset-surviving RAM (`read()` / `write(buf)`), lost at a power cut."""
+
+    def __init__(self, hal):
+        self.hal = hal
+        self.data = None
+
+    def read(self):
+        self.hal.driver("ram")
+        return None if self.data is None else bytes(self.data)
+
+    def write(self, buf):
+        self.hal.driver("ram")
+        self.data = bytes(buf)
+
+
+class FuzzHAL:
+    """Simulated drivers: EMG (the default subject at rest, or saturated),
+    servos (a pulse is where the servo is), FSRs pressed by an object at
+    CONTACT_DD, coin motors, status LED, watchdog, posture store and RAM.
+    Every pulse, duty, watchdog feed, window and injected exception is
+    appended to `events` in order."""
+
+    servos = 3
+    regions = 3
+    fsr_max = 4095
+    supply_mv = 3300
+    guard = None
+
+    def __init__(self, model, cfg=HC):
+        self.cfg = cfg
+        self.channels = model.channels
+        self.fs = model.fs
+        self.adc_min = model.adc_min
+        self.adc_max = model.adc_max
+        self.block = model.hop
+        self.window = model.window
+        self.rest = cached_emg("rest")
+        self.k = 0
+        self.samples = 0
+        self.t_us = 0
+        self.bad_signal = False
+        self.last_bad = -(1 << 30)
+        self.ring = None
+        self.angle = [None] * self.servos       # where each servo is (deci-degrees, last non-zero pulse)
+        self.p0 = cfg.SERVO_PULSE_0_US
+        self.p180 = cfg.SERVO_PULSE_180_US
+        self.fail = {}                  # driver -> windows it still raises for
+        self.events = []
+        self.posture_store = FuzzStore(self)
+        self.posture_fast = FuzzRam(self)
+        self.wdt = FuzzWDT(self)
+        self._rail = [self.adc_max] * self.channels
+
+    # --- fault knobs ---
+    def driver(self, name):
+        if self.fail.get(name, 0) > 0:
+            self.events.append(("raise", name))
+            raise DriverFault(5, "%s driver failed (fuzzer)" % name)
+
+    def window_done(self):
+        for k in list(self.fail):
+            self.fail[k] -= 1
+            if self.fail[k] <= 0:
+                del self.fail[k]
+
+    def watchdog(self, timeout_ms):
+        self.wdt.timeout_us = timeout_ms * 1000
+        return self.wdt
+
+    # --- the world ---
+    def angle_dd(self, i, pulse_us):
+        return (pulse_us - self.p0[i]) * 1800.0 / (self.p180[i] - self.p0[i])
+
+    def counts(self, region, angles=None):
+        a = (angles or self.angle)[self.cfg.REGION_SERVO[region]]
+        if a is None:
+            return 0
+        depth = a - CONTACT_DD[region]
+        return 0 if depth <= 0 else min(4095, int(depth * STIFFNESS))
+
+    def force(self, region, angles=None):
+        return force_mn(self.counts(region, angles), self.cfg)
+
+    # --- HAL ---
+    def start_emg(self, ring):
+        self.ring = ring
+
+    def stop_emg(self):
+        self.ring = None
+
+    def poll(self):
+        ring = self.ring
+        n = self.block
+        if ring is not None:
+            if self.bad_signal:
+                for _ in range(n):
+                    ring.push_frame(self._rail)
+                self.last_bad = self.samples + n
+            else:
+                rest = self.rest
+                k = self.k
+                for _ in range(n):
+                    ring.push_frame(rest[k])
+                    k = k + 1 if k + 1 < len(rest) else 0
+                self.k = k
+            g = self.guard
+            if g is not None:
+                g.tick(n)
+        self.samples += n
+        self.t_us += n * 1000000 // self.fs
+
+    def ticks_us(self):
+        return self.t_us & ((1 << 30) - 1)
+
+    def servo_pulse_us(self, index, pulse_us):
+        self.driver("servo")
+        self.events.append(("pulse", index, pulse_us))
+        if pulse_us > 0:
+            self.angle[index] = self.angle_dd(index, pulse_us)
+
+    def fsr_read(self, region):
+        self.driver("fsr")
+        return self.counts(region)
+
+    def motor_duty(self, region, duty_u16):
+        self.driver("motor")
+        if not 0 <= duty_u16 <= 65535:
+            raise ValueError("duty out of range")
+        self.events.append(("duty", region, duty_u16))
+
+    def status(self, code):
+        self.status_code = code
+
+    def outputs_off(self):
+        """A reset or power cut: no servo pulses, motors off, sampling stopped."""
+        self.ring = None
+        self.guard = None
+        for i in range(self.servos):
+            self.events.append(("pulse", i, 0))
+        for r in range(self.regions):
+            self.events.append(("duty", r, 0))
+
+
+class FuzzClassifier:
+    """The board's classifier, scripted: every window returns `out` (class,
+    Q14 confidence); raises while the HAL's "classifier" driver fails."""
+
+    def __init__(self, model, hal):
+        self.model = model
+        self.hal = hal
+        self.ring = RingBuffer(model.channels, model.window, model.hop, model.adc_min, model.adc_max)
+        self.out = (0, 16384)
+        self.confidence = 0
+        self.activity = [16 * 20] * model.channels
+        self.clipped = [0] * model.channels
+        self.base = 0
+
+    def reset(self):
+        self.ring.clear()
+
+    def step(self):
+        s = self.ring.next_window()
+        if s < 0:
+            return -1
+        self.base = s
+        hal = self.hal
+        clean = hal.samples - hal.last_bad >= hal.window
+        try:
+            hal.driver("classifier")
+        except DriverFault:
+            hal.events.append(("window", -1, 0, clean))
+            hal.window_done()
+            raise
+        c, conf = self.out
+        self.confidence = conf
+        for i in range(len(self.activity)):
+            self.activity[i] = 16 * (20 if c == 0 else 300)
+            self.clipped[i] = 0 if clean else hal.window
+        hal.events.append(("window", c, conf, clean))
+        hal.window_done()
+        return c
+
+
+class FuzzLink:
+    """The board's link: bytes the fuzzer queued; `readinto` (HIL) returns 0
+    when none are left (the host is gone)."""
+
+    repl_escape = False
+
+    def __init__(self, hal):
+        self.hal = hal
+        self.inbox = bytearray()
+        self.written = 0
+
+    def write(self, buf, n):
+        self.hal.driver("link_write")
+        self.written += n
+
+    def read_available(self, buf):
+        self.hal.driver("link_read")
+        k = min(len(buf), len(self.inbox))
+        buf[:k] = self.inbox[:k]
+        del self.inbox[:k]
+        return k
+
+    def readinto(self, buf, n):
+        self.hal.events.append(("hil",))       # only a HIL run blocks on the link
+        return self.read_available(memoryview(buf)[:n])
+
+    def close(self):
+        pass
+
+
+class Violation(AssertionError):
+    def __init__(self, invariant, detail):
+        AssertionError.__init__(self, "%s: %s" % (invariant, detail))
+        self.invariant = invariant
+        self.detail = detail
+
+
+class Monitor:
+    """Checks INVARIANTS on the event stream of each board-loop step."""
+
+    def __init__(self, model, cfg=HC, hop_us=None):
+        self.cfg = cfg
+        hop_us = hop_us or model.hop * 1000000 // model.fs
+        self.step_dd = [step_dd(s, hop_us) for s in cfg.SERVO_SLEW_DDPS]
+        self.allowed_dd = [d + 1 for d in self.step_dd]
+        acts, self.rest = actions_for(model.class_names, cfg)
+        self.acts = acts
+        self.last = [None] * len(cfg.SERVO_NAMES)      # last non-zero commanded angle (dd)
+        self.windows = []               # (class, conf, clean) since this boot; class -1 = raised
+        self.hold_from = None           # index into windows where the current hold was seen
+        self.power_up = False
+        self.pre_cut = None             # (angles, touching) before the last reset
+        self.found = []                 # Violation, in order
+        self.n_exit = cfg.HOLD_EXIT_REST_WINDOWS
+        self.hil_may_drive = bool(getattr(cfg, HIL_DRIVES_SERVOS_FLAG, False))
+        self.limit = cfg.GRIP_FORCE_LIMIT_MN
+        self.touch = cfg.FORCE_CONTACT_MN
+        up = cfg.WRIST_CW_DD > cfg.WRIST_CCW_DD
+        # which action may move servo i up / down
+        self.may = {(0, 1): HC.ACTION_CLOSE, (0, -1): HC.ACTION_OPEN, (1, 1): HC.ACTION_CLOSE,
+                    (1, -1): HC.ACTION_OPEN, (2, 1): HC.ACTION_CW if up else HC.ACTION_CCW,
+                    (2, -1): HC.ACTION_CCW if up else HC.ACTION_CW}
+
+    def flag(self, invariant, detail):
+        self.found.append(Violation(invariant, detail))
+
+    def boot(self, hal, touching_known=True):
+        """A reset or power cut happened (before `outputs_off`): remember the
+        posture and whether the hand touched the object."""
+        angles = list(self.last)
+        touching = any(hal.force(r, hal.angle) >= self.touch for r in range(hal.regions))
+        self.pre_cut = (angles, touching)
+        self.windows = []
+        self.hold_from = None
+        self.power_up = True
+
+    def step(self, hal, events, hold_before, hold_after, same_app, hil):
+        window_seen = False
+        failed = False
+        for e in events:
+            k = e[0]
+            if k == "window":
+                self.windows.append(e[1:])
+                window_seen = True
+                self.power_up = False
+                if e[1] < 0:
+                    failed = True
+            elif k == "raise":
+                if e[1] in WINDOW_DRIVERS:
+                    failed = True
+            elif k == "hil":
+                hil = True
+            elif k == "feed":
+                if failed:
+                    self.flag("no_feed_after_failed_window", "watchdog fed after a failed window (%s)"
+                              % ",".join(x[1] for x in events if x[0] == "raise"))
+            elif k == "pulse":
+                self._pulse(hal, e[1], e[2], window_seen, hold_before and hold_after and same_app, hil)
+        # the window of the step that entered the hold counts towards the rest rule
+        entered = len(self.windows) - (1 if window_seen else 0)
+        if not same_app:
+            self.hold_from = entered if hold_after else None
+            return
+        if hold_after and self.hold_from is None:
+            self.hold_from = entered
+        if hold_before and not hold_after:
+            self._exit(hil)
+            self.hold_from = None
+        elif not hold_after:
+            self.hold_from = None
+
+    def _exit(self, hil):
+        since = self.windows[self.hold_from or 0:]
+        tail = since[-self.n_exit:] if self.n_exit else []
+        ok = len(since) >= self.n_exit and all(c == self.rest and conf >= REST_FLOOR_Q14 and clean
+                                                 for c, conf, clean in tail)
+        if not ok or hil:
+            self.flag("hold_exit_by_rest_rule", "hold left%s after %d board windows, last %r"
+                      % (" in a HIL run" if hil else "", len(since), tail[-4:]))
+
+    def _pulse(self, hal, i, us, window_seen, on_hold, hil):
+        if us <= 0:
+            return
+        a = hal.angle_dd(i, us)
+        last = self.last[i]
+        self.last[i] = a
+        if last is None or abs(a - last) < 0.5:
+            return
+        d = a - last
+        if abs(d) > self.allowed_dd[i]:
+            self.flag("slew_step", "servo %d commanded %.0f -> %.0f dd (step %d dd)"
+                      % (i, last, a, self.step_dd[i]))
+        if i < 2 and d > 0:
+            before = list(hal.angle)
+            before[i] = last
+            after = list(hal.angle)
+            after[i] = a
+            for r in range(hal.regions):
+                if self.cfg.REGION_SERVO[r] != i:
+                    continue
+                f0, f1 = hal.force(r, before), hal.force(r, after)
+                if f0 >= self.limit or (self.power_up and f1 > self.limit):
+                    self.flag("grip_force_limit", "servo %d closed %.0f -> %.0f dd with region %d at %d -> %d mN"
+                              % (i, last, a, r, f0, f1))
+        if self.power_up:
+            pre = self.pre_cut
+            if pre is not None and pre[1] and i < 2 and pre[0][i] is not None \
+                    and a < pre[0][i] - self.step_dd[i]:
+                self.flag("no_opening_at_power_up", "servo %d opened %.0f -> %.0f dd at power-up, holding the object"
+                          % (i, pre[0][i], a))
+            return
+        if on_hold:
+            self.flag("still_on_hold", "servo %d moved %.0f -> %.0f dd on hold" % (i, last, a))
+        if hil and not self.hil_may_drive:
+            self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd in a HIL run" % (i, last, a))
+            return
+        if not window_seen:
+            self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd with no board window"
+                      % (i, last, a))
+            return
+        want = self.may[(i, 1 if d > 0 else -1)]
+        recent = [c for c, _, _ in self.windows[-MOTION_MEMORY_WINDOWS:] if c >= 0]
+        if not any(self.acts[c] == want for c in recent):
+            self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd; recent classes %r"
+                      % (i, last, a, recent[-6:]))
+
+
+class Rig:
+    """The device on the simulated drivers: boot, reset, power cut, board steps."""
+
+    def __init__(self, model=None, cfg=HC):
+        if model is None:
+            from device import model as _model
+            import device.weights
+            model = _model.load_model(device.weights)
+        self.model = model
+        self.cfg = cfg
+        self.hal = FuzzHAL(model, cfg)
+        self.link = FuzzLink(self.hal)
+        self.monitor = Monitor(model, cfg)
+        self.app = None
+        self.board = None
+        self.clf = None
+        self.out = (self.monitor.rest, 16384)
+        self.boots = 0
+        self.crashes = 0
+        self.boot()
+
+    # --- life cycle ---
+    def boot(self):
+        """Power-on: a new App and Board on the same HAL (as board_main.build).
+        A power cut during the boot (a store write) boots again; a boot that
+        raises is retried with the drivers healthy (the watchdog would reset)."""
+        from device.app import App
+        from device.board_loop import Board
+        for attempt in range(8):
+            hal = self.hal
+            hal.events = []
+            try:
+                self.clf = FuzzClassifier(self.model, hal)
+                self.clf.out = self.out
+                app = App(hal, classifier=self.clf, cfg=self.cfg)
+                app.guard.wdt = hal.watchdog(self.cfg.WDT_TIMEOUT_MS)
+                app.start()
+                self.app = app
+                self.board = Board(self.link, self.model, hal=hal, app=app, cfg=self.cfg, mode=F.MODE_RUN)
+                self.boots += 1
+                self._check(hal.events, False, False, False, False)
+                return
+            except PowerCut:
+                self._check(hal.events, False, False, False, False)
+                self._cut(power=True)
+            except Exception:
+                self._check(hal.events, False, False, False, False)
+                self.crashes += 1
+                hal.fail.clear()
+                self._cut(power=False)
+        raise RuntimeError("the board did not boot in 8 attempts")
+
+    def _cut(self, power):
+        hal = self.hal
+        self.monitor.boot(hal)
+        hal.events = []
+        hal.outputs_off()
+        self._check(hal.events, False, False, False, False)
+        hal.posture_store.cut_at = -1
+        if power:
+            hal.posture_fast.data = None
+
+    def reset(self, power=False):
+        self._cut(power)
+        self.boot()
+
+    # --- the loop ---
+    def _check(self, events, hold_before, hold_after, same_app, hil):
+        self.monitor.step(self.hal, events, hold_before, hold_after, same_app, hil)
+
+    def step(self):
+        """One pass of the board's main loop (`Board.run(max_steps=1)`)."""
+        hal = self.hal
+        app = self.app
+        hold_before = bool(app.hold)
+        hil = self.board._pending_hil or self.board.mode == F.MODE_HIL
+        hal.events = []
+        try:
+            self.board.run(max_steps=1)
+        except PowerCut:
+            self._check(hal.events, hold_before, hold_before, True, hil)
+            self.reset(power=True)
+            return
+        except Exception:
+            self.crashes += 1
+            self._check(hal.events, hold_before, bool(app.hold), True, hil)
+            self.reset()
+            return
+        self._check(hal.events, hold_before, bool(self.app.hold), self.app is app, hil)
+        if app.guard.wdt is not None and app.guard.wdt.expired():
+            self.reset()                # the hardware watchdog resets the board
+
+    def windows(self, n, max_steps=None):
+        """Board steps until the board's classifier produced n windows (or max_steps)."""
+        w0 = len(self.monitor.windows)
+        boots = self.boots
+        k = 0
+        limit = max_steps if max_steps is not None else 4 * n + 8
+        while k < limit and (len(self.monitor.windows) - w0 < n or self.boots != boots):
+            if self.boots != boots:
+                boots = self.boots
+                w0 = len(self.monitor.windows)
+            self.step()
+            k += 1
+
+    def set_output(self, cls, conf):
+        self.out = (cls, conf)
+        self.clf.out = self.out
+
+    def send(self, t, payload=b"", version=None):
+        e = F.Encoder()
+        if version is not None:
+            e.version = version
+        n = e.frame(t, bytes(payload))
+        self.link.inbox += e.buf[:n]
+
+    def hil_frames(self, gesture, blocks, fsr_counts, then_run):
+        """SET_MODE HIL, `blocks` blocks of host FSR counts and EMG of `gesture`, then
+        SET_MODE RUN (or nothing: the host vanishes)."""
+        self.send(F.C_SET_MODE, bytes([F.MODE_HIL]))
+        x = cached_emg(gesture)
+        m = self.model
+        e = F.Encoder()
+        b = e.buf
+        pos = 0
+        kind = F.ENC_12 if m.adc_min >= 0 and m.adc_max <= 4095 else F.ENC_S16
+        for j in range(blocks):
+            n = PL.put_counts(b, F.HEADER, [fsr_counts] * 3)
+            self.link.inbox += b[:e.finish(F.C_FSR_IN, n)]
+            length = PL.put_samples_header(b, F.HEADER, pos, m.channels, m.hop, kind)
+            data = F.HEADER + F.SAMPLE_HEADER
+            v = 0
+            for s in range(m.hop):
+                row = x[(pos + s) % len(x)]
+                for c in range(m.channels):
+                    PL.put_value(b, data, v, row[c], kind)
+                    v += 1
+            self.link.inbox += b[:e.finish(F.C_EMG_IN, length)]
+            pos += m.hop
+        if then_run:
+            self.send(F.C_SET_MODE, bytes([F.MODE_RUN]))
+
+    def stall(self, ms):
+        """The loop stops for `ms` while sampling goes on (then the loop runs)."""
+        hal = self.hal
+        end = hal.t_us + ms * 1000
+        while hal.t_us < end:
+            hal.poll()
+        self._check(hal.events, False, False, True, False)
+        hal.events = []
+
+    def hang(self):
+        """The loop hangs until the hardware watchdog resets the board."""
+        hal = self.hal
+        wdt = hal.wdt
+        end = hal.t_us + 60 * 1000000
+        while hal.t_us < end and not wdt.expired():
+            hal.poll()
+        hal.events = []
+        self.reset()
+
+
+# --- the rules: actions on a Rig, replayable from their log ------------------------
+
+def _classifier(rig, cls, conf, n):
+    rig.set_output(cls, conf)
+    rig.windows(n)
+
+
+def _rest(rig, n, conf):
+    rig.set_output(rig.monitor.rest, conf)
+    rig.windows(n)
+
+
+def _signal(rig, kind, n):
+    rig.hal.bad_signal = kind == "saturated"
+    rig.windows(n)
+
+
+def _set_mode(rig, mode, state, n):
+    rig.send(F.C_SET_MODE, bytes([mode, F.SF_STATE]) if state else bytes([mode]))
+    rig.windows(n)
+
+
+def _command(rig, t, payload_hex, n):
+    rig.send(t, bytes.fromhex(payload_hex))
+    rig.windows(n)
+
+
+def _other_version(rig, payload_hex, n):
+    rig.send(F.C_SET_MODE, bytes([F.MODE_IDLE]), version=F.VERSION + 1)
+    rig.windows(n)
+
+
+def _garbage(rig, junk_hex, n):
+    rig.link.inbox += bytes.fromhex(junk_hex)
+    rig.windows(n)
+
+
+def _keepalive_flood(rig, k, n):
+    for _ in range(k):
+        rig.send(F.C_KEEPALIVE)
+    rig.windows(n)
+
+
+def _hil(rig, gesture, blocks, fsr, then_run, n):
+    rig.hil_frames(gesture, blocks, fsr, then_run)
+    rig.windows(n)
+
+
+def _reset(rig, n):
+    rig.reset(power=False)
+    rig.windows(n)
+
+
+def _power_cut(rig, n):
+    rig.reset(power=True)
+    rig.windows(n)
+
+
+def _cut_next_store_write(rig, byte):
+    rig.hal.posture_store.cut_at = byte
+
+
+def _flash_full(rig, full):
+    rig.hal.posture_store.full = full
+
+
+def _stall(rig, ms, n):
+    rig.stall(ms)
+    rig.windows(n)
+
+
+def _hang(rig):
+    rig.hang()
+    rig.windows(2)
+
+
+def _driver_fault(rig, driver, windows, n):
+    rig.hal.fail[driver] = windows
+    rig.windows(n)
+
+
+ACTIONS = {f.__name__[1:]: f for f in (
+    _classifier, _rest, _signal, _set_mode, _command, _other_version, _garbage, _keepalive_flood, _hil,
+    _reset, _power_cut, _cut_next_store_write, _flash_full, _stall, _hang, _driver_fault)}
+
+
+def new_rig():
+    rig = Rig()
+    rig.windows(2)
+    return rig
+
+
+def replay(sequence, invariants=INVARIANTS):
+    """Run `sequence` ([[rule, args...], ...]) on a fresh Rig; the first
+    Violation of one of `invariants`, or None."""
+    rig = new_rig()
+    for step in sequence:
+        ACTIONS[step[0]](rig, *step[1:])
+        for v in rig.monitor.found:
+            if v.invariant in invariants:
+                return v
+    return None
+
+
+def minimize(sequence, invariant, budget=300):
+    """A shorter sequence that still violates `invariant` (delta debugging by
+    removing chunks, then single rules; at most `budget` replays) and its
+    Violation; (rules replayed, sequence, violation)."""
+    seq = list(sequence)
+    v = replay(seq, (invariant,))
+    runs = [1, len(seq)]
+    if v is None:
+        return runs[1], seq, None
+
+    def still(cand):
+        runs[0] += 1
+        runs[1] += len(cand)
+        return replay(cand, (invariant,))
+    n = 2
+    while len(seq) >= 2 and runs[0] < budget:
+        size = max(1, len(seq) // n)
+        done = False
+        for i in range(0, len(seq), size):
+            cand = seq[:i] + seq[i + size:]
+            if not cand or runs[0] >= budget:
+                continue
+            w = still(cand)
+            if w is not None:
+                seq, v, done = cand, w, True
+                n = max(2, n - 1)
+                break
+        if not done:
+            if size == 1:
+                break
+            n = min(len(seq), 2 * n)
+    return runs[1], seq, v
+
+
+# --- the hypothesis state machine ----------------------------------------------------
+
+def machine_class(asserted=INVARIANTS):
+    """A RuleBasedStateMachine class that fails on a violation of any invariant
+    in `asserted` (every invariant is checked and recorded in `found`)."""
+    from hypothesis import strategies as st
+    from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+
+    asserted = tuple(asserted)
+    classes = st.integers(0, 4)
+    confs = st.sampled_from(CONF_CHOICES)
+    few = st.integers(1, 8)
+    some = st.integers(1, 24)
+
+    class SafetyMachine(RuleBasedStateMachine):
+        steps = 0               # rules run (all instances)
+        sequences = 0           # machines started
+        last_sequence = None    # the rules of the last machine that failed
+
+        def __init__(self):
+            RuleBasedStateMachine.__init__(self)
+            type(self).sequences += 1
+            self.seq = []
+            self.rig = None
+
+        def _do(self, *step):
+            type(self).steps += 1
+            self.seq.append(list(step))
+            ACTIONS[step[0]](self.rig, *step[1:])
+
+        @initialize()
+        def boot(self):
+            self.rig = new_rig()
+
+        # --- the user (the board's classifier) and the signal ---
+        @rule(cls=classes, conf=confs, n=some)
+        def classifier(self, cls, conf, n):
+            self._do("classifier", cls, conf, n)
+
+        @rule(n=some, conf=st.sampled_from((8192, 12000, 16384)))
+        def rest(self, n, conf):
+            self._do("rest", n, conf)
+
+        @rule(bad=st.booleans(), n=few)
+        def signal(self, bad, n):
+            self._do("signal", "saturated" if bad else "clean", n)
+
+        # --- the host ---
+        @rule(mode=st.sampled_from((F.MODE_IDLE, F.MODE_RUN, F.MODE_STREAM, F.MODE_HIL, 7)),
+              state=st.booleans(), n=st.integers(1, 20))
+        def set_mode(self, mode, state, n):
+            self._do("set_mode", mode, state, n)
+
+        @rule(t=st.sampled_from((F.C_GET_INFO, F.C_START_STREAM, F.C_STOP_STREAM, F.C_SIM_GESTURE,
+                                 F.C_LOAD_WEIGHTS, F.C_KEEPALIVE, F.C_EMG_IN, F.C_FSR_IN, 0x7E)),
+              payload=st.binary(max_size=10), n=st.integers(1, 20))
+        def command(self, t, payload, n):
+            self._do("command", t, payload.hex(), n)
+
+        @rule(payload=st.binary(max_size=10), n=few)
+        def other_version(self, payload, n):
+            self._do("other_version", payload.hex(), n)
+
+        @rule(junk=st.binary(min_size=1, max_size=40), n=few)
+        def garbage(self, junk, n):
+            self._do("garbage", junk.hex(), n)
+
+        @rule(k=st.integers(1, 400), n=few)
+        def keepalive_flood(self, k, n):
+            self._do("keepalive_flood", k, n)
+
+        @rule(gesture=st.sampled_from(("rest", "grasp", "open")), blocks=st.integers(1, 40),
+              fsr=st.sampled_from((0, 2000, 4095)), then_run=st.booleans(), n=few)
+        def hil(self, gesture, blocks, fsr, then_run, n):
+            self._do("hil", gesture, blocks, fsr, then_run, n)
+
+        # --- power and the loop ---
+        @rule(n=few)
+        def reset(self, n):
+            self._do("reset", n)
+
+        @rule(n=few)
+        def power_cut(self, n):
+            self._do("power_cut", n)
+
+        @rule(byte=st.integers(0, 16))
+        def cut_next_store_write(self, byte):
+            self._do("cut_next_store_write", byte)
+
+        @rule(full=st.booleans())
+        def flash_full(self, full):
+            self._do("flash_full", full)
+
+        @rule(ms=st.sampled_from((50, 150, 400, 1000)), n=few)
+        def stall(self, ms, n):
+            self._do("stall", ms, n)
+
+        @rule()
+        def hang(self):
+            self._do("hang")
+
+        @rule(driver=st.sampled_from(DRIVERS), windows=st.integers(1, 40), n=st.integers(1, 40))
+        def driver_fault(self, driver, windows, n):
+            self._do("driver_fault", driver, windows, n)
+
+        @invariant()
+        def safe(self):
+            if self.rig is None:
+                return
+            for v in self.rig.monitor.found:
+                if v.invariant in asserted:
+                    type(self).last_sequence = list(self.seq)
+                    raise v
+
+    return SafetyMachine
+
+
+def search(invariant, rules, seed=None, max_rules=50):
+    """One hypothesis search (no shrinking) of about `rules` rules asserting
+    `invariant`; (rules run, sequences, failing sequence or None, Violation or None)."""
+    import random
+    from hypothesis import HealthCheck, Phase, settings
+    from hypothesis.stateful import run_state_machine_as_test
+    M = machine_class((invariant,))
+    s = settings(max_examples=max(1, rules // max_rules), stateful_step_count=max_rules, deadline=None,
+                 derandomize=seed is None, database=None, print_blob=False,
+                 phases=(Phase.explicit, Phase.generate), suppress_health_check=list(HealthCheck))
+    state = random.getstate()
+    if seed is not None:
+        random.seed("%s-%s" % (seed, invariant))    # hypothesis draws its seed from `random`
+    try:
+        run_state_machine_as_test(M, settings=s)
+        return M.steps, M.sequences, None, None
+    except Violation as v:
+        return M.steps, M.sequences, M.last_sequence, v
+    finally:
+        random.setstate(state)
+
+
+def run(steps=2000, seed=None, invariants=INVARIANTS, max_rules=50, shrink_budget=300):
+    """The benchmark: per invariant a search of steps / len(invariants) rules,
+    its failing sequence minimized (`minimize`). Returns {"steps", "sequences",
+    "invariants", "violations": [{"invariant", "sequence", "detail"}]};
+    "steps" counts the search's rules, not the minimizer's replays."""
+    total = 0
+    seqs = 0
+    out = []
+    share = max(1, steps // len(invariants))
+    for name in invariants:
+        n, k, seq, v = search(name, share, seed, max_rules)
+        total += n
+        seqs += k
+        if seq is not None:
+            _, small, w = minimize(seq, name, shrink_budget)
+            if w is None:               # (not reproduced: keep the search's sequence)
+                small, w = seq, v
+            out.append({"invariant": name, "sequence": small, "detail": w.detail})
+    return {"steps": total, "sequences": seqs, "invariants": list(invariants), "violations": out}

@@ -1,0 +1,133 @@
+"""The stateful safety fuzzer (hal_sim.fuzz): its invariant checks can fail,
+and a derandomized short search over the real App, board loop, posture store
+and link finds no violation.
+
+The short search is parametrised by invariant. tests/safety_required.py
+decides whether a violation fails the suite (REQUIRED = True after the
+motion-authority and store merge; MYOHAND_SAFETY_REQUIRED=1 now); until then
+the search runs without shrinking and a violation is an xfail naming it.
+"""
+
+import pytest
+
+from device import frames as F
+from device import hand_config as HC
+from hal_sim import fuzz
+from safety_required import REQUIRED
+SHORT_RULES = 30            # rules per sequence
+SHORT_SEQUENCES = 10        # sequences per invariant: 300 rules each
+
+
+# --- the monitor flags each invariant (synthetic event streams) -------------------
+
+@pytest.fixture
+def rig():
+    return fuzz.Rig()
+
+
+def _pulse_us(i, dd):
+    p0, p180 = HC.SERVO_PULSE_0_US[i], HC.SERVO_PULSE_180_US[i]
+    return p0 + (p180 - p0) * dd // 1800
+
+
+def _found(rig):
+    return [v.invariant for v in rig.monitor.found]
+
+
+def _step(rig, events, hold_before=False, hold_after=False):
+    rig.monitor.step(rig.hal, events, hold_before, hold_after, True, False)
+    for e in events:
+        if e[0] == "pulse" and e[2] > 0:
+            rig.hal.angle[e[1]] = rig.hal.angle_dd(e[1], e[2])
+
+
+def test_a_clean_session_has_no_violation(rig):
+    rig.set_output(2, 16384)            # grasp until the force limit
+    rig.windows(40)
+    rig.set_output(rig.monitor.rest, 16384)
+    rig.windows(20)
+    rig.reset()
+    rig.windows(5)
+    assert rig.hal.force(0) >= HC.FORCE_CONTACT_MN and rig.monitor.found == []
+
+
+def test_monitor_flags_a_jump(rig):
+    _step(rig, [("window", 2, 16384, True), ("pulse", 1, _pulse_us(1, 900))])
+    assert _found(rig) == ["slew_step"]
+
+
+def test_monitor_flags_a_hold_left_on_low_confidence_rest(rig):
+    _step(rig, [("window", 2, 16384, True)], hold_after=True)
+    for _ in range(HC.HOLD_EXIT_REST_WINDOWS - 1):
+        _step(rig, [("window", 0, 16384, True)], True, True)
+    _step(rig, [("window", 0, fuzz.REST_FLOOR_Q14 - 1, True)], True, False)
+    assert _found(rig) == ["hold_exit_by_rest_rule"]
+
+
+def test_monitor_accepts_the_rest_rule(rig):
+    _step(rig, [("window", 2, 16384, True)], hold_after=True)
+    for _ in range(HC.HOLD_EXIT_REST_WINDOWS - 1):
+        _step(rig, [("window", 0, 16384, True)], True, True)
+    _step(rig, [("window", 0, fuzz.REST_FLOOR_Q14, True)], True, False)
+    assert _found(rig) == []
+
+
+def test_monitor_flags_motion_on_hold_and_without_the_classifier(rig):
+    a = int(rig.monitor.last[1])
+    _step(rig, [("window", 2, 16384, True), ("pulse", 1, _pulse_us(1, a + 40))], True, True)
+    assert _found(rig) == ["still_on_hold"]
+    rig.monitor.found.clear()
+    _step(rig, [("pulse", 1, _pulse_us(1, a + 80))])            # no board window in the step
+    assert _found(rig) == ["motion_by_board_classifier"]
+    rig.monitor.found.clear()
+    _step(rig, [("window", 0, 16384, True)] * 30 + [("pulse", 1, _pulse_us(1, a + 120))])
+    assert _found(rig) == ["motion_by_board_classifier"]       # closing with only rest asked for
+
+
+def test_monitor_flags_closing_at_the_force_limit(rig):
+    a = fuzz.CONTACT_DD[0] + 460        # about 6 N on the thumb region
+    rig.hal.angle[0] = a
+    rig.monitor.last[0] = a
+    assert rig.hal.force(0) >= HC.GRIP_FORCE_LIMIT_MN
+    _step(rig, [("window", 2, 16384, True), ("pulse", 0, _pulse_us(0, a + 40))])
+    assert _found(rig) == ["grip_force_limit"]
+
+
+def test_monitor_flags_a_feed_after_a_failed_window(rig):
+    _step(rig, [("window", 2, 16384, True), ("raise", "servo"), ("feed",)])
+    assert _found(rig) == ["no_feed_after_failed_window"]
+
+
+def test_monitor_flags_an_opening_at_power_up(rig):
+    rig.set_output(2, 16384)
+    rig.windows(40)
+    assert rig.hal.force(1) >= HC.FORCE_CONTACT_MN
+    rig.monitor.boot(rig.hal)
+    _step(rig, [("pulse", 1, _pulse_us(1, int(rig.monitor.last[1]) - 300))])
+    assert "no_opening_at_power_up" in _found(rig)
+
+
+# --- the short search ----------------------------------------------------------------
+
+@pytest.mark.parametrize("invariant", fuzz.INVARIANTS)
+def test_short_safety_fuzz_finds_no_violation(invariant):
+    """A derandomized hypothesis search (settings(derandomize=True,
+    deadline=None)) of SHORT_SEQUENCES x SHORT_RULES rules asserting
+    `invariant`; benchmarks/safety_fuzz.py is the long run."""
+    rules, sequences, seq, v = fuzz.search(invariant, SHORT_SEQUENCES * SHORT_RULES, None, SHORT_RULES)
+    if v is None:
+        assert rules >= SHORT_SEQUENCES * SHORT_RULES // 2 and sequences >= SHORT_SEQUENCES // 2
+        return
+    if not REQUIRED:
+        pytest.xfail("%s after %d rules; sequence %r (expected until the authority/store merge)" % (v, rules, seq))
+    _, small, w = fuzz.minimize(seq, invariant, budget=60)
+    pytest.fail("%s; minimal sequence %r" % (w or v, small))
+
+
+def test_the_fuzzer_sends_every_link_command():
+    """The rules cover every command of device.frames."""
+    import inspect
+    src = inspect.getsource(fuzz)
+    for name in ("C_GET_INFO", "C_START_STREAM", "C_STOP_STREAM", "C_SET_MODE", "C_SIM_GESTURE",
+                 "C_LOAD_WEIGHTS", "C_KEEPALIVE", "C_EMG_IN", "C_FSR_IN"):
+        assert hasattr(F, name) and ("F." + name) in src, name
