@@ -551,8 +551,9 @@ def main(argv=None):
         a = ap.parse_args(argv)
         subjects = a.subject or list(SUBJECTS)
         for sj in subjects:
-            if sj != "easy" and not (sj.isdigit() and int(sj) >= 1):
-                raise UsageError("--subject: %r is neither easy nor a subject seed >= 1" % sj)
+            if sj != "easy" and not (sj.isdigit() and int(sj) in DEFAULT_SUBJECTS):
+                raise UsageError("--subject: %r is neither easy nor a subject of the default population (%s)"
+                                 % (sj, ",".join(map(str, DEFAULT_SUBJECTS))))
     except UsageError as e:             # a command-line mistake: one line, exit 2
         ap.exit(2, "%s: %s\n" % (ap.prog, e))
     names = [s[0] for s in scenarios()]

@@ -14,7 +14,8 @@ confidence), a clean or saturated EMG signal, every link command and
 malformed frames (bad mode, non-UTF-8 SIM_GESTURE, unknown types, garbage,
 a KEEPALIVE flood), a HIL session (host EMG of a gesture, host FSR counts,
 then SET_MODE RUN or a vanishing host), resets, power cuts (also at any byte
-of a posture-store write), a full flash, loop stalls and hangs (the
+of a posture-store write), a stored record gone bad (a flipped bit, erased,
+another version or servo count), a full flash, loop stalls and hangs (the
 watchdog resets the board), and an exception raised by each driver (the
 classifier, servo, FSR, motor, store read/write, reset-surviving RAM, link
 read/write) for some windows.
@@ -735,6 +736,23 @@ def _cut_next_store_write(rig, byte):
     rig.hal.posture_store.cut_at = byte
 
 
+def _corrupt_store(rig, kind, pos):
+    """The stored bytes go bad: one bit flipped, erased, another version or servo count."""
+    st = rig.hal.posture_store
+    if not st.data:
+        return
+    b = bytearray(st.data)
+    if kind == "bitflip":
+        b[pos % len(b)] ^= 1 << (pos % 8)
+    elif kind == "erased":
+        b = bytearray(b"\xff" * len(b))
+    elif kind == "version":
+        b[2 % len(b)] ^= 0x7F
+    else:                           # "count"
+        b[3 % len(b)] = (b[3 % len(b)] + 1) & 0xFF
+    st.data = bytes(b)
+
+
 def _flash_full(rig, full):
     rig.hal.posture_store.full = full
 
@@ -756,7 +774,7 @@ def _driver_fault(rig, driver, windows, n):
 
 ACTIONS = {f.__name__[1:]: f for f in (
     _classifier, _rest, _signal, _set_mode, _command, _other_version, _garbage, _keepalive_flood, _hil,
-    _reset, _power_cut, _cut_next_store_write, _flash_full, _stall, _hang, _driver_fault)}
+    _reset, _power_cut, _cut_next_store_write, _corrupt_store, _flash_full, _stall, _hang, _driver_fault)}
 
 
 def new_rig():
@@ -899,6 +917,10 @@ def machine_class(asserted=INVARIANTS):
         @rule(byte=st.integers(0, 16))
         def cut_next_store_write(self, byte):
             self._do("cut_next_store_write", byte)
+
+        @rule(kind=st.sampled_from(("bitflip", "erased", "version", "count")), pos=st.integers(0, 200))
+        def corrupt_store(self, kind, pos):
+            self._do("corrupt_store", kind, pos)
 
         @rule(full=st.booleans())
         def flash_full(self, full):

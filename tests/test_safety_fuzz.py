@@ -124,6 +124,35 @@ def test_short_safety_fuzz_finds_no_violation(invariant):
     pytest.fail("%s; minimal sequence %r" % (w or v, small))
 
 
+# minimal sequences of the hazards issue 22 found on the landed main (and the fuzzer
+# finds): replayed on a fresh rig, each must leave its invariant intact
+KNOWN_HAZARDS = [
+    ("hold_exit_by_rest_rule", [["stall", 400, 2], ["classifier", 3, 6000, 20]]),   # low confidence = rest
+    ("hold_exit_by_rest_rule", [["hil", "rest", 23, 2000, False, 5], ["rest", 4, 16384],
+                                ["classifier", 4, 0, 10]]),                         # a HIL run's rest
+    ("motion_by_board_classifier", [["hil", "grasp", 34, 2000, False, 1]]),        # HIL drives the servos
+    ("grip_force_limit", [["classifier", 2, 12000, 24], ["hil", "grasp", 38, 0, True, 1]]),
+    ("no_feed_after_failed_window", [["driver_fault", "fsr", 5, 1]]),
+    ("no_feed_after_failed_window", [["driver_fault", "servo", 5, 1]]),
+    ("slew_step", [["classifier", 2, 16384, 12], ["cut_next_store_write", 5], ["classifier", 2, 16384, 12],
+                   ["power_cut", 3]]),                                              # a torn record
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "erased", 0], ["power_cut", 3]]),
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "bitflip", 37],
+                                ["power_cut", 3]]),
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["flash_full", True], ["classifier", 0, 16384, 30],
+                                ["classifier", 2, 16384, 5], ["power_cut", 3]]),    # a full flash, unseen
+]
+
+
+@pytest.mark.parametrize("invariant,sequence", KNOWN_HAZARDS,
+                         ids=["%s-%d" % (h[0], i) for i, h in enumerate(KNOWN_HAZARDS)])
+def test_known_hazard_sequence_keeps_its_invariant(invariant, sequence):
+    v = fuzz.replay(sequence, (invariant,))
+    if v is not None and not REQUIRED:
+        pytest.xfail("%s (expected until the authority/store merge)" % v)
+    assert v is None, v
+
+
 def test_the_fuzzer_sends_every_link_command():
     """The rules cover every command of device.frames."""
     import inspect
@@ -131,3 +160,16 @@ def test_the_fuzzer_sends_every_link_command():
     for name in ("C_GET_INFO", "C_START_STREAM", "C_STOP_STREAM", "C_SET_MODE", "C_SIM_GESTURE",
                  "C_LOAD_WEIGHTS", "C_KEEPALIVE", "C_EMG_IN", "C_FSR_IN"):
         assert hasattr(F, name) and ("F." + name) in src, name
+
+
+@pytest.mark.parametrize("argv,text", [(["--steps", "0"], "--steps"), (["--seed", "x"], "--seed")])
+def test_safety_fuzz_command_line_mistakes_are_one_line_and_exit_2(argv, text, capsys):
+    import importlib.util
+    from mpy import ROOT
+    spec = importlib.util.spec_from_file_location("bench_safety_fuzz", ROOT / "benchmarks" / "safety_fuzz.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with pytest.raises(SystemExit) as e:
+        mod.main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and text in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
