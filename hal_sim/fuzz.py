@@ -28,18 +28,24 @@ step `Monitor` checks the INVARIANTS:
 - slew_step: no commanded angle (from the pulses, any servo) changes by more
   than its slew step per window (`hal_sim.invariants.step_dd` + 1 dd of
   pulse rounding) between two consecutive non-zero pulses, resets included;
+  a servo that a boot leaves limp until after its first window "goes live"
+  with its first pulse: that pulse is not a step, but it must follow a
+  movement of the user, press no region above the grip-force limit, and not
+  open a hand that touched the object unless the user opened;
 - hold_exit_by_rest_rule: a hold is left only after HOLD_EXIT_REST_WINDOWS
   consecutive windows of the board's classifier (the window that entered
-  the hold included) whose raw class is rest at or above REST_FLOOR_Q14
-  with a clean signal; never in a HIL run;
+  the hold included) whose raw class is rest at or above the floor
+  (`Monitor.floor`: REST_FLOOR_Q14, raised by the weights' calibrated rest
+  threshold CONF_MIN_Q14[rest]) with a clean signal; never in a HIL run;
 - still_on_hold: no commanded angle changes in a loop step that starts and
   ends on hold;
 - motion_by_board_classifier: a commanded angle changes only in a step in
   which the board's classifier produced a window on the board's EMG, outside
   HIL (unless hand_config sets HIL_DRIVES_SERVOS_FLAG), in a direction one of
   its last MOTION_MEMORY_WINDOWS outputs since boot asked for (grasp closes,
-  open opens, wrist_cw / wrist_ccw turn); power-up pulses are checked by
-  no_opening_at_power_up;
+  open opens, wrist_cw / wrist_ccw turn), or, for thumb or fingers, towards
+  open while their region presses above the grip-force limit (easing the
+  grip); power-up pulses are checked by no_opening_at_power_up;
 - grip_force_limit: no commanded closing of a servo whose region already
   pressed at or above GRIP_FORCE_LIMIT_MN (the HAL's world), and no power-up
   posture that presses above it;
@@ -399,6 +405,9 @@ class Monitor:
         self.pre_cut = None             # (angles, touching) before the last reset
         self.found = []                 # Violation, in order
         self.n_exit = cfg.HOLD_EXIT_REST_WINDOWS
+        conf = tuple(getattr(model, "conf_min_q14", ()) or ())
+        self.floor = max(REST_FLOOR_Q14, conf[self.rest] if len(conf) > self.rest else 0)
+        self.live = [False] * len(cfg.SERVO_NAMES)      # servo i got a pulse since this boot
         self.hil_may_drive = bool(getattr(cfg, HIL_DRIVES_SERVOS_FLAG, False))
         self.limit = cfg.GRIP_FORCE_LIMIT_MN
         self.touch = cfg.FORCE_CONTACT_MN
@@ -420,6 +429,7 @@ class Monitor:
         self.windows = []
         self.hold_from = None
         self.power_up = True
+        self.live = [False] * len(self.live)
 
     def step(self, hal, events, hold_before, hold_after, same_app, hil):
         window_seen = False
@@ -459,7 +469,7 @@ class Monitor:
     def _exit(self, hil):
         since = self.windows[self.hold_from or 0:]
         tail = since[-self.n_exit:] if self.n_exit else []
-        ok = len(since) >= self.n_exit and all(c == self.rest and conf >= REST_FLOOR_Q14 and clean
+        ok = len(since) >= self.n_exit and all(c == self.rest and conf >= self.floor and clean
                                                  for c, conf, clean in tail)
         if not ok or hil:
             self.flag("hold_exit_by_rest_rule", "hold left%s after %d board windows, last %r"
@@ -471,9 +481,15 @@ class Monitor:
         a = hal.angle_dd(i, us)
         last = self.last[i]
         self.last[i] = a
+        went_live = not self.live[i]
+        self.live[i] = True
         if last is None or abs(a - last) < 0.5:
             return
         d = a - last
+        if went_live and not self.power_up:
+            self.hal_angles, self.hal_force = hal.angle, hal.force
+            self._go_live(i, last, a, hil)
+            return
         if abs(d) > self.allowed_dd[i]:
             self.flag("slew_step", "servo %d commanded %.0f -> %.0f dd (step %d dd)"
                       % (i, last, a, self.step_dd[i]))
@@ -505,11 +521,38 @@ class Monitor:
             self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd with no board window"
                       % (i, last, a))
             return
+        if i < 2 and d < 0 and any(hal.force(r) > self.limit for r in range(hal.regions)
+                                   if self.cfg.REGION_SERVO[r] == i):
+            return                      # easing a grip above its limit back towards it
         want = self.may[(i, 1 if d > 0 else -1)]
         recent = [c for c, _, _ in self.windows[-MOTION_MEMORY_WINDOWS:] if c >= 0]
         if not any(self.acts[c] == want for c in recent):
             self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd; recent classes %r"
                       % (i, last, a, recent[-6:]))
+
+
+    def _go_live(self, i, last, a, hil):
+        """The first pulse of a servo that stayed limp after its boot (no valid
+        posture record): not a slew step (nothing was commanded since the
+        boot); it must follow a movement of the user, and must not open a
+        hand that touched the object unless the user opened."""
+        recent = [c for c, _, _ in self.windows[-MOTION_MEMORY_WINDOWS:] if c >= 0]
+        moves = [c for c in recent if self.acts[c] != HC.ACTION_STOP]
+        if hil and not self.hil_may_drive or not moves:
+            self.flag("motion_by_board_classifier", "servo %d went live at %.0f dd (was %.0f) with no movement "
+                      "of the user" % (i, a, last))
+        if i < 2:
+            after = list(self.hal_angles)
+            after[i] = a
+            for r in range(len(self.cfg.REGION_SERVO)):
+                if self.cfg.REGION_SERVO[r] == i and self.hal_force(r, after) > self.limit:
+                    self.flag("grip_force_limit", "servo %d went live at %.0f dd pressing region %d at %d mN"
+                              % (i, a, r, self.hal_force(r, after)))
+        pre = self.pre_cut
+        if pre is not None and pre[1] and i < 2 and pre[0][i] is not None and a < pre[0][i] - self.step_dd[i] \
+                and not any(self.acts[c] == HC.ACTION_OPEN for c in recent):
+            self.flag("no_opening_at_power_up", "servo %d went live at %.0f dd, opening from %.0f dd, holding "
+                      "the object" % (i, a, pre[0][i]))
 
 
 class Rig:

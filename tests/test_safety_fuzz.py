@@ -60,7 +60,7 @@ def test_monitor_flags_a_hold_left_on_low_confidence_rest(rig):
     _step(rig, [("window", 2, 16384, True)], hold_after=True)
     for _ in range(HC.HOLD_EXIT_REST_WINDOWS - 1):
         _step(rig, [("window", 0, 16384, True)], True, True)
-    _step(rig, [("window", 0, fuzz.REST_FLOOR_Q14 - 1, True)], True, False)
+    _step(rig, [("window", 0, rig.monitor.floor - 1, True)], True, False)
     assert _found(rig) == ["hold_exit_by_rest_rule"]
 
 
@@ -68,7 +68,7 @@ def test_monitor_accepts_the_rest_rule(rig):
     _step(rig, [("window", 2, 16384, True)], hold_after=True)
     for _ in range(HC.HOLD_EXIT_REST_WINDOWS - 1):
         _step(rig, [("window", 0, 16384, True)], True, True)
-    _step(rig, [("window", 0, fuzz.REST_FLOOR_Q14, True)], True, False)
+    _step(rig, [("window", 0, rig.monitor.floor, True)], True, False)
     assert _found(rig) == []
 
 
@@ -91,6 +91,22 @@ def test_monitor_flags_closing_at_the_force_limit(rig):
     assert rig.hal.force(0) >= HC.GRIP_FORCE_LIMIT_MN
     _step(rig, [("window", 2, 16384, True), ("pulse", 0, _pulse_us(0, a + 40))])
     assert _found(rig) == ["grip_force_limit"]
+
+
+def test_monitor_lets_a_servo_left_limp_at_boot_go_live_only_at_a_movement(rig):
+    rig.set_output(2, 16384)
+    rig.windows(40)
+    rig.monitor.boot(rig.hal)                           # a boot that leaves the servos limp
+    _step(rig, [("window", 0, 16384, True)] * 3)        # power-up over: rest, no pulses
+    safe = HC.SAFE_POSTURE_DD
+    _step(rig, [("window", 0, 16384, True), ("pulse", 2, _pulse_us(2, safe[2] + 300))])
+    assert _found(rig) == ["motion_by_board_classifier"]     # live without a movement of the user
+    rig.monitor.found.clear()
+    _step(rig, [("window", 2, 16384, True), ("pulse", 1, _pulse_us(1, safe[1]))])
+    assert _found(rig) == ["no_opening_at_power_up"]         # live by opening a hand holding the object
+    rig.monitor.found.clear()
+    _step(rig, [("window", 1, 16384, True), ("pulse", 0, _pulse_us(0, safe[0]))])
+    assert _found(rig) == []                                 # the user opened: no jump counted
 
 
 def test_monitor_flags_a_feed_after_a_failed_window(rig):
