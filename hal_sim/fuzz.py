@@ -135,44 +135,72 @@ class FuzzWDT:
         return self.hal.t_us - self.last_us > self.timeout_us
 
 
+def _torn(old, buf, k):
+    """`buf` written up to byte k over `old` (erased flash where there was none)."""
+    b = bytearray(old) if old is not None and len(old) == len(buf) else bytearray(b"\xff" * len(buf))
+    b[:k] = bytes(buf[:k])
+    return bytes(b)
+
+
 class FuzzStore:
-    """Non-volatile record store (`load()` / `save(buf)`): survives resets and
-    power cuts; `full` makes every write raise OSError(28); `cut_at` >= 0
-    makes the next write stop after that many bytes with a power cut."""
+    """Non-volatile record store: survives resets and power cuts. Either
+    interface of `device.posture`: one record (`load()` / `save(buf)`) or
+    `slots` slots (`load(i)` / `save(i, buf)`). `full` makes every write
+    raise OSError(28); `cut_at` >= 0 makes the next write stop after that
+    many bytes with a power cut."""
+
+    slots = 2
 
     def __init__(self, hal):
         self.hal = hal
-        self.data = None
+        self.data = None                # the one-record interface
+        self.slot_data = {}             # the slot interface
         self.writes = 0
         self.full = False
         self.cut_at = -1
 
-    def load(self):
+    def load(self, i=None):
         self.hal.driver("store_load")
-        return None if self.data is None else bytes(self.data)
+        d = self.data if i is None else self.slot_data.get(i)
+        return None if d is None else bytes(d)
 
-    def save(self, buf):
+    def save(self, *args):
+        i, buf = (None, args[0]) if len(args) == 1 else args
         self.hal.driver("store_save")
         if self.full:
             raise OSError(28, "no space left on the flash")
+        old = self.data if i is None else self.slot_data.get(i)
         if self.cut_at >= 0:
             k = min(self.cut_at, len(buf))
             self.cut_at = -1
-            old = bytearray(self.data) if self.data is not None and len(self.data) == len(buf) \
-                else bytearray(b"\xff" * len(buf))          # erased flash
-            old[:k] = bytes(buf[:k])
-            self.data = old
+            self._put(i, _torn(old, buf, k))
             raise PowerCut("power cut after %d bytes of a %d byte store write" % (k, len(buf)))
-        self.data = bytes(buf)
+        self._put(i, bytes(buf))
         self.writes += 1
+
+    def _put(self, i, b):
+        if i is None:
+            self.data = b
+        else:
+            self.slot_data[i] = b
+
+    def records(self):
+        """[(slot or None, bytes)] of what is stored."""
+        if self.data is not None:
+            return [(None, self.data)]
+        return sorted(self.slot_data.items())
 
 
 class FuzzRam:
-    """Reset-surviving RAM (`read()` / `write(buf)`), lost at a power cut."""
+    """Reset-surviving RAM, lost at a power cut: `read()` / `write(buf)`, or
+    the slot interface `load(i)` / `save(i, buf)`."""
+
+    slots = 2
 
     def __init__(self, hal):
         self.hal = hal
         self.data = None
+        self.slot_data = {}
 
     def read(self):
         self.hal.driver("ram")
@@ -181,6 +209,19 @@ class FuzzRam:
     def write(self, buf):
         self.hal.driver("ram")
         self.data = bytes(buf)
+
+    def load(self, i):
+        self.hal.driver("ram")
+        d = self.slot_data.get(i)
+        return None if d is None else bytes(d)
+
+    def save(self, i, buf):
+        self.hal.driver("ram")
+        self.slot_data[i] = bytes(buf)
+
+    def power_off(self):
+        self.data = None
+        self.slot_data = {}
 
 
 class FuzzHAL:
@@ -273,11 +314,11 @@ class FuzzHAL:
                     ring.push_frame(rest[k])
                     k = k + 1 if k + 1 < len(rest) else 0
                 self.k = k
-            g = self.guard
-            if g is not None:
-                g.tick(n)
         self.samples += n
         self.t_us += n * 1000000 // self.fs
+        g = self.guard
+        if ring is not None and g is not None:
+            g.tick(n)                   # the sampling IRQ ticks the software deadline
 
     def ticks_us(self):
         return self.t_us & ((1 << 30) - 1)
@@ -615,7 +656,7 @@ class Rig:
         self._check(hal.events, False, False, False, False)
         hal.posture_store.cut_at = -1
         if power:
-            hal.posture_fast.data = None
+            hal.posture_fast.power_off()
 
     def reset(self, power=False):
         self._cut(power)
@@ -702,9 +743,17 @@ class Rig:
         hal = self.hal
         end = hal.t_us + ms * 1000
         while hal.t_us < end:
-            hal.poll()
+            self._irq_poll()
         self._check(hal.events, False, False, True, False)
         hal.events = []
+
+    def _irq_poll(self):
+        """Sampling with the loop stopped; a driver raising in the sampling
+        IRQ (the deadline turning the motors off) does not stop the IRQ."""
+        try:
+            self.hal.poll()
+        except DriverFault:
+            pass
 
     def hang(self):
         """The loop hangs until the hardware watchdog resets the board."""
@@ -712,7 +761,7 @@ class Rig:
         wdt = hal.wdt
         end = hal.t_us + 60 * 1000000
         while hal.t_us < end and not wdt.expired():
-            hal.poll()
+            self._irq_poll()
         hal.events = []
         self.reset()
 
@@ -780,11 +829,16 @@ def _cut_next_store_write(rig, byte):
 
 
 def _corrupt_store(rig, kind, pos):
-    """The stored bytes go bad: one bit flipped, erased, another version or servo count."""
+    """A stored record goes bad (the one record, or slot `pos` mod the slots
+    written): one bit flipped, erased, another version or servo count."""
     st = rig.hal.posture_store
-    if not st.data:
+    recs = st.records()
+    if not recs:
         return
-    b = bytearray(st.data)
+    slot, data = recs[pos % len(recs)]
+    b = bytearray(data)
+    if not b:
+        return
     if kind == "bitflip":
         b[pos % len(b)] ^= 1 << (pos % 8)
     elif kind == "erased":
@@ -793,7 +847,7 @@ def _corrupt_store(rig, kind, pos):
         b[2 % len(b)] ^= 0x7F
     else:                           # "count"
         b[3 % len(b)] = (b[3 % len(b)] + 1) & 0xFF
-    st.data = bytes(b)
+    st._put(slot, bytes(b))
 
 
 def _flash_full(rig, full):
