@@ -744,7 +744,8 @@ class Rig:
         end = hal.t_us + ms * 1000
         while hal.t_us < end:
             self._irq_poll()
-        self._check(hal.events, False, False, True, False)
+        h = bool(self.app.hold)
+        self._check(hal.events, h, h, True, False)
         hal.events = []
 
     def _irq_poll(self):
