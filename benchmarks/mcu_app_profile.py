@@ -81,7 +81,8 @@ for _ in range(R):
     t("app._bad_signal", app._bad_signal)
     q = app.quality
     t("  quality measure", q._measure, clf.ring.buf, clf.base, q.p, q.stats)
-    t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
+    sp = t("speed.step", app.speed.step, d, clf.activity)
+    t("hand.update", app.hand.update, app.actions[d], app.tactile.forces, sp)
     t("servos.update", app.servos.update)
     t("tactile.drive", app.tactile.drive)
     t("posture.update", app.posture.update, app.servos.pos)

@@ -2,7 +2,14 @@
 
     python benchmarks/online_replay.py [--data DIR] [--channels 0,3,7] [--participants 1-12]
                                        [--control calibrated|defaults|raw] [--json]
+                                       [--timescale board|recording]
                                        [--select td3:10,td3:20,hudgins4:10,hudgins4:20]
+
+--timescale: board (default) fits and replays at the board's durations: the
+board's window and hop (device.config WINDOW / HOP samples at FS_HZ, 64 ms /
+32 ms) in samples of the recording's rate (64 / 32 samples at 3DC's 1000 Hz),
+the recording not resampled; recording: device.config's WINDOW / HOP samples
+at the recording's own rate (128 ms / 64 ms at 1000 Hz).
 
 --select: `trainer fit --select` (per user, the feature set and hidden width
 with the lowest cross-validated control cost on the TRAIN file).
@@ -42,16 +49,39 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from device import hand_config  # noqa: E402
+from device import config, hand_config  # noqa: E402
 from device.app import App  # noqa: E402
 from device.model import load_model  # noqa: E402
 from host.checks import int_span  # noqa: E402
 from trainer import evaluate, export, online  # noqa: E402
-from trainer.recording import RecordingError, load_recordings  # noqa: E402
+from trainer.recording import RecordingError, load_recording, load_recordings  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "datasets" / "3dc"
+DATA = next((d for d in (ROOT.parent / "shared" / "datasets" / "3dc",
+                         ROOT.parent.parent / "shared" / "datasets" / "3dc") if d.is_dir()),
+            ROOT.parent / "shared" / "datasets" / "3dc")     # a checkout beside shared/, or a worktree
 CACHE = ROOT / "build" / "online_replay"
 CONTROLS = ("calibrated", "defaults", "raw")
+TIMESCALES = ("board", "recording")
+BOARD_WINDOW_MS = 1000.0 * config.WINDOW / config.FS_HZ     # 64 ms
+BOARD_HOP_MS = 1000.0 * config.HOP / config.FS_HZ           # 32 ms
+
+
+def window_hop(fs, timescale):
+    """(window, hop) in samples at `fs` Hz for `timescale` (see the module docstring)."""
+    if timescale == "recording":
+        return config.WINDOW, config.HOP
+    return (max(2, int(round(BOARD_WINDOW_MS * fs / 1000.0))),
+            max(1, int(round(BOARD_HOP_MS * fs / 1000.0))))
+
+
+def timescale_text(fs, timescale):
+    w, h = window_hop(fs, timescale)
+    txt = "%d-sample windows, %d-sample hops at %g Hz = %g ms / %g ms" % (w, h, fs, 1000.0 * w / fs,
+                                                                          1000.0 * h / fs)
+    if timescale == "board":
+        txt += (" (the board's %d/%d at %d Hz; recording not resampled)"
+                % (config.WINDOW, config.HOP, config.FS_HZ))
+    return txt
 RAW_CFG = dict(VOTE_N=1, ONSET_K=1, CONF_MIN_Q14=0)
 
 
@@ -122,9 +152,10 @@ def replay(model, cfg, emg, fs):
     hal = ReplayHAL(emg, fs, model.adc_min, model.adc_max, model.hop)
     app = App(hal, model=model, cfg=cfg)
     app.start()
-    t, raw, dec, trav = [], [], [], []
+    t, raw, dec, trav, speed, level = [], [], [], [], [], []
     prev = list(app.angles)
     end = model.window
+    act = app.clf.activity
     while True:
         if app.step():
             a = list(app.angles)
@@ -134,9 +165,11 @@ def replay(model, cfg, emg, fs):
             end += model.hop
             raw.append(app.raw_class)
             dec.append(app.decision)
+            speed.append(app.hand.scale_q8)
+            level.append(sum(act[c] for c in range(len(act))) // len(act))
         elif hal.done and not app.clf.ring.ready():
             break
-    return t, raw, dec, trav
+    return t, raw, dec, trav, speed, level
 
 
 def pairs(data, participants=None):
@@ -164,11 +197,11 @@ def _code_hash():
     return h.hexdigest()[:16]
 
 
-def fit_cached(train, channels, use_cache=True, select=""):
+def fit_cached(train, channels, use_cache=True, select="", window=config.WINDOW, hop=config.HOP):
     """Path of the weights module `trainer fit` writes for `train` (cached)."""
     from trainer import fit
     h = hashlib.sha256(Path(train).read_bytes()).hexdigest()[:16]
-    key = "%s-%s-%s" % (h, channels.replace(",", "_").replace(":", "-"), _code_hash())
+    key = "%s-%s-w%dh%d-%s" % (h, channels.replace(",", "_").replace(":", "-"), window, hop, _code_hash())
     if select:
         key += "-" + hashlib.sha256(select.encode()).hexdigest()[:8]
     CACHE.mkdir(parents=True, exist_ok=True)
@@ -176,7 +209,7 @@ def fit_cached(train, channels, use_cache=True, select=""):
     rep = CACHE / ("w_%s.json" % key)
     if use_cache and out.is_file() and rep.is_file():
         return out, json.loads(rep.read_text())
-    r = fit.run_fit_select([train], (), str(out), channels=channels, progress=False,
+    r = fit.run_fit_select([train], (), str(out), channels=channels, progress=False, window=window, hop=hop,
                            candidates=fit.parse_candidates(select) if select else ())
     rep.write_text(json.dumps(r, default=evaluate._json_default))
     return out, r
@@ -191,15 +224,28 @@ def without_calibration(mod):
     f = {name: getattr(mod, name) for name, _ in dmodel.FIELDS}
     f.update(VOTE_N=0, ONSET_K=0, CONF_MIN_Q14=(), REST_GATE_Q4=())
     f["CHECKSUM"] = dmodel.checksum_of(lambda n: f[n])
+    if hasattr(mod, "SPEED_CHECKSUM"):      # proportional speed is no decision control: kept
+        for name in ("SPEED_REST_Q4", "SPEED_LEVEL_Q4", "SPEED_CHECKSUM"):
+            f[name] = getattr(mod, name)
     out = type("Weights", (), f)
     out.__name__ = getattr(mod, "__name__", "?") + " (device defaults)"
     return out
 
 
-def run(data, channels, participants, control, use_cache=True, log=None, select=""):
+def _speed_range(cfg):
+    """(floor, ceiling) of the speed fraction, Q8 (device.control.Speed)."""
+    from device.control import SPEED_MAX_Q8
+    return cfg.PROP_MIN_PCT * 256 // 100, SPEED_MAX_Q8
+
+
+def run(data, channels, participants, control, use_cache=True, log=None, select="", timescale="board"):
     rows, pooled_segs, rest = [], [], None
+    speed_segs = []
+    cfg = hand_config
     for name, tr, te in pairs(data, participants):
-        wpath, fitrep = fit_cached(tr, channels, use_cache, select)
+        fs_tr = load_recording(tr).fs      # the fit's window and hop in its samples
+        window, hop = window_hop(fs_tr, timescale)
+        wpath, fitrep = fit_cached(tr, channels, use_cache, select, window, hop)
         mod = export.load_weights_module(wpath)
         cfg = hand_config
         if control == "defaults":
@@ -219,10 +265,15 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
             lab = rec.labels[s0:s0 + n]
             if lab.min() != lab.max() or lab[0] < 0:
                 continue              # score single-gesture segments only
-            t, raw, dec, trav = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
-            segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav))
+            t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
+            segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav,
+                                       speed_q8=speed, level_q4=level))
         sc = online.score(segs, rest)
+        sc.update(online.speed_error(segs, rest, model.speed, *_speed_range(cfg)))
+        speed_segs.append((segs, model.speed))
         sc["name"] = name
+        sc.update(fs=rec.fs, window=window, hop=hop, window_ms=1000.0 * window / rec.fs,
+                  hop_ms=1000.0 * hop / rec.fs)
         sc["calibration"] = fitrep.get("calibration")
         sc["model"] = fitrep.get("model", "net")
         sc["selection"] = fitrep.get("selection")
@@ -233,6 +284,16 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
         if log:
             log(sc)
     pooled = online.score(pooled_segs, rest) if pooled_segs else {}
+    errs = [online.speed_error(sg, rest, lv, *_speed_range(cfg)) for sg, lv in speed_segs]
+    n_sp = sum(e["speed_segments"] for e in errs)
+    pooled["speed_error"] = (sum(e["speed_error"] * e["speed_segments"] for e in errs if e["speed_segments"])
+                             / n_sp if n_sp else None)
+    pooled["speed_segments"] = n_sp
+    pooled["proportional"] = bool(cfg.PROPORTIONAL) and any(lv is not None for _, lv in speed_segs)
+    fs = rows[-1]["fs"] if rows else config.FS_HZ
+    pooled.update(window_ms=rows[-1]["window_ms"] if rows else None,
+                  hop_ms=rows[-1]["hop_ms"] if rows else None, timescale=timescale,
+                  timescale_text=timescale_text(fs, timescale))
     return pooled, rows
 
 
@@ -244,7 +305,9 @@ KEYS = (("rest_onsets_per_min", "rest onsets / min", "%.2f"),
         ("within_500ms", "correct within 500 ms", "%.3f"),
         ("median_time_to_correct_ms", "median time to correct ms", "%s"),
         ("steady_correct", "steady correct (>= 500 ms)", "%.3f"),
-        ("window_accuracy", "window accuracy (raw)", "%.3f"))
+        ("window_accuracy", "window accuracy (raw)", "%.3f"),
+        ("never_correct_segments", "never correct", "%d"),
+        ("speed_error", "speed error", "%.3f"))
 
 
 def _fmt(fmt, v):
@@ -259,6 +322,9 @@ def main(argv=None):
     ap.add_argument("--channels", default="0,3,7", help="trainer fit --channels (default %(default)s)")
     ap.add_argument("--participants", default=None, help="e.g. 1-12 or 2,5,7 (default: every pair)")
     ap.add_argument("--control", default="calibrated", choices=CONTROLS)
+    ap.add_argument("--timescale", default="board", choices=TIMESCALES,
+                    help="board: the board's window/hop durations (default); recording: "
+                         "device.config's window/hop samples at the recording's rate")
     ap.add_argument("--no-cache", action="store_true", help="refit even if a cached fit exists")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     ap.add_argument("--select", default="", metavar="F:H,...",
@@ -289,11 +355,13 @@ def main(argv=None):
                                sc["steady_correct"], sc["window_accuracy"]), file=sys.stderr, flush=True)
 
     try:
-        pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log, a.select)
+        pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log, a.select,
+                           a.timescale)
     except (RecordingError, ValueError) as e:
         ap.exit(2, "online_replay.py: %s\n" % e)
     print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
           % (a.control, len(rows), a.channels, pooled["minutes_rest"], pooled["active_segments"]))
+    print("timescale %s: %s" % (a.timescale, pooled["timescale_text"]))
     print("| participant | " + " | ".join(lbl for _, lbl, _ in KEYS) + " |")
     print("|" + "---|" * (len(KEYS) + 1))
     for r in rows + [dict(pooled, name="**pooled**")]:
@@ -305,6 +373,10 @@ def main(argv=None):
           % (pooled["rest_onsets"], pooled["minutes_rest"], lo, hi, pooled["wrong_first_segments"],
              pooled["active_segments"], pooled["false_starts"], pooled["wrong_starts"]))
     ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
+    print("speed (proportional %s): speed error %s over %d segments (mean |commanded - reference| speed "
+          "fraction, reference from each test segment's held contraction level and the user's "
+          "training calibration)" % ("on" if pooled["proportional"] else "off",
+                                     _fmt("%.3f", pooled["speed_error"]), pooled["speed_segments"]))
     print("models: %s; int/float agreement (fit validation windows) min %.4f, mean %.4f"
           % (", ".join("%s %s%s" % (r["name"], r["model"], " " + r["selection"]["chosen"]
                                     if r.get("selection") else "") for r in rows), min(ag) if ag else float("nan"),
@@ -313,7 +385,9 @@ def main(argv=None):
         print(json.dumps({"pooled": pooled, "participants": rows,
                           "channels": [int(c) for c in a.channels.split(",")] if a.channels[0].isdigit()
                           else a.channels,
-                          "minutes_rest": pooled["minutes_rest"], "control": a.control},
+                          "minutes_rest": pooled["minutes_rest"], "control": a.control,
+                          "timescale": a.timescale, "window_ms": pooled["window_ms"],
+                          "hop_ms": pooled["hop_ms"]},
                          default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     return 0
 

@@ -43,7 +43,7 @@ overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
 """
 
 from device import hand_config
-from device.control import Smoother, Hand, actions_for
+from device.control import Smoother, Hand, Speed, actions_for
 from device.gate import Gate, control_of
 from device.quality import Quality, REASON_OK
 from device.servo import Servos
@@ -95,7 +95,10 @@ class App:
         # the user's calibration from the weights module, hand_config where it has none
         vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
         self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
-        self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
+        self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0,
+                                 getattr(model, "onset_q14", 0))
+        # proportional speed from the module's speed block (constant without one)
+        self.speed = Speed(len(model.class_names), rest, getattr(model, "speed", None), cfg)
         self.servos = Servos(hal, cfg, self.hop_us)
         self.hand = Hand(cfg, self.servos, self.hop_us)
         self.tactile = Tactile(hal, cfg, self.hop_us)
@@ -183,6 +186,7 @@ class App:
         stall deadline forgotten, EMG sampling on (the servos are not touched)."""
         self.tactile.off()
         self.smoother.reset()
+        self.speed.reset()
         self.hand.stop()
         self.clf.reset()
         self.quality.reset()
@@ -355,7 +359,7 @@ class App:
             if a == hand_config.ACTION_CLOSE and tac.open_region >= 0:
                 a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
             self.action = a
-            self.hand.update(a, tac.forces, clf.activity)
+            self.hand.update(a, tac.forces, self.speed.step(d, clf.activity))
             self.servos.update()
             tac.drive()
         self.posture.update(self.servos.pos)

@@ -1,34 +1,32 @@
 """Viper twin of `device.control.Hand.update` (identical integers and targets;
 definitions and units in that module): every servo's target held, then the
-force limit, the speed scale and the slew-limited step toward the action's
+force limit, the speed fraction and the slew-limited step toward the action's
 goal, in one call. MicroPython only: importing this on CPython raises
 ImportError, on a port without viper a SyntaxError.
 
-`hand_update(tab, st, action, forces, activity, pos, target, lim)`:
+`hand_update(tab, st, action, forces, q, pos, target, lim)`:
 `tab` (array('i')): close_step, open_step, wrist_step, OPEN_DD[0..1],
 CLOSED_DD[0..1], WRIST_CW_DD, WRIST_CCW_DD, GRIP_FORCE_LIMIT_MN,
-GRIP_SLOW_MN, slow Q8, proportional (0/1), prop_min Q8, ACT_REST_Q4,
-ACT_FULL_Q4, servos n; `st` (array('i')) out: limited (0/1), scale Q8;
-`lim` (array('i')): the servos' lo[0..n-1] then hi[0..n-1]. `Hand` uses it
-only when every table value is in 0..2**22 and ACT_FULL_Q4 > ACT_REST_Q4 (so
-every quotient is of non-negative terms and every product below 2**30);
-forces, activity and angles (any value inside +/-2**30) are sign-extended
-from bit 31 by hand: ptr32 loads are unsigned on 64-bit ports. The activity
-sum is exact while the channels' activities sum below 2**31 (a kernel's MAD
-is at most 16 x 65535 Q4 counts).
+GRIP_SLOW_MN, slow Q8, the slew step of servos 0..2, servos n; `q` the speed
+fraction (Q8, already clamped to 0..SPEED_MAX_Q8 by `Hand.update`); `st`
+(array('i')) out: limited (0/1), speed fraction Q8; `lim` (array('i')): the
+servos' lo[0..n-1] then hi[0..n-1]. `Hand` uses it only when every table
+value is in 0..2**22 (every product with q below 2**30); forces and angles
+(any value inside +/-2**30) are sign-extended from bit 31 by hand: ptr32
+loads are unsigned on 64-bit ports.
 """
 
 import micropython
 
 
 @micropython.viper
-def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
+def hand_update(tab, st, action: int, forces, q: int, pos, target, lim):
     t = ptr32(tab)
     s = ptr32(st)
     fo = ptr32(forces)
     ps = ptr32(pos)
     tg = ptr32(target)
-    n = int(t[16])
+    n = int(t[15])
     i = 0
     while i < n:                # hold: every target is the commanded position
         tg[i] = ps[i]
@@ -47,34 +45,6 @@ def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
         s[0] = 0
     elif top >= int(t[9]):
         s[0] = 1
-    q = 256
-    if t[12]:                   # proportional: mean activity -> PROP_MIN .. 100 %
-        ac = ptr32(activity)
-        na = int(len(activity))
-        a = 0
-        c = 0
-        while c < na:
-            v = int(ac[c])
-            if (v >> 31) & 1:
-                v = 0 - ((0 - v) & 0x3FFFFFFF)
-            a += v
-            c += 1
-        if na:
-            if a >= 0:
-                a = a // na
-            else:
-                a = 0 - ((0 - a + na - 1) // na)     # floor
-        else:
-            a = 0
-        lo = int(t[14])
-        hi = int(t[15])
-        if a <= lo:
-            q = int(t[13])
-        elif a >= hi:
-            q = 256
-        else:
-            m = int(t[13])
-            q = m + (256 - m) * (a - lo) // (hi - lo)
     s[1] = q
     first = 0                   # servos first.. first + count - 1 move toward t[goal + j]
     count = 0
@@ -87,6 +57,8 @@ def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
     elif action == 2:           # ACTION_CLOSE
         if not s[0]:
             if top >= int(t[10]):
+                if q > 256:     # near the limit: never faster than the configured speed
+                    q = 256
                 q = q * int(t[11]) >> 8
             count = 2
             goal = 5
@@ -105,11 +77,15 @@ def hand_update(tab, st, action: int, forces, activity, pos, target, lim):
         p = int(ps[i])
         if (p >> 31) & 1:
             p = 0 - ((0 - p) & 0x3FFFFFFF)
+        sp = step
+        m = int(t[12 + i])      # the servo's slew step
+        if sp > m:
+            sp = m
         g = int(t[goal + j])
         if g > p:
-            p = p + step if p + step < g else g
+            p = p + sp if p + sp < g else g
         elif g < p:
-            p = p - step if p - step > g else g
+            p = p - sp if p - sp > g else g
         if p < int(lm[i]):
             p = int(lm[i])
         elif p > int(lm[n + i]):

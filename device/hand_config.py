@@ -51,11 +51,14 @@ CLASS_ACTIONS = {
 }
 REST_NAME = "rest"
 
-# --- proportional speed (off by default: see README "Control defaults") ---
-PROPORTIONAL = 0                   # 1: speed follows contraction strength
-PROP_MIN_PCT = 30                  # slowest speed, % of the full speed
-ACT_REST_Q4 = 16 * 20              # mean MAD over channels at rest (Q4 counts)
-ACT_FULL_Q4 = 16 * 300             # mean MAD at a strong contraction (Q4 counts)
+# --- proportional speed (device.control.Speed; docs/control.md) ---
+# The speed follows the user's contraction level: the user's typical level of
+# each class (calibrated by `trainer fit` into the weights module's speed
+# block) moves at the speeds above, a stronger one faster up to the servo's
+# slew ceiling, a weaker one slower down to PROP_MIN_PCT. A weights module
+# without a speed block moves at the speeds above.
+PROPORTIONAL = 1                   # 0: constant speed whatever the module carries
+PROP_MIN_PCT = 30                  # slowest speed, % of the configured speed
 
 # --- decision smoothing: device defaults for a weights module without a
 # control calibration (trainer fit writes one per user, chosen on the user's
@@ -236,8 +239,6 @@ def check(cfg):
             _bad("CLASS_ACTIONS", k, "action must be one of ACTION_STOP..ACTION_CCW")
     _int(cfg, "PROPORTIONAL", 0, 1)
     _int(cfg, "PROP_MIN_PCT", 1, 100)
-    a0 = _int(cfg, "ACT_REST_Q4", 0, 1 << 20)
-    _int(cfg, "ACT_FULL_Q4", a0 + 1, 1 << 20)
     vn = _int(cfg, "VOTE_N", 1, 32)
     _int(cfg, "ONSET_K", 1, vn)
     _int(cfg, "CONF_MIN_Q14", 0, 16384)

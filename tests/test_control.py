@@ -15,7 +15,7 @@ if "handfakes" not in sys.modules:
     _spec.loader.exec_module(sys.modules["handfakes"])
 
 from device import hand_config as hc  # noqa: E402
-from device.control import Hand, Smoother, actions_for  # noqa: E402
+from device.control import SPEED_MAX_Q8, Hand, Smoother, Speed, actions_for  # noqa: E402
 from device.servo import Servos  # noqa: E402
 from handfakes import FakeHAL  # noqa: E402
 
@@ -101,6 +101,34 @@ def test_actions_by_class_name():
         actions_for(("open", "grasp"), hc)
 
 
+def test_evidence_onset_is_sooner_for_confident_windows_than_doubtful_ones():
+    thr = 2 * 16384
+    sm = Smoother(5, REST, 7, 1, 0, thr)
+    out = feed(sm, [REST] * 5 + [GRASP] * 10, conf=16384)      # 2 full-confidence windows
+    assert out.index(GRASP) - 5 + 1 == 2
+    sm.reset()
+    out = feed(sm, [REST] * 5 + [GRASP] * 10, conf=8192)       # 4 windows at 0.5
+    assert out.index(GRASP) - 5 + 1 == 4
+    sm.reset()
+    # evidence survives one stray window (it only loses that window's confidence)
+    out = feed(sm, [GRASP, GRASP, OPEN, GRASP, GRASP], conf=12000)
+    assert out[-2:] == [REST, GRASP] and REST == out[2]
+
+
+def test_evidence_onset_is_reset_by_rest_and_cleared_at_each_onset():
+    sm = Smoother(5, REST, 5, 1, 0, 3 * 16384)
+    feed(sm, [GRASP, GRASP], conf=16384)
+    feed(sm, [REST, REST], conf=16384)                 # taken off again
+    assert list(sm.ev) == [0] * 5
+    out = feed(sm, [GRASP] * 3, conf=16384)
+    assert out == [REST, REST, GRASP]
+    sm2 = Smoother(5, REST, 5, 1, 0, 3 * 16384)
+    feed(sm2, [OPEN] * 3, conf=16384)
+    assert sm2.out == OPEN and list(sm2.ev) == [0] * 5  # cleared at the onset
+    with pytest.raises(ValueError, match="onset evidence"):
+        Smoother(5, REST, 5, 1, 0, -1)
+
+
 # --- Hand -------------------------------------------------------------------
 
 def make_hand(cfg=hc):
@@ -111,12 +139,11 @@ def make_hand(cfg=hc):
 
 
 NOFORCE = array("i", [0, 0, 0])
-ACT = array("i", [16 * 100] * 3)
 
 
-def run(hand, s, action, n, forces=NOFORCE, act=ACT):
+def run(hand, s, action, n, forces=NOFORCE, q=256):
     for _ in range(n):
-        hand.update(action, forces, act)
+        hand.update(action, forces, q)
         s.update()
 
 
@@ -171,24 +198,71 @@ def test_slow_zone_near_the_limit():
     assert slow == max(1, full * (hc.GRIP_SLOW_PCT * 256 // 100) >> 8) and slow < full
 
 
-def test_proportional_speed_follows_contraction():
-    cfg = hc.Config(PROPORTIONAL=1)
-    hand, s, _ = make_hand(cfg)
-    weak = array("i", [cfg.ACT_REST_Q4] * 3)
-    strong = array("i", [cfg.ACT_FULL_Q4] * 3)
-    mid = array("i", [(cfg.ACT_REST_Q4 + cfg.ACT_FULL_Q4) // 2] * 3)
+def _speed(cfg=hc, rest=16 * 20, levels=(16 * 20, 16 * 300, 16 * 200, 16 * 100, 16 * 400)):
+    return Speed(5, REST, (rest, levels), cfg)
+
+
+def test_speed_fraction_follows_the_contraction_level_per_class():
+    sp = _speed()
+    grasp = 16 * 200                                 # the grasp's typical level: the configured speed
+    assert sp.step(GRASP, array("i", [grasp] * 3)) == 256
+    sp.reset()
+    half = 16 * 20 + (grasp - 16 * 20) // 2
+    assert sp.step(GRASP, array("i", [half] * 3)) == 128
+    sp.reset()
+    assert sp.step(GRASP, array("i", [16 * 20] * 3)) == hc.PROP_MIN_PCT * 256 // 100   # the floor
+    sp.reset()
+    assert sp.step(GRASP, array("i", [60000] * 3)) == SPEED_MAX_Q8                   # the ceiling
+    sp.reset()
+    assert sp.step(OPEN, array("i", [16 * 300] * 3)) == 256     # another class, its own level
+    assert sp.step(REST, array("i", [16 * 300] * 3)) == 256     # rest: no motion to scale
+
+
+def test_speed_level_is_smoothed_while_a_decision_runs_and_restarts_on_a_new_one():
+    sp = _speed()
+    lo, hi = array("i", [16 * 110] * 3), array("i", [16 * 200] * 3)
+    q0 = sp.step(GRASP, lo)
+    q1 = sp.step(GRASP, hi)                          # one strong window moves it a quarter
+    assert q0 < q1 < 256 and sp.level == 16 * 110 + (16 * 90 >> 2)
+    assert sp.step(OPEN, hi) == 256 * (16 * 180) // (16 * 280)   # a new decision starts afresh
+
+
+def test_speed_is_constant_without_a_speed_block_or_with_proportional_off():
+    for sp in (Speed(5, REST, None, hc), _speed(hc.Config(PROPORTIONAL=0))):
+        assert sp.step(GRASP, array("i", [0] * 3)) == 256
+        assert sp.step(GRASP, array("i", [60000] * 3)) == 256
+
+
+def test_hand_step_scales_with_the_speed_fraction_and_never_exceeds_the_slew_step():
+    full = (hc.WRIST_SPEED_DDPS * HOP_US + 500000) // 1000000
+    slew = (hc.SERVO_SLEW_DDPS[2] * HOP_US + 500000) // 1000000
     steps = []
-    for act in (weak, mid, strong):
+    for q in (0, 77, 128, 256, 512, SPEED_MAX_Q8, 10 ** 6):
+        hand, s, _ = make_hand()
         p = s.pos[2]
-        run(hand, s, hc.ACTION_CW, 1, act=act)
+        run(hand, s, hc.ACTION_CW, 1, q=q)
         steps.append(s.pos[2] - p)
-    assert steps[0] < steps[1] < steps[2]
-    full = (cfg.WRIST_SPEED_DDPS * HOP_US + 500000) // 1000000
-    assert steps[2] == full
-    assert steps[0] == full * (cfg.PROP_MIN_PCT * 256 // 100) >> 8
-    hand2, s2, _ = make_hand()                      # off by default: activity ignored
-    run(hand2, s2, hc.ACTION_CW, 1, act=weak)
-    assert s2.pos[2] - hc.SAFE_POSTURE_DD[2] == full
+    assert steps[0] == 1 and steps[2] == full * 128 >> 8 and steps[3] == full
+    assert steps[4] == min(slew, full * 2) and steps[5] == steps[6] == slew
+    assert steps == sorted(steps)
+    for q in (256, SPEED_MAX_Q8):                    # open and close are capped the same way
+        hand, s, _ = make_hand()
+        start = list(s.pos)
+        run(hand, s, hc.ACTION_CLOSE, 1, q=q)
+        for i in (0, 1):
+            assert abs(s.pos[i] - start[i]) <= s.step_max[i]
+
+
+def test_fast_speed_does_not_close_faster_near_the_grip_limit():
+    hand, s, _ = make_hand()
+    p = s.pos[1]
+    run(hand, s, hc.ACTION_CLOSE, 1, forces=array("i", [hc.GRIP_SLOW_MN, 0, 0]), q=SPEED_MAX_Q8)
+    full = (hc.CLOSE_SPEED_DDPS * HOP_US + 500000) // 1000000
+    assert s.pos[1] - p == max(1, full * (hc.GRIP_SLOW_PCT * 256 // 100) >> 8)
+    run(hand, s, hc.ACTION_CLOSE, 1, forces=array("i", [0, hc.GRIP_FORCE_LIMIT_MN, 0]), q=SPEED_MAX_Q8)
+    at = list(s.pos)
+    run(hand, s, hc.ACTION_CLOSE, 5, q=SPEED_MAX_Q8)  # limited: no closing at any speed
+    assert list(s.pos) == at
 
 
 def test_tuning_benchmark_metrics_on_a_perfect_stream():

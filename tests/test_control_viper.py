@@ -3,9 +3,10 @@ MicroPython ports with viper) gives the same servo targets, force-limit state
 and speed scale as the pure-Python update, heap locked, on every MicroPython
 target: every action (and one that is none), forces below, at and above the
 slow and limit thresholds (and negative), positions written straight in
-(outside the travel, negative), `stop()` between updates, proportional speed
-off and on (activity below, inside and above its range, a memoryview as the
-classifier gives it)."""
+(outside the travel, negative), `stop()` between updates, speed fractions
+below 0, inside and above 0..SPEED_MAX_Q8 (the slew step caps the fast ones);
+and `Speed.step` allocation-free (a memoryview of activity as the classifier
+gives it)."""
 
 import pytest
 
@@ -15,7 +16,7 @@ SCRIPT = r"""
 from array import array
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.control import Hand, _twin
+from device.control import Hand, Speed, _twin
 from device.servo import Servos
 
 
@@ -44,6 +45,7 @@ def run(cfg):
     hp, sp = make(cfg, False)
     feats = array("i", bytes(4 * 12))
     act = memoryview(feats)[6:9]
+    speed = Speed(5, 0, (16 * 20, (16 * 20, 16 * 300, 16 * 200, 16 * 100, 16 * 400)), cfg)
     seed = 11
     same = 0
     limited = 0
@@ -53,7 +55,9 @@ def run(cfg):
         fr = array("i", [FORCES[(seed >> 4) % 9], FORCES[(seed >> 7) % 9], FORCES[(rep + seed) % 9]])
         for c in range(3):
             seed = (seed * 75 + 74) % 65537
-            feats[6 + c] = seed % 6000 - 300         # Q4 activity around the proportional range
+            feats[6 + c] = seed % 9000               # Q4 activity around the proportional range
+        seed = (seed * 75 + 74) % 65537
+        q = seed % 1200 - 60 if rep % 3 else -1
         if rep % 29 == 3:
             for i in range(3):
                 sv.pos[i] = sp.pos[i] = (seed >> i) % 2400 - 300     # outside the travel too
@@ -62,8 +66,10 @@ def run(cfg):
             hp.stop()
         heap_lock()
         try:
-            hv.update(a, fr, act)
-            hp.update(a, fr, act)
+            if q < 0:
+                q = speed.step(seed % 5, act)
+            hv.update(a, fr, q)
+            hp.update(a, fr, q)
         finally:
             heap_unlock()
         limited += hp.limited
@@ -76,7 +82,7 @@ def run(cfg):
 
 print("fast", _twin() is not None)
 print("default", *run(hc))
-print("proportional", *run(hc.Config(PROPORTIONAL=True)))
+print("slow_slew", *run(hc.Config(SERVO_SLEW_DDPS=(1600, 2100, 1000))))
 """
 
 

@@ -53,7 +53,11 @@ from trainer import features, online, windows
 
 GATE_MULTS = (0.0, 1.5, 2.0, 3.0, 4.0, 6.0)      # 0 = no rest gate
 CONF_Q14 = (0, 6554, 8192, 9830, 11469, 13107, 14746)   # 0, 0.40 .. 0.90
-VOTE_K = ((1, 1), (3, 2), (5, 2), (5, 3), (7, 3), (7, 4), (9, 4), (9, 5))
+# (VOTE_N, ONSET_K, ONSET_Q14): ONSET_Q14 0 is the K-agreeing-windows onset,
+# > 0 the evidence onset (`device.control.Smoother`: confidence summed, Q14)
+VOTE_K = ((1, 1, 0), (3, 2, 0), (5, 2, 0), (5, 3, 0), (7, 3, 0), (7, 4, 0), (9, 4, 0), (9, 5, 0),
+          (5, 1, 24576), (7, 1, 24576), (9, 1, 24576), (5, 1, 32768), (7, 1, 32768),
+          (9, 1, 32768), (7, 1, 49152), (9, 1, 49152))
 # Each term is 1 at the issue's target: 0.25 rest onsets per minute, wrong
 # first 0.05 (here: 0.05 wrong movements started per movement), within 500 ms
 # 0.90 (a gap of 0.10), steady correct 0.97 (a gap of 0.03); a rest leak of 5 %
@@ -63,6 +67,8 @@ COST_WRONG = 1 / 0.05
 COST_LATE = 1 / 0.10
 COST_STEADY = 1 / 0.03
 COST_LEAK = 1 / 0.05
+# speed: 1 at the issue's within-300-ms target 0.60 (a gap of 0.40)
+COST_FAST = 1 / 0.40
 # The rest gate chosen is the highest multiplier whose best cost is within
 # GATE_TOL of the best of all: a user's training file holds about 20 s of
 # rest, too little to show the rare false onsets a gate prevents, so at equal
@@ -82,7 +88,8 @@ def cost(sc):
     return (COST_REST * (sc["rest_false_starts_per_min"] or 0.0) + COST_LEAK * sc.get("rest_leak", 0.0)
             + COST_WRONG * sc.get("wrong_starts_per_movement", sc["wrong_starts_per_segment"] or 0.0)
             + COST_LATE * (1.0 - (sc["within_500ms"] if sc["within_500ms"] is not None else 1.0))
-            + COST_STEADY * (1.0 - (sc["steady_correct"] if sc["steady_correct"] is not None else 1.0)))
+            + COST_STEADY * (1.0 - (sc["steady_correct"] if sc["steady_correct"] is not None else 1.0))
+            + COST_FAST * (1.0 - (sc["within_300ms"] if sc["within_300ms"] is not None else 1.0)))
 
 
 def gate_numpy(raw, conf, activity, rest, conf_q14, rest_q4=None):
@@ -95,18 +102,19 @@ def gate_numpy(raw, conf, activity, rest, conf_q14, rest_q4=None):
     return t
 
 
-def control(raw, conf_ok, active, n_classes, rest, vote_n, onset_k, onset_only):
+def control(raw, conf_ok, active, n_classes, rest, vote_n, onset_k, onset_only, conf=None, onset_q14=0):
     """Gate then the device's Smoother over one run from a fresh start, as
     `device.app.App` runs them: `conf_ok` (confidence >= its class's threshold)
-    and `active` (rest gate passed) per window precomputed. Returns (gated
-    classes, decisions) as lists."""
-    sm = Smoother(n_classes, rest, vote_n, onset_k, 0)
-    full = config.CONF_ONE
+    and `active` (rest gate passed) per window precomputed, `conf` each
+    window's confidence (Q14; the smoother's evidence, `onset_q14` > 0).
+    Returns (gated classes, decisions) as lists."""
+    sm = Smoother(n_classes, rest, vote_n, onset_k, 0, onset_q14)
+    qs = conf.tolist() if conf is not None else [config.CONF_ONE] * len(raw)
     gated, dec = [], []
-    for c, ok, on in zip(raw.tolist(), conf_ok.tolist(), active.tolist()):
+    for c, ok, on, q in zip(raw.tolist(), conf_ok.tolist(), active.tolist(), qs):
         t = c if on and (ok or (onset_only and c == sm.out)) else rest
         gated.append(t)
-        dec.append(sm.step(t, full))
+        dec.append(sm.step(t, q))
     return gated, dec
 
 
@@ -205,7 +213,7 @@ class Streams:
             return None
         return np.maximum(1, np.median(self.rest_act[sel], axis=0)).astype(np.int64)
 
-    def score(self, conf_q14, mult, vote_n, onset_k, onset_only=True):
+    def score(self, conf_q14, mult, vote_n, onset_k, onset_only=True, onset_q14=0):
         """`trainer.online.score` of the out-of-fold runs under these settings."""
         if mult > 0:
             lv = np.zeros_like(self.act)
@@ -223,7 +231,8 @@ class Streams:
         for chain in self.chains:
             cat = chain[0] if len(chain) == 1 else np.concatenate(chain)
             gated_all, dec_all = control(self.raw[cat], ok[cat], on[cat], self.n_classes,
-                                         self.rest, vote_n, onset_k, onset_only)
+                                         self.rest, vote_n, onset_k, onset_only, self.conf[cat],
+                                         onset_q14)
             pos, start = 0, None
             for idx in chain:
                 gated, dec = gated_all[pos:pos + len(idx)], dec_all[pos:pos + len(idx)]
@@ -295,8 +304,8 @@ def search(streams, defaults):
     st = streams[0]
 
     class _All:
-        def score(self, conf, mult, n, kk, onset_only=True):
-            scs = [s.score(conf, mult, n, kk, onset_only) for s in streams]
+        def score(self, conf, mult, n, kk, onset_only=True, oq=0):
+            scs = [s.score(conf, mult, n, kk, onset_only, oq) for s in streams]
             if any(x is None for x in scs):
                 return None
             return dict(scs[0], cost_over_gains=float(np.mean([cost(x) for x in scs])))
@@ -313,19 +322,19 @@ def _search(st, k, rest, defaults):
     for mult in GATE_MULTS:
         for thr in CONF_Q14:
             conf = [thr] * k
-            for n, kk in VOTE_K:
-                sc = st.score(conf, mult, n, kk)
+            for n, kk, oq in VOTE_K:
+                sc = st.score(conf, mult, n, kk, True, oq)
                 if sc is None:
                     continue
                 c = _cost(sc)
                 b = per_mult.get(mult)
                 if b is None or c < b[0] - 1e-12:
-                    per_mult[mult] = (c, mult, list(conf), n, kk, sc)
+                    per_mult[mult] = (c, mult, list(conf), n, kk, oq, sc)
     top = min(v[0] for v in per_mult.values())
     # the highest rest gate within GATE_TOL of the best: insurance the short
     # training rest cannot price (see GATE_TOL)
     mult = max(m for m, v in per_mult.items() if v[0] <= top + GATE_TOL)
-    c0, mult, conf, n, kk, sc = per_mult[mult]
+    c0, mult, conf, n, kk, oq, sc = per_mult[mult]
     for _ in range(2):
         for cls in range(k):
             if cls == rest:
@@ -333,14 +342,14 @@ def _search(st, k, rest, defaults):
             for thr in CONF_Q14:
                 trial = list(conf)
                 trial[cls] = thr
-                s2 = st.score(trial, mult, n, kk)
+                s2 = st.score(trial, mult, n, kk, True, oq)
                 c2 = _cost(s2)
                 if c2 < c0 - 1e-12:
                     c0, conf, sc = c2, trial, s2
     dn, dk, dthr = defaults
     sd = st.score([dthr] * k, 0.0, dn, dk, False)
     sr = st.score([0] * k, 0.0, 1, 1, False)
-    return {"vote_n": n, "onset_k": kk, "conf_q14": conf, "gate_mult": mult,
+    return {"vote_n": n, "onset_k": kk, "onset_q14": oq, "conf_q14": conf, "gate_mult": mult,
             "cv": sc, "cv_cost": c0, "cv_defaults": sd, "cv_defaults_cost": _cost(sd),
             "cv_raw": sr, "cv_raw_cost": _cost(sr)}
 
@@ -353,3 +362,31 @@ def final_gate(st, mult):
         st = st[0]
     base = st.rest_level(np.ones(len(st.raw), dtype=bool))
     return tuple(int(v) for v in np.round(mult * base).astype(np.int64))
+
+
+def speed_levels(st):
+    """(rest level, level per class) for the device's proportional speed
+    (`device.control.Speed`, Q4 counts) from the training windows of `st`
+    (a Streams, or the first of a list: gain 1): the mean over channels of
+    each window's activity, as the device averages it; the rest level is its
+    median over the rest windows, each class's level its median over the
+    class's windows ending at least online.STEADY_MS into their run (the
+    held contraction, not its onset); a class without such windows gets the
+    rest level (constant speed)."""
+    if isinstance(st, (list, tuple)):
+        st = st[0]
+    a = np.asarray(st.rest_act, dtype=np.int64)
+    mean = a.sum(axis=1) // max(1, a.shape[1])
+    labels = np.asarray(st.labels)
+    rest_sel = labels == st.rest
+    rest = int(np.median(mean[rest_sel])) if rest_sel.any() else 0
+    steady = 1000.0 * np.asarray(st.end) / st.fs >= online.STEADY_MS
+    out = []
+    for c in range(st.n_classes):
+        sel = (labels == c) & steady
+        if c == st.rest or not sel.any():
+            out.append(rest)
+        else:
+            out.append(int(np.median(mean[sel])))
+    return rest, tuple(out)
+

@@ -172,18 +172,22 @@ def calibration_text(c):
     hand_config's defaults and the raw classifier."""
     def sc(s):
         return ("rest onsets %.2f/min, wrong first %.2f, wrong starts %.2f per movement, "
-                "within 500 ms %.2f, steady %.3f"
+                "within 300 / 500 ms %.2f / %.2f, steady %.3f"
                 % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0,
                    s.get("wrong_starts_per_movement", s.get("wrong_starts_per_segment")) or 0,
-                   s["within_500ms"] or 0, s["steady_correct"] or 0))
+                   s["within_300ms"] or 0, s["within_500ms"] or 0, s["steady_correct"] or 0))
     gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
             if c["rest_gate_q4"] else "no rest gate")
     costs = c.get("model_cv_cost", {})
     won = ("%s (cost %s)" % (c.get("model", "net"), ", ".join(
         "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if costs else c.get("model", "net")
-    return ("model %s; VOTE_N %d, ONSET_K %d, confidence per class %s (Q14), %s; cross-validated: %s "
+    onset = ("ONSET_K %d" % c["onset_k"] if not c.get("onset_q14")
+             else "onset evidence %.2f (ONSET_Q14 %d)" % (c["onset_q14"] / 16384.0, c["onset_q14"]))
+    speed = c.get("speed_levels_q4")
+    speed = "; speed levels rest %d, per class %s Q4" % (speed[0], list(speed[1])) if speed else ""
+    return ("model %s; VOTE_N %d, %s, confidence per class %s (Q14), %s%s; cross-validated: %s "
             "(cost %.2f) vs defaults %s (cost %.2f) vs raw %s (cost %.2f)"
-            % (won, c["vote_n"], c["onset_k"], c["conf_q14"], gate, sc(c["cv"]), c["cv_cost"],
+            % (won, c["vote_n"], onset, c["conf_q14"], gate, speed, sc(c["cv"]), c["cv_cost"],
                sc(c["cv_defaults"]), c["cv_defaults_cost"], sc(c["cv_raw"]), c["cv_raw_cost"]))
 
 

@@ -153,6 +153,28 @@ def with_control(qm, vote_n=0, onset_k=0, conf_min_q14=(), rest_gate_q4=()):
     return QuantModel(fields, qm.meta)
 
 
+def with_onset(qm, onset_q14):
+    """A copy of `qm` carrying the evidence-onset block (ONSET_Q14, see
+    `device.model.load_onset`), or without it for 0."""
+    fields = {k: v for k, v in qm.fields.items() if k not in ("ONSET_Q14", "ONSET_CHECKSUM")}
+    if onset_q14:
+        fields["ONSET_Q14"] = int(onset_q14)
+        fields["ONSET_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.ONSET_FIELDS)
+    return QuantModel(fields, qm.meta)
+
+
+def with_speed(qm, levels):
+    """A copy of `qm` carrying the proportional-speed block (`levels`: (rest
+    Q4, level Q4 per class), see `device.model.load_speed`), or without it for None."""
+    fields = {k: v for k, v in qm.fields.items()
+              if k not in ("SPEED_REST_Q4", "SPEED_LEVEL_Q4", "SPEED_CHECKSUM")}
+    if levels is not None:
+        fields["SPEED_REST_Q4"] = int(levels[0])
+        fields["SPEED_LEVEL_Q4"] = tuple(int(v) for v in levels[1])
+        fields["SPEED_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.SPEED_FIELDS)
+    return QuantModel(fields, qm.meta)
+
+
 def _render_tuple(vals, per_line=12):
     vals = [repr(v) for v in vals]
     if len(vals) <= per_line:
@@ -186,6 +208,13 @@ def render(qm, header=""):
     if "GAIN_CHECKSUM" in qm.fields:
         lines.append("GAIN = %d" % qm.fields["GAIN"])
         lines.append("GAIN_CHECKSUM = 0x%08x" % qm.fields["GAIN_CHECKSUM"])
+    if "ONSET_CHECKSUM" in qm.fields:
+        lines.append("ONSET_Q14 = %d" % qm.fields["ONSET_Q14"])
+        lines.append("ONSET_CHECKSUM = 0x%08x" % qm.fields["ONSET_CHECKSUM"])
+    if "SPEED_CHECKSUM" in qm.fields:
+        lines.append("SPEED_REST_Q4 = %d" % qm.fields["SPEED_REST_Q4"])
+        lines.append("SPEED_LEVEL_Q4 = %s" % _render_tuple(qm.fields["SPEED_LEVEL_Q4"]))
+        lines.append("SPEED_CHECKSUM = 0x%08x" % qm.fields["SPEED_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -233,6 +262,11 @@ def from_module(mod):
         fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
     if hasattr(mod, "GAIN_CHECKSUM"):
         fields["GAIN"], fields["GAIN_CHECKSUM"] = mod.GAIN, mod.GAIN_CHECKSUM
+    if hasattr(mod, "ONSET_CHECKSUM"):
+        fields["ONSET_Q14"], fields["ONSET_CHECKSUM"] = mod.ONSET_Q14, mod.ONSET_CHECKSUM
+    if hasattr(mod, "SPEED_CHECKSUM"):
+        fields["SPEED_REST_Q4"], fields["SPEED_LEVEL_Q4"] = mod.SPEED_REST_Q4, tuple(mod.SPEED_LEVEL_Q4)
+        fields["SPEED_CHECKSUM"] = mod.SPEED_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,

@@ -255,6 +255,10 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         calibration["seconds"] = time.perf_counter() - t_cal
         qm = export.with_control(qm, calibration["vote_n"], calibration["onset_k"],
                                  calibration["conf_q14"], gate)
+        qm = export.with_onset(qm, calibration["onset_q14"])
+        # proportional speed: the user's rest and typical contraction levels
+        calibration["speed_levels_q4"] = calib.speed_levels(st)
+        qm = export.with_speed(qm, calibration["speed_levels_q4"])
         log("control calibration (%s): %s" % (calibration["folds"], calibration_text(calibration)))
     elif model_kind == "lda":
         kind = "lda"
@@ -311,9 +315,11 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
                      " (LDA discriminants)" if kind == "lda" else "", epochs, seed))
         if calibration:
             header += ("\ncontrol calibrated on the training data (%s): VOTE_N %d, ONSET_K %d,\n"
-                       "CONF_MIN_Q14 %s, REST_GATE_Q4 %s."
+                       "CONF_MIN_Q14 %s, REST_GATE_Q4 %s, ONSET_Q14 %d,\n"
+                       "speed levels (rest, per class) %s Q4."
                        % (calibration["folds"], calibration["vote_n"], calibration["onset_k"],
-                          tuple(calibration["conf_q14"]), tuple(calibration["rest_gate_q4"])))
+                          tuple(calibration["conf_q14"]), tuple(calibration["rest_gate_q4"]),
+                          calibration["onset_q14"], calibration["speed_levels_q4"]))
         export.write_weights_module(out, qm, header=header)
         dmodel.load_model(export.load_weights_module(out))    # the file reads back valid
         result["out"] = os.fspath(out)

@@ -45,7 +45,8 @@ STEADY_MS = 500.0
 class Segment:
     """One replayed segment (see the module docstring); arrays per window."""
 
-    def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None, start=None):
+    def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None, start=None, speed_q8=None,
+                 level_q4=None):
         self.label = int(label)
         self.start = None if start is None else int(start)   # None: rest (a fresh start)
         self.ms = float(ms)
@@ -54,6 +55,9 @@ class Segment:
         self.dec = np.asarray(dec, dtype=np.int64)
         self.travel_deg = (np.zeros(len(self.dec)) if travel_deg is None
                            else np.asarray(travel_deg, dtype=np.float64))
+        # per window: the commanded speed fraction (Q8) and the mean activity (Q4 counts)
+        self.speed_q8 = None if speed_q8 is None else np.asarray(speed_q8, dtype=np.int64)
+        self.level_q4 = None if level_q4 is None else np.asarray(level_q4, dtype=np.int64)
 
 
 def _poisson_cdf(n, mu):
@@ -172,3 +176,50 @@ def score(segments, rest):
         "window_accuracy": frac(n_ok, n_win),
         "windows": n_win,
     }
+
+
+def speed_reference_q8(level_q4, rest_q4, class_q4, min_q8, max_q8):
+    """The speed fraction (Q8) a contraction at `level_q4` asks for: linear from
+    the user's rest level (0) to the class's typical level (256), clamped to
+    min_q8..max_q8 (`device.control.Speed`'s mapping, on a level measured
+    over a whole segment)."""
+    if class_q4 <= rest_q4:
+        return 256
+    q = 256.0 * (level_q4 - rest_q4) / (class_q4 - rest_q4)
+    return float(min(max_q8, max(min_q8, q)))
+
+
+def speed_error(segments, rest, levels, min_q8, max_q8):
+    """Commanded speed against each active segment's contraction level.
+
+    `levels` (rest Q4, level Q4 per class): the user's calibration (training).
+    Per active segment with `speed_q8` / `level_q4` recorded: its contraction
+    level is the mean of `level_q4` over the windows ending >= STEADY_MS into
+    it (the held contraction of the test segment), its reference speed
+    `speed_reference_q8` of that level; its commanded speed the mean
+    `speed_q8` over those windows whose decision is the label. Returns a dict:
+    speed_error (mean over segments of |commanded - reference|, as a fraction
+    of the configured speed), speed_error_window (the same per window, pooled),
+    speed_segments (segments scored), speed_reference_range (min, max
+    reference fraction): None entries when nothing was scored."""
+    if levels is None:
+        return {"speed_error": None, "speed_error_window": None, "speed_segments": 0,
+                "speed_reference_range": None}
+    r0, lv = levels
+    errs, werrs, refs = [], [], []
+    for s in segments:
+        if s.label == rest or s.speed_q8 is None or s.level_q4 is None:
+            continue
+        held = s.t_ms >= STEADY_MS
+        ok = held & (s.dec == s.label)
+        if not ok.any():
+            continue
+        ref = speed_reference_q8(float(np.mean(s.level_q4[held])), r0, lv[s.label], min_q8, max_q8)
+        refs.append(ref / 256.0)
+        errs.append(abs(float(np.mean(s.speed_q8[ok])) - ref) / 256.0)
+        werrs += (np.abs(s.speed_q8[ok] - ref) / 256.0).tolist()
+    return {"speed_error": float(np.mean(errs)) if errs else None,
+            "speed_error_window": float(np.mean(werrs)) if werrs else None,
+            "speed_segments": len(errs),
+            "speed_reference_range": [min(refs), max(refs)] if refs else None}
+
