@@ -3,7 +3,7 @@
     python benchmarks/mcu_app_profile.py [--kit DIR] [--heap-locked] [--target armv6m|armv7m]
 
 Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
-as .mpy) and times each piece of `App._window` on its own, 20 windows each:
+as .mpy, a fit's proportional speed and evidence onset: `bench.fitted_control`) and times each piece of `App._window` on its own, 20 windows each:
 k instructions per call (1 k instr = 1 us of the kit's clock), the timing
 pair's own cost included and also printed ("empty call"). The pieces are
 called in the order `_window` calls them, on the same App, so their state
@@ -36,7 +36,7 @@ from device.pipeline import Classifier
 from device.app import App
 import device.bench as B
 hal = B.BenchHAL()
-app = App(hal, classifier=Classifier(load_model(weights), kernels.DEFAULT))
+app = App(hal, classifier=Classifier(B.fitted_control(load_model(weights)), kernels.DEFAULT))
 app.start()
 hal.feed(app.model.window - app.model.hop)
 R = 20

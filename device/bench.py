@@ -173,12 +173,25 @@ class BenchHAL:
         pass
 
 
+def fitted_control(m):
+    """`m` with the control a `trainer fit` module carries where the shipped
+    one has none: a proportional-speed block (rest 20 counts, every movement
+    200 counts, Q4) and an evidence onset (2 windows of full confidence), so
+    App.step pays for them."""
+    if m.speed is None:
+        m.speed = (16 * 20, tuple(16 * 20 if c == 0 else 16 * 200 for c in range(len(m.class_names))))
+    if not m.onset_q14:
+        m.onset_q14 = 2 * 16384
+    return m
+
+
 def bench_app(impl, reps=REPS):
-    """Mean us of one App.step() that processes a window (frames pushed outside)."""
+    """Mean us of one App.step() that processes a window (frames pushed outside),
+    with a fit's proportional speed and evidence onset (`fitted_control`)."""
     from device.app import App
     hal = BenchHAL()
     gc.collect()
-    app = App(hal, classifier=Classifier(load_model(weights), impl))
+    app = App(hal, classifier=Classifier(fitted_control(load_model(weights)), impl))
     app.start()
     hal.feed(app.model.window - app.model.hop)
     tot = 0

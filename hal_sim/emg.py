@@ -303,7 +303,9 @@ class SimEMG:
     until `set_gesture(None)`). `read(n)` -> int32 [n, C] ADC counts.
     `gain`: the board's front-end gain (V/V, one of GAIN_STEPS); `effort`:
     every gesture repetition's effort (x pattern) instead of the subject's
-    draw (a fitting session's strongest contraction, `hal_sim.fitting`)."""
+    draw (a fitting session's strongest contraction, `hal_sim.fitting`), or
+    a sequence of efforts, one per elicitation in turn (cycling): gestures at
+    several known force levels (proportional speed, `tests/test_speed.py`)."""
 
     adc_min = ADC_MIN
     adc_max = ADC_MAX
@@ -312,9 +314,13 @@ class SimEMG:
     def __init__(self, subject, scenario=None, seed=1, fs=config.FS_HZ, donning=None, prompted=False,
                  preview=False, gain=GAIN, effort=None):
         self.gain = check_gain(gain)
-        self.effort = None if effort is None else float(effort)
-        if self.effort is not None and not self.effort > 0:
-            raise ValueError("effort must be > 0 (x the pattern), got %r" % effort)
+        # a sequence: the force level of each elicitation in turn (cycling)
+        self.efforts = tuple(float(e) for e in effort) if isinstance(effort, (tuple, list)) else None
+        self.effort = None if effort is None or self.efforts else float(effort)
+        for e in self.efforts or (() if self.effort is None else (self.effort,)):
+            if not e > 0:
+                raise ValueError("effort must be > 0 (x the pattern), got %r" % (effort,))
+        self._elicitations = 0
         self.subject = subject
         self.scenario = scenario
         self.fs = int(fs)
@@ -437,6 +443,9 @@ class SimEMG:
             effort = float(np.exp(ev.normal(0.0, self._rep_effort_sd))) if g != config.REST else 1.0
         if self.effort is not None and g != config.REST:
             effort = self.effort         # drawn all the same: the other draws do not move
+        if self.efforts and g != config.REST:
+            effort = self.efforts[self._elicitations % len(self.efforts)]
+            self._elicitations += 1
         rv = self._rest_variation(g)
         if rv is not None:
             self._noise_k = rv

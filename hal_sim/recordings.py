@@ -14,6 +14,7 @@ electrode gain after re-donning (`hal_sim.emg.SESSION_GAIN_SPREAD`).
 
     python -m hal_sim.recordings --out DIR [--subject-seed 1] [--train-sessions 4]
         [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2] [--gain 1000]
+        [--efforts 0.5,1,1.5]
 
 writes DIR/train/sim_sNN_kKKKK.npz and DIR/test/... (seeds TRAIN_SEED_BASE + k
 and TEST_SEED_BASE + k, never the small seeds `python -m hal_sim --seed N`
@@ -70,7 +71,8 @@ def simulate_recording(seed, subject=DEFAULT_SUBJECT, reps=REPS, hold_s=HOLD_S, 
     `donning` (another session's seed) keeps that session's electrode placement;
     `direct`: direct gesture changes per repetition (`session_steps`); `gain`:
     the board's front-end gain (V/V, one of `hal_sim.emg.GAIN_STEPS`), written
-    into the recording; `effort`: every repetition's effort (SimEMG)."""
+    into the recording; `effort`: every repetition's effort, or one per elicitation in
+    turn (a sequence: several force levels; SimEMG)."""
     from host.recording import Recording
     subj = named(subject)
     if changes is not None:
@@ -130,7 +132,18 @@ def main(argv=None):
     ap.add_argument("--gain", type=int, default=emg_mod.GAIN,
                     help="front-end gain, V/V (%s; default %%(default)s, the paper's; "
                          "`python -m hal_sim.fitting` fits it)" % ", ".join(map(str, emg_mod.GAIN_STEPS)))
+    ap.add_argument("--efforts", default=None, metavar="E,E,...",
+                    help="force levels (x the subject's pattern) of the elicitations in turn, e.g. "
+                         "0.5,1,1.5 (default: the subject's own effort per repetition)")
     a = ap.parse_args(argv)
+    efforts = None
+    if a.efforts:
+        try:
+            efforts = tuple(float(v) for v in a.efforts.split(","))
+        except ValueError:
+            efforts = ()
+        if not efforts or not all(0 < e <= 10 for e in efforts):
+            ap.error("--efforts must be comma-separated numbers in (0, 10], got %r" % a.efforts)
     try:
         emg_mod.check_gain(a.gain)
     except ValueError as e:
@@ -144,7 +157,7 @@ def main(argv=None):
         prompts.direct_count(len(config.CLASS_NAMES) - 1, a.direct)
     except ValueError as e:
         ap.error("--direct: %s" % e)
-    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct, gain=a.gain)
+    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct, gain=a.gain, effort=efforts)
     subj = Subject.from_seed(a.subject_seed)
     made = write_set(os.path.join(a.out, "train"), subj,
                      [TRAIN_SEED_BASE + k for k in range(1, a.train_sessions + 1)], **kw)

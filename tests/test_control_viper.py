@@ -80,7 +80,25 @@ def run(cfg):
     return hv._fast is not None, same, limited
 
 
+def evidence():
+    from device.control import Smoother
+    sm = Smoother(5, 0, 7, 1, 0, 2 * 16384)
+    seed = 5
+    starts = 0
+    heap_lock()
+    try:
+        for rep in range(300):
+            seed = (seed * 75 + 74) % 65537
+            prev = sm.out
+            d = sm.step((rep // 12) % 5 if seed % 7 else seed % 5, seed % 16385)
+            starts += d != prev and d != 0
+    finally:
+        heap_unlock()
+    return starts
+
+
 print("fast", _twin() is not None)
+print("evidence_starts", evidence())
 print("default", *run(hc))
 print("slow_slew", *run(hc.Config(SERVO_SLEW_DDPS=(1600, 2100, 1000))))
 """
@@ -90,6 +108,9 @@ print("slow_slew", *run(hc.Config(SERVO_SLEW_DDPS=(1600, 2100, 1000))))
 def test_viper_hand_update_equals_python():
     lines = run_micropython(SCRIPT).strip().splitlines()
     assert lines[0] == "fast True"
+    name, starts = lines[1].split()        # the evidence onset ran heap-locked, and started movements
+    assert name == "evidence_starts" and int(starts) > 5
+    lines = lines[1:]
     for ln in lines[1:]:
         name, used, same, limited = ln.split()
         assert (used, same) == ("True", "400"), ln

@@ -82,6 +82,28 @@ def test_replay_benchmark_json_shape_and_controls(folder, capsys, monkeypatch):
     acc = {c: out[c]["pooled"]["window_accuracy"] for c in out}
     assert acc["raw"] == acc["defaults"] == acc["calibrated"]
     assert j["participants"][0]["calibration"]["model"] in ("net", "lda")
+    # the board's durations by default (64 / 32 samples at this folder's 1000 Hz)
+    for k in ("window_ms", "hop_ms", "never_correct_segments", "speed_error", "rest_onsets",
+              "rest_onsets_ci_per_min"):
+        assert k in j["pooled"], k
+    assert (j["window_ms"], j["hop_ms"]) == (64.0, 32.0) == (j["pooled"]["window_ms"], j["pooled"]["hop_ms"])
+    assert j["participants"][0]["window"] == 64 and j["participants"][0]["hop"] == 32
+    # proportional speed on: the fit wrote a speed block and the speed was scored
+    assert j["pooled"]["proportional"] and j["pooled"]["speed_segments"] > 0
+    assert 0 <= j["pooled"]["speed_error"] < 1.0
+    lv = j["participants"][0]["calibration"]["speed_levels_q4"]
+    assert lv[0] < min(lv[1][1:])
+
+
+def test_recording_timescale_keeps_the_config_window(folder, capsys, monkeypatch):
+    b = _bench()
+    monkeypatch.setattr(b, "CACHE", folder / "cache")
+    assert b.window_hop(1000.0, "board") == (64, 32) and b.window_hop(2000.0, "board") == (128, 64)
+    assert b.window_hop(1000.0, "recording") == (128, 64)
+    assert b.main(["--data", str(folder), "--channels", "0,1,2", "--timescale", "recording", "--json"]) == 0
+    out = capsys.readouterr().out
+    j = json.loads(out.strip().splitlines()[-1])
+    assert (j["window_ms"], j["hop_ms"]) == (128.0, 64.0) and "128-sample windows" in out
 
 
 def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys):

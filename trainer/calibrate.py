@@ -56,8 +56,7 @@ CONF_Q14 = (0, 6554, 8192, 9830, 11469, 13107, 14746)   # 0, 0.40 .. 0.90
 # (VOTE_N, ONSET_K, ONSET_Q14): ONSET_Q14 0 is the K-agreeing-windows onset,
 # > 0 the evidence onset (`device.control.Smoother`: confidence summed, Q14)
 VOTE_K = ((1, 1, 0), (3, 2, 0), (5, 2, 0), (5, 3, 0), (7, 3, 0), (7, 4, 0), (9, 4, 0), (9, 5, 0),
-          (5, 1, 24576), (7, 1, 24576), (9, 1, 24576), (5, 1, 32768), (7, 1, 32768),
-          (9, 1, 32768), (7, 1, 49152), (9, 1, 49152))
+          (7, 1, 32768), (9, 1, 32768), (9, 1, 49152))
 # Each term is 1 at the issue's target: 0.25 rest onsets per minute, wrong
 # first 0.05 (here: 0.05 wrong movements started per movement), within 500 ms
 # 0.90 (a gap of 0.10), steady correct 0.97 (a gap of 0.03); a rest leak of 5 %
@@ -375,16 +374,28 @@ def speed_levels(st):
     rest level (constant speed)."""
     if isinstance(st, (list, tuple)):
         st = st[0]
-    a = np.asarray(st.rest_act, dtype=np.int64)
+    return _levels(st.rest_act, st.labels, 1000.0 * np.asarray(st.end) / st.fs, st.n_classes, st.rest)
+
+
+def speed_levels_of(recs, chs, window, hop, n_classes, rest):
+    """`speed_levels` straight from recordings (every window, trim 0)."""
+    win = windows.cut_all(recs, window, hop, 0.0)
+    _, end = run_ids(win)
+    return _levels(activity(recs, win, chs, window), win.labels, 1000.0 * end / recs[0].fs,
+                   n_classes, rest)
+
+
+def _levels(act, labels, end_ms, n_classes, rest_i):
+    a = np.asarray(act, dtype=np.int64)
     mean = a.sum(axis=1) // max(1, a.shape[1])
-    labels = np.asarray(st.labels)
-    rest_sel = labels == st.rest
+    labels = np.asarray(labels)
+    rest_sel = labels == rest_i
     rest = int(np.median(mean[rest_sel])) if rest_sel.any() else 0
-    steady = 1000.0 * np.asarray(st.end) / st.fs >= online.STEADY_MS
+    steady = np.asarray(end_ms) >= online.STEADY_MS
     out = []
-    for c in range(st.n_classes):
+    for c in range(n_classes):
         sel = (labels == c) & steady
-        if c == st.rest or not sel.any():
+        if c == rest_i or not sel.any():
             out.append(rest)
         else:
             out.append(int(np.median(mean[sel])))
