@@ -24,18 +24,16 @@ other decision stops every servo where it is. Closing stops when any region
 reaches GRIP_FORCE_LIMIT_MN and stays stopped while grasp is held; above
 GRIP_SLOW_MN it closes at GRIP_SLOW_PCT of its speed, so the force sensed one
 window late overshoots the limit by less.
-The step is scaled by a speed fraction (Q8 of that speed, 256 = 1.0) that
-`Speed` computes from the user's contraction level (proportional speed), and
-never exceeds the servo's slew step per window (`Servos.step_max`).
+The step is scaled by a speed fraction (Q8, 256 = 1.0: the configured
+speed) from `Speed` (proportional speed, docs/control.md) and never exceeds
+the servo's slew step per window.
 
-`Speed` (per window): the mean over channels of the window's activity
-(per-channel MAD, Q4 counts), smoothed while one decision runs (restarted at
-each new decision: level += (a - level) >> SPEED_SMOOTH_SHIFT), is mapped
-linearly from the user's rest level (fraction 0) to the running class's
-typical level (fraction 1.0 = the motion's configured speed), both from the
-weights module's speed block (`device.model.load_speed`, calibrated on the
-training recording), and clamped to PROP_MIN_PCT % .. SPEED_MAX_Q8. Without
-a speed block, or with hand_config PROPORTIONAL 0, the fraction is 1.0.
+`Speed` (per window): the mean over channels of the activity (per-channel
+MAD, Q4), smoothed while a decision runs (restarted at a new one), mapped
+linearly from the user's rest level (0) to the running class's typical
+level (1.0), both from the weights module's speed block
+(`device.model.load_speed`), clamped to PROP_MIN_PCT % .. SPEED_MAX_Q8;
+1.0 without a block or with PROPORTIONAL 0.
 """
 
 from array import array
@@ -160,14 +158,13 @@ class Smoother:
             cur = r                              # lost its majority: stop
         thr = self.onset_q14
         if thr:
-            ev = self.ev
-            q = conf_q14 if 0 <= conf_q14 <= 16384 else (0 if conf_q14 < 0 else 16384)
+            ev = self.ev                         # conf_q14: 0..16384 (the classifier's)
             for j in range(self.n_classes):
                 if j != t:
-                    v = ev[j] - q
+                    v = ev[j] - conf_q14
                     ev[j] = v if v > 0 else 0
             if t != r:
-                v = ev[t] + q
+                v = ev[t] + conf_q14
                 ev[t] = v if v < thr else thr
             go = ev[t] >= thr
         else:
@@ -190,13 +187,8 @@ class Speed:
         self.on = bool(cfg.PROPORTIONAL) and block is not None
         self.min_q8 = cfg.PROP_MIN_PCT * SPEED_ONE_Q8 // 100
         rest_q4, lv = block if block is not None else (0, (0,) * n_classes)
-        if len(lv) != n_classes:
-            raise ValueError("%d speed levels for %d classes" % (len(lv), n_classes))
-        if not 0 <= rest_q4 < 1 << 21:
-            raise ValueError("speed rest level %r outside 0..2**21-1 (Q4 counts)" % (rest_q4,))
-        for v in lv:
-            if not 0 <= v < 1 << 21:
-                raise ValueError("speed level %r outside 0..2**21-1 (Q4 counts)" % (v,))
+        if len(lv) != n_classes or min(lv + (rest_q4,)) < 0 or max(lv + (rest_q4,)) >= 1 << 21:
+            raise ValueError("speed block: one level per class (%d), each 0..2**21-1 (Q4)" % n_classes)
         self.rest_q4 = rest_q4
         self.levels = array("i", lv)
         self.rest = rest

@@ -28,16 +28,8 @@ Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
   (V/V, 0 = unknown) of the recordings it was trained on, and GAIN_CHECKSUM;
   information for the host (the board's gain is a jumper set at fitting), a
   module without it (written before the field) reads as LEGACY_GAIN. Older
-  loaders ignore both blocks.
-Optional block (evidence onset, see `load_onset`): ONSET_Q14, the user's
-  onset evidence threshold (`device.control.Smoother`, Q14; 0 = the ONSET_K
-  rule), and ONSET_CHECKSUM; a module without it runs the ONSET_K rule.
-Optional block (proportional speed, see `load_speed`): SPEED_REST_Q4 (the
-  user's mean activity at rest: per-channel MAD averaged over channels, Q4
-  counts) and SPEED_LEVEL_Q4 (N_OUT values: each class's typical mean
-  activity in the training recording, the rest class's equal to
-  SPEED_REST_Q4), and SPEED_CHECKSUM; a module without it runs at constant
-  speed (`device.control.Speed`).
+  loaders ignore both blocks. Two more optional blocks (evidence onset,
+  proportional speed): `device.model_blocks`.
 See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
@@ -174,64 +166,11 @@ def load_model(module, expect=None):
     # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
     m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
     m.gain = load_gain(module, where)
-    m.onset_q14 = load_onset(module, where)
-    m.speed = load_speed(module, where, f)
+    # compiled on its own (a smaller peak on a board compiling .py at boot)
+    from device import model_blocks as _blocks
+    m.onset_q14 = _blocks.load_onset(module, where)
+    m.speed = _blocks.load_speed(module, where, f)
     return m
-
-
-def _block(module, where, fields, checksum_name):
-    """dict of an optional block's fields, checksum verified; None if absent."""
-    if not hasattr(module, checksum_name):
-        for n, _ in fields:
-            if hasattr(module, n):
-                _fail(where, "has %s but no %s" % (n, checksum_name))
-        return None
-    v = {n: _get(module, where, n, kind) for n, kind in fields}
-    stored = _get(module, where, checksum_name, "i")
-    got = checksum_of(lambda n: v[n], fields)
-    if got != stored:
-        _fail(where, "%s mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
-              % (checksum_name, stored, got))
-    return v
-
-
-# --- evidence onset (device.control.Smoother; written by trainer.calibrate) ---
-ONSET_FIELDS = (("ONSET_Q14", "i"),)
-ONSET_Q14_MAX = 32 * config.CONF_ONE     # = device.control.ONSET_Q14_MAX
-
-
-def load_onset(module, where):
-    """The validated ONSET_Q14 of `module` (0: the ONSET_K rule, also without the block)."""
-    v = _block(module, where, ONSET_FIELDS, "ONSET_CHECKSUM")
-    if v is None:
-        return 0
-    q = v["ONSET_Q14"]
-    if not 0 <= q <= ONSET_Q14_MAX:
-        _fail(where, "ONSET_Q14 %d outside 0..%d (Q14)" % (q, ONSET_Q14_MAX))
-    return q
-
-
-# --- proportional speed (device.control.Speed; written by trainer.calibrate) ---
-SPEED_FIELDS = (("SPEED_REST_Q4", "i"), ("SPEED_LEVEL_Q4", "t"))
-
-
-def load_speed(module, where, f):
-    """(rest Q4, level Q4 per class) of `module`'s speed block, None without one.
-    Every level lies in 0..16 x the ADC span (a MAD above it cannot occur); a
-    class whose level is not above the rest level moves at constant speed."""
-    v = _block(module, where, SPEED_FIELDS, "SPEED_CHECKSUM")
-    if v is None:
-        return None
-    rest, lv = v["SPEED_REST_Q4"], v["SPEED_LEVEL_Q4"]
-    top = 16 * (f["ADC_MAX"] - f["ADC_MIN"])
-    if len(lv) != f["N_OUT"]:
-        _fail(where, "SPEED_LEVEL_Q4 has %d values for %d classes" % (len(lv), f["N_OUT"]))
-    if not 0 <= rest <= top:
-        _fail(where, "SPEED_REST_Q4 %d outside 0..%d (16 x ADC span)" % (rest, top))
-    for c in range(len(lv)):
-        if not 0 <= lv[c] <= top:
-            _fail(where, "SPEED_LEVEL_Q4 value %d outside 0..%d (16 x ADC span)" % (lv[c], top))
-    return rest, tuple(lv)
 
 
 # --- front-end gain (information: hal_sim runs its board at it; trainer fit writes it) ---

@@ -16,6 +16,7 @@ import numpy as np
 
 from device import config
 from device import model as dmodel
+from device import model_blocks as blocks
 from device.luts import EXP_Q14, TANH_Q12
 from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
@@ -159,7 +160,7 @@ def with_onset(qm, onset_q14):
     fields = {k: v for k, v in qm.fields.items() if k not in ("ONSET_Q14", "ONSET_CHECKSUM")}
     if onset_q14:
         fields["ONSET_Q14"] = int(onset_q14)
-        fields["ONSET_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.ONSET_FIELDS)
+        fields["ONSET_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], blocks.ONSET_FIELDS)
     return QuantModel(fields, qm.meta)
 
 
@@ -171,7 +172,7 @@ def with_speed(qm, levels):
     if levels is not None:
         fields["SPEED_REST_Q4"] = int(levels[0])
         fields["SPEED_LEVEL_Q4"] = tuple(int(v) for v in levels[1])
-        fields["SPEED_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], dmodel.SPEED_FIELDS)
+        fields["SPEED_CHECKSUM"] = dmodel.checksum_of(lambda n: fields[n], blocks.SPEED_FIELDS)
     return QuantModel(fields, qm.meta)
 
 
