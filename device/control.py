@@ -7,7 +7,7 @@
    it loses it;
 3. from rest, a movement starts when the last ONSET_K decisions agree on it
    or, with an evidence threshold `onset_q14` > 0 (the user's ONSET_Q14,
-   `device.model.load_onset`), when its evidence reaches it: each window adds
+   `device.model_blocks.load_onset`), when its evidence reaches it: each window adds
    its confidence (Q14) to its decision's evidence and takes it off every
    other class's (never below 0; a rest decision only takes off), so a few
    confident windows start a movement sooner than many doubtful ones; the
@@ -32,7 +32,7 @@ the servo's slew step per window.
 MAD, Q4), smoothed while a decision runs (restarted at a new one), mapped
 linearly from the user's rest level (0) to the running class's typical
 level (1.0), both from the weights module's speed block
-(`device.model.load_speed`), clamped to PROP_MIN_PCT % .. SPEED_MAX_Q8;
+(`device.model_blocks.load_speed`), clamped to PROP_MIN_PCT % .. SPEED_MAX_Q8;
 1.0 without a block or with PROPORTIONAL 0.
 """
 
