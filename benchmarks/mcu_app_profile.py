@@ -3,7 +3,7 @@
     python benchmarks/mcu_app_profile.py [--kit DIR] [--heap-locked] [--target armv6m|armv7m]
 
 Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
-as .mpy) and times each piece of `App._window` on its own, 20 windows each:
+as .mpy, a fit's proportional speed and evidence onset: `bench.fitted_control`) and times each piece of `App._window` on its own, 20 windows each:
 k instructions per call (1 k instr = 1 us of the kit's clock), the timing
 pair's own cost included and also printed ("empty call"). The pieces are
 called in the order `_window` calls them (`motion.window`'s
@@ -37,7 +37,7 @@ from device.pipeline import Classifier
 from device.app import App
 import device.bench as B
 hal = B.BenchHAL()
-app = App(hal, classifier=Classifier(load_model(weights), kernels.DEFAULT))
+app = App(hal, classifier=Classifier(B.fitted_control(load_model(weights)), kernels.DEFAULT))
 app.start(app.cfg.SAFE_POSTURE_DD)     # as from a record: the servos live
 hal.feed(app.model.window - app.model.hop)
 R = 20
@@ -84,8 +84,9 @@ for _ in range(R):
     t("app._bad_signal", app._bad_signal)
     q = app.quality
     t("  quality measure", q._measure, clf.ring.buf, clf.base, q.p, q.stats)
-    t("motion.window (whole)", app.motion.window, app.actions[d], c, clf.confidence, True, clf.activity)
-    t("  hand.update", app.hand.update, app.actions[d], app.tactile.forces, clf.activity)
+    sp = t("speed.step", app.speed.step, d, clf.activity)
+    t("motion.window (whole)", app.motion.window, app.actions[d], c, clf.confidence, True, sp)
+    t("  hand.update", app.hand.update, app.actions[d], app.tactile.forces, sp)
     t("  servos.update", app.servos.update)
     t("  motion.refresh (writes)", app.motion.refresh)
     t("  tactile.drive", app.tactile.drive)

@@ -60,7 +60,7 @@ overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
 """
 
 from device import hand_config
-from device.control import Smoother, actions_for
+from device.control import Smoother, Speed, actions_for
 from device.gate import Gate, control_of
 from device.motion import Motion
 from device.quality import Quality, REASON_OK
@@ -114,7 +114,10 @@ class App:
         # the user's calibration from the weights module, hand_config where it has none
         vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
         self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
-        self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
+        self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0,
+                                 getattr(model, "onset_q14", 0))
+        # proportional speed from the module's speed block (constant without one)
+        self.speed = Speed(len(model.class_names), rest, getattr(model, "speed", None), cfg)
         # the hold-exit floor: hand_config's, raised by a calibrated rest threshold
         c = cfg.CONF_MIN_Q14 if cfg.CONF_MIN_Q14 > 0 else 1
         if onset_only and conf_q14[rest] > c:
@@ -209,6 +212,7 @@ class App:
         stall deadline forgotten, EMG sampling on (the servos are not touched)."""
         self.motion.off()
         self.smoother.reset()
+        self.speed.reset()
         self.hand.stop()
         self.clf.reset()
         self.quality.reset()
@@ -371,7 +375,7 @@ class App:
             a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
         s = self.servos
         o = s.started
-        if m.window(a, c, clf.confidence, bad < 0, clf.activity):
+        if m.window(a, c, clf.confidence, bad < 0, self.speed.step(d, clf.activity)):
             self.hold = False               # the user's rest left the hold
             self.hold_reason = FAULT_NONE
             sm.reset()

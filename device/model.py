@@ -28,7 +28,8 @@ Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
   (V/V, 0 = unknown) of the recordings it was trained on, and GAIN_CHECKSUM;
   information for the host (the board's gain is a jumper set at fitting), a
   module without it (written before the field) reads as LEGACY_GAIN. Older
-  loaders ignore both blocks.
+  loaders ignore both blocks. Two more optional blocks (evidence onset,
+  proportional speed): `device.model_blocks`.
 See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
@@ -165,6 +166,10 @@ def load_model(module, expect=None):
     # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
     m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
     m.gain = load_gain(module, where)
+    # compiled on its own (a smaller peak on a board compiling .py at boot)
+    from device import model_blocks as _blocks
+    m.onset_q14 = _blocks.load_onset(module, where)
+    m.speed = _blocks.load_speed(module, where, f)
     return m
 
 

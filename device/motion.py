@@ -189,10 +189,11 @@ class Motion:
         self.run = 0
 
     # --- the per-window path of the App's own classifier ---
-    def window(self, action, raw, conf, ok, activity):
+    def window(self, action, raw, conf, ok, speed_q8):
         """One window: `action` (ACTION_*) of the smoothed decision, `raw` /
         `conf` the classifier's raw class and Q14 confidence, `ok` no bad
-        signal, `activity` per channel (Q4 counts). Call after
+        signal, `speed_q8` the proportional speed fraction (Q8, `control.Speed`;
+        `Hand.update` caps every step at the slew step). Call after
         `tactile.sense()`. Returns True if this window left the hold."""
         s = self.servos
         t = self.tactile
@@ -232,7 +233,7 @@ class Motion:
         self.action = action
         hal = self.hal
         if s.started:
-            self.hand.update(action, f, activity)
+            self.hand.update(action, f, speed_q8)
             g = self.relief
             if g[2]:
                 if action != _STOP:
