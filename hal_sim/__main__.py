@@ -30,6 +30,7 @@ EXIT_BAD_INPUT = 2
 
 def build_parser():
     from hal_sim import hal as simhal
+    from hal_sim import signal_faults
     from hal_sim.subjects import DEFAULT_SUBJECT
     from host.checks import Parser
     p = Parser(prog="python -m hal_sim", description=__doc__.split("\n\n")[0],
@@ -67,7 +68,8 @@ def build_parser():
                    help="how samples enter the ring: dma (block write) or frame (push_frame per sample)")
     p.add_argument("--fault", action="append", default=[], metavar="TYPE:chN@T+D",
                    help="inject an electrode fault, e.g. liftoff-mains50:ch1@3.0s+1.3s (repeatable; "
-                        "types: see hal_sim.signal_faults)")
+                        "TYPE one of: %s; hal_sim/signal_faults.py says what each does)"
+                        % ", ".join(signal_faults.TYPES))
     p.add_argument("--plot", metavar="FILE.png", help="write a timeline plot (matplotlib)")
     p.add_argument("--json", action="store_true", help="last stdout line: one JSON object of the figures")
     p.add_argument("--quiet", action="store_true", help="no live progress line")
@@ -233,12 +235,21 @@ def _main(argv=None):
                 "gain": None if args.replay else args.board_gain, "weights_gain": model.gain})
     if args.replay:
         res["unscored_classes"] = list(world.emg.unmapped)
+    from hal_sim import typical
+    from hal_sim.subjects import DEFAULT_SUBJECT
+    print(typical.header(res))
     print(session.format_summary(res, model.class_names))
     for f in res.get("faults", []):
-        print("fault %s: %s" % (f["spec"], "hold after %d window(s)" % f["windows_to_hold"]
-                                if f["windows_to_hold"] is not None else "never held"))
+        print("injected fault %s (%s on channel %d from %.1f s for %.1f s): %s"
+              % (f["spec"], f["fault"], f["channel"], f["start_s"], f["seconds"],
+                 "the hand held after %d window(s)" % f["windows_to_hold"]
+                 if f["windows_to_hold"] is not None else "the hand never held"))
     if res.get("bad_reason") not in (None, "ok"):
-        print("last signal fault: channel %d, %s" % (res["bad_channel"], res["bad_reason"]))
+        print("the device's own diagnosis of the last signal fault it saw: channel %d, %s "
+              "(device.quality's reason: it names what the signal looked like, not the injected type)"
+              % (res["bad_channel"], res["bad_reason"]))
+    for line in typical.lines(res, DEFAULT_SUBJECT, default_script=not args.script and args.seconds is None):
+        print(line)
     if args.plot:
         import numpy as np
         from hal_sim import timeline

@@ -15,7 +15,9 @@ gesture's name, as "name@INDEX" with the stream sample index at which the
 prompt starts (sent ahead, so the subject follows the prompts by sample time
 whatever the load on the desktop), or as a plain name meaning "now"; this
 board calls `world.schedule_gesture` / `world.set_gesture(name)` (an empty
-name returns to the scenario), while a real board's `Board.on_sim_gesture`
+name returns to the scenario: the built-in script, repeated for
+SCRIPT_REPEAT_S, so a `trainer monitor` after a recording still shows
+movement), while a real board's `Board.on_sim_gesture`
 ignores the command. INFO flags carry
 IF_SIMULATED so the desktop can tell.
 
@@ -38,6 +40,7 @@ from device import protocol as P
 from device.board_loop import Board
 
 DEFAULT_BLOCK = 16          # samples per simulation step (8 ms at 2 kHz): the command latency
+SCRIPT_REPEAT_S = 6 * 3600  # the default script repeats for this long (s of board time), then rest
 OUT_LIMIT = 1 << 16         # bytes queued for a host that does not read
 
 
@@ -164,7 +167,10 @@ def main(args=None):
     model = load_weights(getattr(args, "weights", None))
     from hal_sim.cli_checks import board_gain
     gain = getattr(args, "board_gain", None) or board_gain(model, getattr(args, "gain", None))[0]
-    world = World(seed=getattr(args, "seed", 1), fs=model.fs, subject=getattr(args, "subject", None), gain=gain)
+    from hal_sim.scenario import Scenario
+    script = Scenario(fs=model.fs).fitted(SCRIPT_REPEAT_S)      # what "follow the script" plays
+    world = World(seed=getattr(args, "seed", 1), scenario=script, fs=model.fs,
+                  subject=getattr(args, "subject", None), gain=gain)
     world.set_gesture(config.CLASS_NAMES[config.REST])
     block = getattr(args, "block", None) or DEFAULT_BLOCK
     pacer = None if getattr(args, "fast", False) else Pacer(speed)
@@ -178,8 +184,9 @@ def main(args=None):
     board = SimBoard(link, model, hal, world)
     print(path)
     sys.stdout.flush()
-    print("board_pty: simulated board on %s (seed %d, %gx real time); Ctrl-C to stop"
-          % (path, world.seed, speed), file=sys.stderr)
+    print("board_pty: simulated board on %s (seed %d, %gx real time); the subject rests until a host "
+          "prompts gestures (trainer record) or asks for the script (trainer monitor: the built-in "
+          "script, repeated); Ctrl-C to stop" % (path, world.seed, speed), file=sys.stderr)
 
     def _term(signum, frame):
         raise KeyboardInterrupt

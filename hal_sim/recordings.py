@@ -13,7 +13,7 @@ Sessions of one subject differ in their seed: noise, effort per repetition,
 electrode gain after re-donning (`hal_sim.emg.SESSION_GAIN_SPREAD`).
 
     python -m hal_sim.recordings --out DIR [--subject-seed 1] [--train-sessions 4]
-        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2] [--gain 1000]
+        [--test-sessions 1] [--reps 4] [--hold 3] [--rest 2] [--direct 2] [--gain 1000] [--fs 2000]
 
 writes DIR/train/sim_sNN_kKKKK.npz and DIR/test/... (seeds TRAIN_SEED_BASE + k
 and TEST_SEED_BASE + k, never the small seeds `python -m hal_sim --seed N`
@@ -127,6 +127,8 @@ def main(argv=None):
     ap.add_argument("--direct", type=int, default=prompts.DIRECT,
                     help="gestures per repetition that follow the one before without rest "
                          "(0..%d, default %%(default)s; 0: rest before every gesture)" % (len(config.CLASS_NAMES) - 2))
+    ap.add_argument("--fs", type=int, default=config.FS_HZ,
+                    help="sample rate, Hz (default %(default)s; the ESP32 and CircuitPython boards sample at 1000)")
     ap.add_argument("--gain", type=int, default=emg_mod.GAIN,
                     help="front-end gain, V/V (%s; default %%(default)s, the paper's; "
                          "`python -m hal_sim.fitting` fits it)" % ", ".join(map(str, emg_mod.GAIN_STEPS)))
@@ -138,13 +140,15 @@ def main(argv=None):
     for name in ("train_sessions", "test_sessions", "reps"):
         if getattr(a, name) < (1 if name != "test_sessions" else 0):
             ap.error("--%s must be >= 1, got %d" % (name.replace("_", "-"), getattr(a, name)))
+    if not 500 <= a.fs <= 10000:
+        ap.error("--fs must be 500..10000 Hz, got %d" % a.fs)
     if not a.hold > 0 or not a.rest > 0:
         ap.error("--hold and --rest must be > 0 seconds")
     try:
         prompts.direct_count(len(config.CLASS_NAMES) - 1, a.direct)
     except ValueError as e:
         ap.error("--direct: %s" % e)
-    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct, gain=a.gain)
+    kw = dict(reps=a.reps, hold_s=a.hold, rest_s=a.rest, direct=a.direct, gain=a.gain, fs=a.fs)
     subj = Subject.from_seed(a.subject_seed)
     made = write_set(os.path.join(a.out, "train"), subj,
                      [TRAIN_SEED_BASE + k for k in range(1, a.train_sessions + 1)], **kw)

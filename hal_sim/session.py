@@ -30,9 +30,14 @@ def load_weights(path=None):
         import os
         if not os.path.isfile(path):
             raise FileNotFoundError("weights module %s: no such file" % path)
-        spec = importlib.util.spec_from_file_location("hal_sim_weights_%d" % abs(hash(path)), path)
+        spec = importlib.util.spec_from_file_location("weights", path)
         mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
+        try:
+            spec.loader.exec_module(mod)
+        except SyntaxError as e:
+            raise dmodel.WeightsError("%s is not valid Python (line %s): the file is corrupt"
+                                      % (path, e.lineno)) from None
+        mod.__name__ = path             # errors name the file, never an internal module
     m = dmodel.load_model(mod)
     m.module = mod
     return m

@@ -10,7 +10,9 @@ which train nets, do). Before the handler runs, CHECKS[command] validates the
 arguments (`host.checks`), so a mistake is reported before any long work.
 
 Every user mistake ends in one line on stderr, `trainer CMD: error: ...`, and
-exit status 2; Ctrl-C at any moment ends in one line and status 130.
+exit status 2, and so does a missing extra (`install myohand[train] for
+trainer fit ...`, `host.extras`); Ctrl-C at any moment ends in one line and
+status 130.
 """
 
 import argparse
@@ -69,7 +71,7 @@ def _command_of(argv):
 def _check_fit(a):
     checks.data_paths(a.train, "TRAIN")
     checks.data_paths(a.test, "--test")
-    checks.out_file(a.out, "--out", exts=(".py",))
+    checks.out_file(a.out, "--out", force=a.force, exts=(".py",))
     checks.plot_file(a.plot)
     checks.window_hop(a.window, a.hop, a.features)
     for v, name in ((a.trim_ms, "--trim-ms"), (a.trim_end_ms, "--trim-end-ms")):
@@ -147,6 +149,13 @@ def main(argv=None):
         return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_USAGE)
     except BrokenPipeError:          # `trainer ... | head`
         return 0
+    except ModuleNotFoundError as e:
+        from host import extras
+        mod = extras.missing(e)
+        if mod is None:
+            raise
+        print("%s: error: %s" % (prog, extras.message(mod, prog)), file=sys.stderr)
+        return EXIT_USAGE
     except Exception as e:
         if isinstance(e, _user_errors()):
             msg = str(e)

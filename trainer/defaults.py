@@ -1,6 +1,6 @@
 """Regenerate the shipped default weights from simulated recordings:
 
-    python -m trainer.defaults            # writes device/weights.py and device/weights_fd.py
+    python -m trainer.defaults            # writes device/weights.py, weights_fd.py and weights_1k.py
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
@@ -8,6 +8,13 @@ Equivalent to
     python -m hal_sim.recordings --out build/simrec --subject-seed 18 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2 --gain G
     trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
     trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
+    python -m hal_sim.recordings --out build/simrec/fs1000 ... --gain G --fs 1000
+    trainer fit build/simrec/fs1000/train --test build/simrec/fs1000/test --out device/weights_1k.py
+
+weights.py and weights_fd.py are for 2000 Hz boards (the Pico, the
+simulator's default); weights_1k.py for the 1000 Hz boards (ESP32, ESP32-C3,
+CircuitPython), whose builds install it as device/weights.py
+(`boards.profiles`, `python -m boards.build BOARD`).
 
 Reproducible on one machine (fixed seeds, one thread, float64: the same tree
 writes the same bytes there), not across CPUs: torch's and numpy's float
@@ -31,7 +38,9 @@ from hal_sim.subjects import DEFAULT_SUBJECT
 from trainer import evaluate, fit
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGETS = (("td3", "weights.py"), ("fd8", "weights_fd.py"))
+# (feature set, module, sample rate in Hz): one default per board rate (boards.profiles)
+TARGETS = (("td3", "weights.py", 2000), ("fd8", "weights_fd.py", 2000), ("td3", "weights_1k.py", 1000))
+BASE_FS_HZ = 2000       # the rate of the recordings in `rec_dir` itself; others go to rec_dir/fsN
 TOLERANCE_PP = 1.0      # --check: committed vs regenerated test accuracy, percentage points
 REC_ARGS = ["--subject-seed", str(DEFAULT_SUBJECT), "--train-sessions", "4", "--test-sessions", "1", "--reps", "4",
             "--direct", "2"]
@@ -41,14 +50,16 @@ def regenerate(rec_dir, out_dir, quiet=False):
     """Fit the default subject's front-end gain (`hal_sim.fitting`), simulate
     the recordings at it into `rec_dir`, fit both modules into `out_dir` (their
     GAIN is the recordings'); returns {name: fit result}."""
-    rec = Path(rec_dir)
-    clear_recordings(rec)
     gain = fitting.fitted_gain(DEFAULT_SUBJECT)
     if not quiet:
         print("subject %d: %s" % (DEFAULT_SUBJECT, gain.describe()))
-    recordings.main(["--out", str(rec)] + REC_ARGS + ["--gain", str(gain.gain)])
+    for fs in sorted({t[2] for t in TARGETS}):
+        clear_recordings(rec_folder(rec_dir, fs))
+        recordings.main(["--out", str(rec_folder(rec_dir, fs))] + REC_ARGS
+                        + ["--gain", str(gain.gain), "--fs", str(fs)])
     res = {}
-    for feature_set, name in TARGETS:
+    for feature_set, name, fs in TARGETS:
+        rec = rec_folder(rec_dir, fs)
         # the paper's network (9-10-5 / 24-10-5) with the per-user control calibration
         # (`trainer.calibrate`, on by default in `trainer fit`), so the shipped modules are
         # made the way a user's own are: on hal_sim's default script it starts about a fifth
@@ -62,6 +73,11 @@ def regenerate(rec_dir, out_dir, quiet=False):
                   % (name, feature_set, 100 * r["test_accuracy_device"], 100 * r["test_accuracy_float"],
                      100 * r["test_accuracy_lda"], r["checksum"]))
     return res
+
+
+def rec_folder(rec_dir, fs):
+    """Where the simulated recordings at `fs` Hz go."""
+    return Path(rec_dir) if fs == BASE_FS_HZ else Path(rec_dir) / ("fs%d" % fs)
 
 
 def clear_recordings(rec):
@@ -79,8 +95,8 @@ def check(committed_dir, tolerance=TOLERANCE_PP):
     lines, ok = [], True
     with tempfile.TemporaryDirectory() as tmp:
         res = regenerate(os.path.join(tmp, "simrec"), tmp, quiet=True)
-        test = os.path.join(tmp, "simrec", "test")
-        for feature_set, name in TARGETS:
+        for feature_set, name, fs in TARGETS:
+            test = str(rec_folder(os.path.join(tmp, "simrec"), fs) / "test")
             mine = Path(committed_dir) / name
             new = Path(tmp) / name
             a = evaluate.run_eval(str(mine), [test])["test_accuracy_device"]

@@ -413,18 +413,38 @@ def _select_arg(v):
 def _cmd_fit(args):
     sel = args.select or ()
     feat = {} if sel else dict(feature_set=args.features, hidden=args.hidden)
-    r = run_fit_select(args.train, args.test or (), args.out, channels=args.channels,
-                window=args.window, hop=args.hop, seed=args.seed, trim_ms=TRIM_MS if args.trim_ms is None else args.trim_ms,
-                trim_end_ms=(args.trim_end_ms if args.trim_end_ms is not None else
-                             TRIM_END_MS if args.trim_ms is None else args.trim_ms),
-                transform=args.transform, **feat,
-                optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
-                patience=args.patience, validation=args.validation, plot=args.plot,
-                progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model,
-                candidates=sel)
-    emit(r, args.json)
+    with tempfile.TemporaryDirectory(prefix="myohand_fit_") as tmp:
+        train, test = args.train, args.test or ()
+        if args.board:          # the board-fitting step (trainer.board_fit): checks, resampling
+            from trainer import board_fit
+            train, test = board_fit.prepare(train, test, args.board, args.channels, tmp)
+        r = run_fit_select(train, test, args.out, channels=args.channels,
+                    window=args.window, hop=args.hop, seed=args.seed, trim_ms=TRIM_MS if args.trim_ms is None else args.trim_ms,
+                    trim_end_ms=(args.trim_end_ms if args.trim_end_ms is not None else
+                                 TRIM_END_MS if args.trim_ms is None else args.trim_ms),
+                    transform=args.transform, **feat,
+                    optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
+                    patience=args.patience, validation=args.validation, plot=args.plot,
+                    progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model,
+                    candidates=sel)
+    _emit_fit(r, args)
     return 0
 
+
+def _emit_fit(r, args):
+    """The report, the boards the module runs on, and (--json) the result object last."""
+    from trainer import board_fit
+    from trainer.evaluate import _json_default, report_text
+    import json
+    import sys
+    line, fits = board_fit.fits_text(args.out)
+    r["boards"] = fits
+    r["board"] = args.board
+    print(report_text(r))
+    print(("fitted for %s; " % args.board if args.board else "") + line)
+    if args.json:
+        print(json.dumps(r, sort_keys=True, default=_json_default))
+    sys.stdout.flush()
 
 
 def add_parser(subparsers):
@@ -434,7 +454,13 @@ def add_parser(subparsers):
                               "folders of .npz), evaluate on TEST, write the weights module.")
     p.add_argument("train", nargs="+", metavar="TRAIN", help="recording files or folders")
     p.add_argument("--test", nargs="+", metavar="TEST", help="recordings scored after the fit (every window)")
-    p.add_argument("--out", required=True, metavar="FILE", help="weights module to write (e.g. device/weights.py)")
+    p.add_argument("--out", required=True, metavar="FILE", help="weights module to write (e.g. my_weights.py)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    from boards import profiles
+    p.add_argument("--board", choices=profiles.BOARDS, metavar="BOARD",
+                   help="fit for this board (%s): its channel count and sample rate (recordings at "
+                   "another rate are resampled, with a warning); refuses a fit it could not run "
+                   "(default: the report says which boards the module runs on)" % ", ".join(profiles.BOARDS))
     p.add_argument("--channels", default="all", help="all | 0,3,7 | ch01,ch04 | auto:K (greedy, LDA on validation)")
     p.add_argument("--window", type=int, default=WINDOW, help="samples per window (default %(default)s)")
     p.add_argument("--hop", type=int, default=HOP, help="samples between windows (default %(default)s)")

@@ -70,6 +70,9 @@ def run_monitor(args, out=None):
     print("board on %s: %s, %d channels at %d Hz, mode %s%s" % (
         args.port, info["firmware"], info["channels"], fs, args.mode,
         " (simulated)" if simulated else ""), file=out)
+    if simulated and not args.sim_script:
+        print("note: the simulated board's subject rests unless prompted: add --sim-script to watch "
+              "it follow the built-in script", file=out)
     try:
         view = LiveView(data, title="trainer monitor  %s  (%s mode)" % (args.port, args.mode),
                         headless=headless,
