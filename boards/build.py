@@ -129,9 +129,23 @@ def write_package_json():
         (ROOT / "boards" / b / "package.json").write_text(package_json(b))
 
 
+_EXE = []
+
+
 def mpy_cross_exe():
-    """The mpy-cross of this Python's environment, else the one on PATH;
-    BuildError naming the extra when there is none."""
+    """The mpy-cross binary of the `mpy-cross` package (called directly: its
+    console script starts a Python per file), else the one beside this
+    Python or on PATH; BuildError naming the extra when there is none."""
+    if _EXE:
+        return _EXE[0]
+    try:
+        import mpy_cross
+        binary = mpy_cross.mpy_cross
+        if os.access(binary, os.X_OK):
+            _EXE.append(binary)
+            return binary
+    except (ImportError, SystemExit, AttributeError):
+        pass
     exe = Path(sys.executable).parent / "mpy-cross"
     if exe.exists():
         return str(exe)
@@ -258,7 +272,8 @@ def report(board, out, placed, p):
                     "+".join(p["kernels"] + ("python",))))
     if total > p["flash_bytes"]:
         lines.append("warning: the build is larger than the board's filesystem")
-    lines.append("copy it: " + copy_command(board, os.path.relpath(out) if Path(out).is_absolute() else out))
+    rel = os.path.relpath(out)
+    lines.append("copy it: " + copy_command(board, str(out) if rel.startswith("..") else rel))
     return lines
 
 

@@ -9,8 +9,10 @@ delimiter comes from the extension (.tsv: tab) or the first data line
 header (column names); without one, columns are named by index (0, 1, ...).
 
 Classes: `class_names` if given (needed when labels are numbers), else the
-names found, in the device's order (`device.config.CLASS_NAMES`) when they
-are among its names, else sorted with rest first.
+names found: those among the device's names (`device.config.CLASS_NAMES`)
+in its order, then the others in the order they first appear (a recording
+written as a table and converted back keeps its classes' order when it
+follows that rule, as the 3DC files do).
 
 Labels, in order of precedence: `label` (one gesture for the whole file), the
 label column (`label_column`, or the header's `label`/`class`/`gesture`/
@@ -113,6 +115,19 @@ def read_table(path, delimiter=None):
     return header, rows, fs
 
 
+def _line_of(path, row, has_header):
+    """Line number (1-based) in file `path` of data row `row` (0-based; comment
+    and blank lines skipped, as `read_table` does)."""
+    k = -1 - (1 if has_header else 0)
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        for n, line in enumerate(fh, 1):
+            if line.strip() and not line.lstrip().startswith("#"):
+                k += 1
+                if k == row:
+                    return n
+    return row + 1
+
+
 def _col(header, width, spec, path, what):
     """Column index of `spec` (a header name or an index)."""
     names = header or [str(i) for i in range(width)]
@@ -178,9 +193,16 @@ def load_table(path, fs=None, label_column=None, label=None, channels=None, deli
         emg = cells[:, ch_i].astype(np.float64)
     except ValueError:
         bad = next(j for j in ch_i if not all(_number(v) for v in cells[:, j]))
-        raise TabularError(path, "column %r is not numeric; if it holds the gestures give "
-                                 "--label-column %s, or pick the EMG columns with --channels"
-                           % (names[bad], names[bad])) from None
+        ok = [_number(v) for v in cells[:, bad]]
+        if not any(ok):             # a whole column of text: the labels, or not EMG
+            raise TabularError(path, "column %r holds no numbers; if it holds the gestures give "
+                                     "--label-column %s, or pick the EMG columns with --channels"
+                               % (names[bad], names[bad])) from None
+        r = ok.index(False)
+        v = cells[r, bad]
+        raise TabularError(path, "data row %d (line %d), column %r: %s is not a number; fix or delete "
+                                 "that row" % (r + 1, _line_of(path, r, header is not None), names[bad],
+                                               "an empty cell" if v == "" else repr(v))) from None
     if not np.isfinite(emg).all():
         r = int(np.flatnonzero(~np.isfinite(emg).all(axis=1))[0])
         raise TabularError(path, "data row %d holds a value that is not finite (nan/inf)" % (r + 1))
@@ -211,6 +233,11 @@ def load_table(path, fs=None, label_column=None, label=None, channels=None, deli
         labels = [label] * len(rows)
     elif lab_i is not None:
         raw = [str(v) for v in cells[:, lab_i]]
+        if "" in raw:
+            r = raw.index("")
+            raise TabularError(path, "data row %d (line %d): the label column %r is empty; every sample "
+                                     "needs its gesture" % (r + 1, _line_of(path, r, header is not None),
+                                                            names[lab_i]))
         labels = [int(float(v)) if _number(v) else v for v in raw]
         if any(isinstance(v, int) for v in labels) and any(isinstance(v, str) for v in labels):
             raise TabularError(path, "label column %r mixes numbers and names" % names[lab_i])
@@ -269,11 +296,13 @@ def convert(paths, fs=None, label_column=None, label=None, class_names=None, cha
                                "their names in index order, e.g. %s"
                                % (",".join(map(str, sorted(set(ints)))), ",".join(config.CLASS_NAMES)))
         uniq = list(dict.fromkeys(strs))
-        if set(uniq) <= set(config.CLASS_NAMES):
-            class_names = [c for c in config.CLASS_NAMES if c in uniq]     # the device's order
-        else:
-            class_names = sorted(uniq, key=lambda c: (c != "rest", c))
-            notes.append("classes (sorted by name, rest first): %s" % ",".join(class_names))
+        # the device's order for the names it knows, then the others as they first appear
+        class_names = [c for c in config.CLASS_NAMES if c in uniq] + \
+            [c for c in uniq if c not in config.CLASS_NAMES]
+        if not set(uniq) <= set(config.CLASS_NAMES):
+            notes.append("classes: %s (the device's names in its order, then the others as they first "
+                         "appear; give --classes to set the order, the same for every file of a subject)"
+                         % ",".join(class_names))
     class_names = list(class_names)
     if len(set(class_names)) != len(class_names):
         raise TabularError(paths[0], "--classes names a class twice: %s" % ",".join(class_names))

@@ -50,8 +50,13 @@ def common_format(recs):
     for r in recs[1:]:
         for name, get in fields:
             if get(r) != get(ref):
-                raise FitError("recordings disagree on %s: %s has %r, %s has %r"
-                               % (name, ref.path, get(ref), r.path, get(r)))
+                hint = ""
+                if name == "class_names":
+                    both = list(ref.class_names) + [c for c in r.class_names if c not in ref.class_names]
+                    hint = ("; a file that lacks a gesture still needs the full class list: convert "
+                            "every file with the same --classes %s" % ",".join(both))
+                raise FitError("recordings disagree on %s: %s has %r, %s has %r%s"
+                               % (name, ref.path, get(ref), r.path, get(r), hint))
     if ref.fs != round(ref.fs):
         raise FitError("%s: fs %r Hz is not a whole number (the weights store FS in Hz as an integer)"
                        % (ref.path, ref.fs))
@@ -168,23 +173,17 @@ def run_eval(weights_path, data, plot=None):
 
 # --- reports ---
 def calibration_text(c):
-    """One line: the chosen control and its cross-validated online scores beside
-    hand_config's defaults and the raw classifier."""
-    def sc(s):
-        return ("rest onsets %.2f/min, wrong first %.2f, wrong starts %.2f per movement, "
-                "within 500 ms %.2f, steady %.3f"
-                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0,
-                   s.get("wrong_starts_per_movement", s.get("wrong_starts_per_segment")) or 0,
-                   s["within_500ms"] or 0, s["steady_correct"] or 0))
-    gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
-            if c["rest_gate_q4"] else "no rest gate")
+    """One short line: the chosen control and its cross-validated cost beside
+    hand_config's defaults and the raw classifier (every score: --json)."""
+    conf = [q / 16384.0 for q in c["conf_q14"]]
+    gate = ("rest gate %.1f x rest MAD" % c["gate_mult"]) if c["rest_gate_q4"] else "no rest gate"
     costs = c.get("model_cv_cost", {})
-    won = ("%s (cost %s)" % (c.get("model", "net"), ", ".join(
-        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if costs else c.get("model", "net")
-    return ("model %s; VOTE_N %d, ONSET_K %d, confidence per class %s (Q14), %s; cross-validated: %s "
-            "(cost %.2f) vs defaults %s (cost %.2f) vs raw %s (cost %.2f)"
-            % (won, c["vote_n"], c["onset_k"], c["conf_q14"], gate, sc(c["cv"]), c["cv_cost"],
-               sc(c["cv_defaults"]), c["cv_defaults_cost"], sc(c["cv_raw"]), c["cv_raw_cost"]))
+    won = ("%s (%s)" % (c.get("model", "net"), ", ".join(
+        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if len(costs) > 1 else c.get("model", "net")
+    return ("model %s; VOTE_N %d, ONSET_K %d, confidence %.2f-%.2f, %s; cross-validated cost %.2f "
+            "(hand_config's defaults %.2f, raw classifier %.2f)"
+            % (won, c["vote_n"], c["onset_k"], min(conf), max(conf), gate, c["cv_cost"],
+               c["cv_defaults_cost"], c["cv_raw_cost"]))
 
 
 def _pct(v):

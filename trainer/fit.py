@@ -425,10 +425,16 @@ def _cmd_fit(args):
                     transform=args.transform, **feat,
                     optimizer=args.optimizer, lr=args.lr, weight_decay=args.weight_decay, max_epochs=args.max_epochs,
                     patience=args.patience, validation=args.validation, plot=args.plot,
-                    progress=not args.quiet, calibrate=not args.no_calibration, model_kind=args.model,
+                    progress=not args.quiet and _tty(), calibrate=not args.no_calibration, model_kind=args.model,
                     candidates=sel)
     _emit_fit(r, args)
     return 0
+
+
+def _tty():
+    """Progress bars only on a terminal (in a log they are one long line)."""
+    import sys
+    return hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
 
 
 def _emit_fit(r, args):
@@ -497,5 +503,5 @@ def add_parser(subparsers):
                    help="write no control calibration (the device uses hand_config's defaults)")
     p.add_argument("--plot", metavar="FILE", help="write the confusion matrix as a PNG")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object (last line)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (none when stderr is not a terminal)")
     p.set_defaults(func=_cmd_fit)
