@@ -195,7 +195,7 @@ def load_table(path, fs=None, label_column=None, label=None, channels=None, deli
         bad = next(j for j in ch_i if not all(_number(v) for v in cells[:, j]))
         ok = [_number(v) for v in cells[:, bad]]
         if not any(ok):             # a whole column of text: the labels, or not EMG
-            raise TabularError(path, "column %r holds no numbers; if it holds the gestures give "
+            raise TabularError(path, "column %r is not numeric (no cell holds a number); if it holds the gestures give "
                                      "--label-column %s, or pick the EMG columns with --channels"
                                % (names[bad], names[bad])) from None
         r = ok.index(False)

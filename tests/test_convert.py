@@ -196,12 +196,13 @@ def test_defaults_check_compares_accuracy_within_the_tolerance(tmp_path, monkeyp
     from trainer import defaults
 
     def fake_regenerate(rec_dir, out_dir, quiet=False):
-        test = Path(rec_dir) / "test"
-        test.mkdir(parents=True)
         from hal_sim.recordings import simulate_recording
-        save_recording(test / "t.npz", simulate_recording(2001, reps=1))
         res = {}
-        for fs, name in defaults.TARGETS:
+        for fs, name, rate in defaults.TARGETS:
+            test = defaults.rec_folder(rec_dir, rate) / "test"
+            if not test.is_dir():
+                test.mkdir(parents=True)
+                save_recording(test / "t.npz", simulate_recording(2001, reps=1, fs=rate))
             shutil.copy(ROOT / "device" / name, Path(out_dir) / name)
             from trainer.evaluate import run_eval
             res[name] = run_eval(str(ROOT / "device" / name), [str(test)])

@@ -99,7 +99,7 @@ def test_convert_bad_cell_names_row_line_and_column(tmp_path, cell, shown):
 
 def test_convert_text_column_still_suggests_label_column(tmp_path):
     p = _csv(tmp_path, "# fs = 1000\nEMG_1,who\n1,x\n3,y\n")
-    with pytest.raises(tabular.TabularError, match="holds no numbers; if it holds the gestures give --label-column who"):
+    with pytest.raises(tabular.TabularError, match=r"is not numeric \(no cell holds a number\); if it holds the gestures give --label-column who"):
         tabular.convert([str(p)])
 
 

@@ -137,7 +137,7 @@ def test_calibration_text_is_one_short_line():
          "cv_raw_cost": 60.0}
     t = calibration_text(c)
     assert len(t) <= 200 and "\n" not in t
-    assert "VOTE_N 9" in t and "0.50-0.70" in t and "13.99" in t and "20.00" in t
+    assert "VOTE_N 9" in t and "0.50-0.70" in t and "cv cost 13.99" in t and "defaults 20.00" in t
 
 
 def test_board_fit_keeps_recordings_at_the_board_rate(recs, tmp_path):

@@ -173,17 +173,17 @@ def run_eval(weights_path, data, plot=None):
 
 # --- reports ---
 def calibration_text(c):
-    """One short line: the chosen control and its cross-validated cost beside
-    hand_config's defaults and the raw classifier (every score: --json)."""
+    """One short line: the chosen control, its cross-validated cost beside the
+    other model's, hand_config's control's and the raw classifier's (every
+    score: --json)."""
     conf = [q / 16384.0 for q in c["conf_q14"]]
     gate = ("rest gate %.1f x rest MAD" % c["gate_mult"]) if c["rest_gate_q4"] else "no rest gate"
-    costs = c.get("model_cv_cost", {})
-    won = ("%s (%s)" % (c.get("model", "net"), ", ".join(
-        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if len(costs) > 1 else c.get("model", "net")
-    return ("model %s; VOTE_N %d, ONSET_K %d, confidence %.2f-%.2f, %s; cross-validated cost %.2f "
-            "(hand_config's defaults %.2f, raw classifier %.2f)"
-            % (won, c["vote_n"], c["onset_k"], min(conf), max(conf), gate, c["cv_cost"],
-               c["cv_defaults_cost"], c["cv_raw_cost"]))
+    kind = c.get("model", "net")
+    others = ["%s %.2f" % kv for kv in sorted(c.get("model_cv_cost", {}).items()) if kv[0] != kind]
+    return ("model %s (cv cost %.2f; %sdefaults %.2f, raw %.2f); VOTE_N %d, ONSET_K %d, "
+            "confidence %.2f-%.2f, %s"
+            % (kind, c["cv_cost"], "".join(o + ", " for o in others), c["cv_defaults_cost"], c["cv_raw_cost"],
+               c["vote_n"], c["onset_k"], min(conf), max(conf), gate))
 
 
 def _pct(v):
@@ -205,7 +205,7 @@ def report_text(r):
                         ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
                         r["fit_seconds"], r["train_seconds"]))
         if r.get("calibration"):
-            lines.append("control (calibrated on the training data, %s): %s"
+            lines.append("control (calibrated on TRAIN, %s): %s"
                          % (r["calibration"]["folds"], calibration_text(r["calibration"])))
         else:
             lines.append("control: hand_config defaults (no calibration)")
