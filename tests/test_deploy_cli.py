@@ -174,3 +174,63 @@ def test_edited_weights_error_names_the_file_not_a_module(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(w) in err and "checksum mismatch" in err and "hal_sim_weights_" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_board_pty_repeats_its_script_for_a_later_monitor():
+    """After a recording (or at any time) `trainer monitor --sim-script` sends
+    an empty gesture: the simulated board's subject follows the built-in script,
+    repeated, so 30-60 s into the stream it still moves (not flat rest)."""
+    from test_record import start_board, stop
+    from trainer import link as L
+    board, pty = start_board("--fast")
+    fs = 2000
+    try:
+        link = L.Link(pty)
+        link.hello()
+        link.sim_gesture("")
+        link.start_stream(32)
+        got, n = [], 0
+        t_end = 60 * fs
+        while n < t_end:
+            for c in link.poll():
+                got.append(np.asarray(c.counts))
+                n += len(got[-1])
+        link.stop_stream()
+        link.close()
+    finally:
+        stop(board)
+    x = np.concatenate(got)[30 * fs:60 * fs].astype(float)
+    x -= x.mean(axis=0)
+    blocks = x[: (len(x) // 1000) * 1000].reshape(-1, 1000, x.shape[1])
+    rms = np.sqrt((blocks ** 2).mean(axis=(1, 2)))
+    assert rms.max() > 3 * rms.min(), rms       # gestures and rests, not flat rest
+
+
+def test_monitor_hints_at_sim_script_on_a_simulated_board(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import argparse
+    from test_record import start_board, stop
+    from trainer.monitor import run_monitor
+    board, pty = start_board("--fast")
+    try:
+        a = argparse.Namespace(port=pty, mode="stream", seconds=1.0, snapshot=str(tmp_path / "m.png"), span=1.0,
+                               samples_per_frame=32, baud=921600, sim_script=False)
+        assert run_monitor(a) == 0
+    finally:
+        stop(board)
+    assert "add --sim-script" in capsys.readouterr().out
+
+
+def test_readme_first_screen_keeps_the_two_commands_and_lists_the_extras():
+    text = (ROOT / "README.md").read_text()
+    first = text[:text.index("## Layout")]
+    assert ("    python3 -m venv .venv && . .venv/bin/activate && pip install -e '.[sim]' && "
+            "python -m hal_sim --fast") in first.splitlines()[:12]
+    assert ("    python3 -m venv .venv && . .venv/bin/activate && pip install -e '.[test]' && "
+            "python -m pytest -q") in first.splitlines()[:16]
+    rows = [ln.split("|")[1].strip().strip("`") for ln in first.splitlines() if ln.startswith("| `")]
+    assert rows == ["sim", "train", "link", "board", "test"]
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    for extra in rows:
+        assert "\n%s = [" % extra in pyproject
+    assert "**From your recording to your board**" in first and "First boot" in first
