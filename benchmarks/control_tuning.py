@@ -59,7 +59,7 @@ SETTINGS = [(1, 1, 0), (1, 1, 9830), (3, 2, 0), (3, 2, 8192), (5, 2, 6554), (5, 
 def train(data, pid, tmp, train_path=None):
     out = Path(tmp) / ("w_p%02d.py" % pid)
     cmd = [sys.executable, "-m", "trainer.cli", "fit", str(train_path or data / ("p%02d_train.npz" % pid)),
-           "--channels", "auto:3", "--out", str(out), "--quiet"]
+           "--channels", "auto:3", "--out", str(out), "--force", "--quiet"]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if r.returncode != 0:
         raise RuntimeError("trainer fit failed for p%02d:\n%s" % (pid, r.stderr[-2000:]))
