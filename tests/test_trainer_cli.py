@@ -164,7 +164,7 @@ def test_fit_without_test_scores_the_held_out_repetition(data, tmp_path, capsys)
     assert 0.6 < r["validation_accuracy_device"] < 1
     assert abs(r["validation_accuracy_float"] - r["validation_accuracy_device"]) <= 0.03
     status, out, _ = run_cli(["fit", str(train), "--channels", "0,1,2", "--out",
-                              str(tmp_path / "w.py"), "--json", "--validation", "none"] + FAST, capsys)
+                              str(tmp_path / "w.py"), "--force", "--json", "--validation", "none"] + FAST, capsys)
     r = json.loads(out.strip().splitlines()[-1])
     assert status == 0 and r["evaluated_on"] == "train" and r["epochs"] == 60
 
