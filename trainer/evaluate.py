@@ -50,8 +50,13 @@ def common_format(recs):
     for r in recs[1:]:
         for name, get in fields:
             if get(r) != get(ref):
-                raise FitError("recordings disagree on %s: %s has %r, %s has %r"
-                               % (name, ref.path, get(ref), r.path, get(r)))
+                hint = ""
+                if name == "class_names":
+                    both = list(ref.class_names) + [c for c in r.class_names if c not in ref.class_names]
+                    hint = ("; a file that lacks a gesture still needs the full class list: convert "
+                            "every file with the same --classes %s" % ",".join(both))
+                raise FitError("recordings disagree on %s: %s has %r, %s has %r%s"
+                               % (name, ref.path, get(ref), r.path, get(r), hint))
     if ref.fs != round(ref.fs):
         raise FitError("%s: fs %r Hz is not a whole number (the weights store FS in Hz as an integer)"
                        % (ref.path, ref.fs))
@@ -168,27 +173,20 @@ def run_eval(weights_path, data, plot=None):
 
 # --- reports ---
 def calibration_text(c):
-    """One line: the chosen control and its cross-validated online scores beside
-    hand_config's defaults and the raw classifier."""
-    def sc(s):
-        return ("rest onsets %.2f/min, wrong first %.2f, wrong starts %.2f per movement, "
-                "within 300 / 500 ms %.2f / %.2f, steady %.3f"
-                % (s["rest_onsets_per_min"] or 0, s["wrong_first"] or 0,
-                   s.get("wrong_starts_per_movement", s.get("wrong_starts_per_segment")) or 0,
-                   s["within_300ms"] or 0, s["within_500ms"] or 0, s["steady_correct"] or 0))
-    gate = ("rest gate %.1f x rest MAD %s Q4" % (c["gate_mult"], c["rest_gate_q4"])
-            if c["rest_gate_q4"] else "no rest gate")
-    costs = c.get("model_cv_cost", {})
-    won = ("%s (cost %s)" % (c.get("model", "net"), ", ".join(
-        "%s %.2f" % (kd, v) for kd, v in sorted(costs.items())))) if costs else c.get("model", "net")
+    """One short line: the chosen control, its cross-validated cost beside the
+    other model's, hand_config's control's and the raw classifier's (every
+    score: --json)."""
+    conf = [q / 16384.0 for q in c["conf_q14"]]
+    gate = ("rest gate %.1f x rest MAD" % c["gate_mult"]) if c["rest_gate_q4"] else "no rest gate"
+    kind = c.get("model", "net")
+    others = ["%s %.2f" % kv for kv in sorted(c.get("model_cv_cost", {}).items()) if kv[0] != kind]
     onset = ("ONSET_K %d" % c["onset_k"] if not c.get("onset_q14")
-             else "onset evidence %.2f (ONSET_Q14 %d)" % (c["onset_q14"] / 16384.0, c["onset_q14"]))
-    speed = c.get("speed_levels_q4")
-    speed = "; speed levels rest %d, per class %s Q4" % (speed[0], list(speed[1])) if speed else ""
-    return ("model %s; VOTE_N %d, %s, confidence per class %s (Q14), %s%s; cross-validated: %s "
-            "(cost %.2f) vs defaults %s (cost %.2f) vs raw %s (cost %.2f)"
-            % (won, c["vote_n"], onset, c["conf_q14"], gate, speed, sc(c["cv"]), c["cv_cost"],
-               sc(c["cv_defaults"]), c["cv_defaults_cost"], sc(c["cv_raw"]), c["cv_raw_cost"]))
+             else "onset evidence %.2f" % (c["onset_q14"] / 16384.0))
+    speed = ", proportional speed" if c.get("speed_levels_q4") else ""
+    return ("model %s (cv cost %.2f; %sdefaults %.2f, raw %.2f); VOTE_N %d, %s, "
+            "confidence %.2f-%.2f, %s%s"
+            % (kind, c["cv_cost"], "".join(o + ", " for o in others), c["cv_defaults_cost"], c["cv_raw_cost"],
+               c["vote_n"], onset, min(conf), max(conf), gate, speed))
 
 
 def _pct(v):
@@ -210,7 +208,7 @@ def report_text(r):
                         ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
                         r["fit_seconds"], r["train_seconds"]))
         if r.get("calibration"):
-            lines.append("control (calibrated on the training data, %s): %s"
+            lines.append("control (calibrated on TRAIN, %s): %s"
                          % (r["calibration"]["folds"], calibration_text(r["calibration"])))
         else:
             lines.append("control: hand_config defaults (no calibration)")
