@@ -23,7 +23,9 @@ instruction.
 With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
  "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "app_step_layouts_kinstr",
- "app_step_layouts_locked_kinstr", "heap_py": {"app_running_bytes", "free_bytes",
+ "app_step_layouts_locked_kinstr", "quality_kinstr": {impl: k instr},
+ "plausible_kinstr": {impl: k instr} (the plausibility check, device.plausible, per window;
+ the asm family runs the viper scan), "heap_py": {"app_running_bytes", "free_bytes",
  "max_free_block_bytes", "qstrs", "layouts": {"min_free_bytes", "memory_errors"}, ...},
  "heap_mpy": {...}, "heap_used_bytes", ...}, "armv7m": {...}}}
 (--target: only that target's object).
@@ -245,6 +247,9 @@ def measure(kit, arch, board, stage, tmp, pads=HEAP_LAYOUTS):
                             "network_kinstr": r["network_us"], "alloc_bytes": r["alloc_bytes"]}
                      for impl, r in pipe["impls"].items()}
     res["app_step_kinstr"] = b["app"]["step_us"]
+    res["quality_kinstr"] = {impl: r["quality_us"] for impl, r in b["quality"].items()}
+    res["plausible_kinstr"] = {impl: r["plausible_us"] for impl, r in b.get("plausible", {}).items()}
+    res["plausible_alloc_bytes"] = {impl: r["alloc_bytes"] for impl, r in b.get("plausible", {}).items()}
     lay, lay_locked = app_step_layouts(kit, board, stage, tmp)
     res["app_step_layouts_kinstr"] = {"mean": round(sum(lay) / len(lay), 2), "min": min(lay), "max": max(lay),
                                       "each": lay}
@@ -291,6 +296,10 @@ def report(targets):
             rows.append(("  features", [t[pipe][impl]["features_kinstr"] for t in targets.values()]))
             rows.append(("  network", [t[pipe][impl]["network_kinstr"] for t in targets.values()]))
             rows.append(("  alloc bytes", [t[pipe][impl]["alloc_bytes"] for t in targets.values()]))
+    for impl in ("viper", "python"):
+        rows.append(("quality check %s" % impl, [t["quality_kinstr"].get(impl) for t in targets.values()]))
+        rows.append(("plausibility check %s" % impl, [t["plausible_kinstr"].get(impl) for t in targets.values()]))
+        rows.append(("  alloc bytes", [t["plausible_alloc_bytes"].get(impl) for t in targets.values()]))
     rows.append(("app step (default: asm)", [t["app_step_kinstr"] for t in targets.values()]))
     rows.append(("  alone, %d layouts: mean" % LAYOUTS, [t["app_step_layouts_kinstr"]["mean"] for t in targets.values()]))
     rows.append(("  alone: min - max", ["%.0f-%.0f" % (t["app_step_layouts_kinstr"]["min"], t["app_step_layouts_kinstr"]["max"])

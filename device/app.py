@@ -46,6 +46,7 @@ from device import hand_config
 from device.control import Smoother, Hand, actions_for
 from device.gate import Gate, control_of
 from device.quality import Quality, REASON_OK
+from device.plausible import Plausible
 from device.servo import Servos
 from device.tactile import Tactile
 from device.ticks import ticks_diff as _ticks_diff
@@ -94,7 +95,8 @@ class App:
         self.rest = rest
         # the user's calibration from the weights module, hand_config where it has none
         vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
-        self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
+        self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only,
+                         getattr(model, "conf_floor_q14", None))
         self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0)
         self.servos = Servos(hal, cfg, self.hop_us)
         self.hand = Hand(cfg, self.servos, self.hop_us)
@@ -106,6 +108,8 @@ class App:
         self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
         # per-channel signal quality against the user's limits (device.quality)
         self.quality = Quality(model, cfg)
+        # windows unlike the user's training data (device.plausible), judged as a signal fault
+        self.plausible = Plausible(model)
         self.bad_channel = -1       # channel of the last signal fault, -1 none
         self.bad_reason = REASON_OK  # its device.quality REASON_* code
         self.decision = rest
@@ -305,10 +309,20 @@ class App:
         return not self.hold or self.hold_reason == FAULT_SIGNAL
 
     def _bad_signal(self):
-        """Index of a channel with a bad signal in this window, or -1
-        (device.quality: rail, contact, dropout, mains, step or motion burst, drift)."""
+        """Index of a channel with a bad signal in this window, or -1; its
+        REASON_* in `_why` (device.quality: rail, contact, dropout, mains, step
+        or motion burst, drift; then device.plausible: ceiling, stuck, spike,
+        mains at a movement's level, shorted, a pattern that fits no training
+        window of the class the gate passed)."""
         clf = self.clf
-        return self.quality.check(clf.ring.buf, clf.base, clf.clipped)
+        q = self.quality
+        bad = q.check(clf.ring.buf, clf.base, clf.clipped)
+        self._why = q.reason
+        if bad < 0:
+            g = self.smoother.gated
+            bad = self.plausible.check(clf, q.stats, -1 if g == self.rest else g)
+            self._why = self.plausible.reason
+        return bad
 
     def _window(self, c):
         t0 = self.hal.ticks_us()
@@ -328,7 +342,7 @@ class App:
         bad = self._bad_signal()
         if bad >= 0:
             self.bad_channel = bad
-            self.bad_reason = self.quality.reason
+            self.bad_reason = self._why
             if not self.hold:
                 self.fault(FAULT_SIGNAL)
         if self.hold:

@@ -5,7 +5,8 @@ Run from the repo root: `micropython device/bench.py` (or `python device/bench.p
 on a board: `mpremote run device/bench.py` (with `device/` copied to the board).
 Prints one line per pipeline and implementation, one for the signal-quality
 check per implementation (`device.quality`; "quality": {impl: {"quality_us",
-"alloc_bytes"}} in the JSON),
+"alloc_bytes"}} in the JSON) and one for the plausibility check (`device.plausible`;
+"plausible": {impl: {"plausible_us", "alloc_bytes"}}),
 then one JSON line:
 {"channels": 3, "window": 128, "impls": {"viper": {"features_us": .., "network_us": ..,
  "window_us": .., "alloc_bytes": 0}, "python": {...}},
@@ -264,6 +265,37 @@ def bench_quality(model, impl, reps=REPS):
             "alloc_bytes": None if _mem() is None else alloc}
 
 
+def bench_plausible(model, impl, reps=REPS):
+    """Per-window cost of the plausibility check (device.plausible, `impl`
+    scan kernel) on the bench noise, after the window was classified and
+    its quality figures measured (outside the timing), judged as a movement
+    (class 1: every rule runs): us per window, heap growth (bytes)."""
+    from device import plausible as _pl
+    gc.collect()
+    clf = Classifier(model)
+    ring = clf.ring
+    noise = _Noise(ring)
+    noise.push(model.window)
+    q = _quality.Quality(model, hand_config)
+    pl = _pl.Plausible(model, _pl.IMPLS[impl])
+    gc.collect()
+    tot = 0
+    alloc = 0
+    for _ in range(reps):
+        if clf.step() < 0:
+            raise RuntimeError("no window ready")
+        q.check(ring.buf, clf.base, clf.clipped)
+        m0 = _mem()
+        t0 = ticks_us()
+        pl.check(clf, q.stats, 1)
+        tot += ticks_diff(ticks_us(), t0)
+        if m0 is not None:
+            alloc += _mem() - m0
+        noise.push(model.hop)
+    return {"plausible_us": round(tot / reps, 2),
+            "alloc_bytes": None if _mem() is None else alloc}
+
+
 def main():
     pipelines = {}
     for mod in (weights, weights_fd):
@@ -285,7 +317,13 @@ def main():
         qb[impl] = r = bench_quality(model, impl)
         print("quality %-6s check (device.quality, %d ch) %8.2f us  alloc %s bytes"
               % (impl, model.channels, r["quality_us"], r["alloc_bytes"]))
-    print(json.dumps({"channels": model.channels, "quality": qb, "window": model.window,
+    pb = {}
+    from device import plausible as _pl
+    for impl in _pl.IMPLS:
+        pb[impl] = r = bench_plausible(model, impl)
+        print("plausible %-6s check (device.plausible, %d ch) %8.2f us  alloc %s bytes"
+              % (impl, model.channels, r["plausible_us"], r["alloc_bytes"]))
+    print(json.dumps({"channels": model.channels, "quality": qb, "plausible": pb, "window": model.window,
                       "features": model.features, "platform": sys.platform,
                       "implementation": sys.implementation.name,
                       "impls": pipelines[model.features]["impls"], "pipelines": pipelines,

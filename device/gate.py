@@ -10,7 +10,12 @@
    class is not the decision already running (`current`), so the threshold
    guards starting or switching a movement and a running one keeps its own
    low-confidence windows (a weights module's CONF_MIN_Q14 works this way;
-   hand_config's single CONF_MIN_Q14 gates every window).
+   hand_config's single CONF_MIN_Q14 gates every window);
+3. confidence floor: a window whose confidence is below its class's floor
+   `floor_q14[cls]` (the weights module's PLAUS_CONF_FLOOR_Q14, fitted by
+   `trainer.plausible` on the training data; none: no floor) counts as rest
+   on every window, the running decision's included: no class moves the
+   hand on a guess.
 Only comparisons of small ints; nothing leaves the +/-2**30 range.
 
 `control_of(model, cfg)` gives the settings the device runs: the per-user
@@ -40,7 +45,7 @@ def control_of(model, cfg):
 class Gate:
     """Rest gate and per-class confidence thresholds (see the module docstring)."""
 
-    def __init__(self, n_classes, rest, conf_q14, rest_q4=None, onset_only=False):
+    def __init__(self, n_classes, rest, conf_q14, rest_q4=None, onset_only=False, floor_q14=None):
         if len(conf_q14) != n_classes:
             raise ValueError("%d confidence thresholds for %d classes" % (len(conf_q14), n_classes))
         for v in conf_q14:
@@ -56,6 +61,14 @@ class Gate:
             if not 0 <= v < 1 << 30:
                 raise ValueError("rest gate threshold %r outside 0..2**30-1 (Q4 counts)" % (v,))
         self.onset_only = bool(onset_only)
+        if floor_q14 is not None and len(floor_q14) == 0:
+            floor_q14 = None
+        if floor_q14 is not None and len(floor_q14) != n_classes:
+            raise ValueError("%d confidence floors for %d classes" % (len(floor_q14), n_classes))
+        self.floor = array("i", floor_q14 if floor_q14 is not None else bytes(4 * n_classes))
+        for v in self.floor:
+            if not 0 <= v <= 16384:
+                raise ValueError("confidence floor %r outside 0..16384 (Q14)" % (v,))
         self.active = True          # last window passed the rest gate
 
     def step(self, cls, conf_q14, activity, current=-1):
@@ -72,6 +85,8 @@ class Gate:
             self.active = on
             if not on:
                 return self.rest
+        if conf_q14 < self.floor[cls]:
+            return self.rest
         if conf_q14 < self.conf[cls] and not (self.onset_only and cls == current):
             return self.rest
         return cls

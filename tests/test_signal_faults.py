@@ -547,4 +547,7 @@ def test_injected_fault_on_the_busiest_electrode_while_gripping_holds_within_two
     from hal_sim import session
     r = bench.run_fault(session.load_weights(None), kind, 0, phase, 12)
     assert r["windows_to_hold"] is not None and r["windows_to_hold"] <= 2, r
-    assert r["bad_channel"] == 0 and r["travel_after_onset_deg"] < 5.0, r
+    # closing starts just after the twin's first finger movement: the hand moves on until
+    # the hold, never beyond the twin's path by more than one slew step
+    assert r["bad_channel"] == 0 and r["slew_share"] <= 1.0 and not r["object_dropped"], r
+    assert phase != "closing" or r["moving_at_onset"], r

@@ -153,6 +153,15 @@ def with_control(qm, vote_n=0, onset_k=0, conf_min_q14=(), rest_gate_q4=()):
     return QuantModel(fields, qm.meta)
 
 
+def with_plausible(qm, block):
+    """A copy of `qm` carrying the PLAUS_* block `block` (`trainer.plausible.fit_block`:
+    the fields and PLAUS_CHECKSUM); None removes it."""
+    fields = {k: v for k, v in qm.fields.items() if not k.startswith("PLAUS_")}
+    if block:
+        fields.update(block)
+    return QuantModel(fields, qm.meta)
+
+
 def _render_tuple(vals, per_line=12):
     vals = [repr(v) for v in vals]
     if len(vals) <= per_line:
@@ -186,6 +195,10 @@ def render(qm, header=""):
     if "GAIN_CHECKSUM" in qm.fields:
         lines.append("GAIN = %d" % qm.fields["GAIN"])
         lines.append("GAIN_CHECKSUM = 0x%08x" % qm.fields["GAIN_CHECKSUM"])
+    if "PLAUS_CHECKSUM" in qm.fields:
+        for name, _ in dmodel.PLAUS_FIELDS:
+            lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
+        lines.append("PLAUS_CHECKSUM = 0x%08x" % qm.fields["PLAUS_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -233,6 +246,10 @@ def from_module(mod):
         fields["QUALITY_CHECKSUM"] = mod.QUALITY_CHECKSUM
     if hasattr(mod, "GAIN_CHECKSUM"):
         fields["GAIN"], fields["GAIN_CHECKSUM"] = mod.GAIN, mod.GAIN_CHECKSUM
+    if m.plausible is not None:
+        for name, _ in dmodel.PLAUS_FIELDS:
+            fields[name] = getattr(mod, name)
+        fields["PLAUS_CHECKSUM"] = mod.PLAUS_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,

@@ -31,6 +31,7 @@ from device import hand_config
 from trainer import calibrate as calib
 from trainer import export, features, lda, metrics, model, windows
 from trainer import quality as tquality
+from trainer import plausible as tplausible
 from trainer.evaluate import (FitError, _FieldModule, calibration_text, common_format, common_gain,  # noqa: F401
                               device_predict, emit, extract, gain_mismatch, load, log, report_text, run_eval)
 
@@ -260,6 +261,13 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         kind = "lda"
         weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool), kind)
 
+    # the user's plausibility limits and confidence floors, from the training recording
+    # (trainer.plausible), for the network just chosen
+    plaus_block, plausible_report = tplausible.fit_block(tr_recs, chs, qm.fields)
+    qm = export.with_plausible(qm, plaus_block)
+    log("plausibility: confidence floors %s, distance limits %s"
+        % (plaus_block["PLAUS_CONF_FLOOR_Q14"], plaus_block["PLAUS_DIST_MAX"]))
+
     # scored windows: every window of the TEST recordings; without TEST, every
     # window of the last validation group, scored by nets trained without it
     ev_model = (weights, mean, std, base, qm)
@@ -301,6 +309,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         "n_test": int(len(y_ev)) if te_recs else 0, "n_evaluated": int(len(y_ev)),
         "evaluated_on": ev_name, "epochs": int(epochs), "early_stopping_accuracy": val_acc,
         "calibration": calibration, "model": kind, "signal_quality": quality_report, "gain": gain,
+        "plausibility": plausible_report,
     }
     if out:
         header = ("Trained on %s; electrodes %s (%s); %d Hz, window %d, hop %d samples;\n"

@@ -1,0 +1,315 @@
+"""Plausibility check: the hand moves only on windows like the user's training data (integer maths).
+
+`Plausible(model)` holds the limits `trainer.plausible` fits on the training
+recording (the weights module's PLAUS_* block, validated by
+`device.model.load_plausible`). Every window, after the classifier and the
+signal-quality check (`device.quality`), `check(clf, qstats, cls)` returns
+the first implausible channel or -1 and leaves the reason in `reason` (one
+of the REASON_* codes below, which continue `device.quality`'s: the STATE
+frame's signal-reason byte and the monitor carry them unchanged). The App
+treats an implausible window like a bad electrode signal: a signal hold,
+left only after rest windows with a clean, plausible signal. Nothing is
+allocated per window; every intermediate stays inside +/-2**30 (bounds below).
+
+Rules, in this order (per channel first, then channel pairs, then the class):
+  REASON_CEILING  activity (the kernels' per-channel MAD, Q4 counts) above
+                  PLAUS_ACT_MAX_Q4: stronger than anything in training
+                  (gain doubled, a lead picking up a large artefact)
+  REASON_STUCK    activity below PLAUS_ACT_MIN_Q4 (quieter than the user's
+                  quietest rest), or whiteness above PLAUS_WHITE_Q8: the mean
+                  step of the newest hop per the window's MAD, Q8,
+                  (S_DIFF << 12) // (hn * activity + 1) (coarser divide,
+                  S_DIFF // (((hn * activity) >> 12) + 1), from S_DIFF >= 2**18):
+                  EMG is band-limited (the user's training data stay below
+                  about 0.9 x 256 at 2 kHz), an ADC stuck at one level with a
+                  few LSB of noise is white (1.33-1.46 x 256), and the
+                  contact rule's limit lets that noise through
+  REASON_SPIKE    at least SPIKE_MIN samples of the newest hop whose second
+                  difference |x[i] - 2 x[i-1] + x[i-2]| exceeds PLAUS_SPIKE
+                  (counts, above the largest of the training data): a jump
+                  larger than any the user's electrodes made (bit flips; one
+                  jump of size A gives A, 2A, A)
+  REASON_MAINS_ON the quality check's notch residual (S_MAINS, Q8) below
+                  PLAUS_MAINS_Q8 while the activity is at or above
+                  PLAUS_MAINS_ACT_Q4: the window could open the rest gate,
+                  and mains dominates its sample-to-sample steps (judged at
+                  any level, not only above QUALITY_MAINS_DIFF). A 50 Hz tone
+                  is slow at 2 kHz: rest EMG's steps hide a small one whose
+                  amplitude already lifts the activity, and a 64 ms window
+                  cannot tell it from EMG's own 50-80 Hz power (tried:
+                  a projection on 50/60 Hz over the window; EMG alone gave
+                  shares up to a tone's), so a rising pickup is caught only
+                  once it dominates the steps
+  REASON_SHORTED  for a channel pair (a, b): sum |g_a - g_b| over the newest
+                  hop (g = x[i] - x[i-1]) per (S_DIFF_a + S_DIFF_b), Q8,
+                  below PLAUS_SHORT_Q8 of the pair: two channels carry the
+                  same signal (leads shorted); the channel named is b
+  REASON_MISFIT   only for a window the gate lets through as a movement
+                  (`cls` >= 0): the normalised network inputs z (Q12, the
+                  network's own, `model.z16`) are further from class cls
+                  than any training window of that class allowed:
+                  D = sum_i min((min(|z_i - MU_ci|, 32767) * ISD_ci) >> 12, U_CAP)^2
+                  above PLAUS_DIST_MAX[cls] (ISD = 65536 / the class's
+                  standard deviation of z_i, so the term is |z - mu| / sd in
+                  Q4); the channel named is the one of the largest term
+                  (input i belongs to channel i // (n_in // channels)).
+                  Swapped leads, an armband rotated to other sites, a gain
+                  change or co-contraction: a pattern that fits no class.
+
+Bounds (checked at load, `device.model.load_plausible`): the hop figures are
+the quality check's (S_DIFF <= H * span, with 16 * H * span < 2**30, so
+hn * activity <= 16 * H * span < 2**30 and S_DIFF << 12 < 2**30 below 2**18), sums of
+|g_a - g_b| <= 2 * H * span < 2**30 (<< 8 only below 2**22, else a coarser
+divide: (s // ((den >> 8) + 1))), second differences <= 4 * span < 2**18;
+|z - MU| capped at 32767 (Z_CLAMP) and ISD <= 32767, so the product is below
+32767**2 < 2**30; each term <= U_CAP**2 = 65025, D <= n_in * 65025 < 2**23
+(n_in <= 128); MU is stored offset-binary (MU + MU_OFFSET, 0..65535) so the
+viper twin never loads a signed word.
+
+`scan` is the definition; `device.plausible_viper.scan` its viper twin
+(identical integers, tests/test_plausible.py), which the viper and asm kernel
+families both run (no inline-Thumb twin: the check costs a fraction of the
+features, `benchmarks/mcu_bench.py`).
+"""
+
+from array import array
+
+try:
+    from micropython import const
+except ImportError:      # CPython
+    def const(x):
+        return x
+
+from device import quality as _q
+
+# reasons: device.quality's REASON_* go up to 6; these follow (quality.REASON_NAMES names them all)
+REASON_CEILING = _q.REASON_CEILING
+REASON_STUCK = _q.REASON_STUCK
+REASON_SPIKE = _q.REASON_SPIKE
+REASON_MAINS_ON = _q.REASON_MAINS_ON
+REASON_SHORTED = _q.REASON_SHORTED
+REASON_MISFIT = _q.REASON_MISFIT
+
+SPIKE_MIN = const(2)     # samples over PLAUS_SPIKE in one hop that make REASON_SPIKE
+U_CAP = const(255)       # a distance term's cap (Q4 standard deviations: 15.9 sd)
+MU_OFFSET = const(32768)  # PLAUS_MU stored offset-binary in `lim`
+DIFF_CAP = const(32767)  # |z - mu| cap before the multiply
+
+# per-channel limits in lim[c*NPL + PL_*]
+PL_ACT_MAX = const(0)
+PL_ACT_MIN = const(1)
+PL_SPIKE = const(2)
+PL_MAINS_Q8 = const(3)
+PL_MAINS_ACT = const(4)
+PL_WHITE = const(5)
+NPL = const(6)
+#: weights-module field of each per-channel limit, in PL_* order (one value per channel each)
+CHANNEL_FIELDS = ("PLAUS_ACT_MAX_Q4", "PLAUS_ACT_MIN_Q4", "PLAUS_SPIKE", "PLAUS_MAINS_Q8",
+                  "PLAUS_MAINS_ACT_Q4", "PLAUS_WHITE_Q8")
+
+# parameter and result slots of `scan`'s pp (array('i'))
+P_CH = const(0)        # channels
+P_STRIDE = const(1)    # ring slots between channels
+P_N = const(2)         # window (samples)
+P_HOP = const(3)       # hop (samples)
+P_NIN = const(4)       # network inputs
+P_PER = const(5)       # network inputs per channel
+P_NOUT = const(6)      # classes
+P_CLS = const(7)       # 1 + the class to judge the fit against, 0: none (rest, gated; never a signed word)
+P_PAIRS = const(8)     # offset of the pair limits in lim (CH * NPL)
+P_CLASSES = const(9)   # offset of the class block in lim (MU, then ISD, then DIST_MAX)
+P_REASON = const(10)   # out: REASON_* of the first implausible channel (0: plausible)
+P_DIST = const(11)     # out: D of class P_CLS (0 when not judged)
+P_SHORT = const(12)    # out: smallest pair ratio (Q8; 256 with one channel)
+P_SPIKES = const(13)   # out: most spikes of one channel's hop
+P_SIZE = const(14)
+
+
+def pairs(ch):
+    """Channel pairs (a, b), a < b, in PLAUS_SHORT_Q8 order."""
+    return [(a, b) for a in range(ch) for b in range(a + 1, ch)]
+
+
+def lim_size(ch, n_in, n_out):
+    """Words of `lim` for this geometry."""
+    return ch * NPL + ch * (ch - 1) // 2 + 2 * n_out * n_in + n_out
+
+
+def scan(buf, base, feats, z, qst, lim, pp):
+    """First implausible channel of the window at `base` or -1; its REASON_*
+    in pp[P_REASON] (see the module doc). buf: the ring (counts - adc_min);
+    feats: the kernels' output (activity at feats[n_in + c]); z: the
+    network's normalised inputs (array('h'), Q12); qst: device.quality stats
+    of this window (S_DIFF, S_MAINS); lim: limits (`Plausible.lim` layout);
+    pp: P_* slots."""
+    ch = pp[P_CH]
+    stride = pp[P_STRIDE]
+    n = pp[P_N]
+    h = pp[P_HOP]
+    nin = pp[P_NIN]
+    hn = h
+    if hn > n - 2:
+        hn = n - 2
+    bad = -1
+    why = 0
+    most = 0
+    c = 0
+    while c < ch:
+        b = base + c * stride
+        e = b + n
+        hb = e - h
+        if hb < b + 2:
+            hb = b + 2
+        k = c * NPL
+        sl = lim[k + PL_SPIKE]
+        sp = 0
+        for i in range(hb, e):
+            dd = buf[i] - 2 * buf[i - 1] + buf[i - 2]
+            if dd < 0:
+                dd = -dd
+            if dd > sl:
+                sp += 1
+        if sp > most:
+            most = sp
+        if bad < 0:
+            a = feats[nin + c]
+            dif = qst[c * _q.NSTAT + _q.S_DIFF]
+            if dif < 0x40000:
+                wh = (dif << 12) // (hn * a + 1)
+            else:
+                wh = dif // (((hn * a) >> 12) + 1)
+            r = 0
+            if a > lim[k + PL_ACT_MAX]:
+                r = REASON_CEILING
+            elif a < lim[k + PL_ACT_MIN] or wh > lim[k + PL_WHITE]:
+                r = REASON_STUCK
+            elif sp >= SPIKE_MIN:
+                r = REASON_SPIKE
+            elif qst[c * _q.NSTAT + _q.S_MAINS] < lim[k + PL_MAINS_Q8] and a >= lim[k + PL_MAINS_ACT]:
+                r = REASON_MAINS_ON
+            if r:
+                bad = c
+                why = r
+        c += 1
+    pp[P_SPIKES] = most
+    # channel pairs: near-identical signals
+    best = 256
+    j = pp[P_PAIRS]
+    a = 0
+    while a < ch:
+        ba = base + a * stride + n
+        da = qst[a * _q.NSTAT + _q.S_DIFF]
+        bb_ = a + 1
+        while bb_ < ch:
+            bb = base + bb_ * stride + n
+            s = 0
+            i = h
+            if i > n - 2:
+                i = n - 2
+            while i > 0:
+                g = (buf[ba - i] - buf[ba - i - 1]) - (buf[bb - i] - buf[bb - i - 1])
+                if g < 0:
+                    g = -g
+                s += g
+                i -= 1
+            den = da + qst[bb_ * _q.NSTAT + _q.S_DIFF]
+            if s < 0x400000:
+                r = (s << 8) // (den + 1)
+            else:
+                r = s // ((den >> 8) + 1)
+            if r < best:
+                best = r
+            if bad < 0 and r < lim[j]:
+                bad = bb_
+                why = REASON_SHORTED
+            j += 1
+            bb_ += 1
+        a += 1
+    pp[P_SHORT] = best
+    # the class the window would move the hand as
+    cls = pp[P_CLS] - 1
+    pp[P_DIST] = 0
+    if cls >= 0:
+        o = pp[P_CLASSES] + cls * nin
+        si = pp[P_CLASSES] + pp[P_NOUT] * nin + cls * nin
+        d = 0
+        top = -1
+        arg = 0
+        for i in range(nin):
+            e = z[i] - (lim[o + i] - MU_OFFSET)
+            if e < 0:
+                e = -e
+            if e > DIFF_CAP:
+                e = DIFF_CAP
+            u = (e * lim[si + i]) >> 12
+            if u > U_CAP:
+                u = U_CAP
+            if u > top:
+                top = u
+                arg = i
+            d += u * u
+        pp[P_DIST] = d
+        if bad < 0 and d > lim[pp[P_CLASSES] + 2 * pp[P_NOUT] * nin + cls]:
+            bad = arg // pp[P_PER]
+            why = REASON_MISFIT
+    pp[P_REASON] = why
+    return bad
+
+
+class Plausible:
+    """The plausibility check of one model's windows (see the module doc).
+
+    `model`: a `device.model.Model` (its `plausible` tuple, or None: then
+    `check` passes every window). After `check`: `channel`, `reason`, `pp`."""
+
+    def __init__(self, model, scan_fn=None):
+        ch = model.channels
+        lim = getattr(model, "plausible", None)
+        self.on = lim is not None
+        self.channels = ch
+        self.channel = -1
+        self.reason = 0
+        self.pp = array("i", bytes(4 * P_SIZE))
+        if not self.on:             # no PLAUS_* block (older weights, a stand-in model): no check
+            return
+        n_in = model.n_in
+        pp = self.pp
+        pp[P_CH] = ch
+        pp[P_N] = model.window
+        pp[P_HOP] = model.hop
+        pp[P_NIN] = n_in
+        pp[P_PER] = n_in // ch
+        pp[P_NOUT] = model.n_out
+        pp[P_PAIRS] = ch * NPL
+        pp[P_CLASSES] = ch * NPL + ch * (ch - 1) // 2
+        if len(lim) != lim_size(ch, n_in, model.n_out):
+            raise ValueError("%d plausibility limits, %d expected" % (len(lim), lim_size(ch, n_in, model.n_out)))
+        self.lim = array("i", lim)
+        self.z = model.z16
+        self._scan = IMPLS[DEFAULT] if scan_fn is None else scan_fn
+
+    def check(self, clf, qstats, cls):
+        """First implausible channel of the window `clf` just classified, or
+        -1; `qstats`: `device.quality.Quality.stats` of the same window; `cls`:
+        the class the window would move the hand as, -1 for none (rest)."""
+        if not self.on:
+            return -1
+        pp = self.pp
+        pp[P_STRIDE] = len(clf.ring.buf) // self.channels
+        pp[P_CLS] = cls + 1
+        bad = self._scan(clf.ring.buf, clf.base, clf.feats, self.z, qstats, self.lim, pp)
+        self.channel = bad
+        self.reason = pp[P_REASON]
+        return bad
+
+
+#: implementations of `scan` (the viper twin where MicroPython has viper; the asm family runs it too)
+IMPLS = {"python": scan}
+DEFAULT = "python"
+try:
+    from device.plausible_viper import scan as _scan_viper
+except (ImportError, SyntaxError):
+    pass
+else:
+    IMPLS["viper"] = _scan_viper
+    DEFAULT = "viper"
