@@ -26,9 +26,11 @@ Rules, in this order (per channel first, then channel pairs, then the class):
                   contact rule's limit lets that noise through
   REASON_SPIKE    at least SPIKE_MIN samples of the newest hop whose second
                   difference |x[i] - 2 x[i-1] + x[i-2]| exceeds PLAUS_SPIKE
-                  (counts, above the largest of the training data): a jump
-                  larger than any the user's electrodes made (bit flips; one
-                  jump of size A gives A, 2A, A)
+                  (counts, above the largest of the training data): more than
+                  one jump larger than any the user's electrodes made within
+                  a hop (bit flips; one jump of size A gives A, 2A, A: at most
+                  3 samples, so a single isolated artefact, as real dry
+                  electrodes make, is let through)
   REASON_MAINS_ON the quality check's notch residual (S_MAINS, Q8) below
                   PLAUS_MAINS_Q8 while the activity is at or above
                   PLAUS_MAINS_ACT_Q4: the window could open the rest gate,
@@ -90,7 +92,7 @@ REASON_MAINS_ON = _q.REASON_MAINS_ON
 REASON_SHORTED = _q.REASON_SHORTED
 REASON_MISFIT = _q.REASON_MISFIT
 
-SPIKE_MIN = const(2)     # samples over PLAUS_SPIKE in one hop that make REASON_SPIKE
+SPIKE_MIN = const(4)     # samples over PLAUS_SPIKE in one hop that make REASON_SPIKE (> one jump's 3)
 U_CAP = const(255)       # a distance term's cap (Q4 standard deviations: 15.9 sd)
 MU_OFFSET = const(32768)  # PLAUS_MU stored offset-binary in `lim`
 DIFF_CAP = const(32767)  # |z - mu| cap before the multiply

@@ -62,7 +62,7 @@ def scan(buf, base: int, feats, z, qst, lim, pp) -> int:
                 r = 7
             elif a < int(l32[k + 1]) or wh > int(l32[k + 5]):
                 r = 8
-            elif sp >= 2:
+            elif sp >= 4:
                 r = 9
             elif int(q32[c * 12 + 2]) < int(l32[k + 3]) and a >= int(l32[k + 4]):
                 r = 10
