@@ -137,6 +137,7 @@ class BenchHAL:
         self.t = 0
         self.frame = array("i", [0, 0, 0])
         self.seed = 1
+        self.lp = array("i", [0, 0, 0])
 
     def start_emg(self, ring):
         self.ring = ring
@@ -148,13 +149,18 @@ class BenchHAL:
         self.feed(1)
 
     def feed(self, n):
-        """Push n frames of noise whose amplitude changes every 1024 frames."""
+        """Push n frames of noise whose amplitude changes every 1024 frames,
+        low-passed (y = (3 y + e) / 4: EMG is band-limited; white noise is what
+        a stuck ADC makes, and the plausibility check holds on it)."""
         f = self.frame
+        lp = self.lp
         for _ in range(n):
             amp = 100 + 900 * ((self.t >> 10) % 3)
             for c in range(3):
                 self.seed = (self.seed * 75 + 74) % 65537
-                f[c] = 2048 + self.seed % (2 * amp + 1) - amp
+                y = (3 * lp[c] + self.seed % (2 * amp + 1) - amp) >> 2
+                lp[c] = y
+                f[c] = 2048 + y
             self.ring.push_frame(f)
             self.t += 1
 

@@ -44,6 +44,7 @@ class FakeHAL:
         self.emg_on = False
         self.seed = 12345
         self.amp = 200
+        self.lp = array("i", [0, 0, 0])     # the noise, low-passed (EMG is band-limited, not white)
         self.fail_fsr = -1
 
     def start_emg(self, ring):
@@ -54,11 +55,14 @@ class FakeHAL:
         self.emg_on = False
 
     def poll(self):
-        # one frame of deterministic noise around mid-scale per call
+        # one frame of deterministic noise around mid-scale per call, low-passed
+        # (y = (3 y + 2 e) / 4): white noise is what a stuck ADC makes (device.plausible)
         if self.emg_on:
             for c in range(3):
                 self.seed = (self.seed * 75 + 74) % 65537
-                self.frame[c] = 2048 + self.seed % (2 * self.amp + 1) - self.amp
+                y = (3 * self.lp[c] + 2 * (self.seed % (2 * self.amp + 1) - self.amp)) >> 2
+                self.lp[c] = y
+                self.frame[c] = 2048 + y
             self.ring.push_frame(self.frame)
         self.t_us += self.period_us
 
