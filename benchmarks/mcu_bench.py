@@ -85,6 +85,7 @@ class ProbeHAL:
         self.t = 0
         self.frame = array("i", [0, 0, 0])
         self.seed = 1
+        self.lp = array("i", [0, 0, 0])
 
     def start_emg(self, ring):
         self.ring = ring
@@ -92,12 +93,14 @@ class ProbeHAL:
     def stop_emg(self):
         self.ring = None
 
-    def poll(self):         # one frame of noise whose amplitude changes every 1024 frames
-        f = self.frame
+    def poll(self):         # one frame of low-passed noise whose amplitude changes every 1024 frames
+        f = self.frame      # (as device.bench.BenchHAL: white noise is a stuck ADC to device.plausible)
         amp = 100 + 900 * ((self.t >> 10) %% 3)
         for c in range(3):
             self.seed = (self.seed * 75 + 74) %% 65537
-            f[c] = 2048 + self.seed %% (2 * amp + 1) - amp
+            y = (3 * self.lp[c] + self.seed %% (2 * amp + 1) - amp) >> 2
+            self.lp[c] = y
+            f[c] = 2048 + y
         self.ring.push_frame(f)
         self.t += 1
 

@@ -46,7 +46,6 @@ from device import hand_config
 from device.control import Smoother, Hand, actions_for
 from device.gate import Gate, control_of
 from device.quality import Quality, REASON_OK
-from device.plausible import Plausible
 from device.servo import Servos
 from device.tactile import Tactile
 from device.ticks import ticks_diff as _ticks_diff
@@ -108,7 +107,13 @@ class App:
         self.hold_exit = cfg.HOLD_EXIT_REST_WINDOWS
         # per-channel signal quality against the user's limits (device.quality)
         self.quality = Quality(model, cfg)
-        # windows unlike the user's training data (device.plausible), judged as a signal fault
+        # windows unlike the user's training data (device.plausible), judged as a signal fault;
+        # imported only for weights that carry its limits (a board compiling device/ from .py
+        # spends no RAM on it otherwise)
+        if getattr(model, "plausible", None) is not None:
+            from device.plausible import Plausible
+        else:
+            from device.plausible_off import Plausible
         self.plausible = Plausible(model)
         self.bad_channel = -1       # channel of the last signal fault, -1 none
         self.bad_reason = REASON_OK  # its device.quality REASON_* code

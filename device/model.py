@@ -42,8 +42,8 @@ from device import config
 from device.features_td import var_shift
 from device.model_arrays import Model  # noqa: F401  (device.model.Model)
 from device.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
-from device.plausible import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
-from device.plausible import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
+from device.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
+from device.plausible_layout import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 2

@@ -93,8 +93,7 @@ REASON_SHORTED = _q.REASON_SHORTED
 REASON_MISFIT = _q.REASON_MISFIT
 
 SPIKE_MIN = const(4)     # samples over PLAUS_SPIKE in one hop that make REASON_SPIKE (> one jump's 3)
-U_CAP = const(255)       # a distance term's cap (Q4 standard deviations: 15.9 sd)
-MU_OFFSET = const(32768)  # PLAUS_MU stored offset-binary in `lim`
+from device.plausible_layout import CHANNEL_FIELDS, MU_OFFSET, U_CAP  # noqa: E402,F401  (named there)
 DIFF_CAP = const(32767)  # |z - mu| cap before the multiply
 
 # per-channel limits in lim[c*NPL + PL_*]
@@ -105,9 +104,6 @@ PL_MAINS_Q8 = const(3)
 PL_MAINS_ACT = const(4)
 PL_WHITE = const(5)
 NPL = const(6)
-#: weights-module field of each per-channel limit, in PL_* order (one value per channel each)
-CHANNEL_FIELDS = ("PLAUS_ACT_MAX_Q4", "PLAUS_ACT_MIN_Q4", "PLAUS_SPIKE", "PLAUS_MAINS_Q8",
-                  "PLAUS_MAINS_ACT_Q4", "PLAUS_WHITE_Q8")
 
 # parameter and result slots of `scan`'s pp (array('i'))
 P_CH = const(0)        # channels
