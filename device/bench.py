@@ -283,7 +283,7 @@ def bench_plausible(model, impl, reps=REPS):
     noise = _Noise(ring)
     noise.push(model.window)
     q = _quality.Quality(model, hand_config)
-    pl = _pl.Plausible(model, _pl.IMPLS[impl])
+    pl = _pl.Plausible(model, _pl.scan_impls()[impl])
     gc.collect()
     tot = 0
     alloc = 0
@@ -325,7 +325,7 @@ def main():
               % (impl, model.channels, r["quality_us"], r["alloc_bytes"]))
     pb = {}
     from device import plausible as _pl
-    for impl in _pl.IMPLS:
+    for impl in sorted(_pl.scan_impls()):
         pb[impl] = r = bench_plausible(model, impl)
         print("plausible %-6s check (device.plausible, %d ch) %8.2f us  alloc %s bytes"
               % (impl, model.channels, r["plausible_us"], r["alloc_bytes"]))

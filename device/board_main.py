@@ -101,6 +101,7 @@ def load_weights(name="device.weights"):
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     finally:
         forget("device.model")
+        forget("device.model_plausible")
         forget(name)
 
 

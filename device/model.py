@@ -29,7 +29,7 @@ Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
   information for the host (the board's gain is a jumper set at fitting), a
   module without it (written before the field) reads as LEGACY_GAIN. Older
   loaders ignore both blocks.
-Optional block (plausibility, see `load_plausible`): PLAUS_* limits of the
+Optional block (plausibility, see `device.model_plausible.load_plausible`): PLAUS_* limits of the
   check `device.plausible` runs (per channel, per channel pair, per class)
   and the per-class confidence floors PLAUS_CONF_FLOOR_Q14 (`device.gate`),
   then PLAUS_CHECKSUM; a module without it (written before the block) gets
@@ -42,8 +42,6 @@ from device import config
 from device.features_td import var_shift
 from device.model_arrays import Model  # noqa: F401  (device.model.Model)
 from device.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
-from device.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
-from device.plausible_layout import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
 
 FORMAT = "myohand-weights"
 FORMAT_VERSION = 2
@@ -172,69 +170,10 @@ def load_model(module, expect=None):
     # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
     m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
     m.gain = load_gain(module, where)
-    m.plausible, m.conf_floor_q14 = load_plausible(module, where, f)
+    if hasattr(module, "PLAUS_CHECKSUM") or hasattr(module, "PLAUS"):
+        from device.model_plausible import load_plausible   # its own module: the validator stays small
+        m.plausible, m.conf_floor_q14 = load_plausible(module, where, f)
     return m
-
-
-# --- plausibility limits (device.plausible; written by trainer.plausible) ---
-#: (name, kind, size) in checksum order; size in "ch" (channels), "pairs"
-#: (channel pairs), "cls" (classes) or "cls_in" (classes x inputs, class-major)
-PLAUS_LAYOUT = tuple((n, "ch") for n in PLAUS_CHANNEL_FIELDS) + (
-    ("PLAUS_SHORT_Q8", "pairs"), ("PLAUS_MU", "cls_in"), ("PLAUS_ISD", "cls_in"),
-    ("PLAUS_DIST_MAX", "cls"), ("PLAUS_CONF_FLOOR_Q14", "cls"))
-PLAUS_FIELDS = tuple((n, "t") for n, _ in PLAUS_LAYOUT)
-
-
-def load_plausible(module, where, f):
-    """(limits, floors) of `module`'s PLAUS_* block: the limits as one flat
-    tuple in `device.plausible.Plausible.lim` layout (per-channel PL_* blocks,
-    the pair limits, MU + MU_OFFSET, ISD, DIST_MAX) and the per-class
-    confidence floors (Q14); (None, ()) if the module has no block. `f`: the
-    already validated main fields. Bounds (device.plausible): 2 * HOP * span
-    < 2**30 (16 * HOP * span: whiteness); |MU| <= 32767 (Z_CLAMP), ISD 0..32767, DIST_MAX 0..N_IN * U_CAP**2,
-    floors 0..16384."""
-    if not hasattr(module, "PLAUS_CHECKSUM"):
-        for n, _ in PLAUS_FIELDS:
-            if hasattr(module, n):
-                _fail(where, "has %s but no PLAUS_CHECKSUM" % n)
-        return None, ()
-    q = {}
-    for n, kind in PLAUS_FIELDS:
-        q[n] = _get(module, where, n, kind)
-    stored = _get(module, where, "PLAUS_CHECKSUM", "i")
-    got = checksum_of(lambda n: q[n], PLAUS_FIELDS)
-    if got != stored:
-        _fail(where, "PLAUS_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
-              % (stored, got))
-    ch, ni, no, hop = f["CHANNELS"], f["N_IN"], f["N_OUT"], f["HOP"]
-    span = f["ADC_MAX"] - f["ADC_MIN"]
-    if 16 * hop * span >= config.SMALL_INT:
-        _fail(where, "HOP %d x %d-count span: the whiteness and channel-pair sums would pass 2**30" % (hop, span))
-    size = {"ch": ch, "pairs": ch * (ch - 1) // 2, "cls": no, "cls_in": no * ni}
-    d_top = ni * PLAUS_U_CAP * PLAUS_U_CAP
-    rng = {"PLAUS_ACT_MAX_Q4": (0, 16 * span), "PLAUS_ACT_MIN_Q4": (0, 16 * span),
-           "PLAUS_SPIKE": (0, 4 * span), "PLAUS_MAINS_Q8": (0, 1 << 16),
-           "PLAUS_MAINS_ACT_Q4": (0, 16 * span), "PLAUS_WHITE_Q8": (0, 1 << 20), "PLAUS_SHORT_Q8": (0, 257),
-           "PLAUS_MU": (-config.Z_CLAMP, config.Z_CLAMP), "PLAUS_ISD": (0, config.Z_CLAMP),
-           "PLAUS_DIST_MAX": (0, d_top), "PLAUS_CONF_FLOOR_Q14": (0, config.CONF_ONE)}
-    for n, sz in PLAUS_LAYOUT:
-        v = q[n]
-        if len(v) != size[sz]:
-            _fail(where, "%s has %d values, %d expected" % (n, len(v), size[sz]))
-        lo, hi = rng[n]
-        for x in v:
-            if not lo <= x <= hi:
-                _fail(where, "%s value %d outside %d..%d" % (n, x, lo, hi))
-    out = []
-    for c in range(ch):
-        for n in PLAUS_CHANNEL_FIELDS:
-            out.append(q[n][c])
-    out.extend(q["PLAUS_SHORT_Q8"])
-    for v in q["PLAUS_MU"]:
-        out.append(v + PLAUS_MU_OFFSET)
-    out.extend(q["PLAUS_ISD"])
-    out.extend(q["PLAUS_DIST_MAX"])
-    return tuple(out), q["PLAUS_CONF_FLOOR_Q14"]
 
 
 # --- front-end gain (information: hal_sim runs its board at it; trainer fit writes it) ---

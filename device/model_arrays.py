@@ -49,5 +49,5 @@ class Model:
         self.onset_k = f["ONSET_K"]
         self.conf_min_q14 = f["CONF_MIN_Q14"]
         self.rest_gate_q4 = f["REST_GATE_Q4"]
-        self.plausible = None       # device.plausible limits (device.model.load_plausible)
+        self.plausible = None       # device.plausible limits (device.model_plausible.load_plausible)
         self.conf_floor_q14 = ()    # per-class confidence floors (device.gate), () none

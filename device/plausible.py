@@ -1,78 +1,83 @@
-"""Plausibility check: the hand moves only on windows like the user's training data (integer maths).
+"""Plausibility check: the hand moves only on windows like the user's training data
+(integer maths). The rules, units and bounds are in the comment below (a comment,
+not this docstring: a board compiling device/ from .py lexes a docstring into one
+heap block, comments cost nothing)."""
 
-`Plausible(model)` holds the limits `trainer.plausible` fits on the training
-recording (the weights module's PLAUS_* block, validated by
-`device.model.load_plausible`). Every window, after the classifier and the
-signal-quality check (`device.quality`), `check(clf, qstats, cls)` returns
-the first implausible channel or -1 and leaves the reason in `reason` (one
-of the REASON_* codes below, which continue `device.quality`'s: the STATE
-frame's signal-reason byte and the monitor carry them unchanged). The App
-treats an implausible window like a bad electrode signal: a signal hold,
-left only after rest windows with a clean, plausible signal. Nothing is
-allocated per window; every intermediate stays inside +/-2**30 (bounds below).
+#
+# `Plausible(model)` holds the limits `trainer.plausible` fits on the training
+# recording (the weights module's PLAUS_* block, validated by
+# `device.model_plausible.load_plausible`). Every window, after the classifier and the
+# signal-quality check (`device.quality`), `check(clf, qstats, cls)` returns
+# the first implausible channel or -1 and leaves the reason in `reason` (one
+# of the REASON_* codes below, which continue `device.quality`'s: the STATE
+# frame's signal-reason byte and the monitor carry them unchanged). The App
+# treats an implausible window like a bad electrode signal: a signal hold,
+# left only after rest windows with a clean, plausible signal. Nothing is
+# allocated per window; every intermediate stays inside +/-2**30 (bounds below).
+#
+# Rules, in this order (per channel first, then channel pairs, then the class):
+#   REASON_CEILING  activity (the kernels' per-channel MAD, Q4 counts) above
+#                   PLAUS_ACT_MAX_Q4: stronger than anything in training
+#                   (gain doubled, a lead picking up a large artefact)
+#   REASON_STUCK    activity below PLAUS_ACT_MIN_Q4 (quieter than the user's
+#                   quietest rest), or whiteness above PLAUS_WHITE_Q8: the mean
+#                   step of the newest hop per the window's MAD, Q8,
+#                   (S_DIFF << 12) // (hn * activity + 1) (coarser divide,
+#                   S_DIFF // (((hn * activity) >> 12) + 1), from S_DIFF >= 2**18):
+#                   EMG is band-limited (the user's training data stay below
+#                   about 0.9 x 256 at 2 kHz), an ADC stuck at one level with a
+#                   few LSB of noise is white (1.33-1.46 x 256), and the
+#                   contact rule's limit lets that noise through
+#   REASON_SPIKE    at least SPIKE_MIN samples of the newest hop whose second
+#                   difference |x[i] - 2 x[i-1] + x[i-2]| exceeds PLAUS_SPIKE
+#                   (counts, above the largest of the training data): more than
+#                   one jump larger than any the user's electrodes made within
+#                   a hop (bit flips; one jump of size A gives A, 2A, A: at most
+#                   3 samples, so a single isolated artefact, as real dry
+#                   electrodes make, is let through)
+#   REASON_MAINS_ON the quality check's notch residual (S_MAINS, Q8) below
+#                   PLAUS_MAINS_Q8 while the activity is at or above
+#                   PLAUS_MAINS_ACT_Q4: the window could open the rest gate,
+#                   and mains dominates its sample-to-sample steps (judged at
+#                   any level, not only above QUALITY_MAINS_DIFF). A 50 Hz tone
+#                   is slow at 2 kHz: rest EMG's steps hide a small one whose
+#                   amplitude already lifts the activity, and a 64 ms window
+#                   cannot tell it from EMG's own 50-80 Hz power (tried:
+#                   a projection on 50/60 Hz over the window; EMG alone gave
+#                   shares up to a tone's), so a rising pickup is caught only
+#                   once it dominates the steps
+#   REASON_SHORTED  for a channel pair (a, b): sum |g_a - g_b| over the newest
+#                   hop (g = x[i] - x[i-1]) per (S_DIFF_a + S_DIFF_b), Q8,
+#                   below PLAUS_SHORT_Q8 of the pair: two channels carry the
+#                   same signal (leads shorted); the channel named is b
+#   REASON_MISFIT   only for a window the gate lets through as a movement
+#                   (`cls` >= 0): the normalised network inputs z (Q12, the
+#                   network's own, `model.z16`) are further from class cls
+#                   than any training window of that class allowed:
+#                   D = sum_i min((min(|z_i - MU_ci|, 32767) * ISD_ci) >> 12, U_CAP)^2
+#                   above PLAUS_DIST_MAX[cls] (ISD = 65536 / the class's
+#                   standard deviation of z_i, so the term is |z - mu| / sd in
+#                   Q4); the channel named is the one of the largest term
+#                   (input i belongs to channel i // (n_in // channels)).
+#                   Swapped leads, an armband rotated to other sites, a gain
+#                   change or co-contraction: a pattern that fits no class.
+#
+# Bounds (checked at load, `device.model_plausible.load_plausible`): the hop figures are
+# the quality check's (S_DIFF <= H * span, with 16 * H * span < 2**30, so
+# hn * activity <= 16 * H * span < 2**30 and S_DIFF << 12 < 2**30 below 2**18), sums of
+# |g_a - g_b| <= 2 * H * span < 2**30 (<< 8 only below 2**22, else a coarser
+# divide: (s // ((den >> 8) + 1))), second differences <= 4 * span < 2**18;
+# |z - MU| capped at 32767 (Z_CLAMP) and ISD <= 32767, so the product is below
+# 32767**2 < 2**30; each term <= U_CAP**2 = 65025, D <= n_in * 65025 < 2**23
+# (n_in <= 128); MU is stored offset-binary (MU + MU_OFFSET, 0..65535) so the
+# viper twin never loads a signed word.
+#
+# `device.plausible_ref.scan` is the definition; `device.plausible_viper.scan` its viper twin
+# (identical integers, tests/test_plausible.py), which the viper and asm kernel
+# families both run (no inline-Thumb twin: the check costs a fraction of the
+# features, `benchmarks/mcu_bench.py`).
+#
 
-Rules, in this order (per channel first, then channel pairs, then the class):
-  REASON_CEILING  activity (the kernels' per-channel MAD, Q4 counts) above
-                  PLAUS_ACT_MAX_Q4: stronger than anything in training
-                  (gain doubled, a lead picking up a large artefact)
-  REASON_STUCK    activity below PLAUS_ACT_MIN_Q4 (quieter than the user's
-                  quietest rest), or whiteness above PLAUS_WHITE_Q8: the mean
-                  step of the newest hop per the window's MAD, Q8,
-                  (S_DIFF << 12) // (hn * activity + 1) (coarser divide,
-                  S_DIFF // (((hn * activity) >> 12) + 1), from S_DIFF >= 2**18):
-                  EMG is band-limited (the user's training data stay below
-                  about 0.9 x 256 at 2 kHz), an ADC stuck at one level with a
-                  few LSB of noise is white (1.33-1.46 x 256), and the
-                  contact rule's limit lets that noise through
-  REASON_SPIKE    at least SPIKE_MIN samples of the newest hop whose second
-                  difference |x[i] - 2 x[i-1] + x[i-2]| exceeds PLAUS_SPIKE
-                  (counts, above the largest of the training data): more than
-                  one jump larger than any the user's electrodes made within
-                  a hop (bit flips; one jump of size A gives A, 2A, A: at most
-                  3 samples, so a single isolated artefact, as real dry
-                  electrodes make, is let through)
-  REASON_MAINS_ON the quality check's notch residual (S_MAINS, Q8) below
-                  PLAUS_MAINS_Q8 while the activity is at or above
-                  PLAUS_MAINS_ACT_Q4: the window could open the rest gate,
-                  and mains dominates its sample-to-sample steps (judged at
-                  any level, not only above QUALITY_MAINS_DIFF). A 50 Hz tone
-                  is slow at 2 kHz: rest EMG's steps hide a small one whose
-                  amplitude already lifts the activity, and a 64 ms window
-                  cannot tell it from EMG's own 50-80 Hz power (tried:
-                  a projection on 50/60 Hz over the window; EMG alone gave
-                  shares up to a tone's), so a rising pickup is caught only
-                  once it dominates the steps
-  REASON_SHORTED  for a channel pair (a, b): sum |g_a - g_b| over the newest
-                  hop (g = x[i] - x[i-1]) per (S_DIFF_a + S_DIFF_b), Q8,
-                  below PLAUS_SHORT_Q8 of the pair: two channels carry the
-                  same signal (leads shorted); the channel named is b
-  REASON_MISFIT   only for a window the gate lets through as a movement
-                  (`cls` >= 0): the normalised network inputs z (Q12, the
-                  network's own, `model.z16`) are further from class cls
-                  than any training window of that class allowed:
-                  D = sum_i min((min(|z_i - MU_ci|, 32767) * ISD_ci) >> 12, U_CAP)^2
-                  above PLAUS_DIST_MAX[cls] (ISD = 65536 / the class's
-                  standard deviation of z_i, so the term is |z - mu| / sd in
-                  Q4); the channel named is the one of the largest term
-                  (input i belongs to channel i // (n_in // channels)).
-                  Swapped leads, an armband rotated to other sites, a gain
-                  change or co-contraction: a pattern that fits no class.
-
-Bounds (checked at load, `device.model.load_plausible`): the hop figures are
-the quality check's (S_DIFF <= H * span, with 16 * H * span < 2**30, so
-hn * activity <= 16 * H * span < 2**30 and S_DIFF << 12 < 2**30 below 2**18), sums of
-|g_a - g_b| <= 2 * H * span < 2**30 (<< 8 only below 2**22, else a coarser
-divide: (s // ((den >> 8) + 1))), second differences <= 4 * span < 2**18;
-|z - MU| capped at 32767 (Z_CLAMP) and ISD <= 32767, so the product is below
-32767**2 < 2**30; each term <= U_CAP**2 = 65025, D <= n_in * 65025 < 2**23
-(n_in <= 128); MU is stored offset-binary (MU + MU_OFFSET, 0..65535) so the
-viper twin never loads a signed word.
-
-`scan` is the definition; `device.plausible_viper.scan` its viper twin
-(identical integers, tests/test_plausible.py), which the viper and asm kernel
-families both run (no inline-Thumb twin: the check costs a fraction of the
-features, `benchmarks/mcu_bench.py`).
-"""
 
 from array import array
 
@@ -133,127 +138,6 @@ def lim_size(ch, n_in, n_out):
     return ch * NPL + ch * (ch - 1) // 2 + 2 * n_out * n_in + n_out
 
 
-def scan(buf, base, feats, z, qst, lim, pp):
-    """First implausible channel of the window at `base` or -1; its REASON_*
-    in pp[P_REASON] (see the module doc). buf: the ring (counts - adc_min);
-    feats: the kernels' output (activity at feats[n_in + c]); z: the
-    network's normalised inputs (array('h'), Q12); qst: device.quality stats
-    of this window (S_DIFF, S_MAINS); lim: limits (`Plausible.lim` layout);
-    pp: P_* slots."""
-    ch = pp[P_CH]
-    stride = pp[P_STRIDE]
-    n = pp[P_N]
-    h = pp[P_HOP]
-    nin = pp[P_NIN]
-    hn = h
-    if hn > n - 2:
-        hn = n - 2
-    bad = -1
-    why = 0
-    most = 0
-    c = 0
-    while c < ch:
-        b = base + c * stride
-        e = b + n
-        hb = e - h
-        if hb < b + 2:
-            hb = b + 2
-        k = c * NPL
-        sl = lim[k + PL_SPIKE]
-        sp = 0
-        for i in range(hb, e):
-            dd = buf[i] - 2 * buf[i - 1] + buf[i - 2]
-            if dd < 0:
-                dd = -dd
-            if dd > sl:
-                sp += 1
-        if sp > most:
-            most = sp
-        if bad < 0:
-            a = feats[nin + c]
-            dif = qst[c * _q.NSTAT + _q.S_DIFF]
-            if dif < 0x40000:
-                wh = (dif << 12) // (hn * a + 1)
-            else:
-                wh = dif // (((hn * a) >> 12) + 1)
-            r = 0
-            if a > lim[k + PL_ACT_MAX]:
-                r = REASON_CEILING
-            elif a < lim[k + PL_ACT_MIN] or wh > lim[k + PL_WHITE]:
-                r = REASON_STUCK
-            elif sp >= SPIKE_MIN:
-                r = REASON_SPIKE
-            elif qst[c * _q.NSTAT + _q.S_MAINS] < lim[k + PL_MAINS_Q8] and a >= lim[k + PL_MAINS_ACT]:
-                r = REASON_MAINS_ON
-            if r:
-                bad = c
-                why = r
-        c += 1
-    pp[P_SPIKES] = most
-    # channel pairs: near-identical signals
-    best = 256
-    j = pp[P_PAIRS]
-    a = 0
-    while a < ch:
-        ba = base + a * stride + n
-        da = qst[a * _q.NSTAT + _q.S_DIFF]
-        bb_ = a + 1
-        while bb_ < ch:
-            bb = base + bb_ * stride + n
-            s = 0
-            i = h
-            if i > n - 2:
-                i = n - 2
-            while i > 0:
-                g = (buf[ba - i] - buf[ba - i - 1]) - (buf[bb - i] - buf[bb - i - 1])
-                if g < 0:
-                    g = -g
-                s += g
-                i -= 1
-            den = da + qst[bb_ * _q.NSTAT + _q.S_DIFF]
-            if s < 0x400000:
-                r = (s << 8) // (den + 1)
-            else:
-                r = s // ((den >> 8) + 1)
-            if r < best:
-                best = r
-            if bad < 0 and r < lim[j]:
-                bad = bb_
-                why = REASON_SHORTED
-            j += 1
-            bb_ += 1
-        a += 1
-    pp[P_SHORT] = best
-    # the class the window would move the hand as
-    cls = pp[P_CLS] - 1
-    pp[P_DIST] = 0
-    if cls >= 0:
-        o = pp[P_CLASSES] + cls * nin
-        si = pp[P_CLASSES] + pp[P_NOUT] * nin + cls * nin
-        d = 0
-        top = -1
-        arg = 0
-        for i in range(nin):
-            e = z[i] - (lim[o + i] - MU_OFFSET)
-            if e < 0:
-                e = -e
-            if e > DIFF_CAP:
-                e = DIFF_CAP
-            u = (e * lim[si + i]) >> 12
-            if u > U_CAP:
-                u = U_CAP
-            if u > top:
-                top = u
-                arg = i
-            d += u * u
-        pp[P_DIST] = d
-        if bad < 0 and d > lim[pp[P_CLASSES] + 2 * pp[P_NOUT] * nin + cls]:
-            bad = arg // pp[P_PER]
-            why = REASON_MISFIT
-    pp[P_REASON] = why
-    return bad
-
-
 class Plausible:
     """The plausibility check of one model's windows (see the module doc).
 
@@ -284,7 +168,7 @@ class Plausible:
             raise ValueError("%d plausibility limits, %d expected" % (len(lim), lim_size(ch, n_in, model.n_out)))
         self.lim = array("i", lim)
         self.z = model.z16
-        self._scan = IMPLS[DEFAULT] if scan_fn is None else scan_fn
+        self._scan = default_scan() if scan_fn is None else scan_fn
 
     def check(self, clf, qstats, cls):
         """First implausible channel of the window `clf` just classified, or
@@ -301,13 +185,32 @@ class Plausible:
         return bad
 
 
-#: implementations of `scan` (the viper twin where MicroPython has viper; the asm family runs it too)
-IMPLS = {"python": scan}
-DEFAULT = "python"
+def scan_impls():
+    """{name: scan}: the definition (`device.plausible_ref.scan`, imported now)
+    and, where MicroPython has viper, its twin (for tests and benchmarks; the
+    App imports only the one it runs)."""
+    from device.plausible_ref import scan as ref
+    out = {"python": ref}
+    if _viper is not None:
+        out["viper"] = _viper
+    return out
+
+
+#: the implementation the check runs: the viper twin where MicroPython has viper (the
+#: asm kernel family runs it too), else the definition (a board compiling device/ from
+#: .py then compiles only the one it runs)
 try:
-    from device.plausible_viper import scan as _scan_viper
+    from device.plausible_viper import scan as _viper
 except (ImportError, SyntaxError):
-    pass
+    _viper = None
+    DEFAULT = "python"
 else:
-    IMPLS["viper"] = _scan_viper
     DEFAULT = "viper"
+
+
+def default_scan():
+    """The `scan` the check runs (see DEFAULT)."""
+    if _viper is not None:
+        return _viper
+    from device.plausible_ref import scan as ref
+    return ref

@@ -21,7 +21,8 @@ try:
 except ImportError:
     heap_lock = heap_unlock = lambda: None
 from device import plausible as P
-impls = sorted(P.IMPLS)
+IMPLS = P.scan_impls()
+impls = sorted(IMPLS)
 seed = 7
 def rnd(m):
     global seed
@@ -82,7 +83,7 @@ for case in range(120):
         pp[P.P_CLS] = cls
         heap_lock()
         try:
-            bad = P.IMPLS[impl](buf, 2, feats, z, qst, lim, pp)
+            bad = IMPLS[impl](buf, 2, feats, z, qst, lim, pp)
         finally:
             heap_unlock()
         row.append([bad] + list(pp))
@@ -123,44 +124,55 @@ def test_micropython_and_cpython_definitions_agree_with_every_reason():
 
 # --- the weights block ---
 
-def _module(**change):
-    import device.weights as W
-    f = {k: getattr(W, k) for k in dir(W) if k.isupper()}
-    f.update(change)
-    m = type("W", (), f)
-    m.__name__ = "test-weights"
-    return m
+#: the default subject's td3 weights as `python -m trainer.defaults` writes them with the
+#: PLAUS block (device/weights.py ships without it: see docs/plausibility.md, "On the board")
+PLAUS_WEIGHTS = ROOT / "tests" / "standins" / "weights_plausible.py"
 
 
-def test_shipped_weights_carry_the_block_and_old_modules_still_load():
+def plaus_module():
+    from trainer import export
+    return export.load_weights_module(PLAUS_WEIGHTS)
+
+
+def plaus_model():
+    from device import model as dm
+    return dm.load_model(plaus_module())
+
+
+def test_fitted_weights_carry_the_block_and_old_modules_still_load():
     from device import model as dm
     import device.weights as W
-    import device.weights_fd as WF
-    for mod in (W, WF):
-        m = dm.load_model(mod)
-        assert m.plausible is not None and len(m.conf_floor_q14) == m.n_out
-        assert min(m.conf_floor_q14[1:]) > 0          # no movement class needs zero confidence
-    old = _module()
-    for n, _ in dm.PLAUS_FIELDS + (("PLAUS_CHECKSUM", "i"),):
-        delattr(old, n) if hasattr(old, n) else None
-    m = dm.load_model(old)
+    m = plaus_model()
+    assert m.plausible is not None and len(m.conf_floor_q14) == m.n_out
+    assert min(m.conf_floor_q14[1:]) > 0          # no movement class needs zero confidence
+    m = dm.load_model(W)                           # a module without the block
     assert m.plausible is None and m.conf_floor_q14 == ()
+
+
+def _part(name, fn):
+    def change(f):
+        from device import model_plausible as dmp
+        q = dict(dmp.unpack(f["PLAUS"], f["CHANNELS"], f["N_IN"], f["N_OUT"]))
+        q[name] = fn(tuple(q[name]))
+        f["PLAUS"] = dmp.pack(q, f["CHANNELS"], f["N_IN"], f["N_OUT"])
+    return change
 
 
 @pytest.mark.parametrize("change, msg", [
     (lambda f: f.update(PLAUS_CHECKSUM=f["PLAUS_CHECKSUM"] ^ 1), "PLAUS_CHECKSUM mismatch"),
-    (lambda f: f.pop("PLAUS_CHECKSUM"), "but no PLAUS_CHECKSUM"),
-    (lambda f: f.update(PLAUS_ISD=(40000,) + f["PLAUS_ISD"][1:]), "PLAUS_ISD value 40000 outside"),
-    (lambda f: f.update(PLAUS_DIST_MAX=f["PLAUS_DIST_MAX"][:-1]), "PLAUS_DIST_MAX has 4 values, 5 expected"),
-    (lambda f: f.update(PLAUS_CONF_FLOOR_Q14=(0, 20000, 0, 0, 0)), "outside 0..16384"),
+    (lambda f: f.pop("PLAUS_CHECKSUM"), "has PLAUS but no PLAUS_CHECKSUM"),
+    (_part("PLAUS_ISD", lambda v: (40000,) + v[1:]), "PLAUS_ISD value 40000 outside"),
+    (lambda f: f.update(PLAUS=f["PLAUS"][:-1]), "PLAUS has 120 values, 121 expected"),
+    (_part("PLAUS_CONF_FLOOR_Q14", lambda v: (0, 20000, 0, 0, 0)), "outside 0..16384"),
 ])
 def test_a_bad_block_is_refused(change, msg):
     from device import model as dm
-    import device.weights as W
+    from device import model_plausible as dmp
+    W = plaus_module()
     f = {k: getattr(W, k) for k in dir(W) if k.isupper()}
     change(f)
     if "PLAUS_CHECKSUM" in f and msg != "PLAUS_CHECKSUM mismatch":
-        f["PLAUS_CHECKSUM"] = dm.checksum_of(lambda n: f[n], dm.PLAUS_FIELDS)
+        f["PLAUS_CHECKSUM"] = dm.checksum_of(lambda n: f[n], dmp.PLAUS_FIELDS)
     m = type("W", (), f)
     m.__name__ = "bad"
     with pytest.raises(dm.WeightsError, match=msg):
@@ -185,12 +197,12 @@ def test_confidence_floor_gates_the_running_decision_too():
 def test_signal_changes_hold_before_the_hand_travels(kind):
     """Closing (the fault starts just after the twin's first finger movement):
     a hold within 2 windows, no commanded travel beyond the twin's path, and
-    the hold lasts to the fault's end (a stuck level is not adopted). On the
-    code before the check, shorted leads and bit flips never held."""
+    the hold lasts to the fault's end (a stuck level is not adopted). The
+    same weights without the check (main's device): shorted leads and bit
+    flips never held (90 and 26 degrees of unintended travel)."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import signal_faults as B
-    from hal_sim import session
-    model = session.load_weights(None)
+    model = plaus_model()
     twin = B.onset(model, "closing", 11, 18)
     r = B.run_fault(model, kind, 0, "closing", 11, 18, twin)
     assert r["moving_at_onset"]

@@ -16,6 +16,7 @@ import numpy as np
 
 from device import config
 from device import model as dmodel
+from device import model_plausible as dmp
 from device.luts import EXP_Q14, TANH_Q12
 from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
@@ -156,7 +157,7 @@ def with_control(qm, vote_n=0, onset_k=0, conf_min_q14=(), rest_gate_q4=()):
 def with_plausible(qm, block):
     """A copy of `qm` carrying the PLAUS_* block `block` (`trainer.plausible.fit_block`:
     the fields and PLAUS_CHECKSUM); None removes it."""
-    fields = {k: v for k, v in qm.fields.items() if not k.startswith("PLAUS_")}
+    fields = {k: v for k, v in qm.fields.items() if k != "PLAUS" and not k.startswith("PLAUS_")}
     if block:
         fields.update(block)
     return QuantModel(fields, qm.meta)
@@ -196,7 +197,7 @@ def render(qm, header=""):
         lines.append("GAIN = %d" % qm.fields["GAIN"])
         lines.append("GAIN_CHECKSUM = 0x%08x" % qm.fields["GAIN_CHECKSUM"])
     if "PLAUS_CHECKSUM" in qm.fields:
-        for name, _ in dmodel.PLAUS_FIELDS:
+        for name, _ in dmp.PLAUS_FIELDS:
             lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
         lines.append("PLAUS_CHECKSUM = 0x%08x" % qm.fields["PLAUS_CHECKSUM"])
     return "\n".join(lines) + "\n"
@@ -247,7 +248,7 @@ def from_module(mod):
     if hasattr(mod, "GAIN_CHECKSUM"):
         fields["GAIN"], fields["GAIN_CHECKSUM"] = mod.GAIN, mod.GAIN_CHECKSUM
     if m.plausible is not None:
-        for name, _ in dmodel.PLAUS_FIELDS:
+        for name, _ in dmp.PLAUS_FIELDS:
             fields[name] = getattr(mod, name)
         fields["PLAUS_CHECKSUM"] = mod.PLAUS_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,

@@ -266,7 +266,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     plaus_block, plausible_report = tplausible.fit_block(tr_recs, chs, qm.fields)
     qm = export.with_plausible(qm, plaus_block)
     log("plausibility: confidence floors %s, distance limits %s"
-        % (plaus_block["PLAUS_CONF_FLOOR_Q14"], plaus_block["PLAUS_DIST_MAX"]))
+        % (tuple(plausible_report["plaus_conf_floor_q14"]), tuple(plausible_report["plaus_dist_max"])))
 
     # scored windows: every window of the TEST recordings; without TEST, every
     # window of the last validation group, scored by nets trained without it

@@ -41,6 +41,7 @@ import numpy as np
 
 from device import config
 from device import model as dmodel
+from device import model_plausible as dmp
 from device import network
 from device import plausible as dp
 from device import quality as dq
@@ -144,7 +145,8 @@ def _lower(v, g):
 
 
 def fit_block(recs, chs, fields):
-    """(PLAUS_* fields with PLAUS_CHECKSUM, report dict) for the quantised
+    """({"PLAUS": the packed parts, "PLAUS_CHECKSUM"}, report dict with the
+    parts by name) for the quantised
     weights `fields` (a dict with every main field and CHECKSUM, the
     QUALITY_* block if any) on the training recordings `recs` (channels `chs`)."""
     model = dmodel.load_model(_FieldModule(fields))
@@ -204,7 +206,7 @@ def fit_block(recs, chs, fields):
         else:
             floors.append(int(min(FLOOR_MAX_Q14, np.percentile(fig["conf"][sel], FLOOR_PCT))))
     f["PLAUS_CONF_FLOOR_Q14"] = tuple(floors)
-    f["PLAUS_CHECKSUM"] = dmodel.checksum_of(lambda n: f[n], dmodel.PLAUS_FIELDS)
-    rep.update({n.lower(): list(v) for n, v in f.items() if n != "PLAUS_CHECKSUM"
-                and n not in ("PLAUS_MU", "PLAUS_ISD")})
-    return f, rep
+    rep.update({n.lower(): list(v) for n, v in f.items() if n not in ("PLAUS_MU", "PLAUS_ISD")})
+    block = {"PLAUS": dmp.pack(f, ch, nin, nout)}
+    block["PLAUS_CHECKSUM"] = dmodel.checksum_of(lambda n: block[n], dmp.PLAUS_FIELDS)
+    return block, rep
