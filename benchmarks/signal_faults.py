@@ -57,7 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 
 from device import hand_config  # noqa: E402
-from device import quality as dq  # noqa: E402
+from device.plausible_layout import REASON_NAMES  # noqa: E402
 from hal_sim import signal_faults as sf  # noqa: E402
 from hal_sim.subjects import DEFAULT_SUBJECT, DEFAULT_SUBJECTS  # noqa: E402
 
@@ -97,7 +97,7 @@ def _run(model, world, end_s, faults=()):
     end = int(round(end_s * world.fs))
     while world.t < end:
         if app.step():
-            rows.append((world.t, app.hold, app.bad_channel, dq.REASON_NAMES[app.bad_reason],
+            rows.append((world.t, app.hold, app.bad_channel, REASON_NAMES[app.bad_reason],
                          [a / 10.0 for a in app.angles], list(world.angles), world.hand.holding))
     return rows
 
@@ -202,7 +202,7 @@ def false_3dc(data, channels=(0, 3, 7)):
                     if not hold:
                         hold = True
                         n_h += 1
-                        k = "%s:ch%d" % (dq.REASON_NAMES[w], b)
+                        k = "%s:ch%d" % (REASON_NAMES[w], b)
                         why[k] = why.get(k, 0) + 1
                 elif hold:
                     clean += 1
@@ -262,7 +262,7 @@ def false_3dc_app(data, channels="0,3,7", weights=None, log=print):
                         n_held += 1
                         if not was:
                             n_h += 1
-                            k = "%s:ch%d" % (dq.REASON_NAMES[app.bad_reason], app.bad_channel)
+                            k = "%s:ch%d" % (REASON_NAMES[app.bad_reason], app.bad_channel)
                             why[k] = why.get(k, 0) + 1
                     was = app.hold
                 elif hal.done and not app.clf.ring.ready():

@@ -90,12 +90,8 @@ except ImportError:      # CPython
 from device import quality as _q
 
 # reasons: device.quality's REASON_* go up to 6; these follow (quality.REASON_NAMES names them all)
-REASON_CEILING = _q.REASON_CEILING
-REASON_STUCK = _q.REASON_STUCK
-REASON_SPIKE = _q.REASON_SPIKE
-REASON_MAINS_ON = _q.REASON_MAINS_ON
-REASON_SHORTED = _q.REASON_SHORTED
-REASON_MISFIT = _q.REASON_MISFIT
+from device.plausible_layout import (REASON_CEILING, REASON_MAINS_ON, REASON_MISFIT,  # noqa: E402,F401
+                                     REASON_SHORTED, REASON_SPIKE, REASON_STUCK)
 
 SPIKE_MIN = const(4)     # samples over PLAUS_SPIKE in one hop that make REASON_SPIKE (> one jump's 3)
 from device.plausible_layout import CHANNEL_FIELDS, MU_OFFSET, U_CAP  # noqa: E402,F401  (named there)

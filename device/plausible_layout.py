@@ -1,5 +1,19 @@
-"""The PLAUS_* block's layout constants, shared by `device.plausible` (the
-check) and `device.model` (the loader) without importing the check's code."""
+"""The PLAUS block's layout constants and the check's reason codes, shared by
+`device.plausible` (the check), `device.model_plausible` (the loader) and the
+desktop, without importing the check's code (nor, on a board without the
+block, these names: each is a qstr)."""
+
+# the plausibility check's reasons: device.quality's REASON_* go up to 6, these follow
+# on the same STATE byte
+REASON_CEILING = 7      # activity above the user's training maximum
+REASON_STUCK = 8        # activity below the user's quietest rest, or white noise
+REASON_SPIKE = 9        # jumps larger than any in training (bit flips)
+REASON_MAINS_ON = 10    # mains is what lifts the channel to a movement's level
+REASON_SHORTED = 11     # two channels carry the same signal
+REASON_MISFIT = 12      # the window fits no training window of the class it would move as
+#: names of every signal reason code, device.quality's and these
+REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift",
+                "ceiling", "stuck", "spike", "mains_on", "shorted", "misfit")
 
 U_CAP = 255             # a distance term's cap (Q4 standard deviations: 15.9 sd)
 MU_OFFSET = 32768       # PLAUS_MU stored offset-binary in the check's limits

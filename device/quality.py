@@ -107,15 +107,9 @@ REASON_DROPOUT = const(3)
 REASON_MAINS = const(4)
 REASON_STEP = const(5)  # baseline step or motion-artefact burst (low-frequency excursion)
 REASON_DRIFT = const(6)
-# the plausibility check's reasons (device.plausible), on the same STATE byte
-REASON_CEILING = const(7)   # activity above the user's training maximum
-REASON_STUCK = const(8)     # activity below the user's quietest rest
-REASON_SPIKE = const(9)     # jumps larger than any in training (bit flips)
-REASON_MAINS_ON = const(10)  # mains is what lifts the channel to a movement's level
-REASON_SHORTED = const(11)  # two channels carry the same signal
-REASON_MISFIT = const(12)   # the window fits no training window of the class it would move as
-REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift",
-                "ceiling", "stuck", "spike", "mains_on", "shorted", "misfit")
+REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift")
+# (device.plausible_layout continues the REASON_* codes on the same STATE byte, 7..12, and
+# names them all in its REASON_NAMES)
 
 S_DIFF = const(0)
 S_RUN = const(1)

@@ -221,7 +221,7 @@ def _main(argv=None):
         for f in res["faults"]:
             del f["bad_channel"], f["reason"]
     if app_state.get("app") is not None:
-        from device.quality import REASON_NAMES
+        from device.plausible_layout import REASON_NAMES
         app = app_state["app"]
         res["bad_channel"] = app.bad_channel
         res["bad_reason"] = REASON_NAMES[app.bad_reason]

@@ -162,6 +162,7 @@ def test_just_below_the_thresholds_is_not_a_fault():
     app, hal, clf = make([REST] * 3 + [GRASP] * 50)
     clf.clipped[0] = (app.model.window * hc.CLIP_MAX_PCT + 99) // 100 - 1
     hal.amp = 1                                       # +/-1 count: above the flat rule
+    hal.lowpass = False                               # (raw: low-passed, +/-1 would be flatter)
     run_windows(app, 30)
     assert not app.hold and app.faults == 0
 

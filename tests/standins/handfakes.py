@@ -45,6 +45,7 @@ class FakeHAL:
         self.seed = 12345
         self.amp = 200
         self.lp = array("i", [0, 0, 0])     # the noise, low-passed (EMG is band-limited, not white)
+        self.lowpass = True                  # False: the raw white noise (+/-amp counts)
         self.fail_fsr = -1
 
     def start_emg(self, ring):
@@ -60,7 +61,8 @@ class FakeHAL:
         if self.emg_on:
             for c in range(3):
                 self.seed = (self.seed * 75 + 74) % 65537
-                y = (3 * self.lp[c] + 2 * (self.seed % (2 * self.amp + 1) - self.amp)) >> 2
+                e = self.seed % (2 * self.amp + 1) - self.amp
+                y = (3 * self.lp[c] + 2 * e) >> 2 if self.lowpass else e
                 self.lp[c] = y
                 self.frame[c] = 2048 + y
             self.ring.push_frame(self.frame)
