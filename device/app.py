@@ -113,7 +113,8 @@ class App:
         self.rest = rest
         # the user's calibration from the weights module, hand_config where it has none
         vote_n, onset_k, conf_q14, rest_q4, onset_only = control_of(model, cfg)
-        self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only)
+        self.gate = Gate(len(model.class_names), rest, conf_q14, rest_q4, onset_only,
+                         getattr(model, "conf_floor_q14", None))
         self.smoother = Smoother(len(model.class_names), rest, vote_n, onset_k, 0,
                                  getattr(model, "onset_q14", 0))
         # proportional speed from the module's speed block (constant without one)
@@ -132,6 +133,14 @@ class App:
         self.forces = self.tactile.forces
         # per-channel signal quality against the user's limits (device.quality)
         self.quality = Quality(model, cfg)
+        # windows unlike the user's training data (device.plausible), judged as a signal fault;
+        # imported only for weights that carry its limits (a board compiling device/ from .py
+        # spends no RAM on it otherwise)
+        if getattr(model, "plausible", None) is not None:
+            from device.plausible import Plausible
+        else:
+            from device.plausible_off import Plausible
+        self.plausible = Plausible(model)
         self.bad_channel = -1       # channel of the last signal fault, -1 none
         self.bad_reason = REASON_OK  # its device.quality REASON_* code
         self.decision = rest
@@ -343,10 +352,20 @@ class App:
         return not self.hold or self.hold_reason == FAULT_SIGNAL
 
     def _bad_signal(self):
-        """Index of a channel with a bad signal in this window, or -1
-        (device.quality: rail, contact, dropout, mains, step or motion burst, drift)."""
+        """Index of a channel with a bad signal in this window, or -1; its
+        REASON_* in `_why` (device.quality: rail, contact, dropout, mains, step
+        or motion burst, drift; then device.plausible: ceiling, stuck, spike,
+        mains at a movement's level, shorted, a pattern that fits no training
+        window of the class the gate passed)."""
         clf = self.clf
-        return self.quality.check(clf.ring.buf, clf.base, clf.clipped)
+        q = self.quality
+        bad = q.check(clf.ring.buf, clf.base, clf.clipped)
+        self._why = q.reason
+        if bad < 0:
+            g = self.smoother.gated
+            bad = self.plausible.check(clf, q.stats, -1 if g == self.rest else g)
+            self._why = self.plausible.reason
+        return bad
 
     def _window(self, c):
         t0 = self.hal.ticks_us()
@@ -366,7 +385,7 @@ class App:
         bad = self._bad_signal()
         if bad >= 0:
             self.bad_channel = bad
-            self.bad_reason = self.quality.reason
+            self.bad_reason = self._why
             if not self.hold:
                 self.fault(FAULT_SIGNAL)
         m = self.motion

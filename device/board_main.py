@@ -102,6 +102,7 @@ def load_weights(name="device.weights"):
     finally:
         forget("device.model")
         forget("device.model_blocks")
+        forget("device.model_plausible")
         forget(name)
 
 

@@ -30,6 +30,11 @@ Optional block (front end, see `load_gain`): GAIN, the front-end voltage gain
   module without it (written before the field) reads as LEGACY_GAIN. Older
   loaders ignore both blocks. Two more optional blocks (evidence onset,
   proportional speed): `device.model_blocks`.
+Optional block (plausibility, see `device.model_plausible.load_plausible`): PLAUS_* limits of the
+  check `device.plausible` runs (per channel, per channel pair, per class)
+  and the per-class confidence floors PLAUS_CONF_FLOOR_Q14 (`device.gate`),
+  then PLAUS_CHECKSUM; a module without it (written before the block) gets
+  `plausible = None` (no check) and no floors. Older loaders ignore it.
 See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
@@ -170,6 +175,9 @@ def load_model(module, expect=None):
     from device import model_blocks as _blocks
     m.onset_q14 = _blocks.load_onset(module, where)
     m.speed = _blocks.load_speed(module, where, f)
+    if hasattr(module, "PLAUS_CHECKSUM") or hasattr(module, "PLAUS"):
+        from device.model_plausible import load_plausible   # its own module: the validator stays small
+        m.plausible, m.conf_floor_q14 = load_plausible(module, where, f)
     return m
 
 

@@ -108,6 +108,8 @@ REASON_MAINS = const(4)
 REASON_STEP = const(5)  # baseline step or motion-artefact burst (low-frequency excursion)
 REASON_DRIFT = const(6)
 REASON_NAMES = ("ok", "rail", "contact", "dropout", "mains", "step", "drift")
+# (device.plausible_layout continues the REASON_* codes on the same STATE byte, 7..12, and
+# names them all in its REASON_NAMES)
 
 S_DIFF = const(0)
 S_RUN = const(1)

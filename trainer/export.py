@@ -17,6 +17,7 @@ import numpy as np
 from device import config
 from device import model as dmodel
 from device import model_blocks as blocks
+from device import model_plausible as dmp
 from device.luts import EXP_Q14, TANH_Q12
 from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
@@ -176,6 +177,15 @@ def with_speed(qm, levels):
     return QuantModel(fields, qm.meta)
 
 
+def with_plausible(qm, block):
+    """A copy of `qm` carrying the PLAUS_* block `block` (`trainer.plausible.fit_block`:
+    the fields and PLAUS_CHECKSUM); None removes it."""
+    fields = {k: v for k, v in qm.fields.items() if k != "PLAUS" and not k.startswith("PLAUS_")}
+    if block:
+        fields.update(block)
+    return QuantModel(fields, qm.meta)
+
+
 def _render_tuple(vals, per_line=12):
     vals = [repr(v) for v in vals]
     if len(vals) <= per_line:
@@ -216,6 +226,10 @@ def render(qm, header=""):
         lines.append("SPEED_REST_Q4 = %d" % qm.fields["SPEED_REST_Q4"])
         lines.append("SPEED_LEVEL_Q4 = %s" % _render_tuple(qm.fields["SPEED_LEVEL_Q4"]))
         lines.append("SPEED_CHECKSUM = 0x%08x" % qm.fields["SPEED_CHECKSUM"])
+    if "PLAUS_CHECKSUM" in qm.fields:
+        for name, _ in dmp.PLAUS_FIELDS:
+            lines.append("%s = %s" % (name, _render_tuple(qm.fields[name])))
+        lines.append("PLAUS_CHECKSUM = 0x%08x" % qm.fields["PLAUS_CHECKSUM"])
     return "\n".join(lines) + "\n"
 
 
@@ -268,6 +282,10 @@ def from_module(mod):
     if hasattr(mod, "SPEED_CHECKSUM"):
         fields["SPEED_REST_Q4"], fields["SPEED_LEVEL_Q4"] = mod.SPEED_REST_Q4, tuple(mod.SPEED_LEVEL_Q4)
         fields["SPEED_CHECKSUM"] = mod.SPEED_CHECKSUM
+    if m.plausible is not None:
+        for name, _ in dmp.PLAUS_FIELDS:
+            fields[name] = getattr(mod, name)
+        fields["PLAUS_CHECKSUM"] = mod.PLAUS_CHECKSUM
     meta = {"n_channels": m.channels, "fs": m.fs, "window": m.window, "hop": m.hop,
             "adc_min": m.adc_min, "adc_max": m.adc_max, "feature_set": m.features,
             "feature_params": m.feature_params, "transform": m.transform,
