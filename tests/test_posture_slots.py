@@ -155,6 +155,13 @@ def grasp_app(hal, script):
     return App(hal, classifier=ScriptedClassifier(bytes(script)))
 
 
+def seed_record(hal):
+    """The store's first write: a record at SAFE_POSTURE_DD (as a session that
+    went live there), so the App boots live from it (without a record it
+    stays limp until the user's first movement: tests/test_motion.py)."""
+    PO.PostureKeeper(3, hc, 32000, hal.posture_store).begin(hc.SAFE_POSTURE_DD)
+
+
 GRASP_SCRIPT = [REST] * 70 + [GRASP] * 30 + [REST] * 80 + [CW] * 20 + [REST] * 80
 
 
@@ -167,10 +174,11 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
     hal = FakeHAL()
     hal.posture_store = CutStore("erased")
     hal.posture_fast = FL.SimRtc()
+    seed_record(hal)
     app = grasp_app(hal, GRASP_SCRIPT)
     app.start()
     assert hal.posture_store.writes == 1
-    records = [(0, list(app.angles))]                          # the first-boot record: write 0
+    records = [(0, list(app.angles))]                          # the seeded record: write 0
     while app.windows < len(GRASP_SCRIPT):
         w = hal.posture_store.writes
         app.step()
@@ -188,6 +196,7 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
             hal.posture_store.cut_write = w
             hal.posture_store.cut_byte = c
             hal.posture_fast = FL.SimRtc()
+            seed_record(hal)
             app = grasp_app(hal, GRASP_SCRIPT)
             app.start()
             while not hal.posture_store.dead:
