@@ -153,5 +153,5 @@ def fits_text(out_path):
     line = "runs on: %s" % (", ".join(fits) or "no board")
     if others:
         why = sorted({t for b in others for t in profiles.problems(b, m.fs, m.channels, m.adc_min, m.adc_max)})
-        line += " (not %s: %s; refit with --board NAME)" % (", ".join(others), "; ".join(why))
+        line += " (not %s: %s)" % (", ".join(others), "; ".join(why))
     return line, fits

@@ -208,8 +208,7 @@ def report_text(r):
                         ", accuracy %.1f%%" % (100 * r["early_stopping_accuracy"]),
                         r["fit_seconds"], r["train_seconds"]))
         if r.get("calibration"):
-            lines.append("control (calibrated on TRAIN, %s): %s"
-                         % (r["calibration"]["folds"], calibration_text(r["calibration"])))
+            lines.append("control (cross-validated on TRAIN): %s" % calibration_text(r["calibration"]))
         else:
             lines.append("control: hand_config defaults (no calibration)")
         if r.get("selection"):

@@ -260,7 +260,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
         # proportional speed: the user's rest and typical contraction levels
         calibration["speed_levels_q4"] = calib.speed_levels(st)
         qm = export.with_speed(qm, calibration["speed_levels_q4"])
-        log("control calibration (%s): %s" % (calibration["folds"], calibration_text(calibration)))
+        log("control calibration: %s" % calibration_text(calibration))
     elif model_kind == "lda":
         kind = "lda"
         weights, mean, std, base, qm = build(np.ones(len(y_tr), dtype=bool), kind)
