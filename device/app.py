@@ -174,6 +174,8 @@ class App:
         m = self.motion
         if posture is None and not s.started:
             posture = self.posture.restore()
+            if posture is not None and not self.posture.trusted():
+                posture = None          # the servos may be ahead of the record: limp, as without one
             if posture is not None:
                 for i in range(s.n):
                     if not s.lo[i] <= posture[i] <= s.hi[i]:

@@ -65,6 +65,7 @@ RECORD_VERSION = 2
 SLOTS = 2               # slots per place (the newest valid one is never overwritten)
 _MAGIC0 = 0x4D          # "M"
 _MAGIC1 = 0x48          # "H"
+_MOVING = 0x80          # count-byte flag of a mid-movement record
 _COUNT_MAX = (1 << 30) - 1   # write / error counters stop here (small ints on 32-bit ports)
 
 # restore() outcome (`PostureKeeper.status`; 0 before restore() runs)
@@ -80,13 +81,15 @@ def record_len(n):
     return 4 + 2 * n + 1 + 4
 
 
-def encode(buf, pos, n, gen):
+def encode(buf, pos, n, gen, moving=False):
     """Write the record of `pos[:n]` (deci-degrees) with generation `gen`
-    (u8) into `buf` (record_len(n) bytes); allocation-free."""
+    (u8) into `buf` (record_len(n) bytes); `moving`: a mid-movement record
+    (the posture may be ahead of it; bit 7 of the count byte).
+    Allocation-free."""
     buf[0] = _MAGIC0
     buf[1] = _MAGIC1
     buf[2] = RECORD_VERSION
-    buf[3] = n
+    buf[3] = n | _MOVING if moving else n
     p = 4
     for i in range(n):
         v = pos[i] & 0xFFFF
@@ -104,7 +107,7 @@ def decode(b, n, out, lo=None, hi=None):
     lo[i]..hi[i] (`out` is then left unchanged)."""
     if b is None or len(b) < record_len(n):
         return -1
-    if b[0] != _MAGIC0 or b[1] != _MAGIC1 or b[2] != RECORD_VERSION or b[3] != n:
+    if b[0] != _MAGIC0 or b[1] != _MAGIC1 or b[2] != RECORD_VERSION or b[3] & 0x7F != n:
         return -1
     p = 4 + 2 * n
     c = _crc
@@ -187,6 +190,11 @@ class PostureKeeper:
         self.gen = array("i", [-1, -1])
         self.slot = array("i", [-1, -1])
         self.next = array("i", [0, 0])
+        self.moving = array("i", [0, 0])    # per place: its newest valid record is a mid-movement one
+        self.valid = array("i", [0, 0])     # per place: valid slots found by load()
+        self.bad = array("i", [0, 0])       # per place: load() found a slot failing its checks
+        self.stale = False          # restore(): the store's record may be behind the servos
+        self.saved_moving = False   # the store's newest record is a mid-movement one
         self.has_saved = False
         self.still = 0
         self.settle = cfg.POSTURE_SETTLE_WINDOWS
@@ -212,6 +220,8 @@ class PostureKeeper:
         a = self.load(0, out)
         b = self.load(1, self.saved)
         self.has_saved = b == R_STORE
+        self.saved_moving = self.moving[1] != 0
+        self.stale = False
         if a == R_STORE:
             self.status = R_FAST
             self.source = "fast"
@@ -220,6 +230,8 @@ class PostureKeeper:
             self.source = "store"
             for i in range(self.n):
                 out[i] = self.saved[i]
+            # the servos may be ahead of this record (module docstring, "Stale")
+            self.stale = self.saved_moving or (self.valid[1] < SLOTS and (self.gen[1] != 0 or self.bad[1] != 0))
         else:
             self.status = R_INVALID if a == R_INVALID or b == R_INVALID else R_EMPTY
             self.source = None
@@ -227,6 +239,20 @@ class PostureKeeper:
         for i in range(self.n):
             self.last[i] = out[i]
         return out
+
+    def trusted(self):
+        """After restore(): True if its posture may be commanded at power-up.
+        False if it is stale (`stale`), or, for a record of the store, if
+        the store does not take a write now (the record is rewritten to the
+        other slot: a full flash fails, so its record may be behind the
+        servos); the failed write is the visible store fault (`failing`)."""
+        if self.status == R_FAST:
+            return True
+        if self.status != R_STORE or self.stale:
+            return False
+        if not self._save(self.restored):
+            self.stale = True
+        return not self.stale
 
     def load(self, j, out):
         """Newest valid record of place `j` (0 fast, 1 store) into `out`:
@@ -237,6 +263,9 @@ class PostureKeeper:
         self.gen[j] = -1
         self.slot[j] = -1
         self.next[j] = 0
+        self.moving[j] = 0
+        self.valid[j] = 0
+        self.bad[j] = 0
         if st is None:
             return R_EMPTY
         n = self.n
@@ -247,6 +276,7 @@ class PostureKeeper:
                 b = st.load(i)
             except Exception:
                 r = R_INVALID
+                self.bad[j] = 1
                 continue
             g = decode(b, n, tmp, self.lo, self.hi)
             if g < 0:
@@ -255,25 +285,32 @@ class PostureKeeper:
                     for x in b:
                         if x != v or (v != 0 and v != 0xFF):
                             r = R_INVALID
+                            self.bad[j] = 1
                             break
                 continue
+            self.valid[j] += 1
             d = (g - self.gen[j]) & 0xFF
             if self.gen[j] < 0 or 0 < d < 0x80:      # newer (serial numbers mod 256)
                 self.gen[j] = g
                 self.slot[j] = i
                 self.next[j] = (i + 1) % SLOTS
+                self.moving[j] = b[3] & _MOVING
                 for k in range(n):
                     out[k] = tmp[k]
         return R_STORE if self.gen[j] >= 0 else r
 
-    def write(self, j, pos):
+    def write(self, j, pos, moving=False):
         """Record `pos` in the next slot of place `j` (raises what the
         backend raises; slot and generation move on only after a complete
-        write, so the newest valid record is never overwritten)."""
+        write, so the newest valid record is never overwritten). Generation
+        0 is only the first record of a place (255 is followed by 1)."""
         g = (self.gen[j] + 1) & 0xFF
-        encode(self.buf, pos, self.n, g)
+        if g == 0 and self.gen[j] > 0:
+            g = 1
+        encode(self.buf, pos, self.n, g, moving)
         s = self.next[j]
         (self.fast if j == 0 else self.store).save(s, self.buf)
+        self.valid[j] = SLOTS if self.gen[j] >= 0 else 1    # the other slot holds the previous one
         self.gen[j] = g
         self.slot[j] = s
         self.next[j] = (s + 1) % SLOTS
@@ -310,7 +347,7 @@ class PostureKeeper:
             self._fast(pos)
             if self.moving_dd > 0 and self.store is not None \
                     and (not self.failing or self.since >= self.min_windows) and self._far(pos, self.moving_dd):
-                self._save(pos)                 # mid-movement record; the settled one still follows
+                self._save(pos, True)           # mid-movement record; the settled one still follows
             return
         if self.still < self.settle:
             self.still += 1
@@ -334,7 +371,7 @@ class PostureKeeper:
     def _due(self, pos):
         """2: a servo is more than its slew step from the record (write now);
         1: one moved at least POSTURE_SAVE_MIN_DD (rate-limited); 0: neither."""
-        if not self.has_saved:
+        if not self.has_saved or self.saved_moving:
             return 2
         due = 0
         for i in range(self.n):
@@ -357,13 +394,14 @@ class PostureKeeper:
                 self.errors += 1
             self.last_error = e
 
-    def _save(self, pos):
-        """Write the record of `pos` to the store; False if it failed."""
+    def _save(self, pos, moving=False):
+        """Write the record of `pos` to the store (`moving`: a mid-movement
+        record); False if it failed."""
         self.since = 0
         if self.store is None:
             return True
         try:
-            self.write(1, pos)
+            self.write(1, pos, moving)
         except Exception as e:
             if self.errors < _COUNT_MAX:
                 self.errors += 1
@@ -373,6 +411,7 @@ class PostureKeeper:
         for i in range(self.n):
             self.saved[i] = pos[i]
         self.has_saved = True
+        self.saved_moving = moving
         self.failing = False
         if self.writes < _COUNT_MAX:
             self.writes += 1

@@ -599,7 +599,11 @@ class Monitor:
 class Rig:
     """The device on the simulated drivers: boot, reset, power cut, board steps."""
 
-    def __init__(self, model=None, cfg=HC):
+    def __init__(self, model=None, cfg=HC, record=None):
+        """`record` (deci-degrees per servo): a settled posture record in
+        the store before the first boot, so the servos start live there
+        (without one a boot leaves them limp until the user's first
+        movement)."""
         if model is None:
             from device import model as _model
             import device.weights
@@ -607,6 +611,13 @@ class Rig:
         self.model = model
         self.cfg = cfg
         self.hal = FuzzHAL(model, cfg)
+        if record is not None:
+            from device import posture as PO
+            n = len(cfg.SERVO_NAMES)
+            for slot, gen in ((0, 1), (1, 2)):
+                b = bytearray(PO.record_len(n))
+                PO.encode(b, record, n, gen)
+                self.hal.posture_store.slot_data[slot] = bytes(b)
         self.link = FuzzLink(self.hal)
         self.monitor = Monitor(model, cfg)
         self.app = None

@@ -10,4 +10,4 @@ MYOHAND_SAFETY_REQUIRED=1 forces it now, to see today's failures as failures.
 
 import os
 
-REQUIRED = False or os.environ.get("MYOHAND_SAFETY_REQUIRED") == "1"
+REQUIRED = True

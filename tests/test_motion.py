@@ -81,8 +81,9 @@ def _squeezing_start(cfg=None):
     world.set_gesture("rest")
     hal = SimHAL(world)
     buf = bytearray(PO.record_len(3))
-    PO.encode(buf, [hc.CLOSED_DD[0], hc.CLOSED_DD[1], 900], 3, 1)    # fully closed on the object
-    hal.posture_store.save(0, buf)
+    for slot in (0, 1):                  # a settled record in both slots (a trusted store)
+        PO.encode(buf, [hc.CLOSED_DD[0], hc.CLOSED_DD[1], 900], 3, 1 + slot)    # fully closed on the object
+        hal.posture_store.save(slot, buf)
     app = App(hal, cfg=cfg, classifier=ScriptedClassifier(bytes([REST])))
     app.start()
     return app, world

@@ -189,7 +189,10 @@ def test_a_long_movement_gets_a_record_every_30_degrees():
     assert k2.writes == 1                                 # without it: nothing until it settles
 
 
-def test_power_cut_mid_movement_steps_at_most_the_moving_record_distance():
+def test_power_cut_mid_movement_leaves_the_servos_limp():
+    """The store's record during a movement is a mid-movement one (up to
+    POSTURE_MOVING_SAVE_DD behind the servos): a power cut then boots limp
+    (no pulse, nothing commanded) instead of stepping the hand back to it."""
     hal = FakeHAL()
     hal.posture_store = FL.MemStore()
     hal.posture_fast = FL.SimRtc()
@@ -203,8 +206,9 @@ def test_power_cut_mid_movement_steps_at_most_the_moving_record_distance():
     hal.posture_fast.power_off()
     app2 = App(hal, classifier=ScriptedClassifier(bytes([REST])))
     app2.start()
-    assert app2.posture.source == "store"
-    assert max(abs(app2.angles[i] - last[i]) for i in range(3)) <= MOVING
+    assert app2.posture.source == "store" and app2.posture.stale
+    assert max(abs(app2.posture.restored[i] - last[i]) for i in range(3)) <= MOVING
+    assert not app2.servos.started                       # limp: the record is not commanded
 
 
 class FailingStore:

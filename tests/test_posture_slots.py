@@ -91,7 +91,8 @@ def test_the_newest_generation_wins_across_the_u8_wrap():
     for g in range(600):
         pos = array("i", [100 + g % 1400, 600, 900])
         assert k._save(pos)
-        assert FL.read_newest(st, 3, out)[0] == g & 0xFF and list(out) == list(pos)
+        gen = g if g < 256 else 1 + (g - 256) % 255        # generation 0 only for the first record
+        assert FL.read_newest(st, 3, out)[0] == gen and list(out) == list(pos)
         k2 = keeper(st)
         assert list(k2.restore()) == list(pos)
 
@@ -158,19 +159,24 @@ def grasp_app(hal, script):
 GRASP_SCRIPT = [REST] * 70 + [GRASP] * 30 + [REST] * 80 + [CW] * 20 + [REST] * 80
 
 
-def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_bound():
+def test_a_cut_during_any_store_write_of_a_grasp_leaves_the_servos_limp_or_within_a_step():
     """Every byte of every store write of a session (grasp, rest, wrist turn,
-    rest) cut in turn, then power back (RAM lost): the power-up posture is
-    the previous record, within POSTURE_MOVING_SAVE_DD + one slew step of
-    the posture commanded at the cut (device.posture's docstring); the
-    write that follows the grasp is among them."""
+    rest) cut in turn, then power back (RAM lost): the previous record is
+    read, within POSTURE_MOVING_SAVE_DD + one slew step of the posture
+    commanded at the cut; the torn slot marks it stale, so the power-up
+    commands it only within one slew step of the cut posture, else boots
+    limp (device.posture, "Stale"). The write after the grasp is among them."""
+    def seeded():
+        st = CutStore("erased")
+        st.data = [rec(list(hc.SAFE_POSTURE_DD), 1), rec(list(hc.SAFE_POSTURE_DD), 2)]   # a settled record
+        return st
     hal = FakeHAL()
-    hal.posture_store = CutStore("erased")
+    hal.posture_store = seeded()
     hal.posture_fast = FL.SimRtc()
     app = grasp_app(hal, GRASP_SCRIPT)
     app.start()
-    assert hal.posture_store.writes == 1
-    records = [(0, list(app.angles))]                          # the first-boot record: write 0
+    assert app.servos.started and hal.posture_store.saves == 1     # live; the power-up write
+    records = [(0, list(app.angles)), (0, list(app.angles))]       # the seeded record, write 0
     while app.windows < len(GRASP_SCRIPT):
         w = hal.posture_store.writes
         app.step()
@@ -184,8 +190,8 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
     for w in range(1, len(records)):
         for c in (0, 1, 5, N - 5, N - 1):
             hal = FakeHAL()
-            hal.posture_store = CutStore("erased")
-            hal.posture_store.cut_write = w
+            hal.posture_store = seeded()
+            hal.posture_store.cut_write = w - 1          # save w - 1 made records[w]
             hal.posture_store.cut_byte = c
             hal.posture_fast = FL.SimRtc()
             app = grasp_app(hal, GRASP_SCRIPT)
@@ -199,11 +205,13 @@ def test_a_cut_during_any_store_write_of_a_grasp_restores_within_the_documented_
             app2 = grasp_app(hal, [REST])
             app2.start()
             assert app2.posture.status == PO.R_STORE
-            assert list(app2.angles) == records[w - 1][1], (w, c)
+            assert list(app2.posture.restored) == records[w - 1][1], (w, c)
             for i in range(3):
-                d = abs(app2.angles[i] - at_cut[i])
+                d = abs(app2.posture.restored[i] - at_cut[i])
                 assert d <= MOVING + STEP[i], (w, c, i, d)
                 worst[i] = max(worst[i], d)
+                if app2.servos.started:
+                    assert abs(app2.angles[i] - at_cut[i]) <= STEP[i], (w, c, i)
     assert max(worst) > STEP[1]             # the bound is needed: a cut mid-write is more than one step
 
 
@@ -256,6 +264,9 @@ def last_state(link):
 
 
 def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_the_old_record():
+    """A flash that filled up while the hand worked: its record may be behind
+    the servos, so a power-up that cannot write the store boots limp (as a
+    boot without a record: the twin), shows the fault, keeps the record."""
     hal = FakeHAL()
     full = FullStore()
     full.data[1] = rec([600, 600, 1200], 40)      # written before the flash filled up
@@ -270,10 +281,10 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     hal.status = spy
     app = grasp_app(hal, [REST] * 10 + [CW] * 20 + [REST] * 200)
     app.start()
-    assert list(app.angles) == [600, 600, 1200] and app.posture.status == PO.R_STORE
+    assert app.posture.status == PO.R_STORE and list(app.posture.restored) == [600, 600, 1200]
+    assert not app.servos.started                               # limp: the record may be behind
     twin = FakeHAL()
-    twin.posture_store = FL.MemStore()
-    twin.posture_store.data[1] = full.data[1]
+    twin.posture_store = FL.MemStore()                        # no record: a limp boot
     twin.posture_fast = FL.SimRtc()
     twin_app = grasp_app(twin, [REST] * 10 + [CW] * 20 + [REST] * 200)
     twin_app.start()
@@ -299,7 +310,8 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     hal.posture_fast.power_off()                                # power cut: the old record, not a first boot
     app2 = grasp_app(hal, [REST])
     app2.start()
-    assert app2.posture.status == PO.R_STORE and list(app2.angles) == [600, 600, 1200]
+    assert app2.posture.status == PO.R_STORE and list(app2.posture.restored) == [600, 600, 1200]
+    assert not app2.servos.started                            # still full: limp again
 
 
 def test_a_failed_write_never_overwrites_the_newest_valid_slot():

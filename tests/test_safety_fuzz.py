@@ -22,7 +22,10 @@ SHORT_SEQUENCES = 10        # sequences per invariant: 300 rules each
 
 @pytest.fixture
 def rig():
-    return fuzz.Rig()
+    """Servos live from a settled record at SAFE_POSTURE_DD (a boot without
+    a record leaves them limp, and a limp servo's first pulse is not a step:
+    test_monitor_lets_a_servo_left_limp_at_boot_go_live_only_at_a_movement)."""
+    return fuzz.Rig(record=HC.SAFE_POSTURE_DD)
 
 
 def _pulse_us(i, dd):
