@@ -346,7 +346,8 @@ class PostureKeeper:
             self.pending = True
             self._fast(pos)
             if self.moving_dd > 0 and self.store is not None \
-                    and (not self.failing or self.since >= self.min_windows) and self._far(pos, self.moving_dd):
+                    and (not self.failing or self.since >= self.min_windows) \
+                    and (self._far(pos, self.moving_dd) or (not self.saved_moving and self._due(pos) == 2)):
                 self._save(pos, True)           # mid-movement record; the settled one still follows
             return
         if self.still < self.settle:

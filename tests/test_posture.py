@@ -67,12 +67,14 @@ def test_a_settled_move_beyond_the_slew_step_is_written_as_soon_as_it_settles():
     pos = array("i", hc.SAFE_POSTURE_DD)
     assert k.writes == 1                                  # the first-boot record
     move(k, pos, 2, 87, 29)                               # the 8.7 deg wrist move of faults.py, 3 windows
+    assert k.writes == 2 and k.saved_moving               # beyond a slew step: the mid-movement marker
     still(k, pos, SETTLE - 1)
-    assert k.writes == 1                                  # not settled yet
+    assert k.writes == 2                                  # not settled yet
     still(k, pos, 1)
-    assert k.writes == 2 and record(k) == list(pos)       # settled: written, 11 windows after the last write
+    assert k.writes == 3 and record(k) == list(pos)       # settled: written
+    assert not k.saved_moving
     still(k, pos, 3 * RATE_WINDOWS)
-    assert k.writes == 2                                  # one write for this settle event
+    assert k.writes == 3                                  # one write for this settle event
 
 
 def test_power_cut_after_a_settled_large_move_restores_the_new_posture_within_one_step():
@@ -123,8 +125,9 @@ def test_small_moves_that_add_up_beyond_the_step_are_written_at_once():
     still(k, pos, SETTLE)
     assert k.writes == w + 1                              # 6 deg again, < 2 s later: waits
     move(k, pos, 1, 60, 30)                               # now 12 deg from the record
+    assert k.writes == w + 2 and k.saved_moving           # beyond the step: the mid-movement marker
     still(k, pos, SETTLE)
-    assert k.writes == w + 2 and record(k) == list(pos)
+    assert k.writes == w + 3 and record(k) == list(pos)
 
 
 @pytest.mark.parametrize("cfg", [hc, SETTLED_ONLY], ids=["default", "no_moving_records"])
@@ -182,7 +185,7 @@ def test_a_long_movement_gets_a_record_every_30_degrees():
     still(k, pos, RATE_WINDOWS)
     w = k.writes
     move(k, pos, 2, 900, 29)                              # 90 deg of wrist at full speed, 32 windows
-    assert k.writes == w + 2                              # more than 30 deg from the record: at 31.9, 63.8 deg
+    assert k.writes == w + 3                              # beyond one step (the marker), then each 30 deg from it
     assert abs(pos[2] - record(k)[2]) <= MOVING
     k2 = keeper(cfg=SETTLED_ONLY)
     move(k2, array("i", hc.SAFE_POSTURE_DD), 2, 900, 29)

@@ -147,7 +147,10 @@ def test_a_cut_at_any_byte_of_any_write_leaves_the_previous_record(model):
             if w == 0:
                 assert got is None and k.status in (PO.R_EMPTY, PO.R_INVALID)
             else:
-                assert k.status == PO.R_STORE and list(got) == all_written[w - 1], (model, w, c)
+                # the torn bytes can happen to complete the record (its last CRC byte 0xFF, "erased")
+                t = array("i", [0, 0, 0])
+                whole = PO.decode(st.data[st.cut_slot], 3, t) >= 0 and list(t) == all_written[w]
+                assert k.status == PO.R_STORE and list(got) == all_written[w - (0 if whole else 1)], (model, w, c)
             cuts += 1
     assert cuts == len(all_written) * N
 

@@ -85,9 +85,10 @@ def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_on
     windows(app, 150)                                  # turned, then rested: settled, saved
     moved = list(app.angles)
     assert moved[2] > live[2]
-    # one write for the settled posture, one per 30 degrees of the turn (mid-movement records)
+    # one write for the settled posture, one mid-movement record beyond the first slew step
+    # and one per 30 degrees of the turn from it
     turned = moved[2] - live[2]
-    assert hal.posture_store.writes == 2 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
+    assert hal.posture_store.writes == 3 + turned // (hc.POSTURE_MOVING_SAVE_DD + 1)
     out = array("i", [0, 0, 0])
     assert FL.read_newest(hal.posture_store, 3, out)[0] >= 0 and list(out) == moved
     pulses = list(hal.pulse)
@@ -105,10 +106,10 @@ def test_posture_writes_are_rate_limited_and_only_after_settling():
     script = [REST] * 3 + [OPEN] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
     app, _ = fake_app(script, hal)
     windows(app, 6 + 16 * 20)
-    assert hal.posture_store.writes == 1               # only the record made going live
+    assert hal.posture_store.writes == 2               # the record made going live, one mid-movement marker
     assert hal.posture_fast.writes > 100               # the reset-surviving RAM follows every change
     windows(app, 100)
-    assert hal.posture_store.writes == 2
+    assert hal.posture_store.writes == 3               # settled: the record is no longer a mid-movement one
 
 
 def test_a_failing_store_never_stops_the_hand():
@@ -476,12 +477,22 @@ FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped",
               "subject", "moving_at_fault", "fault_s", "travel_before_fault_deg"}
 
 
+# rows of benchmarks/faults.py on the default subject that miss the target today
+# (docs/safety.md, "What is left"); every other row must meet it
+FAULT_ROWS_OPEN = {
+    "power_cycle_mid_grasp_gap_2s",      # power off 2 s: the limp fingers are pushed back, the grip is lost
+    "power_cut_while_closing",           # stale record: limp, then live at SAFE_POSTURE_DD (a jump)
+    "reset_while_closing_gap_0.5s",      # under investigation
+    "set_mode_hil_during_grasp",         # under investigation
+}
+
+
 def test_faults_benchmark_meets_its_target_on_every_row_of_the_default_user():
     """Every scenario on the shipped default subject (the benchmark's other four
     users are its long run): fault times from the twin's motion, the closing
     faults land while the hand moves, and every row meets the target
-    (tests/safety_required.py: an xfail naming the rows until the merge)."""
-    from safety_required import REQUIRED
+    except the rows of FAULT_ROWS_OPEN (docs/safety.md, "What is left"): one of
+    them missing is an xfail that names it, any other row missing fails."""
     rows, missed = _faults("--subject", "18")
     assert len(rows) >= 23
     for r in rows:
@@ -490,8 +501,10 @@ def test_faults_benchmark_meets_its_target_on_every_row_of_the_default_user():
             assert r["travel_before_fault_deg"] > 10.0, r   # a hold-time fault: the hand had closed
     moving = {r["name"] for r in rows if r["moving_at_fault"]}
     assert {"reset_while_closing_gap_0.5s", "set_mode_run_during_grasp"} <= moving, moving
-    if missed and not REQUIRED:
-        pytest.xfail("rows missing the target until the authority/store merge: %s"
+    other = [r for r in missed if r["name"] not in FAULT_ROWS_OPEN]
+    assert not other, other
+    if missed:
+        pytest.xfail("open rows (docs/safety.md, What is left): %s"
                      % ", ".join("%s (travel %.2f, step %.2f, dropped %s)" % (
                          r["name"], r["unintended_travel_deg"], r["max_step_deg"], r["object_dropped"])
                          for r in missed))

@@ -2,10 +2,8 @@
 and a derandomized short search over the real App, board loop, posture store
 and link finds no violation.
 
-The short search is parametrised by invariant. tests/safety_required.py
-decides whether a violation fails the suite (REQUIRED = True after the
-motion-authority and store merge; MYOHAND_SAFETY_REQUIRED=1 now); until then
-the search runs without shrinking and a violation is an xfail naming it.
+The short search is parametrised by invariant; a violation fails the suite
+with its shrunk sequence (the evidence cannot be skipped).
 """
 
 import pytest
@@ -13,7 +11,6 @@ import pytest
 from device import frames as F
 from device import hand_config as HC
 from hal_sim import fuzz
-from safety_required import REQUIRED
 SHORT_RULES = 30            # rules per sequence
 SHORT_SEQUENCES = 10        # sequences per invariant: 300 rules each
 
@@ -137,8 +134,6 @@ def test_short_safety_fuzz_finds_no_violation(invariant):
     if v is None:
         assert rules >= SHORT_SEQUENCES * SHORT_RULES // 2 and sequences >= SHORT_SEQUENCES // 2
         return
-    if not REQUIRED:
-        pytest.xfail("%s after %d rules; sequence %r (expected until the authority/store merge)" % (v, rules, seq))
     _, small, w = fuzz.minimize(seq, invariant, budget=60)
     pytest.fail("%s; minimal sequence %r" % (w or v, small))
 
@@ -167,8 +162,6 @@ KNOWN_HAZARDS = [
                          ids=["%s-%d" % (h[0], i) for i, h in enumerate(KNOWN_HAZARDS)])
 def test_known_hazard_sequence_keeps_its_invariant(invariant, sequence):
     v = fuzz.replay(sequence, (invariant,))
-    if v is not None and not REQUIRED:
-        pytest.xfail("%s (expected until the authority/store merge)" % v)
     assert v is None, v
 
 
