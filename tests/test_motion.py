@@ -2,7 +2,7 @@
 motor duty; the grip-force limit at every entry, start included; the hold-exit
 rule on the raw class; HIL never drives the board's servos unless configured;
 a boot with no valid posture record commands no opening. Each hazard test
-here failed on the code before device/motion.py (docs/safety_authority.md)."""
+here failed on the code before device/motion.py (docs/safety.md, "Motion authority")."""
 
 import ast
 from array import array

@@ -718,3 +718,20 @@ print("CORRUPT", PO.decode(ram.load(0), 3, out), ram.load(0) is None, k.load(1, 
 """, extra_path=[STANDINS])
     assert "EMPTY None None" in out and "BACK 200 [1500, 1650, 900] 2 201 0 [1510, 1650, 900]" in out
     assert "CORRUPT -1 False 2 200 1 [1500, 1650, 900]" in out
+
+
+def test_every_test_docs_safety_names_exists():
+    """docs/safety.md names only tests that exist: `tests/f.py::name` in that
+    file, a bare `test_name` in some tests/*.py."""
+    import glob
+    import re
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    doc = open(os.path.join(root, "docs", "safety.md")).read()
+    srcs = {os.path.basename(p): open(p).read() for p in glob.glob(os.path.join(root, "tests", "*.py"))}
+    every = "\n".join(srcs.values())
+    named = re.findall(r"tests/(\w+\.py)::(test_\w+)", doc)
+    assert len(named) >= 10
+    for f, name in named:
+        assert f in srcs and re.search(r"def %s\(" % name, srcs[f]), (f, name)
+    for name in set(re.findall(r"`(test_\w+)", doc)):
+        assert re.search(r"def %s\(" % name, every), name
