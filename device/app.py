@@ -38,8 +38,9 @@ board's) and, optionally, in hold. Every entry arms the grip relief: a region
 pressed well above GRIP_FORCE_LIMIT_MN backs its servo off toward open (slow
 step, at most GRIP_RELIEF_MAX_DD) until within the limit (`device.motion`).
 
-Boot with no valid posture record (`posture.restore()` None, or a record
-outside a servo's travel): no opening is commanded. The servos get no pulses
+Boot with no valid posture record (`posture.restore()` None, a record
+outside a servo's travel, or a stale one: `posture.trusted()` False, it may be
+behind the servos): no opening is commanded. The servos get no pulses
 (PWM off: limp, they stay where they are), nothing is recorded, and the hand
 waits for the user's first movement: an OPEN decision, or any other movement
 while no FSR region reads contact (nothing is held, so opening drops nothing).

@@ -47,7 +47,17 @@ how far the power-up command can be from where they were commanded):
   A reset (RAM kept) restores the posture of the last window exactly, or,
   torn mid-write, that of the window before (one slew step).
 
-Record: b"MH", RECORD_VERSION, servo count n, n x int16 angles
+Stale: a record of the store that may be more than one slew step behind
+the servos is not commanded at power-up (`stale`, `trusted()`; `device.app`
+then leaves the servos limp, as without a record): a mid-movement record
+(written as soon as the posture is more than one slew step from a settled
+record, then every POSTURE_MOVING_SAVE_DD; flag bit 7 of the count byte),
+a newest record whose other slot fails its checks or is missing (a torn
+write; generation 0 alone is the first record, and 255 is followed by 1),
+or a store that does not take a write at power-up (`trusted()` rewrites the
+record to the other slot: a full flash fails, and its record can be behind).
+
+Record: b"MH", RECORD_VERSION, servo count n (bit 7: mid-movement), n x int16 angles
 (deci-degrees, little-endian), generation u8 (serial number: a is newer
 than b if (a - b) mod 256 is 1..127), CRC-32 (device.frames) of the bytes
 before it. A record is rejected if it is short, of another version or servo
