@@ -2,7 +2,7 @@
 motor duty; the grip-force limit at every entry, start included; the hold-exit
 rule on the raw class; HIL never drives the board's servos unless configured;
 a boot with no valid posture record commands no opening. Each hazard test
-here failed on the code before device/motion.py (docs/safety_authority.md)."""
+here failed on the code before device/motion.py (docs/safety.md, "Motion authority")."""
 
 import ast
 from array import array
@@ -81,8 +81,9 @@ def _squeezing_start(cfg=None):
     world.set_gesture("rest")
     hal = SimHAL(world)
     buf = bytearray(PO.record_len(3))
-    PO.encode(buf, [hc.CLOSED_DD[0], hc.CLOSED_DD[1], 900], 3, 1)    # fully closed on the object
-    hal.posture_store.save(0, buf)
+    for slot in (0, 1):                  # a settled record in both slots (a trusted store)
+        PO.encode(buf, [hc.CLOSED_DD[0], hc.CLOSED_DD[1], 900], 3, 1 + slot)    # fully closed on the object
+        hal.posture_store.save(slot, buf)
     app = App(hal, cfg=cfg, classifier=ScriptedClassifier(bytes([REST])))
     app.start()
     return app, world
