@@ -44,8 +44,10 @@ behind the servos): no opening is commanded. The servos get no pulses
 (PWM off: limp, they stay where they are), nothing is recorded, and the hand
 waits for the user's first movement: an OPEN decision, or any other movement
 while no FSR region reads contact (nothing is held, so opening drops nothing).
-Then every servo goes live at once at SAFE_POSTURE_DD (relaxed, half-flexed)
-and the posture record starts there. A close
+Then every servo goes live at once, at the stale record's posture if there
+was one (it trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew
+step), else at SAFE_POSTURE_DD (relaxed, half-flexed), and the posture
+record starts there. A close
 while something touches an FSR keeps the hand limp (its position is unknown:
 closing from a guess could open it first). `servos.started` says whether the
 servos are commanded.
@@ -187,15 +189,17 @@ class App:
         m = self.motion
         if posture is None and not s.started:
             posture = self.posture.restore()
-            if posture is not None and not self.posture.trusted():
-                posture = None          # the servos may be ahead of the record: limp, as without one
+            wake = None
             if posture is not None:
                 for i in range(s.n):
                     if not s.lo[i] <= posture[i] <= s.hi[i]:
                         posture = None  # rejected, not clamped
                         break
+            if posture is not None and not self.posture.trusted():
+                wake = posture          # the servos may be ahead of the record: limp, and live
+                posture = None          # there (not at SAFE_POSTURE_DD) at the first movement
             if posture is None:
-                m.start(None)           # no record: limp, nothing recorded
+                m.start(None, wake)     # no usable record: limp, nothing recorded
         if posture is not None:
             m.start(posture)
             self.posture.begin(s.pos)

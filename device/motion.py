@@ -40,8 +40,11 @@ What it enforces, in one place:
   where they are), and the App records nothing, until the user's first
   movement: an OPEN decision, or any other movement while no region reads
   contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything).
-  Then every servo goes live at once at SAFE_POSTURE_DD (relaxed,
-  half-flexed) and that window's step follows, as from a record.
+  Then every servo goes live at once at the best estimate of where it is:
+  a stale record's posture if the boot read one (`start(None, wake)`: it
+  trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew step,
+  device.posture), else SAFE_POSTURE_DD (relaxed, half-flexed); that
+  window's step follows, as from a record.
 
 Per window allocation-free, integers only, every value within +/-2**30.
 """
@@ -93,6 +96,7 @@ class Motion:
             raise ValueError("hold-exit confidence %r outside 1..16384 (Q14)" % (self.conf,))
         self.action = _STOP
         self.relief = array("i", bytes(4 * 4))
+        self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
 
     # --- the writes (the only ones) ---
     def refresh(self):
@@ -110,12 +114,17 @@ class Motion:
             hal.motor_duty(r, d[r])
 
     # --- entries: none of them moves the hand toward a goal ---
-    def start(self, posture):
+    def start(self, posture, wake=None):
         """An entry at `posture` (deci-degrees, inside every servo's travel,
         else ValueError): commanded at once, the relief armed. None: limp
-        (pulses 0) until the user's first movement. Motors off."""
+        (pulses 0) until the user's first movement, then live at `wake` (a
+        stale record's posture, inside the travel) or SAFE_POSTURE_DD.
+        Motors off."""
         s = self.servos
         if posture is None:
+            w = self.wake
+            for i in range(self.n):
+                w[i] = self.cfg.SAFE_POSTURE_DD[i] if wake is None else wake[i]
             s.release()
             self.refresh()
         else:
@@ -226,7 +235,7 @@ class Motion:
                     if f[r] >= t.f_on:
                         ok = False          # something is held: stay limp
             if ok:
-                s.start(self.cfg.SAFE_POSTURE_DD)   # then this window's step
+                s.start(self.wake)              # then this window's step
                 self.begin()
             else:
                 action = _STOP

@@ -269,7 +269,8 @@ def last_state(link):
 def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_the_old_record():
     """A flash that filled up while the hand worked: its record may be behind
     the servos, so a power-up that cannot write the store boots limp (as a
-    boot without a record: the twin), shows the fault, keeps the record."""
+    boot without a record: the twin) and goes live at that record's posture
+    at the first movement, shows the fault, keeps the record."""
     hal = FakeHAL()
     full = FullStore()
     full.data[1] = rec([600, 600, 1200], 40)      # written before the flash filled up
@@ -291,6 +292,7 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     twin.posture_fast = FL.SimRtc()
     twin_app = grasp_app(twin, [REST] * 10 + [CW] * 20 + [REST] * 200)
     twin_app.start()
+    twin_app.motion.start(None, [600, 600, 1200])             # limp, live at the record's posture
     for t in range(1, 200):
         while app.windows < t:
             app.step()
