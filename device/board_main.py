@@ -38,6 +38,8 @@ import gc
 import sys
 
 BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
+BOOT_ROOM_BYTES = 4096  # held in one block while the weights and the App's code compile (`build`),
+                        # freed for the App's buffers (its EMG ring: one 3 KB block)
 
 
 _saved_thresholds = []
@@ -67,9 +69,11 @@ packed(True)
 from device import pipeline  # noqa: F401,E402
 from device import frames  # noqa: E402
 from device import hand_config  # noqa: E402
-from device.app import App  # noqa: E402
-from device.board_loop import Board  # noqa: E402
 packed(False)
+# device.app and device.board_loop: imported by `build` after the weights are
+# loaded (the validator compiles while the heap is young, then is forgotten)
+App = None
+Board = None
 
 POSTURE_FILE = "posture"            # slot files posture.0, posture.1 in the board's working directory
 NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
@@ -138,14 +142,22 @@ def _stores(hal):
 def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
     link. On a boot failure: a `Board` in boot-error state (see above)."""
+    global App
     _stores(hal)
     packed(True)
     try:
+        room = bytearray(BOOT_ROOM_BYTES)   # kept in one block for the App's buffers
         model = load_weights(weights) if isinstance(weights, str) else weights
+        _board_class()          # the largest module first, then device.app
+        if App is None:
+            from device.app import App
+        room = None
+        gc.collect()            # the compiler's garbage and the room freed before the App allocates
         app = App(hal, model, cfg)
     except Exception as e:
         return boot_failure(hal, open_link, e, cfg)
     finally:
+        forget("device.hand_config_check")
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
@@ -165,6 +177,13 @@ class _NoModel:
     window = 0
     hop = 0
     class_names = ()
+
+
+def _board_class():
+    global Board
+    if Board is None:
+        from device.board_loop import Board
+    return Board
 
 
 def boot_failure(hal, open_link, err, cfg=None):
@@ -190,6 +209,7 @@ def boot_failure(hal, open_link, err, cfg=None):
     except Exception:
         pass
     hal.status(STATUS_BOOT_ERROR)
+    Board = _board_class()
     link = open_link()
     m = _NoModel()
     m.channels = hal.channels
