@@ -22,10 +22,15 @@ text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
 The watchdog is not started then (a reset would not help).
 
 Boot memory (device/ compiled from .py on the board, as after `mpremote cp`):
-the classifier's machine code is compiled first, the imports and the build
-run `packed` (frequent collections) and the boot-only validator is
-forgotten after loading the weights (`forget`), so a 143 KB heap keeps one
-large free block (README, "The App from .py on the emulated boards").
+the classifier's machine code is compiled first (at import); `build` then
+loads the weights while the heap is young (compiled after the App's code,
+the validator hit MemoryError with 44 KB free) and forgets the boot-only
+modules (`forget`: the validator, the weights module,
+`device.hand_config_check`), and only then compiles `device.board_loop`
+and `device.app` (`App` and `Board` are None until the first `build`); a
+BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
+buffers. Imports and build run `packed` (frequent collections). README,
+"The App from .py on the emulated boards"; figures in docs/heap.md.
 
 `run` stops the motors and closes the link on any exit (the servos keep
 their last position). The hardware watchdog cannot be stopped once it runs:
