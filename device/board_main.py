@@ -22,10 +22,15 @@ text (every other command gets NAK ERR_BOOT), so `trainer` can tell the user.
 The watchdog is not started then (a reset would not help).
 
 Boot memory (device/ compiled from .py on the board, as after `mpremote cp`):
-the classifier's machine code is compiled first, the imports and the build
-run `packed` (frequent collections) and the boot-only validator is
-forgotten after loading the weights (`forget`), so a 143 KB heap keeps one
-large free block (README, "The App from .py on the emulated boards").
+the classifier's machine code is compiled first (at import); `build` then
+loads the weights while the heap is young (compiled after the App's code,
+the validator hit MemoryError with 44 KB free) and forgets the boot-only
+modules (`forget`: the validator, the weights module,
+`device.hand_config_check`), and only then compiles `device.board_loop`
+and `device.app` (`App` and `Board` are None until the first `build`); a
+BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
+buffers. Imports and build run `packed` (frequent collections). README,
+"The App from .py on the emulated boards"; figures in docs/heap.md.
 
 `run` stops the motors and closes the link on any exit (the servos keep
 their last position). The hardware watchdog cannot be stopped once it runs:
@@ -38,6 +43,8 @@ import gc
 import sys
 
 BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
+BOOT_ROOM_BYTES = 4096  # held in one block while the weights and the App's code compile (`build`),
+                        # freed for the App's buffers (its EMG ring: one 3 KB block)
 
 
 _saved_thresholds = []
@@ -67,9 +74,11 @@ packed(True)
 from device import pipeline  # noqa: F401,E402
 from device import frames  # noqa: E402
 from device import hand_config  # noqa: E402
-from device.app import App  # noqa: E402
-from device.board_loop import Board  # noqa: E402
 packed(False)
+# device.app and device.board_loop: imported by `build` after the weights are
+# loaded (the validator compiles while the heap is young, then is forgotten)
+App = None
+Board = None
 
 POSTURE_FILE = "posture"            # slot files posture.0, posture.1 in the board's working directory
 NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog is not started
@@ -138,14 +147,22 @@ def _stores(hal):
 def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
     link. On a boot failure: a `Board` in boot-error state (see above)."""
+    global App
     _stores(hal)
     packed(True)
     try:
+        room = bytearray(BOOT_ROOM_BYTES)   # kept in one block for the App's buffers
         model = load_weights(weights) if isinstance(weights, str) else weights
+        _board_class()          # the largest module first, then device.app
+        if App is None:
+            from device.app import App
+        room = None
+        gc.collect()            # the compiler's garbage and the room freed before the App allocates
         app = App(hal, model, cfg)
     except Exception as e:
         return boot_failure(hal, open_link, e, cfg)
     finally:
+        forget("device.hand_config_check")
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
@@ -165,6 +182,13 @@ class _NoModel:
     window = 0
     hop = 0
     class_names = ()
+
+
+def _board_class():
+    global Board
+    if Board is None:
+        from device.board_loop import Board
+    return Board
 
 
 def boot_failure(hal, open_link, err, cfg=None):
@@ -190,6 +214,7 @@ def boot_failure(hal, open_link, err, cfg=None):
     except Exception:
         pass
     hal.status(STATUS_BOOT_ERROR)
+    Board = _board_class()
     link = open_link()
     m = _NoModel()
     m.channels = hal.channels
