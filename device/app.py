@@ -198,6 +198,7 @@ class App:
             if posture is not None and not self.posture.trusted():
                 wake = posture          # the servos may be ahead of the record: limp, and live
                 posture = None          # there (not at SAFE_POSTURE_DD) at the first movement
+            self.posture.booted()
             if posture is None:
                 m.start(None, wake)     # no usable record: limp, nothing recorded
         if posture is not None:

@@ -11,8 +11,13 @@ STANDINS = ROOT / "tests" / "standins"
 BOARDS = ("pico", "esp32", "circuitpython")
 
 
+# device.app (the largest compile) first, on a clean heap, as board_main.build orders
+# the boot: from .py on the 143 KB boards a HAL compiled first leaves no block for it
+APP_FIRST = "import gc\nfrom device.app import App\ngc.collect()\n"
+
+
 def mp(code):
-    return run_micropython(code, extra_path=[STANDINS])
+    return run_micropython(APP_FIRST + code, extra_path=[STANDINS])
 
 
 # A loop under heap_lock: IRQ / scheduled sampling (stand-in Timer.fire locks too),
