@@ -1,12 +1,12 @@
-"""Rerun every figure the README quotes and print README-ready tables, so
-drift is visible (diff the output against the README).
+"""Rerun every figure docs/reference.md quotes and print ready tables, so
+drift is visible (diff the output against docs/reference.md).
 
     python benchmarks/readme_figures.py                       # all sections
     python benchmarks/readme_figures.py --only startup,sim    # a subset
     python benchmarks/readme_figures.py --skip 3dc,soak       # all but the slow ones
     python benchmarks/readme_figures.py --list
 
-Sections (README section in brackets; the command each figure comes from is
+Sections (docs/reference.md section in brackets; the command each figure comes from is
 printed above its table):
   startup   [Trainer]          wall time of `trainer --help`, `record/eval/monitor --help` (median of 5)
   device    [Device core]      `micropython device/bench.py`, --runs times (min-max over runs)
