@@ -131,7 +131,8 @@ def new_world(subject=SUBJECT, gain=None):
 def _code_hash():
     import hashlib
     h = hashlib.sha256()
-    for rel in ("trainer/fit.py", "trainer/defaults.py", "trainer/calibrate.py", "hal_sim/recordings.py",
+    for rel in ("trainer/fit.py", "trainer/fit_data.py", "trainer/fit_model.py", "trainer/fit_blocks.py",
+                "trainer/fit_score.py", "trainer/defaults.py", "trainer/calibrate.py", "hal_sim/recordings.py",
                 "hal_sim/fitting.py", "hal_sim/subjects.py", "hal_sim/emg.py", "device/model.py"):
         with open(os.path.join(ROOT, rel), "rb") as f:
             h.update(f.read())

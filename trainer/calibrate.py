@@ -7,7 +7,7 @@ those settings for one user from their own training recording only:
 
 1. out-of-fold streams: for each validation group g (a repetition, or a
    recording), a network trained like the final one but without g (same epoch
-   count, `build(mask)` from `trainer.fit`) classifies every window of g with
+   count, `trainer.fit_model.build`) classifies every window of g with
    the device's integer arithmetic (`QuantModel.predict`), and every run of g
    (one gesture elicitation) is replayed through the gate and smoother: from
    a fresh start, as the device would see it after a reset, or, where a

@@ -24,7 +24,7 @@ from host.checks import EXIT_INTERRUPTED, EXIT_USAGE, UsageError
 
 # name: (module, one-line help)
 COMMANDS = {
-    "fit": ("trainer.fit", "train on recordings and write a weights module"),
+    "fit": ("trainer.fit_cli", "train on recordings and write a weights module"),
     "eval": ("trainer.evaluate", "score a weights module on recordings"),
     "compare": ("trainer.compare", "time- vs frequency-domain pipeline (the paper's Table 1)"),
     "record": ("trainer.record", "guided recording session from a board over serial"),

@@ -13,6 +13,7 @@ used): L-BFGS with weight decay 3e-4 for 400 epochs 91.8%, mini-batch Adam
 (lr 0.01) 90.5%, LDA 91.2%, a 64-unit hidden layer no better (90.8%).
 """
 
+import contextlib
 import sys
 
 import numpy as np
@@ -77,13 +78,21 @@ def train(z_tr, y_tr, n_classes, z_val=None, y_val=None, hidden=HIDDEN, seed=0,
         raise ValueError("max_epochs must be >= %d, got %r" % (CHECK_EVERY, max_epochs))
     if lr is None:
         lr = 1.0 if optimizer == "lbfgs" else 0.01
+    with deterministic():
+        return _train(z_tr, y_tr, n_classes, z_val, y_val, hidden, seed, optimizer, lr,
+                      weight_decay, batch, max_epochs, patience, progress)
+
+
+@contextlib.contextmanager
+def deterministic():
+    """torch on one thread with deterministic algorithms inside the block; the
+    caller's settings restored after it."""
     threads = torch.get_num_threads()
     det = torch.are_deterministic_algorithms_enabled()
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     try:
-        return _train(z_tr, y_tr, n_classes, z_val, y_val, hidden, seed, optimizer, lr,
-                      weight_decay, batch, max_epochs, patience, progress)
+        yield
     finally:
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(det)
