@@ -13,6 +13,7 @@ import pytest
 from device import config, hand_config
 from host.recording import save_recording
 from test_trainer_cli import synth
+from trainer import channels as chsel
 from trainer import export, fit, fit_blocks, fit_data, fit_model, fit_score, refit
 from trainer.evaluate import FitError
 
@@ -91,12 +92,15 @@ def test_validation_needs_two_repetitions_or_recordings(paths):
 def test_choose_channels_fixed_and_auto(inputs, ts):
     per = config.FEATURES_PER_CHANNEL["td3"]
     assert ts.chs == [0, 1, 2] and ts.u.shape == (len(ts.y), 3 * per) and ts.selection is None
-    assert ts.u.dtype == np.float64 and ts.u.min() >= 0       # log2 features (Q8) of counts
-    auto = dataclasses.replace(inputs, spec=fit.chsel.parse("auto:2", inputs.ref.channel_names))
+    assert ts.u.dtype == np.int64 and 0 <= ts.u.min() and ts.u.max() < 32 * 256   # log2(1 + v) in Q8
+    auto = dataclasses.replace(inputs, spec=chsel.parse("auto:2", inputs.ref.channel_names))
     t = fit_data.choose_channels(fit_data.cut_training(auto, 200, 100, 0.0, 50.0, "td3", "log2", True),
                                  auto.spec)
     assert len(t.chs) == 2 and t.u.shape == (len(t.y), 2 * per)
-    assert [s["channel"] for s in t.selection["steps"]] == list(t.chs)
+    assert sorted(s["channel"] for s in t.selection["steps"]) == list(t.chs)
+    fixed = dataclasses.replace(inputs, spec=chsel.parse(",".join(map(str, t.chs)), inputs.ref.channel_names))
+    assert np.array_equal(fit_data.choose_channels(fit_data.cut_training(
+        fixed, 200, 100, 0.0, 50.0, "td3", "log2", True), fixed.spec).u, t.u)     # the same features
     assert set(t.chs) <= {0, 1, 2}                # channels 3, 4 carry the same noise for every class
 
 

@@ -75,7 +75,7 @@ class TrainSet:
     win: windows.Windows        # the training windows
     chs: list                   # channels read (indices into the recordings)
     params: tuple               # feature parameters of `chs`
-    u: np.ndarray = None        # transformed features [W, len(chs) * per channel]
+    u: np.ndarray = None        # transformed integer features [W, len(chs) * per channel] (log2: Q8)
     groups: np.ndarray = None   # validation group of every window (None: no split)
     group_kind: str = None      # what a group is: "repetition" or "recording"
     selection: dict = None      # how auto:K chose the channels (None: fixed)
