@@ -73,8 +73,7 @@ MODE_STREAM = 2     # raw samples streamed, hand held still
 MODE_HIL = 3        # EMG/FSR come from the link, actuator commands go back
 
 # NAK error codes
-ERR_VERSION = 2          # 2: signed ADC range in INFO (s32), boot error text, ENC_S16,
-                     #    C_KEEPALIVE, lost windows in STATE
+ERR_VERSION = 1     # the frame's protocol version is not this side's VERSION
 ERR_UNSUPPORTED = 2
 ERR_BAD_ARG = 3
 ERR_UNKNOWN = 4

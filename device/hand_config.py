@@ -66,16 +66,9 @@ PROP_MIN_PCT = 30                  # slowest speed, % of the configured speed
 # --- decision smoothing: device defaults for a weights module without a
 # control calibration (trainer fit writes one per user, chosen on the user's
 # training recording: VOTE_N, ONSET_K, CONF_MIN_Q14 per class, REST_GATE_Q4;
-# see device/gate.py). These defaults were chosen on 3DC *test* streams
-# (benchmarks/control_tuning.py), which flatters them; on the 3DC online
-# replay they are today's pipeline (README "Online replay"). ---
-# 3DC test streams, participants 2-9 (hop 64 ms there): false movement onsets
-# 30.0/min raw -> 6.9/min with these defaults (4.7/min with ONSET_K = 3),
-# accuracy 93.5 % raw -> 94.1 %, no gesture missed; hal_sim: 5.9/min -> 0.
-# Added delay: onset ONSET_K - 1 = 1 hop (32 ms at 2 kHz), release
-# ceil(VOTE_N / 2) - 1 = 2 hops (64 ms), on top of the raw classifier's.
-# ONSET_K = 3 halves the remaining false onsets but puts the median onset
-# delay in hal_sim at 112 ms, past the 100 ms target; 2 gives 80 ms.
+# see device/gate.py; these defaults: benchmarks/control_tuning.py).
+# Added delay: onset ONSET_K - 1 hops, release ceil(VOTE_N / 2) - 1 hops, on
+# top of the raw classifier's. ---
 VOTE_N = 5                         # majority vote over the last N windows
 ONSET_K = 2                        # a movement starts after K agreeing windows
 CONF_MIN_Q14 = 8192                # below 0.50 confidence the window counts as rest
@@ -89,8 +82,7 @@ HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold s
 # --- signal quality (a saturated, lifted or disconnected electrode -> hold) ---
 # A channel with CLIP_MAX_PCT % or more of its window at an ADC rail (0 or
 # full scale) is saturated; one whose mean absolute deviation is below
-# FLAT_MAD_Q4 is flat (disconnected or stuck: hal_sim's quietest rest window
-# has 3 counts, 3DC's 12). Either puts the hand in hold; hold is left only
+# FLAT_MAD_Q4 is flat (disconnected or stuck). Either puts the hand in hold; hold is left only
 # after HOLD_EXIT_REST_WINDOWS rest windows in a row with a clean signal.
 CLIP_MAX_PCT = 10                  # % of a window's samples at a rail
 FLAT_MAD_Q4 = 8                    # 0.5 counts (Q4)
@@ -121,8 +113,7 @@ GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
 # its servo off toward open at the slow closing step until every region is within
 # GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD per servo (an FSR stuck high
 # opens that servo no further; device/motion.py).
-GRIP_RELIEF_MAX_DD = 500           # 50 degrees (hal_sim's object with the fingers commanded at
-                                   # CLOSED_DD: 8.8 N at stall, within 5 N 43 degrees back)
+GRIP_RELIEF_MAX_DD = 500           # 50 degrees
 # coin motors: 0..2.5 V, but they do not spin below about 2 V
 MOTOR_MIN_MV = 2000                # at first contact
 MOTOR_MAX_MV = 2500                # at FORCE_FEEDBACK_MAX_MN and above

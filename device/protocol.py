@@ -12,19 +12,7 @@ the last signal fault's reason (u8) and channel (s8).
 preallocated bytearrays; framing, CRC, sample packing and the decoder's
 resynchronisation allocate nothing (checked under `micropython.heap_lock`).
 
-Frame (all multi-byte fields little-endian)::
-
-    off  size  field
-    0    2     sync word A5 5A
-    2    1     protocol VERSION (bytes 0..7 keep this layout in every version)
-    3    1     frame type (T_* board -> host, C_* host -> board)
-    4    2     sequence number, per sender, +1 per frame, wraps at 65536
-    6    2     payload length L (0..MAX_PAYLOAD bytes)
-    8    L     payload
-    8+L  4     CRC-32 (IEEE 802.3, the same as zlib.crc32) of bytes 2 .. 8+L-1
-
-The CRC-32 is computed as two 16-bit halves, so every intermediate stays
-below 2**16 (no long ints on a 32-bit board). A CRC-valid frame whose version
+Frame layout and CRC-32: `device.frames`. A CRC-valid frame whose version
 byte differs from VERSION is refused: `Decoder.poll()` returns BAD_VERSION and
 sets `peer_version`; the desktop raises `VersionError`, a board answers NAK
 ERR_VERSION (carrying its own version in the header).
@@ -78,8 +66,6 @@ def version_message(peer, side="peer"):
     return ("%s speaks myohand link protocol v%d, this side speaks v%d: "
             "update the firmware or the desktop tools so both match" % (side, peer, VERSION))
 
-
-# --- CRC-32 (reflected poly 0xEDB88320) as two 16-bit halves ---
 
 
 def stream_bytes_per_s(channels, fs, n, enc, decim=1):

@@ -306,6 +306,20 @@ def test_link_version_mismatch_is_a_clear_error():
         L.Link("/dev/ttyFAKE", ser=ser).hello(timeout=1.0)
 
 
+def test_nak_error_codes_are_distinct_and_unsupported_is_not_a_version_error():
+    codes = {n: getattr(P, n) for n in dir(P) if n.startswith("ERR_") and n != "ERR_NAMES"}
+    assert len(set(codes.values())) == len(codes), codes        # one meaning per code
+    assert set(P.ERR_NAMES) == set(codes.values())
+    # a board that refuses LOAD_WEIGHTS (ERR_UNSUPPORTED) speaks our version
+    nak = bytes([P.C_LOAD_WEIGHTS, 0, 0, P.ERR_UNSUPPORTED, P.VERSION])
+    ser = FakeSerial()
+    e = P.Encoder()
+    ser.rx += e.buf[:e.frame(P.T_NAK, nak)]
+    with pytest.raises(L.LinkError, match="unsupported command") as err:
+        L.Link("/dev/ttyFAKE", ser=ser).request(P.C_LOAD_WEIGHTS, timeout=1.0)
+    assert not isinstance(err.value, P.VersionError)
+
+
 def test_link_drops_samples_of_an_old_stream_until_the_ack():
     enc = P.Encoder()
     rx = bytearray()
