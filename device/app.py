@@ -71,14 +71,9 @@ from device.ticks import ticks_diff as _ticks_diff
 from device.posture import PostureKeeper
 from device.watchdog import Guard
 
-# fault codes for `fault()` / `hold_reason`
-FAULT_NONE = 0
-FAULT_EXCEPTION = 1
-FAULT_PIPELINE = 2
-FAULT_SIGNAL = 4        # (3 is board_loop's FAULT_LINK)
-FAULT_STALL = 5         # the software deadline tripped (loop stalled)
-FAULT_OVERRUN = 6       # sustained window loss
-FAULT_FSR = 7           # an FSR reads as disconnected (hand_config FSR_OPEN_MAX_COUNTS)
+# fault codes for `fault()` / `hold_reason` (device.config)
+from device.config import (FAULT_EXCEPTION, FAULT_FSR, FAULT_NONE, FAULT_OVERRUN,  # noqa: F401
+                           FAULT_PIPELINE, FAULT_SIGNAL, FAULT_STALL)
 _SAT = 0x3FFFFFFF       # counters saturate here (small ints on a 32-bit port)
 # hal.status codes of the store-fault blink (device.hal; 1 running, 2 hold)
 STATUS_STORE_ON = 4     # LED on (the blink of a holding hand)

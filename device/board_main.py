@@ -85,6 +85,8 @@ NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog 
 STATUS_BOOT_ERROR = 3               # hal.status code: LED on phase of the boot-error blink
 BLINK_PERIOD_US = 2000000           # three 150 ms blinks, 150 ms apart, every 2 s
 BLINK_ON_US = 150000
+# the weights validator's modules (boot-only: `load_weights` forgets them)
+VALIDATOR = ("model", "model_fields", "model_check", "model_quality", "model_blocks", "model_plausible")
 
 
 def weights_path(name):
@@ -94,7 +96,7 @@ def weights_path(name):
 def load_weights(name="device.weights"):
     """Import and validate a weights module; any failure is a ValueError whose
     one-line text names the module file and the problem. On MicroPython the
-    validator (`device.model`) and the weights module are then forgotten
+    validator (`device.model` and its VALIDATOR modules) and the weights module are then forgotten
     (`forget`): the `Model` holds what the App needs."""
     from device import model as _model
     try:
@@ -102,17 +104,20 @@ def load_weights(name="device.weights"):
         for part in name.split(".")[1:]:
             mod = getattr(mod, part)
     except Exception as e:          # SyntaxError has no file name on MicroPython
-        forget("device.model")
+        _forget_validator()
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     try:
         return _model.load_model(mod)
     except Exception as e:
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     finally:
-        forget("device.model")
-        forget("device.model_blocks")
-        forget("device.model_plausible")
+        _forget_validator()
         forget(name)
+
+
+def _forget_validator():
+    for n in VALIDATOR:
+        forget("device." + n)
 
 
 def forget(name):

@@ -37,3 +37,13 @@ CONF_ONE = 1 << CONF_FRAC
 FEATURE_SETS = {"td3": 1, "hudgins4": 1, "fd8": 1}
 FEATURES_PER_CHANNEL = {"td3": 3, "hudgins4": 4, "fd8": 8}
 INPUT_TRANSFORMS = ("linear", "log2")
+
+# --- hold reasons (`App.fault(code)`, `App.hold_reason`), named once ---
+FAULT_NONE = 0
+FAULT_EXCEPTION = 1
+FAULT_PIPELINE = 2
+FAULT_LINK = 3          # a fault in the link path (device.board_modes)
+FAULT_SIGNAL = 4
+FAULT_STALL = 5         # the software deadline tripped (loop stalled)
+FAULT_OVERRUN = 6       # sustained window loss
+FAULT_FSR = 7           # an FSR reads as disconnected (hand_config FSR_OPEN_MAX_COUNTS)

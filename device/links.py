@@ -6,17 +6,36 @@ waits for at least one byte and returns the count (0: end of stream or
 silence longer than the link's timeout); `read_available(buf)` returns the
 bytes read without blocking (0 if none); `close()`; optional
 `repl_escape` (the REPL port: Enter then Ctrl-C outside a frame stops the
-loop). `StdioLink` uses stdin/stdout on MicroPython (unix port or a board's
+loop: `escape`). `StdioLink` uses stdin/stdout on MicroPython (unix port or a board's
 USB REPL, where Ctrl-C is disabled so binary frames pass) and on CPython.
 `UartLink(uart)` wraps a `machine.UART`. Nothing here prints to stdout.
 """
 
 import sys
 
+from device.frames import SYNC0
 from device.hand_config import HOST_TIMEOUT_MS as LINK_TIMEOUT_MS
 
 _MICROPYTHON = sys.implementation.name == "micropython"
 _EIO = 5
+_CR = 0x0D
+_CTRL_C = 0x03
+
+
+def escape(dec, rx, got, e):
+    """Enter then Ctrl-C (0x0D 0x03, what mpremote sends) in rx[:got] outside
+    a frame of decoder `dec`: KeyboardInterrupt (to the REPL). `e`: the byte
+    before rx was that Enter; returns the same for rx's last byte."""
+    if dec.n != dec.r:              # inside a frame: 0x0D 0x03 is data
+        return False
+    for i in range(got):
+        v = rx[i]
+        if v == SYNC0:              # a frame starts: the rest is inside it
+            return False
+        if e and v == _CTRL_C:
+            raise KeyboardInterrupt
+        e = v == _CR
+    return e
 
 
 class LinkStop(Exception):

@@ -12,7 +12,7 @@ moves at constant speed (`device.control.Speed`).
 """
 
 from device import config
-from device.model import _fail, _get, checksum_of
+from device.model_fields import _fail, _get, checksum_of
 
 ONSET_FIELDS = (("ONSET_Q14", "i"),)
 ONSET_Q14_MAX = 32 * config.CONF_ONE     # = device.control.ONSET_Q14_MAX
@@ -56,3 +56,26 @@ def load_speed(module, where, f):
         _fail(where, "speed block: SPEED_REST_Q4 and one SPEED_LEVEL_Q4 per class (%d), each 0..%d"
               % (f["N_OUT"], top))
     return r, lv
+
+
+# --- front-end gain (information: hal_sim runs its board at it; trainer fit writes it) ---
+GAIN_FIELDS = (("GAIN", "i"),)
+LEGACY_GAIN = 1000                 # V/V: a module without GAIN (every one before the field: the paper's gain)
+GAIN_MAX = 1000000                 # V/V, sanity bound
+
+
+def load_gain(module, where):
+    """The validated GAIN of `module` (V/V, 0 = unknown), LEGACY_GAIN if it has none."""
+    if not hasattr(module, "GAIN_CHECKSUM"):
+        if hasattr(module, "GAIN"):
+            _fail(where, "has GAIN but no GAIN_CHECKSUM")
+        return LEGACY_GAIN
+    g = _get(module, where, "GAIN", "i")
+    stored = _get(module, where, "GAIN_CHECKSUM", "i")
+    got = checksum_of(lambda n: g, GAIN_FIELDS)
+    if got != stored:
+        _fail(where, "GAIN_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
+              % (stored, got))
+    if not 0 <= g <= GAIN_MAX:
+        _fail(where, "GAIN %d outside 0..%d (V/V, 0 = unknown)" % (g, GAIN_MAX))
+    return g

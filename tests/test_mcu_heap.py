@@ -32,8 +32,8 @@ import sys
 from device import board_main
 m = board_main.load_weights()
 import device
-print(sorted(n for n in ("device.model", "device.weights") if n in sys.modules),
-      hasattr(device, "model"), hasattr(device, "weights"))
+print(sorted(n for n in ["device.weights"] + ["device." + v for v in board_main.VALIDATOR]
+             if n in sys.modules), hasattr(device, "model"), hasattr(device, "weights"))
 from device import model, weights      # importing again compiles them again
 print(model.load_model(weights).checksum == m.checksum)
 """)
