@@ -21,12 +21,11 @@ Ctrl-C outside a frame raises KeyboardInterrupt (`device.links.escape`).
 
 from device import frames as P
 from device import payloads as _pl
-from device import hand_config
 from device.board_commands import _PAYLOAD_LEN, Commands  # noqa: F401
 from device.board_modes import MAX_LINK_FAULTS, Modes  # noqa: F401
 from device.config import FAULT_LINK  # noqa: F401  (App.hold_reason after a fault in the link path)
 from device.links import LINK_TIMEOUT_MS, LinkStop, escape  # noqa: F401  (boards import it from here too)
-from device.stream_mode import StreamMode, send_state
+from device.stream_mode import send_state
 from device.ticks import ticks_diff
 
 FIRMWARE = "myohand-link 0.2"
@@ -44,61 +43,8 @@ class Board(Commands, Modes):
 
     def __init__(self, link, model=None, hal=None, app=None, flags=P.IF_HIL,
                  firmware=FIRMWARE, cfg=None, mode=P.MODE_IDLE, boot_error=""):
-        if model is None:
-            from device import model as _model
-            import device.weights
-            model = _model.load_model(device.weights)
-        self.link = link
-        self.model = model
-        self.hal = hal
-        self.cfg = cfg
-        self.enc = P.Encoder()
-        self.dec = P.Decoder()
-        self.rx = bytearray(64)
-        if hal is not None and app is None and not boot_error:
-            from device.app import App
-            app = App(hal, model, cfg)
-        self.app = app
-        self.stream = StreamMode(hal, link, self.enc, app) if hal is not None and not boot_error else None
-        self.mode = P.MODE_IDLE
-        self.state_every_window = False
-        self.flags = flags | (P.IF_CLASSIFY_STREAM if self.stream is not None else 0)
-        if boot_error:
-            self.flags = (self.flags & ~P.IF_HIL) | P.IF_BOOT_ERROR
-        self._hil_app = None
-        ch = hal.channels if hal is not None else model.channels
-        fs = hal.fs if hal is not None else model.fs
-        amin = hal.adc_min if hal is not None else model.adc_min
-        amax = hal.adc_max if hal is not None else model.adc_max
-        self.info_base = (ch, fs, amin, amax,
-                          hal.servos if hal is not None else SERVOS,
-                          hal.regions if hal is not None else REGIONS)
-        self.firmware = firmware
-        self.done = False
-        self.last_error = None
-        self._pending_hil = False
-        # a board whose home mode is RUN (boards/*/main.py): see the module docstring
-        self.home = mode
-        self.standalone = mode == P.MODE_RUN and hal is not None
-        self.link_faults = 0            # link faults so far
-        self.malformed = 0              # intact frames whose payload broke its layout (NAKed)
-        self._fault_run = 0             # ... since the last frame handled without one
-        self.offline = False            # MAX_LINK_FAULTS reached: the link is no longer read
-        self.repl_escape = bool(getattr(link, "repl_escape", False))
-        self.stale_us = STALE_US
-        c = cfg if cfg is not None else hand_config
-        self.host_timeout_us = c.HOST_TIMEOUT_MS * 1000
-        self.boot_error = boot_error    # the application did not start: why (INFO carries it)
-        self._esc = False
-        self._rx_t = 0
-        self._hil_fault = None
-        self._link_due = True
-        self._since_poll = 0
-        if mode == P.MODE_RUN:
-            self._enter(P.MODE_RUN)
-        elif mode == P.MODE_HIL:
-            self.mode = P.MODE_HIL
-            self._pending_hil = True
+        from device.board_init import init
+        init(self, link, model, hal, app, flags, firmware, cfg, mode, boot_error)
 
     # --- replies ---
     def reply(self, t, payload_len):

@@ -26,7 +26,8 @@ the classifier's machine code is compiled first (at import); `build` then
 loads the weights while the heap is young (compiled after the App's code,
 the validator hit MemoryError with 44 KB free) and forgets the boot-only
 modules (`forget`: the validator, the weights module,
-`device.hand_config_check`), and only then compiles `device.board_loop`
+`device.hand_config_check`, `device.app_init`, after the Board
+`device.board_init`), and only then compiles `device.board_loop`
 and `device.app` (`App` and `Board` are None until the first `build`); a
 BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
 buffers. Imports and build run `packed` (frequent collections). README,
@@ -124,13 +125,18 @@ def forget(name):
     """Drop the boot-only module `name` from sys.modules and its package
     (MicroPython only): compiled from .py its bytecode stays on the heap as
     long as it is imported, so the next collection frees it for the App's
-    buffers; importing it again compiles it again."""
+    buffers; importing it again compiles it again. Each entry is set to None
+    before it is deleted: a deleted slot of a MicroPython dict keeps its
+    value, which the collector would still follow."""
     if sys.implementation.name != "micropython":
         return
-    sys.modules.pop(name, None)
+    if name in sys.modules:
+        sys.modules[name] = None
+        sys.modules.pop(name)
     i = name.rfind(".")
     pkg = sys.modules.get(name[:i]) if i > 0 else None
     if pkg is not None and name[i + 1:] in pkg.__dict__:
+        setattr(pkg, name[i + 1:], None)
         delattr(pkg, name[i + 1:])
 
 
@@ -168,6 +174,7 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         return boot_failure(hal, open_link, e, cfg)
     finally:
         forget("device.hand_config_check")
+        forget("device.app_init")
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
@@ -178,6 +185,8 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     except BaseException:
         link.close()
         raise
+    finally:
+        forget("device.board_init")
     gc.collect()                # the loop allocates nothing from here on
     return board
 
@@ -227,6 +236,7 @@ def boot_failure(hal, open_link, err, cfg=None):
     m.adc_min = hal.adc_min
     m.adc_max = hal.adc_max
     board = Board(link, m, hal=hal, app=None, mode=frames.MODE_IDLE, cfg=cfg, boot_error=msg)
+    forget("device.board_init")
     board.restored = posture
     return board
 
