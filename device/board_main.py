@@ -26,7 +26,8 @@ the classifier's machine code is compiled first (at import); `build` then
 loads the weights while the heap is young (compiled after the App's code,
 the validator hit MemoryError with 44 KB free) and forgets the boot-only
 modules (`forget`: the validator, the weights module,
-`device.hand_config_check`), and only then compiles `device.board_loop`
+`device.hand_config_check`, `device.app_init`, after the Board
+`device.board_init`), and only then compiles `device.board_loop`
 and `device.app` (`App` and `Board` are None until the first `build`); a
 BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
 buffers. Imports and build run `packed` (frequent collections). README,
@@ -85,6 +86,8 @@ NO_WATCHDOG_FILE = "nowdt"          # if this file exists the hardware watchdog 
 STATUS_BOOT_ERROR = 3               # hal.status code: LED on phase of the boot-error blink
 BLINK_PERIOD_US = 2000000           # three 150 ms blinks, 150 ms apart, every 2 s
 BLINK_ON_US = 150000
+# the weights validator's modules (boot-only: `load_weights` forgets them)
+VALIDATOR = ("model", "model_fields", "model_check", "model_quality", "model_blocks", "model_plausible")
 
 
 def weights_path(name):
@@ -94,7 +97,7 @@ def weights_path(name):
 def load_weights(name="device.weights"):
     """Import and validate a weights module; any failure is a ValueError whose
     one-line text names the module file and the problem. On MicroPython the
-    validator (`device.model`) and the weights module are then forgotten
+    validator (`device.model` and its VALIDATOR modules) and the weights module are then forgotten
     (`forget`): the `Model` holds what the App needs."""
     from device import model as _model
     try:
@@ -102,30 +105,38 @@ def load_weights(name="device.weights"):
         for part in name.split(".")[1:]:
             mod = getattr(mod, part)
     except Exception as e:          # SyntaxError has no file name on MicroPython
-        forget("device.model")
+        _forget_validator()
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     try:
         return _model.load_model(mod)
     except Exception as e:
         raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
     finally:
-        forget("device.model")
-        forget("device.model_blocks")
-        forget("device.model_plausible")
+        _forget_validator()
         forget(name)
+
+
+def _forget_validator():
+    for n in VALIDATOR:
+        forget("device." + n)
 
 
 def forget(name):
     """Drop the boot-only module `name` from sys.modules and its package
     (MicroPython only): compiled from .py its bytecode stays on the heap as
     long as it is imported, so the next collection frees it for the App's
-    buffers; importing it again compiles it again."""
+    buffers; importing it again compiles it again. Each entry is set to None
+    before it is deleted: a deleted slot of a MicroPython dict keeps its
+    value, which the collector would still follow."""
     if sys.implementation.name != "micropython":
         return
-    sys.modules.pop(name, None)
+    if name in sys.modules:
+        sys.modules[name] = None
+        sys.modules.pop(name)
     i = name.rfind(".")
     pkg = sys.modules.get(name[:i]) if i > 0 else None
     if pkg is not None and name[i + 1:] in pkg.__dict__:
+        setattr(pkg, name[i + 1:], None)
         delattr(pkg, name[i + 1:])
 
 
@@ -163,6 +174,7 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         return boot_failure(hal, open_link, e, cfg)
     finally:
         forget("device.hand_config_check")
+        forget("device.app_init")
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
@@ -173,6 +185,8 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
     except BaseException:
         link.close()
         raise
+    finally:
+        forget("device.board_init")
     gc.collect()                # the loop allocates nothing from here on
     return board
 
@@ -222,6 +236,7 @@ def boot_failure(hal, open_link, err, cfg=None):
     m.adc_min = hal.adc_min
     m.adc_max = hal.adc_max
     board = Board(link, m, hal=hal, app=None, mode=frames.MODE_IDLE, cfg=cfg, boot_error=msg)
+    forget("device.board_init")
     board.restored = posture
     return board
 
