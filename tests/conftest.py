@@ -8,14 +8,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mpy  # noqa: E402
 
-# the CPython tests' fake HAL and classifier (tests/standins/handfakes.py), importable as
-# `handfakes`; only that module: standins/ also holds stand-in `machine` etc., never put on
-# CPython's path
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location("handfakes", Path(__file__).resolve().parent / "standins" / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
+# the tests' fake HAL and classifier (tests/standins/handfakes.py) and fake link
+# (tests/standins/linkwire.py), importable as `handfakes` and `linkwire`; only these
+# modules: standins/ also holds stand-in `machine` etc., never put on CPython's path
+for _name in ("handfakes", "linkwire"):
+    if _name not in sys.modules:
+        import importlib.util
+        _spec = importlib.util.spec_from_file_location(_name, Path(__file__).resolve().parent / "standins" / (_name + ".py"))
+        sys.modules[_name] = importlib.util.module_from_spec(_spec)
+        _spec.loader.exec_module(sys.modules[_name])
 
 # `@pytest.mark.mcu` runs the test once per MicroPython target (mpy.TARGETS);
 # `@pytest.mark.mcu(targets=mpy.UNIX)` restricts it (e.g. a test that needs

@@ -6,18 +6,10 @@ from pathlib import Path
 
 import pytest
 
-# handfakes only: tests/standins also holds stand-in `machine` etc., never put on CPython's path
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location(
-        "handfakes", Path(__file__).resolve().parent / "standins" / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
-
-from device import hand_config as hc  # noqa: E402
-from device.control import SPEED_MAX_Q8, Hand, Smoother, Speed, actions_for  # noqa: E402
-from device.servo import Servos  # noqa: E402
-from handfakes import FakeHAL  # noqa: E402
+from device import hand_config as hc
+from device.control import SPEED_MAX_Q8, Hand, Smoother, Speed, actions_for
+from device.servo import Servos
+from handfakes import FakeHAL
 
 REST, OPEN, GRASP, CW, CCW = range(5)
 HOP_US = 32000

@@ -10,7 +10,9 @@ gives it)."""
 
 import pytest
 
-from mpy import run_micropython
+from mpy import ROOT, run_micropython
+
+STANDINS = ROOT / "tests" / "standins"
 
 SCRIPT = r"""
 from array import array
@@ -18,17 +20,11 @@ from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
 from device.control import Hand, Speed, _twin
 from device.servo import Servos
-
-
-class HAL:
-    servos = 3
-
-    def servo_pulse_us(self, i, p):
-        pass
+from handfakes import FakeHAL
 
 
 def make(cfg, fast):
-    s = Servos(HAL(), cfg, 32000)
+    s = Servos(FakeHAL(), cfg, 32000)
     s.start(cfg.SAFE_POSTURE_DD)
     h = Hand(cfg, s, 32000)
     if not fast:
@@ -106,7 +102,7 @@ print("slow_slew", *run(hc.Config(SERVO_SLEW_DDPS=(1600, 2100, 1000))))
 
 @pytest.mark.mcu
 def test_viper_hand_update_equals_python():
-    lines = run_micropython(SCRIPT).strip().splitlines()
+    lines = run_micropython(SCRIPT, extra_path=[STANDINS]).strip().splitlines()
     assert lines[0] == "fast True"
     name, starts = lines[1].split()        # the evidence onset ran heap-locked, and started movements
     assert name == "evidence_starts" and int(starts) > 5

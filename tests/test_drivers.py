@@ -1,24 +1,15 @@
 """Servo and tactile drivers and the hand configuration (device/servo.py, tactile.py, hand_config.py)."""
 
-import sys
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
-# handfakes only: tests/standins also holds stand-in `machine` etc., never put on CPython's path
-if "handfakes" not in sys.modules:
-    import importlib.util
-    _spec = importlib.util.spec_from_file_location(
-        "handfakes", Path(__file__).resolve().parent / "standins" / "handfakes.py")
-    sys.modules["handfakes"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["handfakes"])
-
-from device import hand_config as hc  # noqa: E402
-from device.servo import Servos  # noqa: E402
-from device.tactile import Tactile  # noqa: E402
-from handfakes import FakeHAL  # noqa: E402
-from mpy import run_micropython  # noqa: E402
+from device import hand_config as hc
+from device.servo import Servos
+from device.tactile import Tactile
+from handfakes import FakeHAL
+from mpy import run_micropython
 
 HOP_US = 32000
 

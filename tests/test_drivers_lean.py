@@ -6,27 +6,7 @@ linear search of the FSR table, `Tactile.mv_of`) for every input."""
 from device import hand_config as hc
 from device.servo import Servos
 from device.tactile import Tactile
-
-
-class _HAL:
-    servos = 3
-    regions = 3
-    fsr_max = 4095
-    supply_mv = 3300
-
-    def __init__(self):
-        self.pulses = {}
-        self.duty = {}
-        self.fsr = [0, 0, 0]
-
-    def servo_pulse_us(self, i, p):
-        self.pulses[i] = p
-
-    def motor_duty(self, r, d):
-        self.duty[r] = d
-
-    def fsr_read(self, r):
-        return self.fsr[r]
+from handfakes import FakeHAL
 
 
 def _linear_force(t, counts):
@@ -42,7 +22,7 @@ def _linear_force(t, counts):
 
 
 def test_refresh_writes_pulse_of_every_angle():
-    hal = _HAL()
+    hal = FakeHAL()
     s = Servos(hal, hc, 32000)
     s.start(hc.SAFE_POSTURE_DD)
     for a in range(-50, 1900, 7):
@@ -54,8 +34,7 @@ def test_refresh_writes_pulse_of_every_angle():
 
 def test_sense_matches_linear_search_for_every_reading():
     for fsr_max in (4095, 1023, 65535 // 16):
-        hal = _HAL()
-        hal.fsr_max = fsr_max
+        hal = FakeHAL(fsr_max=fsr_max)
         t = Tactile(hal, hc, 32000)
         for v in range(fsr_max + 1):
             hal.fsr = [v, fsr_max - v, v // 2]
@@ -66,7 +45,7 @@ def test_sense_matches_linear_search_for_every_reading():
 
 
 def test_drive_matches_mv_of_and_kicks():
-    hal = _HAL()
+    hal = FakeHAL()
     t = Tactile(hal, hc, 32000)
     f_hi = hc.FORCE_FEEDBACK_MAX_MN + 500
     for f in list(range(0, f_hi, 37)) + list(range(f_hi, -1, -41)):

@@ -13,9 +13,12 @@ import pytest
 
 from device import protocol as P
 from hal_sim import bridge
+from linkwire import Wire, decode_frames
 from hal_sim.world import World
 import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
+
+STANDINS = ROOT / "tests" / "standins"
 
 FIELDS = ("t", "windows", "decision", "raw_class", "confidence", "angles", "duty", "hold", "forces")
 
@@ -95,44 +98,8 @@ def test_bridge_reports_a_far_end_that_dies():
 
 # --- the board loop in this interpreter, on a fake link ---
 
-class FakeLink:
-    """In-memory link: `inbox` is what the desktop sent, `outbox` what the board wrote."""
-
-    def __init__(self):
-        self.inbox = bytearray()
-        self.outbox = bytearray()
-
-    def write(self, buf, n):
-        self.outbox += buf[:n]
-
-    def read_available(self, buf):
-        k = min(len(buf), len(self.inbox))
-        buf[:k] = self.inbox[:k]
-        del self.inbox[:k]
-        return k
-
-    def readinto(self, buf, n):
-        return self.read_available(memoryview(buf)[:n])
-
-    def frames(self):
-        dec = P.Decoder()
-        out = []
-        i = 0
-        data = bytes(self.outbox)
-        self.outbox.clear()
-        while True:
-            t = dec.poll()
-            if t != P.NONE:
-                out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
-                continue
-            if i >= len(data):
-                return out
-            i = dec.feed(data, i, len(data))
-
-
 def _command(link, enc, t, payload=b""):
-    n = enc.frame(t, payload)
-    link.inbox += enc.buf[:n]
+    link.feed(enc.buf[:enc.frame(t, payload)])
 
 
 def test_streaming_holds_the_hand_still():
@@ -140,7 +107,7 @@ def test_streaming_holds_the_hand_still():
     from hal_sim.hal import SimHAL
     world = World(seed=3)
     world.set_gesture("grasp")
-    link = FakeLink()
+    link = Wire()
     enc = P.Encoder()
     board = Board(link, hal=SimHAL(world, block=16))
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_RUN, P.SF_STATE]))
@@ -192,7 +159,7 @@ def test_streaming_with_classification_reports_but_never_moves():
     from hal_sim.hal import SimHAL
     world = World(seed=3)
     world.set_gesture("grasp")
-    link = FakeLink()
+    link = Wire()
     enc = P.Encoder()
     board = Board(link, hal=SimHAL(world, block=16))
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_RUN]))
@@ -225,7 +192,7 @@ def test_streaming_with_classification_reports_but_never_moves():
 def test_board_refuses_other_versions_and_unknown_commands():
     from device.link_main import Board
     from hal_sim.hal import SimHAL
-    link = FakeLink()
+    link = Wire()
     board = Board(link, hal=SimHAL(World(seed=1)))
     enc = P.Encoder()
     enc.version = P.VERSION + 1
@@ -251,29 +218,8 @@ from device import protocol as P
 from device.ringbuf import RingBuffer
 from device.hal_stream import StreamHAL
 from device.stream_mode import StreamMode
-
-class MemLink:
-    def __init__(self, data, sink):
-        self.data = data
-        self.pos = 0
-        self.sink = sink
-        self.n = 0
-    def readinto(self, buf, n):
-        k = len(self.data) - self.pos
-        if k > n:
-            k = n
-        d = self.data
-        p = self.pos
-        for i in range(k):
-            buf[i] = d[p + i]
-        self.pos = p + k
-        return k
-    def write(self, buf, n):
-        s = self.sink
-        m = self.n
-        for i in range(n):
-            s[m + i] = buf[i]
-        self.n = m + n
+from handfakes import FakeHAL
+from linkwire import Wire
 
 def value(k, c):
     return (k * 7 + c * 1000) & 4095
@@ -296,23 +242,12 @@ for blk in range(12):
     data[nd:nd + k] = eb[:k]
     nd += k
 data = memoryview(data)[:nd]
-sink = bytearray(2000)              # 11 T_ACTUATORS frames
-link = MemLink(data, sink)
+link = Wire(script=data, cap=2000)  # output: 11 T_ACTUATORS frames
 hal = StreamHAL(link)
 ring = RingBuffer(3, 128, 64)
 hal.start_emg(ring)
 res = array('i', [0, 0, 0])
-
-class FakeHAL:
-    channels = 3
-    adc_min = 0
-    adc_max = 4095
-    def start_emg(self, ring):
-        self.ring = ring
-    def stop_emg(self):
-        pass
-out = bytearray(4000)               # 12 T_SAMPLES frames of 32 x 3 ENC_12
-slink = MemLink(b'', out)
+slink = Wire(cap=4000)              # output: 12 T_SAMPLES frames of 32 x 3 ENC_12
 sm = StreamMode(FakeHAL(), slink, P.Encoder())
 sm.start(32, 1, 0)
 frame = array('H', [0, 0, 0])
@@ -344,26 +279,26 @@ try:
 finally:
     micropython.heap_unlock()
 print(res[0], res[1], hal.fsr[0], hal.fsr[2], hal.ticks_us(), res[2])
-print(bytes(sink[:link.n]).hex())
-print(bytes(out[:slink.n]).hex())
+print(link.hexout())
+print(slink.hexout())
 """
 
 
 @pytest.mark.mcu
 def test_device_link_code_allocates_nothing_under_micropython():
-    lines = run_micropython(_ALLOC_SCRIPT).split("\n")
+    lines = run_micropython(_ALLOC_SCRIPT, extra_path=[STANDINS]).split("\n")
     windows, consumed, fsr0, fsr2, ticks, sent = map(int, lines[0].split())
     assert consumed == 11 * 64 and (fsr0, fsr2) == (10, 30) and ticks == 11 * 64 * 500
     assert windows == 10                 # windows end at 128, 192, ..., 704 samples
     assert sent == 12                    # 6 x 64 samples in frames of 32
     # what the StreamHAL sent: one ACTUATORS per poll, commands as given
-    dec_frames = _decode(bytes.fromhex(lines[1]))
+    dec_frames = decode_frames(bytes.fromhex(lines[1]))
     acts = [P.parse_actuators(p, 0, len(p)) for t, p in dec_frames]
     assert len(acts) == 11 and acts[-1][0] == 10 * 64
     assert acts[-1][1] == {9 % 3: 1009} and acts[-1][2] == {1: 900}
     # what the stream mode sent: contiguous sample frames with the pushed counts
     k = 0
-    for t, p in _decode(bytes.fromhex(lines[2])):
+    for t, p in decode_frames(bytes.fromhex(lines[2])):
         assert t == P.T_SAMPLES and P.get_u32(p, 0) == k
         n = P.check_samples(p, 0, len(p), 3)
         vals = [P.get_value(p, P.SAMPLE_HEADER, j, P.ENC_12) for j in range(3 * n)]
@@ -372,45 +307,11 @@ def test_device_link_code_allocates_nothing_under_micropython():
     assert k == 6 * 64
 
 
-def _decode(data):
-    dec = P.Decoder()
-    out = []
-    i = 0
-    while True:
-        t = dec.poll()
-        if t != P.NONE:
-            out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
-            continue
-        if i >= len(data):
-            return out
-        i = dec.feed(data, i, len(data))
-
-
 _HIL_LOOP_SCRIPT = r"""
 import micropython
 from array import array
 from device import frames as P, payloads as S      # what a board imports (not the desktop parsers)
-
-class MemLink:
-    def __init__(self, data, sink):
-        self.data = data
-        self.pos = 0
-        self.sink = sink
-        self.n = 0
-        self.frames = 0
-    def readinto(self, buf, n):
-        k = len(self.data) - self.pos
-        if k > n:
-            k = n
-        d = self.data
-        p = self.pos
-        for i in range(k):
-            buf[i] = d[p + i]
-        self.pos = p + k
-        return k
-    def write(self, buf, n):
-        self.n += n
-        self.frames += 1
+from linkwire import Wire
 
 enc = P.Encoder()
 eb = memoryview(enc.buf)
@@ -435,7 +336,7 @@ gc.collect()
 from device.hal_stream import StreamHAL
 from device.stream_mode import send_state
 from device.app import App
-link = MemLink(memoryview(data)[:nd], None)
+link = Wire(script=memoryview(data)[:nd], keep=False)   # output only counted
 hal = StreamHAL(link)
 app = App(hal)
 app.start()
@@ -451,7 +352,7 @@ try:
     steps(40)
 finally:
     micropython.heap_unlock()
-print(res[0], app.windows, link.frames, hal.consumed)
+print(res[0], app.windows, link.writes, hal.consumed)
 """
 
 
@@ -460,7 +361,7 @@ print(res[0], app.windows, link.frames, hal.consumed)
 @pytest.mark.mcu(targets=mpy.UNIX + mpy.MPY_BOARDS)
 def test_hil_device_loop_allocates_nothing_under_micropython():
     """App + StreamHAL + T_STATE, the device side of every HIL window, under heap_lock."""
-    windows, app_windows, frames, consumed = map(int, run_micropython(_HIL_LOOP_SCRIPT).split())
+    windows, app_windows, frames, consumed = map(int, run_micropython(_HIL_LOOP_SCRIPT, extra_path=[STANDINS]).split())
     assert windows == app_windows and windows >= 20
     assert consumed == 64 * (windows + 2)          # the first window needs two blocks
     assert frames == windows + consumed // 64     # one T_STATE per window, one T_ACTUATORS per block
@@ -473,12 +374,12 @@ def test_small_blocks_give_the_same_decisions():
 
 def test_malformed_hil_frame_ends_the_run_with_a_nak_and_the_board_goes_on():
     from device.link_main import Board
-    link = FakeLink()
+    link = Wire()
     board = Board(link)                       # no board HAL: the micropython-subprocess case
     enc = P.Encoder()
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_HIL]))
     length = P.put_samples_header(enc.buf, P.HEADER, 0, 2, 4, P.ENC_12)   # 2 channels, not 3
-    link.inbox += enc.buf[:enc.finish(P.C_EMG_IN, length)]
+    link.feed(enc.buf[:enc.finish(P.C_EMG_IN, length)])
     _command(link, enc, P.C_GET_INFO)
     _command(link, enc, P.C_SIM_GESTURE, b"\xff\xfe")                      # not text
     board.step()                              # SET_MODE -> HIL run -> bad frame

@@ -67,15 +67,13 @@ def test_file_store_a_torn_slot_file_is_harmless(tmp_path):
     assert FL.read_newest(st, 3, out) == (1, 0) and list(out) == [600, 700, 800]
 
 
-class StoreHAL(FakeHAL):
-    def __init__(self):
-        super().__init__()
-        self.posture_store = FL.MemStore()
-        self.posture_fast = FL.SimRtc()
+def store_hal():
+    """A FakeHAL with a flash posture store and a reset-surviving RAM."""
+    return FakeHAL(posture_store=FL.MemStore(), posture_fast=FL.SimRtc())
 
 
 def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_one():
-    hal = StoreHAL()
+    hal = store_hal()
     app, _ = fake_app([REST] * 5 + [CW] * 30 + [REST] * 200, hal)
     assert not app.servos.started and hal.posture_store.writes == 0      # no record: limp, nothing saved
     windows(app, 7)                                    # the first CW decision: live, recorded
@@ -101,7 +99,7 @@ def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_on
 
 
 def test_posture_writes_are_rate_limited_and_only_after_settling():
-    hal = StoreHAL()
+    hal = store_hal()
     # wrist back and forth, each movement 8 windows, no pause: never settled
     script = [REST] * 3 + [OPEN] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
     app, _ = fake_app(script, hal)
@@ -113,7 +111,7 @@ def test_posture_writes_are_rate_limited_and_only_after_settling():
 
 
 def test_a_failing_store_never_stops_the_hand():
-    hal = StoreHAL()
+    hal = store_hal()
     hal.posture_store.fail = True
     app, _ = fake_app([REST] * 3 + [CW] * 20 + [REST] * 100, hal)
     windows(app, 120)
@@ -121,7 +119,7 @@ def test_a_failing_store_never_stops_the_hand():
 
 
 def test_a_restored_posture_outside_the_travel_is_rejected_and_the_hand_stays_limp():
-    hal = StoreHAL()
+    hal = store_hal()
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [0, 1790, 900], 3, 3)
     hal.posture_store.save(0, buf)
@@ -414,11 +412,7 @@ print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
 
 def test_stream_mode_sends_signed_counts_for_a_signed_adc():
     from device.stream_mode import StreamMode
-
-    class SignedHAL(FakeHAL):
-        adc_min = -32768
-        adc_max = 32767
-    sm = StreamMode(SignedHAL(), MemLink(), F.Encoder())
+    sm = StreamMode(FakeHAL(adc_min=-32768, adc_max=32767), MemLink(), F.Encoder())
     assert sm.kind == F.ENC_S16
 
 

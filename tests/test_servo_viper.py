@@ -5,34 +5,24 @@ far and near, angles outside the travel and negative, every servo's slew."""
 
 import pytest
 
-from mpy import run_micropython
+from mpy import ROOT, run_micropython
+
+STANDINS = ROOT / "tests" / "standins"
 
 SCRIPT = r"""
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
 from device.servo import Servos, _slew_pulses
-
-
-class HAL:
-    servos = 3
-
-    def __init__(self):
-        self.log = []
-        self.n = 0
-
-    def servo_pulse_us(self, i, p):
-        self.log[self.n] = i * 10000 + p
-        self.n += 1
+from handfakes import FakeHAL
 
 
 def make(fast):
-    h = HAL()
-    h.log = [0] * 8000
+    h = FakeHAL(log=8000)
     s = Servos(h, hc, 32000)
     if not fast:
         s._fast = None
     s.start(hc.SAFE_POSTURE_DD)
-    h.n = 0
+    h.nlog = 0
     return h, s
 
 
@@ -63,13 +53,13 @@ for rep in range(600):
     same += sv.pos == sp.pos and sv.pulse == sp.pulse
     lo = min(lo, min(sp.pos))
     hi = max(hi, max(sp.pos))
-print("same", same, hv.n == hp.n and hv.log == hp.log, lo, hi)
+print("same", same, hv.nlog == hp.nlog and hv.log == hp.log, lo, hi)
 """
 
 
 @pytest.mark.mcu
 def test_viper_servo_update_equals_python():
-    lines = run_micropython(SCRIPT).strip().splitlines()
+    lines = run_micropython(SCRIPT, extra_path=[STANDINS]).strip().splitlines()
     assert lines[0] == "fast True"
     assert lines[1] == "used True True"
     cols = lines[2].split()

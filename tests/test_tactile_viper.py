@@ -10,34 +10,19 @@ calibration segment)."""
 
 import pytest
 
-from mpy import run_micropython
+from mpy import ROOT, run_micropython
+
+STANDINS = ROOT / "tests" / "standins"
 
 SCRIPT = r"""
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
 from device.tactile import Tactile, _twins
-
-
-class HAL:
-    regions = 3
-    supply_mv = 3300
-
-    def __init__(self, fsr_max):
-        self.fsr_max = fsr_max
-        self.log = [0] * 4000
-        self.n = 0
-        self.v = [0, 0, 0]
-
-    def fsr_read(self, r):
-        return self.v[r]
-
-    def motor_duty(self, r, d):
-        self.log[self.n] = r * 100000 + d
-        self.n += 1
+from handfakes import FakeHAL
 
 
 def make(cfg, fsr_max, fast):
-    h = HAL(fsr_max)
+    h = FakeHAL(fsr_max=fsr_max, log=4000)
     t = Tactile(h, cfg, 32000)
     if not fast:
         t._ftab = t._mtab = None
@@ -76,7 +61,7 @@ def run(cfg, fmax):       # in a function: module-level names would grow the glo
                 v = k % (fmax + 1)
             if bad and r == 1 + rep % 2:
                 v = fmax + 1 + k % 5            # a bad reading: raises after the regions before it
-            hv.v[r] = hp.v[r] = max(0, v if bad else min(v, fmax))
+            hv.fsr[r] = hp.fsr[r] = max(0, v if bad else min(v, fmax))
         if not bad:
             heap_lock()
         try:
@@ -103,7 +88,7 @@ def run(cfg, fmax):       # in a function: module-level names would grow the glo
             heap_unlock()
         kicks += max(tp._kick) > 0
         same += same_err and state(tv) == state(tp)
-    print("same", same, raised, kicks > 0, hv.n == hp.n and hv.log[:hv.n] == hp.log[:hp.n])
+    print("same", same, raised, kicks > 0, hv.nlog == hp.nlog and hv.log[:hv.nlog] == hp.log[:hp.nlog])
 
 
 for cfg, fmax in cfgs:
@@ -113,7 +98,7 @@ for cfg, fmax in cfgs:
 
 @pytest.mark.mcu
 def test_viper_tactile_equals_python():
-    lines = run_micropython(SCRIPT).strip().splitlines()
+    lines = run_micropython(SCRIPT, extra_path=[STANDINS]).strip().splitlines()
     assert lines[0] == "fast True"
     for i in (1, 3):
         assert lines[i] == "used True True", lines

@@ -21,16 +21,6 @@ class WDT:
         self.feeds += 1
 
 
-class TickingHAL(FakeHAL):
-    """FakeHAL whose sampling path ticks the software deadline, as a board's IRQ does."""
-    guard = None
-
-    def poll(self):
-        super().poll()
-        if self.guard is not None and self.emg_on:
-            self.guard.tick(1)
-
-
 class Boom(Exception):
     pass
 
@@ -51,7 +41,7 @@ def run_hops(app, hal, n):
 
 @pytest.mark.parametrize("part", ["servo", "fsr", "classifier"])
 def test_a_window_path_that_raises_for_200_hops_gets_no_feed_and_trips_the_deadline(part):
-    hal = TickingHAL()
+    hal = FakeHAL(tick_guard=True)             # sampling ticks the deadline, as a board's IRQ does
     clf = ScriptedClassifier(bytes([REST] * 5 + [GRASP] * 400))
     app = App(hal, classifier=clf)
     app.guard.wdt = w = WDT()

@@ -1,27 +1,46 @@
-"""Test doubles for the device loop (CPython and MicroPython): a fake HAL with
-a one-object world, and a scripted classifier. Allocation-free per call.
+"""Test doubles for the device loop (CPython and MicroPython): the one fake
+HAL of the tests, with a one-object world, and a scripted classifier.
+Allocation-free per call.
 
 FakeHAL world: region r is touched when its servo (REGION_SERVO) passes
 `contact_dd[r]` (deci-degrees; -1 = nothing there); the FSR then reads
-`stiffness` counts per deci-degree of further closing (clamped to fsr_max).
+`stiffness` counts per deci-degree of further closing (clamped to 4095).
+
+FakeHAL options (keyword arguments): `adc_min`/`adc_max` (counts: a signed
+ADC), `fsr_max` (counts), `posture_store`/`posture_fast` (the board's
+posture stores; None: the board's default), `tick_guard` (poll ticks the
+App's software deadline `hal.guard` once per frame while sampling, as a
+board's sampling IRQ does), `log` (length of `log`, which records every
+write in order: LOG_SERVO + 100000 * servo + pulse_us, LOG_MOTOR + 100000 *
+region + duty_u16; `nlog` entries so far).
 """
 
 from array import array
 
 from device.ringbuf import RingBuffer
 
+LOG_SERVO = 1000000     # FakeHAL.log entry kinds (see the module docstring)
+LOG_MOTOR = 2000000
+
 
 class FakeHAL:
     channels = 3
     fs = 2000
-    adc_min = 0
-    adc_max = 4095
     servos = 3
     regions = 3
-    fsr_max = 4095
     supply_mv = 3300
 
-    def __init__(self, region_servo=(0, 1, 1), closing_sign=(1, 1)):
+    def __init__(self, region_servo=(0, 1, 1), closing_sign=(1, 1), adc_min=0, adc_max=4095, fsr_max=4095,
+                 posture_store=None, posture_fast=None, tick_guard=False, log=0):
+        self.adc_min = adc_min
+        self.adc_max = adc_max
+        self.fsr_max = fsr_max
+        self.posture_store = posture_store
+        self.posture_fast = posture_fast
+        self.tick_guard = tick_guard
+        self.guard = None                   # App.start sets it
+        self.log = array("i", [0] * log)
+        self.nlog = 0
         self.ring = None
         self.frame = array("H", [2048, 2048, 2048])
         self.t_us = 0
@@ -66,14 +85,22 @@ class FakeHAL:
                 self.lp[c] = y
                 self.frame[c] = 2048 + y
             self.ring.push_frame(self.frame)
+            if self.tick_guard and self.guard is not None:
+                self.guard.tick(1)
         self.t_us += self.period_us
 
     def ticks_us(self):
         return self.t_us
 
+    def _log(self, entry):
+        if len(self.log):               # a full log raises IndexError: make it longer
+            self.log[self.nlog] = entry
+            self.nlog += 1
+
     def servo_pulse_us(self, index, pulse_us):
         self.pulse[index] = pulse_us
         self.pulse_writes += 1
+        self._log(LOG_SERVO + 100000 * index + pulse_us)
         if pulse_us:
             if pulse_us < self.pulse_min[index]:
                 self.pulse_min[index] = pulse_us
@@ -100,6 +127,7 @@ class FakeHAL:
         if not 0 <= duty_u16 <= 65535:
             raise ValueError("duty out of range")
         self.duty[region] = duty_u16
+        self._log(LOG_MOTOR + 100000 * region + duty_u16)
         if duty_u16 > self.duty_max:
             self.duty_max = duty_u16
 
