@@ -14,6 +14,7 @@ import tty
 import pytest
 
 from device import protocol as P
+from linkwire import PySerial, Wire
 import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
 
@@ -249,40 +250,15 @@ def decode(data):
         i = dec.feed(data, i, len(data))
 
 
-class _BytesSerial:
-    """pyserial-shaped reader over captured bytes, for trainer.link.Link."""
-
-    def __init__(self, data):
-        self.data = bytearray(data)
-
-    @property
-    def in_waiting(self):
-        return len(self.data)
-
-    def read(self, n):
-        d = bytes(self.data[:n])
-        del self.data[:n]
-        return d
-
-    def write(self, data):
-        return len(data)
-
-    def flush(self):
-        pass
-
-    def close(self):
-        pass
-
-
 def desktop_chunks(data, channels=3):
     """What `trainer.link.Link` makes of the board's output."""
     from trainer.link import Link
-    link = Link("captured", ser=_BytesSerial(data))
+    link = Link("captured", ser=PySerial(Wire(script=data)))
     link.channels = channels
     chunks = []
     while True:
         got = link.poll()
-        if not got and not link.ser.data:
+        if not got and not link.ser.in_waiting:
             break
         chunks.extend(got)
     return link, chunks
@@ -753,35 +729,15 @@ def test_trainer_record_against_the_pico_main_over_a_pty(tmp_path):
 
 # --- a host that reconnects (its sequence numbers restart at 0) --------------------
 
-class _MemLink:
-    def __init__(self):
-        self.inbox = bytearray()
-        self.outbox = bytearray()
-
-    def write(self, buf, n):
-        self.outbox += buf[:n]
-
-    def read_available(self, buf):
-        k = min(len(buf), len(self.inbox))
-        buf[:k] = self.inbox[:k]
-        del self.inbox[:k]
-        return k
-
-    def readinto(self, buf, n):
-        return self.read_available(memoryview(buf)[:n])
-
-
 def test_a_host_that_reconnects_is_answered():
     from device.link_main import Board
     from hal_sim.hal import SimHAL
     from hal_sim.world import World
-    link = _MemLink()
+    link = Wire()
     board = Board(link, hal=SimHAL(World(seed=1)))
     for session in range(3):
         enc = P.Encoder()                       # a new host: sequence numbers from 0 again
         for _ in range(4 - session):
-            link.inbox += enc.buf[:enc.frame(P.C_GET_INFO)]
+            link.feed(enc.buf[:enc.frame(P.C_GET_INFO)])
         board.step()
-        frames, _ = decode(bytes(link.outbox))
-        link.outbox.clear()
-        assert [t for t, _, _ in frames] == [P.T_INFO] * (4 - session), session
+        assert [t for t, _ in link.frames()] == [P.T_INFO] * (4 - session), session

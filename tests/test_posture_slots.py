@@ -17,6 +17,7 @@ from device.stream_mode import send_state
 from device import protocol
 from hal_sim.flash import MODELS, CutStore, FullStore, PowerCut
 from handfakes import FakeHAL, ScriptedClassifier
+from linkwire import Wire, decode_frames
 
 REST, OPEN, GRASP, CW, CCW = range(5)
 HOP_US = 32000
@@ -246,24 +247,12 @@ def test_a_reset_tearing_the_ram_copy_restores_the_window_before(model):
 
 # --- a full flash ----------------------------------------------------------------
 
-class Capture:
-    def __init__(self):
-        self.out = bytearray()
-
-    def write(self, buf, n):
-        self.out += buf[:n]
-
-
 def last_state(link):
-    dec = F.Decoder()
-    dec.feed(link.out)
     st = None
-    while True:
-        t = dec.poll()
-        if t == F.NONE:
-            return st
+    for t, p in decode_frames(link.out, link.nout):
         if t == F.T_STATE:
-            st = protocol.parse_state(dec.buf, dec.pos, dec.length)
+            st = protocol.parse_state(p, 0, len(p))
+    return st
 
 
 def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_the_old_record():
@@ -305,11 +294,11 @@ def test_a_full_flash_is_a_visible_fault_that_does_not_move_the_hand_and_keeps_t
     assert app.angles[2] > 1200                                 # the hand worked on
     assert app.posture.source == "store"
     assert 5 in codes and codes.count(5) >= 2                   # the store-fault blink (LED off phases)
-    link = Capture()
+    link = Wire()
     enc = F.Encoder()
     send_state(link, enc, app, 0, app.decision)
     assert last_state(link)["store_fault"] == 1
-    link = Capture()
+    link = Wire()
     send_state(link, enc, twin_app, 0, twin_app.decision)
     assert last_state(link)["store_fault"] == 0
     hal.posture_fast.power_off()                                # power cut: the old record, not a first boot

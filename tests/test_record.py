@@ -15,6 +15,7 @@ from device import protocol as P
 from trainer import link as L
 from trainer.record import Session, make_plan
 from host.recording import load_recording
+from linkwire import PySerial, Wire
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -222,35 +223,10 @@ def test_session_splits_chunks_into_segments_and_skips_lost_time():
 
 # --- the desktop link on a fake port ---
 
-class FakeSerial:
-    """What the board sends is `rx`; what the link writes lands in `tx`."""
-
-    def __init__(self, rx=b"", fail_after=None):
-        self.rx = bytearray(rx)
-        self.tx = bytearray()
-        self.fail_after = fail_after
-
-    @property
-    def in_waiting(self):
-        return len(self.rx)
-
-    def read(self, n):
-        if not self.rx and self.fail_after is not None:
-            import serial
-            raise serial.SerialException("read failed: [Errno 5] Input/output error")
-        k = min(n, len(self.rx), 37)           # odd chunks: frames split across reads
-        data = bytes(self.rx[:k])
-        del self.rx[:k]
-        return data
-
-    def write(self, data):
-        self.tx += data
-
-    def flush(self):
-        pass
-
-    def close(self):
-        pass
+def fake_serial(rx=b"", fail_empty=False):
+    """A desktop port: what the board sends is `rx`, read in odd chunks
+    (frames split across reads); `fail_empty`: a read with nothing there fails."""
+    return PySerial(Wire(script=bytes(rx)), chunk=37, fail_empty=fail_empty)
 
 
 def _samples_frame(enc, index, n=32, value=100):
@@ -271,7 +247,7 @@ def test_link_counts_sample_gaps_and_resyncs():
             stream += b"\x00\xa5\x5a\x01garbage" + f[:20]   # garbage, half a frame, then the rest lost
             continue
         stream += f
-    ser = FakeSerial(stream)
+    ser = fake_serial(stream)
     link = L.Link("fake", ser=ser)
     link.channels = 3
     chunks = []
@@ -291,7 +267,7 @@ def test_link_version_mismatch_is_a_clear_error():
     board = P.Encoder()
     board.version = P.VERSION + 1
     info = P.info_payload(3, 2000, 0, 4095, 3, 3, 0, 0, 128, 64, "future", ("rest",))
-    ser = FakeSerial(bytes(board.buf[:board.frame(P.T_INFO, info)]))
+    ser = fake_serial(bytes(board.buf[:board.frame(P.T_INFO, info)]))
     link = L.Link("/dev/ttyFAKE", ser=ser)
     with pytest.raises(P.VersionError) as e:
         link.hello(timeout=1.0)
@@ -299,9 +275,9 @@ def test_link_version_mismatch_is_a_clear_error():
     assert "/dev/ttyFAKE" in msg and "v%d" % (P.VERSION + 1) in msg and "v%d" % P.VERSION in msg
     # and a board that NAKs our version
     nak = bytes([P.C_GET_INFO, 0, 0, P.ERR_VERSION, P.VERSION + 3])
-    ser = FakeSerial()
+    ser = fake_serial()
     e2 = P.Encoder()
-    ser.rx += e2.buf[:e2.frame(P.T_NAK, nak)]
+    ser.w.feed(e2.buf[:e2.frame(P.T_NAK, nak)])
     with pytest.raises(P.VersionError, match="v%d" % (P.VERSION + 3)):
         L.Link("/dev/ttyFAKE", ser=ser).hello(timeout=1.0)
 
@@ -316,7 +292,7 @@ def test_link_drops_samples_of_an_old_stream_until_the_ack():
     rx += enc.buf[:enc.frame(P.T_ACK, ack)]
     for k in range(2):
         rx += _samples_frame(enc, 32 * k)
-    link = L.Link("fake", ser=FakeSerial(rx))
+    link = L.Link("fake", ser=fake_serial(rx))
     link.channels = 3
     assert link.start_stream() == 0
     chunks = [c for _ in range(10) for c in link.poll()]
@@ -325,6 +301,6 @@ def test_link_drops_samples_of_an_old_stream_until_the_ack():
 
 
 def test_link_lost_port_raises_link_lost():
-    link = L.Link("/dev/ttyGONE", ser=FakeSerial(b"", fail_after=0))
+    link = L.Link("/dev/ttyGONE", ser=fake_serial(fail_empty=True))
     with pytest.raises(L.LinkLost, match="/dev/ttyGONE: link lost"):
         link.poll()

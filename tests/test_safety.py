@@ -23,6 +23,7 @@ from device.app import FAULT_FSR, FAULT_OVERRUN, FAULT_STALL, App  # noqa: E402
 from device.ringbuf import RingBuffer, wrap_add, wrap_diff  # noqa: E402
 from device.watchdog import Guard  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
+from linkwire import Wire, decode_frames  # noqa: E402
 from mpy import ROOT, run_micropython  # noqa: E402
 
 REST, OPEN, GRASP, CW, CCW = range(5)
@@ -235,43 +236,6 @@ def test_a_disconnected_fsr_holds_and_blocks_closing():
 
 # --- the link: commands never clear a hold or move the hand --------------------
 
-class MemLink:
-    repl_escape = False
-
-    def __init__(self):
-        self.inbox = bytearray()
-        self.outbox = bytearray()
-        self.enc = F.Encoder()
-
-    def send(self, t, payload=b""):
-        self.inbox += self.enc.buf[:self.enc.frame(t, payload)]
-
-    def write(self, buf, n):
-        self.outbox += buf[:n]
-
-    def read_available(self, buf):
-        k = min(len(buf), len(self.inbox))
-        buf[:k] = self.inbox[:k]
-        del self.inbox[:k]
-        return k
-
-    def readinto(self, buf, n):
-        return self.read_available(memoryview(buf)[:n])
-
-    def close(self):
-        pass
-
-    def frames(self):
-        dec = F.Decoder()
-        out = []
-        dec.feed(self.outbox, 0, len(self.outbox))
-        while True:
-            t = dec.poll()
-            if t == F.NONE:
-                return out
-            out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
-
-
 def sim_board(link=None):
     from hal_sim.faults import SimBoard, SimLink
     from hal_sim.session import load_weights
@@ -369,7 +333,7 @@ def test_boot_failure_is_visible_and_keeps_the_grip(tmp_path, capsys):
     for _ in range(20):
         b.step()
         board_main.blink(b)
-    got = MemLink.frames(sb.link)
+    got = decode_frames(sb.link.outbox)
     info = [P.parse_info(p, 0, len(p)) for t, p in got if t == F.T_INFO][0]
     assert info["error"].startswith("myohand: cannot start: weights_bad.py")
     naks = [P.parse_reply(t, p) for t, p in got if t == F.T_NAK]
@@ -412,7 +376,7 @@ print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
 
 def test_stream_mode_sends_signed_counts_for_a_signed_adc():
     from device.stream_mode import StreamMode
-    sm = StreamMode(FakeHAL(adc_min=-32768, adc_max=32767), MemLink(), F.Encoder())
+    sm = StreamMode(FakeHAL(adc_min=-32768, adc_max=32767), Wire(), F.Encoder())
     assert sm.kind == F.ENC_S16
 
 
@@ -536,14 +500,11 @@ from handfakes import FakeHAL, ScriptedClassifier
 from device.app import App
 from device import frames as F
 from device.stream_mode import StreamMode
-class Sink:
-    n = 0
-    def write(self, buf, n):
-        self.n += n
+from linkwire import Wire
 hal = FakeHAL()
 app = App(hal, classifier=ScriptedClassifier(bytes([0] * 50)))
 app.start()
-sm = StreamMode(hal, Sink(), F.Encoder(), app)
+sm = StreamMode(hal, Wire(keep=False), F.Encoder(), app)
 sm.start(32, 1, F.SF_CLASSIFY)
 f = array("H", [2048, 2000, 2100])
 def frames(k):
@@ -650,12 +611,8 @@ import machine, os
 machine.configure("rp2")
 from boards.pico.hal import PicoHAL
 from device import board_main
-class L:
-    repl_escape = False
-    def write(self, b, n): pass
-    def read_available(self, b): return 0
-    def readinto(self, b, n): return 0
-    def close(self): pass
+from linkwire import Wire
+L = lambda: Wire(keep=False)        # a silent host
 b = board_main.build(PicoHAL(), L)
 b.run(20)
 w = machine.wdts
