@@ -20,7 +20,6 @@ on every call, which is what the pieces cost otherwise.
 
 import argparse
 import os
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -115,14 +114,9 @@ def main(argv=None):
     ap.add_argument("--target", choices=sorted(mcu_bench.TARGETS), action="append",
                     help="only this target (repeatable; default: both)")
     a = ap.parse_args(argv)
-    kit = a.kit.resolve()
-    if not (kit / "run.py").is_file():
-        fail("no mcu-emu kit at %s (--kit DIR)" % kit)
-    if shutil.which(os.environ.get("QEMU", "qemu-system-arm")) is None:
-        fail("qemu-system-arm not found (apt-get install qemu-system-arm)")
+    kit = mcu_bench.kit_or_fail(a.kit, fail)
     with tempfile.TemporaryDirectory(prefix="mcu-prof-") as tmp:
-        stage = Path(tmp) / "stage"
-        shutil.copytree(mcu_bench.ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+        stage = mcu_bench.stage_device(tmp)
         script = Path(tmp) / "profile.py"
         script.write_text(PROFILE.replace("LOCKED", str(a.heap_locked)))
         for arch, board in mcu_bench.TARGETS.items():

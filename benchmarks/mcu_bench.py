@@ -230,6 +230,23 @@ def fail(msg):
     sys.exit(2)
 
 
+def kit_or_fail(kit, fail=fail):
+    """The resolved mcu-emu kit folder; `fail(one line)` if it or qemu is missing."""
+    kit = kit.resolve()
+    if not (kit / "run.py").is_file():
+        fail("no mcu-emu kit at %s (--kit DIR)" % kit)
+    if shutil.which(os.environ.get("QEMU", "qemu-system-arm")) is None:
+        fail("qemu-system-arm not found (apt-get install qemu-system-arm)")
+    return kit
+
+
+def stage_device(tmp):
+    """A copy of device/ in `tmp`/stage (the folder a board mounts); its path."""
+    stage = Path(tmp) / "stage"
+    shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+    return stage
+
+
 def run(kit, board, script, mount, mpy=False, timeout=900):
     cmd = [sys.executable, str(kit / "run.py"), "--board", board, "--quiet", "--timeout", str(timeout),
            "--mount", str(mount)] + (["--mpy"] if mpy else []) + [str(script)]
@@ -361,14 +378,9 @@ def main(argv=None):
         fail("--heap-pads: comma-separated integers >= 0, got %r" % a.heap_pads)
     if min(pads) < 0:
         fail("--heap-pads: comma-separated integers >= 0, got %r" % a.heap_pads)
-    kit = a.kit.resolve()
-    if not (kit / "run.py").is_file():
-        fail("no mcu-emu kit at %s (--kit DIR)" % kit)
-    if shutil.which(os.environ.get("QEMU", "qemu-system-arm")) is None:
-        fail("qemu-system-arm not found (apt-get install qemu-system-arm)")
+    kit = kit_or_fail(a.kit)
     with tempfile.TemporaryDirectory(prefix="mcu-bench-") as tmp:
-        stage = Path(tmp) / "stage"
-        shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+        stage = stage_device(tmp)
         targets = {arch: measure(kit, arch, board, stage, tmp, pads) for arch, board in TARGETS.items()
                    if a.target is None or arch in a.target}
     report(targets)

@@ -3,9 +3,10 @@ PWM (`machine.PWM`, duty_u16), the status LED (on: running or the boot-error
 blink phase), stopping the sampling timer, idling, the microsecond clock and
 the hardware watchdog (`watchdog(ms)` -> `machine.WDT`, started by
 `device.board_main` only once the application runs). Each board's hal.py
-adds its sampling timer/IRQ (`start_emg`, `_tick`, which also ticks the
-software deadline `guard` and, through `_late`, counts the samples a late
-IRQ could not take in `missed`), FSR reading, pin set-up and its reset-surviving
+adds its sampling timer/IRQ (`start_emg`, `_tick`, which calls `_sample`:
+one frame from the three EMG ADCs `_a0`.. `_a2`, a tick of the software
+deadline `guard` and, through `_late`, the count of the samples a late IRQ
+could not take in `missed`), FSR reading, pin set-up and its reset-surviving
 RAM for the posture (`posture_fast`).
 """
 
@@ -86,6 +87,20 @@ class MachineHAL(BoardHAL):
         elif late > self.late_max_us:
             self.late_max_us = late
         self._due = ticks_add(self._due, p)
+
+    def _sample(self):
+        """The sampling IRQ's work: `_late`, one frame of the three EMG ADCs
+        (`read_u16() >> 4`: 0..4095) into the ring, a deadline tick. No
+        allocation, no exception (a hard IRQ on the Pico)."""
+        self._late()
+        f = self._frame
+        f[0] = self._a0.read_u16() >> 4
+        f[1] = self._a1.read_u16() >> 4
+        f[2] = self._a2.read_u16() >> 4
+        self._ring.push_frame(f)
+        g = self.guard
+        if g is not None:
+            g.tick(1)
 
     def stop_emg(self):
         if self._timer is not None:

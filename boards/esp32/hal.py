@@ -86,18 +86,10 @@ class Esp32HAL(MachineHAL):
                 self.posture_fast = None
 
     def _tick(self, _t):
-        # scheduled (soft) callback: lateness bookkeeping (`missed`), one frame, no allocation
-        self._late()
-        f = self._frame
-        f[0] = self._a0.read_u16() >> 4
-        f[1] = self._a1.read_u16() >> 4
-        f[2] = self._a2.read_u16() >> 4
-        self._ring.push_frame(f)
+        # scheduled (soft) callback: MachineHAL._sample, then the frame count; no allocation
+        self._sample()
         n = self.frames
         self.frames = 0 if n == _SAT else n + 1      # wraps below 2**30, never a long int
-        g = self.guard
-        if g is not None:
-            g.tick(1)
 
     def start_emg(self, ring):
         if ring.channels != 3:

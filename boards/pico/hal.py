@@ -100,17 +100,9 @@ class PicoHAL(MachineHAL):
 
     # --- EMG ---
     def _tick(self, _t):
-        # hard IRQ: no allocation, no exception (counts are 0..4095 by construction);
-        # a late IRQ (interrupts held off) counts the samples it could not take in `missed`
-        self._late()
-        f = self._frame
-        f[0] = self._a0.read_u16() >> 4
-        f[1] = self._a1.read_u16() >> 4
-        f[2] = self._a2.read_u16() >> 4
-        self._ring.push_frame(f)
-        g = self.guard
-        if g is not None:
-            g.tick(1)
+        # hard IRQ: MachineHAL._sample (a late IRQ, interrupts held off, counts the
+        # samples it could not take in `missed`)
+        self._sample()
 
     def start_emg(self, ring):
         if ring.channels != 3:
