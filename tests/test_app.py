@@ -224,8 +224,7 @@ def test_scenario_identical_under_micropython():
 
 
 HEAP = r"""
-import micropython
-from handfakes import FakeHAL, ScriptedClassifier
+from handfakes import FakeHAL, ScriptedClassifier, run_locked
 from device.app import App
 hal = FakeHAL()
 hal.contact_dd[1] = 1000
@@ -234,15 +233,8 @@ if USE_MODEL:
 else:
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 6 + [3] * 30 + [1] * 30)))
 app.start()
-def run(n):
-    micropython.heap_lock()
-    try:
-        while app.windows < n:
-            app.step()
-    finally:
-        micropython.heap_unlock()
-run(2)
-run(110)
+run_locked(app, 2)
+run_locked(app, 110)
 print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
 """
 
@@ -261,7 +253,9 @@ def test_loop_allocates_nothing_under_heap_lock(use_model):
 
 @pytest.mark.mcu
 def test_hold_path_under_heap_lock_stays_in_hold():
-    code = HEAP.replace("USE_MODEL", "False").replace("run(110)", "hal.fail_fsr = 1\nrun(30)\nhal.fail_fsr = -1\nrun(40)")
+    code = HEAP.replace("USE_MODEL", "False").replace("run_locked(app, 110)",
+                                                       "hal.fail_fsr = 1\nrun_locked(app, 30)\nhal.fail_fsr = -1\nrun_locked(app, 40)")
+    assert "fail_fsr" in code                        # the replace found HEAP's last run
     out = run_micropython(code, extra_path=[STANDINS]).split()
     # exceptions under heap_lock still enter hold (the MemoryError or OSError is caught)
     assert out[0] == "40" and out[1] == "True" and int(out[2]) >= 1

@@ -23,8 +23,7 @@ def mp(code):
 # A loop under heap_lock: IRQ / scheduled sampling (stand-in Timer.fire locks too),
 # classify (scripted), smooth, control, servo refresh, FSR reads, motor PWM.
 LOOP = r"""
-import micropython
-from handfakes import ScriptedClassifier, FakeModel
+from handfakes import ScriptedClassifier, FakeModel, run_locked
 from device.app import App
 class M(FakeModel):
     fs = FS
@@ -32,15 +31,8 @@ hal = HALCLASS()
 clf = ScriptedClassifier(bytes([0] * 4 + [2] * 40 + [0] * 6 + [3] * 40 + [1] * 30), model=M())
 app = App(hal, classifier=clf)
 app.start()
-def run(n):
-    micropython.heap_lock()
-    try:
-        while app.windows < n:
-            app.step()
-    finally:
-        micropython.heap_unlock()
-run(2)
-run(WINDOWS)
+run_locked(app, 2)
+run_locked(app, WINDOWS)
 print("RESULT", app.windows, app.hold, app.faults, list(app.angles), list(app.forces), app.last_error)
 """
 

@@ -276,25 +276,17 @@ def test_boot_without_a_record_goes_live_on_a_close_with_nothing_touched():
 
 
 BOOT_LOCKED = r"""
-import micropython
-from handfakes import FakeHAL, ScriptedClassifier
+from handfakes import FakeHAL, ScriptedClassifier, run_locked
 from device.app import App
 hal = FakeHAL()
 hal.fsr[1] = 4000
 app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 30 + [1] * 10 + [2] * 200)))
 app.start()
-def run(n):
-    micropython.heap_lock()
-    try:
-        while app.windows < n:
-            app.step()
-    finally:
-        micropython.heap_unlock()
-run(2)
-run(60)
+run_locked(app, 2)
+run_locked(app, 60)
 a = list(app.angles)
 app.fault(4)
-run(90)
+run_locked(app, 90)
 print(app.servos.started, app.hold, app.faults, app.motion.relief[2], hal.pulse_writes, a == list(app.angles))
 """
 

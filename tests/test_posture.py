@@ -255,22 +255,10 @@ import micropython
 from array import array
 from device import hand_config as hc
 from device import posture as PO
+from handfakes import RamStore
 
-class RamStore:                     # a slot store whose save copies into preallocated RAM
-    slots = 2
-    def __init__(self):
-        self.d = [bytearray(PO.record_len(3)), bytearray(PO.record_len(3))]
-        self.writes = 0
-    def load(self, i):
-        return bytes(self.d[i])
-    def save(self, i, buf):
-        d = self.d[i]
-        for j in range(len(buf)):
-            d[j] = buf[j]
-        self.writes += 1
-
-fast = RamStore()                   # the reset-surviving RAM: the same kind of store
-st = RamStore()
+fast = RamStore(PO.record_len(3))   # the reset-surviving RAM: the same kind of store
+st = RamStore(PO.record_len(3))
 k = PO.PostureKeeper(3, hc, 32000, st, fast)
 pos = array("i", hc.SAFE_POSTURE_DD)
 k.begin(pos)
@@ -298,7 +286,7 @@ print("RESULT", k.writes, st.writes, k.errors, k.load(1, out) == PO.R_STORE, fas
 
 @pytest.mark.mcu
 def test_the_write_path_allocates_nothing_under_heap_lock():
-    out = run_micropython(HEAP)
+    out = run_micropython(HEAP, extra_path=[STANDINS])
     line = [x for x in out.splitlines() if x.startswith("RESULT")][0].split()
     writes, st_writes, errors, ok, fast = int(line[1]), int(line[2]), int(line[3]), line[4], int(line[5])
     assert writes == st_writes and writes >= 10 and errors == 0 and ok == "True" and fast > writes

@@ -13,7 +13,7 @@ SCRIPT = r'''
 import micropython
 from array import array
 from device.ringbuf import RingBuffer
-from handfakes import FakeHAL, ScriptedClassifier
+from handfakes import FakeHAL, RamStore, ScriptedClassifier
 from device.app import App
 
 START = (1 << 30) - 700          # counters start just below their wrap at 2**30
@@ -49,20 +49,7 @@ def ring_commit():
     return got, r.written, r.take_lost()
 
 def app_loop():
-    class Ram:                          # reset-surviving RAM, written whenever the posture changes
-        slots = 2
-        def __init__(self):
-            self.d = [bytearray(15), bytearray(15)]
-            self.writes = 0
-        def load(self, i):
-            return bytes(self.d[i])
-        def save(self, i, buf):
-            d = self.d[i]
-            for j in range(len(buf)):
-                d[j] = buf[j]
-            self.writes += 1
-    hal = FakeHAL()
-    hal.posture_fast = Ram()
+    hal = FakeHAL(posture_fast=RamStore(15))    # reset-surviving RAM, written whenever the posture changes
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 20 + [3] * 30)))
     app.start(app.cfg.SAFE_POSTURE_DD)  # live from the start (a limp boot: tests/test_motion.py)
     app.clf.ring.start_at(START)

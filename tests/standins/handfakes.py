@@ -1,6 +1,7 @@
 """Test doubles for the device loop (CPython and MicroPython): the one fake
-HAL of the tests, with a one-object world, and a scripted classifier.
-Allocation-free per call.
+HAL of the tests, with a one-object world, a scripted classifier, a posture
+slot store in RAM and `run_locked` (windows under heap_lock). Allocation-free
+per call.
 
 FakeHAL world: region r is touched when its servo (REGION_SERVO) passes
 `contact_dd[r]` (deci-degrees; -1 = nothing there); the FSR then reads
@@ -183,3 +184,34 @@ class ScriptedClassifier:
         self.i = i + 1
         self.confidence = self.conf[j]
         return self.script[j]
+
+
+class RamStore:
+    """A posture slot store (device.posture: `slots`, `load`, `save`) in
+    preallocated RAM: `save` copies `buf` into slot i (`nbytes` each),
+    allocation-free; `writes` counts the saves."""
+    slots = 2
+
+    def __init__(self, nbytes):
+        self.d = [bytearray(nbytes), bytearray(nbytes)]
+        self.writes = 0
+
+    def load(self, i):
+        return bytes(self.d[i])
+
+    def save(self, i, buf):
+        d = self.d[i]
+        for j in range(len(buf)):
+            d[j] = buf[j]
+        self.writes += 1
+
+
+def run_locked(app, n):
+    """Step `app` until it has processed `n` windows, the heap locked (MicroPython)."""
+    import micropython
+    micropython.heap_lock()
+    try:
+        while app.windows < n:
+            app.step()
+    finally:
+        micropython.heap_unlock()
