@@ -14,7 +14,7 @@ import tty
 import pytest
 
 from device import protocol as P
-from linkwire import PySerial, Wire
+from linkwire import PySerial, Wire, decode_frames
 import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
 
@@ -238,16 +238,7 @@ def parse_state(s):
 def decode(data):
     """Board output -> (frames [(type, seq, payload)], decoder)."""
     dec = P.Decoder()
-    frames = []
-    i = 0
-    while True:
-        t = dec.poll()
-        if t != P.NONE:
-            frames.append((t, dec.seq, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
-            continue
-        if i >= len(data):
-            return frames, dec
-        i = dec.feed(data, i, len(data))
+    return decode_frames(data, dec=dec, seq=True), dec
 
 
 def desktop_chunks(data, channels=3):

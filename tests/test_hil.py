@@ -102,14 +102,19 @@ def _command(link, enc, t, payload=b""):
     link.feed(enc.buf[:enc.frame(t, payload)])
 
 
-def test_streaming_holds_the_hand_still():
+def _grasping_board():
+    """A link Board on a SimHAL (16-sample blocks) whose world grasps; its
+    fake link and the host's encoder."""
     from device.link_main import Board
     from hal_sim.hal import SimHAL
     world = World(seed=3)
     world.set_gesture("grasp")
     link = Wire()
-    enc = P.Encoder()
-    board = Board(link, hal=SimHAL(world, block=16))
+    return world, link, P.Encoder(), Board(link, hal=SimHAL(world, block=16))
+
+
+def test_streaming_holds_the_hand_still():
+    world, link, enc, board = _grasping_board()
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_RUN, P.SF_STATE]))
     while world.t < 2 * world.fs:                   # the hand closes under RUN
         board.step()
@@ -154,14 +159,8 @@ def test_streaming_holds_the_hand_still():
 
 
 def test_streaming_with_classification_reports_but_never_moves():
-    from device.link_main import Board
     from device.stream_mode import SF_CLASSIFY
-    from hal_sim.hal import SimHAL
-    world = World(seed=3)
-    world.set_gesture("grasp")
-    link = Wire()
-    enc = P.Encoder()
-    board = Board(link, hal=SimHAL(world, block=16))
+    world, link, enc, board = _grasping_board()
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_RUN]))
     board.step()
     pulses = [s.pulse_us for s in world.hand.servos]

@@ -154,18 +154,22 @@ class Wire:
         return got
 
 
-def decode_frames(data, n=-1):
-    """The frames in `data[:n]` (device.frames), as a list of (type, payload bytes)."""
+def decode_frames(data, n=-1, dec=None, seq=False):
+    """The frames in `data[:n]` (device.frames), as a list of (type, payload
+    bytes), or with `seq` of (type, seq, payload bytes); through the Decoder
+    `dec` if given (its counters then tell what it skipped)."""
     from device import frames
     if n < 0:
         n = len(data)
-    dec = frames.Decoder()
+    if dec is None:
+        dec = frames.Decoder()
     out = []
     i = 0
     while True:
         t = dec.poll()
         if t != frames.NONE:
-            out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
+            p = bytes(dec.buf[dec.pos:dec.pos + dec.length])
+            out.append((t, dec.seq, p) if seq else (t, p))
             continue
         if i >= n:
             return out
