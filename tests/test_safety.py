@@ -23,6 +23,7 @@ from device.app import FAULT_FSR, FAULT_OVERRUN, FAULT_STALL, App  # noqa: E402
 from device.ringbuf import RingBuffer, wrap_add, wrap_diff  # noqa: E402
 from device.watchdog import Guard  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
+from linkwire import Wire, decode_frames  # noqa: E402
 from mpy import ROOT, run_micropython  # noqa: E402
 
 REST, OPEN, GRASP, CW, CCW = range(5)
@@ -67,15 +68,13 @@ def test_file_store_a_torn_slot_file_is_harmless(tmp_path):
     assert FL.read_newest(st, 3, out) == (1, 0) and list(out) == [600, 700, 800]
 
 
-class StoreHAL(FakeHAL):
-    def __init__(self):
-        super().__init__()
-        self.posture_store = FL.MemStore()
-        self.posture_fast = FL.SimRtc()
+def store_hal():
+    """A FakeHAL with a flash posture store and a reset-surviving RAM."""
+    return FakeHAL(posture_store=FL.MemStore(), posture_fast=FL.SimRtc())
 
 
 def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_one():
-    hal = StoreHAL()
+    hal = store_hal()
     app, _ = fake_app([REST] * 5 + [CW] * 30 + [REST] * 200, hal)
     assert not app.servos.started and hal.posture_store.writes == 0      # no record: limp, nothing saved
     windows(app, 7)                                    # the first CW decision: live, recorded
@@ -101,7 +100,7 @@ def test_first_movement_saves_the_live_posture_and_a_reboot_restores_the_last_on
 
 
 def test_posture_writes_are_rate_limited_and_only_after_settling():
-    hal = StoreHAL()
+    hal = store_hal()
     # wrist back and forth, each movement 8 windows, no pause: never settled
     script = [REST] * 3 + [OPEN] * 3 + ([CW] * 8 + [CCW] * 8) * 20 + [REST] * 100
     app, _ = fake_app(script, hal)
@@ -113,7 +112,7 @@ def test_posture_writes_are_rate_limited_and_only_after_settling():
 
 
 def test_a_failing_store_never_stops_the_hand():
-    hal = StoreHAL()
+    hal = store_hal()
     hal.posture_store.fail = True
     app, _ = fake_app([REST] * 3 + [CW] * 20 + [REST] * 100, hal)
     windows(app, 120)
@@ -121,7 +120,7 @@ def test_a_failing_store_never_stops_the_hand():
 
 
 def test_a_restored_posture_outside_the_travel_is_rejected_and_the_hand_stays_limp():
-    hal = StoreHAL()
+    hal = store_hal()
     buf = bytearray(PO.record_len(3))
     PO.encode(buf, [0, 1790, 900], 3, 3)
     hal.posture_store.save(0, buf)
@@ -237,43 +236,6 @@ def test_a_disconnected_fsr_holds_and_blocks_closing():
 
 # --- the link: commands never clear a hold or move the hand --------------------
 
-class MemLink:
-    repl_escape = False
-
-    def __init__(self):
-        self.inbox = bytearray()
-        self.outbox = bytearray()
-        self.enc = F.Encoder()
-
-    def send(self, t, payload=b""):
-        self.inbox += self.enc.buf[:self.enc.frame(t, payload)]
-
-    def write(self, buf, n):
-        self.outbox += buf[:n]
-
-    def read_available(self, buf):
-        k = min(len(buf), len(self.inbox))
-        buf[:k] = self.inbox[:k]
-        del self.inbox[:k]
-        return k
-
-    def readinto(self, buf, n):
-        return self.read_available(memoryview(buf)[:n])
-
-    def close(self):
-        pass
-
-    def frames(self):
-        dec = F.Decoder()
-        out = []
-        dec.feed(self.outbox, 0, len(self.outbox))
-        while True:
-            t = dec.poll()
-            if t == F.NONE:
-                return out
-            out.append((t, bytes(dec.buf[dec.pos:dec.pos + dec.length])))
-
-
 def sim_board(link=None):
     from hal_sim.faults import SimBoard, SimLink
     from hal_sim.session import load_weights
@@ -371,7 +333,7 @@ def test_boot_failure_is_visible_and_keeps_the_grip(tmp_path, capsys):
     for _ in range(20):
         b.step()
         board_main.blink(b)
-    got = MemLink.frames(sb.link)
+    got = decode_frames(sb.link.outbox)
     info = [P.parse_info(p, 0, len(p)) for t, p in got if t == F.T_INFO][0]
     assert info["error"].startswith("myohand: cannot start: weights_bad.py")
     naks = [P.parse_reply(t, p) for t, p in got if t == F.T_NAK]
@@ -414,11 +376,7 @@ print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
 
 def test_stream_mode_sends_signed_counts_for_a_signed_adc():
     from device.stream_mode import StreamMode
-
-    class SignedHAL(FakeHAL):
-        adc_min = -32768
-        adc_max = 32767
-    sm = StreamMode(SignedHAL(), MemLink(), F.Encoder())
+    sm = StreamMode(FakeHAL(adc_min=-32768, adc_max=32767), Wire(), F.Encoder())
     assert sm.kind == F.ENC_S16
 
 
@@ -542,14 +500,11 @@ from handfakes import FakeHAL, ScriptedClassifier
 from device.app import App
 from device import frames as F
 from device.stream_mode import StreamMode
-class Sink:
-    n = 0
-    def write(self, buf, n):
-        self.n += n
+from linkwire import Wire
 hal = FakeHAL()
 app = App(hal, classifier=ScriptedClassifier(bytes([0] * 50)))
 app.start()
-sm = StreamMode(hal, Sink(), F.Encoder(), app)
+sm = StreamMode(hal, Wire(keep=False), F.Encoder(), app)
 sm.start(32, 1, F.SF_CLASSIFY)
 f = array("H", [2048, 2000, 2100])
 def frames(k):
@@ -656,12 +611,8 @@ import machine, os
 machine.configure("rp2")
 from boards.pico.hal import PicoHAL
 from device import board_main
-class L:
-    repl_escape = False
-    def write(self, b, n): pass
-    def read_available(self, b): return 0
-    def readinto(self, b, n): return 0
-    def close(self): pass
+from linkwire import Wire
+L = lambda: Wire(keep=False)        # a silent host
 b = board_main.build(PicoHAL(), L)
 b.run(20)
 w = machine.wdts
