@@ -29,7 +29,7 @@ modules (`forget`: the validator, the weights module,
 `device.hand_config_check`), and only then compiles `device.board_loop`
 and `device.app` (`App` and `Board` are None until the first `build`); a
 BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
-buffers. Imports and build run `packed` (frequent collections). README,
+buffers. Imports and build run `packed` (frequent collections, no line-number tables). README,
 "The App from .py on the emulated boards"; figures in docs/heap.md.
 
 `run` stops the motors and closes the link on any exit (the servos keep
@@ -42,28 +42,46 @@ work at the REPL, create the file NO_WATCHDOG_FILE on the board
 import gc
 import sys
 
+try:
+    import micropython
+except ImportError:     # CPython
+    micropython = None
+
 BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
+BOOT_OPT_LEVEL = 3      # while booting: the compiler keeps no line-number tables (`packed`)
 BOOT_ROOM_BYTES = 4096  # held in one block while the weights and the App's code compile (`build`),
                         # freed for the App's buffers (its EMG ring: one 3 KB block)
 
 
-_saved_thresholds = []
+_saved = []             # (gc threshold, opt level) before each packed(True); None: the port has none
 
 
 def packed(on):
     """`packed(True)` while device/ compiles (from .py) and the App is built,
-    `packed(False)` after (the threshold the port had before): meanwhile the
+    `packed(False)` after (the port's own settings back): meanwhile the
     GC collects every BOOT_GC_BYTES allocated (`gc.threshold`, where the port
     has it), so the compiler's garbage is freed before the next module's code
     is placed beyond it and the free heap stays in one large block (a 143 KB
-    board needs ~9 KB in one block when its qstr table grows to 1280 entries)."""
-    if not hasattr(gc, "threshold"):
-        return
+    board needs ~9 KB in one block when its qstr table grows to 1280 entries);
+    and the compiler runs at BOOT_OPT_LEVEL (`micropython.opt_level`, where
+    the port has it): the code it compiles carries no line-number table, so
+    a traceback from it names the file and function but not the line (2.8 KB
+    more heap for the App on microbit-py, docs/heap.md; a .mpy build keeps
+    the lines)."""
+    thr = getattr(gc, "threshold", None)
+    opt = getattr(micropython, "opt_level", None)
     if on:
-        _saved_thresholds.append(gc.threshold())
-        gc.threshold(BOOT_GC_BYTES)
-    elif _saved_thresholds:
-        gc.threshold(_saved_thresholds.pop())
+        _saved.append((thr() if thr else None, opt() if opt else None))
+        if thr:
+            thr(BOOT_GC_BYTES)
+        if opt:
+            opt(BOOT_OPT_LEVEL)
+    elif _saved:
+        t, o = _saved.pop()
+        if t is not None:
+            thr(t)
+        if o is not None:
+            opt(o)
 
 
 packed(True)
@@ -163,6 +181,7 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         return boot_failure(hal, open_link, e, cfg)
     finally:
         forget("device.hand_config_check")
+        forget("device.plausible_layout")   # device.plausible keeps the few codes it imported
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config

@@ -39,6 +39,8 @@ See `device.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
 
+from array import array
+
 from device import config
 from device.features_td import var_shift
 from device.model_arrays import Model  # noqa: F401  (device.model.Model)
@@ -166,7 +168,7 @@ def load_model(module, expect=None):
                       % (k, f[k], k, expect[k]))
     _check(f, where)
     check_control(f, where)
-    m = Model(f, where)
+    m = _arrays(f, where)
     m.quality = load_quality(module, where, f)
     # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
     m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
@@ -178,6 +180,48 @@ def load_model(module, expect=None):
     if hasattr(module, "PLAUS_CHECKSUM") or hasattr(module, "PLAUS"):
         from device.model_plausible import load_plausible   # its own module: the validator stays small
         m.plausible, m.conf_floor_q14 = load_plausible(module, where, f)
+    return m
+
+
+def _arrays(f, where):
+    """The `Model` of the validated fields `f` (here, not in the class: this
+    module is boot-only, `device.model_arrays` stays loaded)."""
+    m = Model()
+    m.source = where
+    m.channels = f["CHANNELS"]
+    m.fs = f["FS"]
+    m.window = f["WINDOW"]
+    m.hop = f["HOP"]
+    m.adc_min = f["ADC_MIN"]
+    m.adc_max = f["ADC_MAX"]
+    m.electrodes = f["ELECTRODES"]
+    m.features = f["FEATURES"]
+    m.features_version = f["FEATURES_VERSION"]
+    m.feature_params = f["FEATURE_PARAMS"]
+    m.transform = f["TRANSFORM"]
+    m.class_names = f["CLASS_NAMES"]
+    m.n_in = f["N_IN"]
+    m.n_hidden = f["N_HIDDEN"]
+    m.n_out = f["N_OUT"]
+    m.checksum = f["CHECKSUM"]
+    m.dims = array("i", (m.n_in, m.n_hidden, m.n_out, 1 if m.transform == "log2" else 0, f["F1"], f["F2"]))
+    w16 = array("h")
+    for name in ("PRE", "OFF", "MUL", "W1", "W2"):
+        for v in f[name]:
+            w16.append(v)
+    m.w16 = w16
+    b32 = array("i")
+    for name in ("B1", "B2"):
+        for v in f[name]:
+            b32.append(v + config.BIAS_OFFSET)
+    m.b32 = b32
+    m.z16 = array("h", bytes(2 * (m.n_in + m.n_hidden)))
+    m.vote_n = f["VOTE_N"]
+    m.onset_k = f["ONSET_K"]
+    m.conf_min_q14 = f["CONF_MIN_Q14"]
+    m.rest_gate_q4 = f["REST_GATE_Q4"]
+    m.plausible = None       # device.plausible limits (device.model_plausible.load_plausible)
+    m.conf_floor_q14 = ()    # per-class confidence floors (device.gate), () none
     return m
 
 

@@ -3,6 +3,8 @@ check's limits, `device.plausible`; written by `trainer.plausible`). Imported
 by `device.model.load_model` only for a module that has the block, and, like
 the validator, boot-only code (`device.board_main` forgets it)."""
 
+from array import array
+
 from device import config
 from device.model import _fail, _get, checksum_of
 from device.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
@@ -52,8 +54,9 @@ def unpack(t, ch, ni, no):
 def load_plausible(module, where, f):
     """(limits, floors) of `module`'s PLAUS block (PLAUS, its parts in
     PLAUS_LAYOUT order, and PLAUS_CHECKSUM): the limits as one flat
-    tuple in `device.plausible.Plausible.lim` layout (per-channel PL_* blocks,
-    the pair limits, MU + MU_OFFSET, ISD, DIST_MAX) and the per-class
+    array('i') in `device.plausible.Plausible.lim` layout (per-channel PL_*
+    blocks, the pair limits, MU + MU_OFFSET, ISD, DIST_MAX; the check reads
+    this array in place, so the board holds one copy) and the per-class
     confidence floors (Q14); (None, ()) if the module has no block. `f`: the
     already validated main fields. Bounds (device.plausible): 2 * HOP * span
     < 2**30 (16 * HOP * span: whiteness); |MU| <= 32767 (Z_CLAMP), ISD 0..32767, DIST_MAX 0..N_IN * U_CAP**2,
@@ -87,13 +90,12 @@ def load_plausible(module, where, f):
         for x in q[n]:
             if not lo <= x <= hi:
                 _fail(where, "%s value %d outside %d..%d" % (n, x, lo, hi))
-    out = []
+    out = array("i")
     for c in range(ch):
         for n in PLAUS_CHANNEL_FIELDS:
             out.append(q[n][c])
-    out.extend(q["PLAUS_SHORT_Q8"])
-    for v in q["PLAUS_MU"]:
-        out.append(v + PLAUS_MU_OFFSET)
-    out.extend(q["PLAUS_ISD"])
-    out.extend(q["PLAUS_DIST_MAX"])
-    return tuple(out), q["PLAUS_CONF_FLOOR_Q14"]
+    for n in ("PLAUS_SHORT_Q8", "PLAUS_MU", "PLAUS_ISD", "PLAUS_DIST_MAX"):
+        d = PLAUS_MU_OFFSET if n == "PLAUS_MU" else 0
+        for v in q[n]:
+            out.append(v + d)
+    return out, q["PLAUS_CONF_FLOOR_Q14"]

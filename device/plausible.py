@@ -137,7 +137,7 @@ def lim_size(ch, n_in, n_out):
 class Plausible:
     """The plausibility check of one model's windows (see the module doc).
 
-    `model`: a `device.model.Model` (its `plausible` tuple, or None: then
+    `model`: a `device.model.Model` (its `plausible` limits, or None: then
     `check` passes every window). After `check`: `channel`, `reason`, `pp`."""
 
     def __init__(self, model, scan_fn=None):
@@ -162,7 +162,8 @@ class Plausible:
         pp[P_CLASSES] = ch * NPL + ch * (ch - 1) // 2
         if len(lim) != lim_size(ch, n_in, model.n_out):
             raise ValueError("%d plausibility limits, %d expected" % (len(lim), lim_size(ch, n_in, model.n_out)))
-        self.lim = array("i", lim)
+        # the loader's array itself (`device.model_plausible`), else a copy
+        self.lim = lim if isinstance(lim, array) else array("i", lim)
         self.z = model.z16
         self._scan = default_scan() if scan_fn is None else scan_fn
 
