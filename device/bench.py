@@ -264,7 +264,7 @@ def bench_quality(model, impl, reps=REPS):
     ring = clf.ring
     noise = _Noise(ring)
     noise.push(model.window)
-    q = _quality.Quality(model, hand_config, _quality.IMPLS[impl])
+    q = _quality.Quality(model, hand_config, _quality.measure_impls()[impl])
     buf, clipped = ring.buf, clf.clipped
     gc.collect()
     tot = 0
@@ -290,13 +290,14 @@ def bench_plausible(model, impl, reps=REPS):
     its quality figures measured (outside the timing), judged as a movement
     (class 1: every rule runs): us per window, heap growth (bytes)."""
     from device import plausible as _pl
+    from device.plausible_ref import scan_impls
     gc.collect()
     clf = Classifier(model)
     ring = clf.ring
     noise = _Noise(ring)
     noise.push(model.window)
     q = _quality.Quality(model, hand_config)
-    pl = _pl.Plausible(model, _pl.scan_impls()[impl])
+    pl = _pl.Plausible(model, scan_impls()[impl])
     gc.collect()
     tot = 0
     alloc = 0
@@ -332,13 +333,13 @@ def main():
     link = bench_link()
     print("link  " + "  ".join("%s %.2f us" % (k, link[k]) for k in sorted(link)))
     qb = {}
-    for impl in _quality.IMPLS:
+    for impl in sorted(_quality.measure_impls()):
         qb[impl] = r = bench_quality(model, impl)
         print("quality %-6s check (device.quality, %d ch) %8.2f us  alloc %s bytes"
               % (impl, model.channels, r["quality_us"], r["alloc_bytes"]))
     pb = {}
-    from device import plausible as _pl
-    for impl in sorted(_pl.scan_impls()):
+    from device.plausible_ref import scan_impls
+    for impl in sorted(scan_impls()):
         pb[impl] = r = bench_plausible(model, impl)
         print("plausible %-6s check (device.plausible, %d ch) %8.2f us  alloc %s bytes"
               % (impl, model.channels, r["plausible_us"], r["alloc_bytes"]))

@@ -269,8 +269,9 @@ def quality_fields(has_run_ref):
 
 
 def load_quality(module, where, f):
-    """Validated QUALITY_* limits of `module` as one flat tuple (channel-major,
-    `device.quality` L_* order), or None if the module has none. `f`: the
+    """Validated QUALITY_* limits of `module` as one flat array('i')
+    (channel-major, `device.quality` L_* order; the check reads it in place),
+    or None if the module has none. `f`: the
     already validated main fields."""
     if not hasattr(module, "QUALITY_CHECKSUM"):
         for n, _ in QUALITY_FIELDS + RUN_REF_FIELDS:
@@ -310,11 +311,11 @@ def load_quality(module, where, f):
         for x in v:
             if not 0 <= x <= top[name]:
                 _fail(where, "%s value %d outside 0..%d" % (name, x, top[name]))
-    out = []
+    out = array("i")
     for c in range(ch):
         for name, _ in QUALITY_FIELDS:
             out.append(q[name][c])
-    return tuple(out)
+    return out
 
 
 def check_control(f, where):

@@ -124,11 +124,6 @@ P_SPIKES = const(13)   # out: most spikes of one channel's hop
 P_SIZE = const(14)
 
 
-def pairs(ch):
-    """Channel pairs (a, b), a < b, in PLAUS_SHORT_Q8 order."""
-    return [(a, b) for a in range(ch) for b in range(a + 1, ch)]
-
-
 def lim_size(ch, n_in, n_out):
     """Words of `lim` for this geometry."""
     return ch * NPL + ch * (ch - 1) // 2 + 2 * n_out * n_in + n_out
@@ -180,17 +175,6 @@ class Plausible:
         self.channel = bad
         self.reason = pp[P_REASON]
         return bad
-
-
-def scan_impls():
-    """{name: scan}: the definition (`device.plausible_ref.scan`, imported now)
-    and, where MicroPython has viper, its twin (for tests and benchmarks; the
-    App imports only the one it runs)."""
-    from device.plausible_ref import scan as ref
-    out = {"python": ref}
-    if _viper is not None:
-        out["viper"] = _viper
-    return out
 
 
 #: the implementation the check runs: the viper twin where MicroPython has viper (the

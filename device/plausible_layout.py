@@ -20,3 +20,8 @@ MU_OFFSET = 32768       # PLAUS_MU stored offset-binary in the check's limits
 #: weights-module field of each per-channel limit, in device.plausible's PL_* order
 CHANNEL_FIELDS = ("PLAUS_ACT_MAX_Q4", "PLAUS_ACT_MIN_Q4", "PLAUS_SPIKE", "PLAUS_MAINS_Q8",
                   "PLAUS_MAINS_ACT_Q4", "PLAUS_WHITE_Q8")
+
+
+def pairs(ch):
+    """Channel pairs (a, b), a < b, in PLAUS_SHORT_Q8 order."""
+    return [(a, b) for a in range(ch) for b in range(a + 1, ch)]

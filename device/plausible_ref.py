@@ -1,6 +1,7 @@
 """The definition of the plausibility check's kernel (`device.plausible`
 documents the rules, units, slot layouts and bounds); `device.plausible_viper`
-is its twin."""
+is its twin. Also `scan_impls` (every twin, for tests and benchmarks: the App
+imports only the one it runs, `device.plausible.default_scan`)."""
 
 from device import quality as _q
 from device.plausible import (DIFF_CAP, MU_OFFSET, NPL, P_CH, P_CLASSES, P_CLS, P_DIST, P_HOP, P_N, P_NIN,
@@ -129,3 +130,12 @@ def scan(buf, base, feats, z, qst, lim, pp):
             why = REASON_MISFIT
     pp[P_REASON] = why
     return bad
+
+
+def scan_impls():
+    """{name: scan}: the definition and, where MicroPython has viper, its twin."""
+    from device.plausible import _viper
+    out = {"python": scan}
+    if _viper is not None:
+        out["viper"] = _viper
+    return out

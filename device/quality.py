@@ -289,7 +289,7 @@ def measure(buf, base, p, st):
 class Quality:
     """Signal-quality check of one model's windows (see the module doc).
 
-    `model`: a `device.model.Model` (its `quality` tuple of per-channel
+    `model`: a `device.model.Model` (its `quality` per-channel
     limits, or None); `cfg`: hand_config (CLIP_MAX_PCT, FLAT_MAD_Q4).
     After `check`: `channel` (first bad channel or -1), `reason`, `stats`."""
 
@@ -315,7 +315,8 @@ class Quality:
         # legacy flat rule (no QUALITY_* limits): window MAD below FLAT_MAD_Q4
         self.flat_sum = (n * cfg.FLAT_MAD_Q4 + 15) // 16
         q = getattr(model, "quality", None)
-        self.lim = None if q is None else array("i", q)
+        # the loader's array itself (`device.model.load_quality`), else a copy
+        self.lim = q if q is None or isinstance(q, array) else array("i", q)
         self.baseline = array("i", bytes(4 * ch))
         self._measure = IMPLS[DEFAULT] if measure_fn is None else measure_fn
         self._judge = JUDGE_IMPLS[JUDGE_DEFAULT] if judge_fn is None else judge_fn
@@ -422,24 +423,36 @@ def judge(st, bl, lim, clipped, jp):
 
 
 #: implementations of `measure` and `judge` (the viper twins only where MicroPython
-#: has viper, the inline-Thumb measure only on ARM)
+#: has viper, the inline-Thumb measure only on ARM); IMPLS holds the ones this port
+#: runs: on ARM the asm measure without its viper twin (`measure_impls` adds it)
 IMPLS = {"python": measure}
 DEFAULT = "python"
 JUDGE_IMPLS = {"python": judge}
 JUDGE_DEFAULT = "python"
 try:
-    from device.quality_viper import judge as _judge_viper, measure as _measure_viper
+    from device.quality_viper import judge as _judge_viper
 except (ImportError, SyntaxError):
-    pass
+    _judge_viper = None
 else:
-    IMPLS["viper"] = _measure_viper
-    DEFAULT = "viper"
     JUDGE_IMPLS["viper"] = _judge_viper
     JUDGE_DEFAULT = "viper"
 try:        # ARM ports with inline Thumb (device/quality_asm.py)
     from device.quality_asm import measure as _measure_asm
 except (ImportError, SyntaxError, AttributeError):
-    pass
+    if _judge_viper is not None:
+        from device.quality_measure_viper import measure as _measure_viper
+        IMPLS["viper"] = _measure_viper
+        DEFAULT = "viper"
 else:
     IMPLS["asm"] = _measure_asm
     DEFAULT = "asm"
+
+
+def measure_impls():
+    """Every `measure` this port has, {name: function}: IMPLS plus, on ARM,
+    the viper twin (imported now: for tests and benchmarks; a board compiling
+    device/ from .py never compiles the one it does not run)."""
+    if _judge_viper is not None and "viper" not in IMPLS:
+        from device.quality_measure_viper import measure as m
+        IMPLS["viper"] = m
+    return IMPLS

@@ -21,7 +21,8 @@ try:
 except ImportError:
     heap_lock = heap_unlock = lambda: None
 from device import plausible as P
-IMPLS = P.scan_impls()
+from device.plausible_ref import scan_impls
+IMPLS = scan_impls()
 impls = sorted(IMPLS)
 seed = 7
 def rnd(m):

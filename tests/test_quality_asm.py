@@ -1,5 +1,5 @@
 """The inline-Thumb and viper signal-quality figures (`device/quality_asm.py`,
-`device/quality_viper.py`) equal the definition (`device.quality.measure`) on
+`device/quality_viper.py`, `device/quality_measure_viper.py`) equal the definition (`device.quality.measure`) on
 every target where they exist, heap locked: short and long windows, 12- and
 16-bit spans, noise, full-scale square waves, flat signals, ramps and a slow
 wander of small steps, hops shorter than and equal to the window, both flat-run
@@ -19,7 +19,7 @@ try:
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None, A is not None and Q.IMPLS[Q.DEFAULT] is A.measure)
-V = Q.IMPLS.get("viper")
+V = Q.measure_impls().get("viper")
 
 
 def case(n, h, span, kind, ref):

@@ -227,7 +227,7 @@ FAULTS = ("none", "liftoff", "flat", "mains50", "mains60", "offset", "dropout", 
 
 def run(kind, heap_check, impl):
     ring = RingBuffer(m.channels, m.window, m.hop, m.adc_min, m.adc_max)
-    q = Q.Quality(m, hand_config, Q.IMPLS[impl])
+    q = Q.Quality(m, hand_config, Q.measure_impls()[impl])
     clipped = array("i", [0] * m.channels)
     f = array("i", [0] * m.channels)
     seed = 7
@@ -266,7 +266,7 @@ def run(kind, heap_check, impl):
 
 import sys
 heap = sys.implementation.name == "micropython"
-for impl in sorted(Q.IMPLS):
+for impl in sorted(Q.measure_impls()):
     for k in FAULTS:
         run(k, heap, impl)
 """.replace("@SIN50@", repr(_SIN[50])).replace("@SIN60@", repr(_SIN[60]))

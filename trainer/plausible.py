@@ -44,6 +44,7 @@ from device import model as dmodel
 from device import model_plausible as dmp
 from device import network
 from device import plausible as dp
+from device import plausible_layout
 from device import quality as dq
 from device import hand_config
 from device import kernels
@@ -72,7 +73,7 @@ def window_figures(recs, chs, model):
     feats = array("i", bytes(4 * (nin + 2 * ch)))
     out = array("i", bytes(4 * (2 * nout + 1)))
     q = dq.Quality(model, hand_config, dq.IMPLS["python"], dq.JUDGE_IMPLS["python"])
-    prs = dp.pairs(ch)
+    prs = plausible_layout.pairs(ch)
     hn = hop if hop < n - 1 else n - 2
     by_rep = all(len(set(r.segment_repetition.tolist())) >= 2 for r in recs)
     acc = {k: [] for k in ("act", "z", "cls", "conf", "label", "rest", "group", "mains", "spike", "short", "white")}
