@@ -12,8 +12,8 @@
    {rest, closing, holding} on SUBJECTS (the default subject first, and four
    more of `hal_sim.subjects.DEFAULT_SUBJECTS`), first seed, channel 0, each
    FAULT_S long, in hal_sim with the shipped weights (--weights: another
-   module, e.g. tests/standins/weights_plausible.py, the same weights with the
-   plausibility block `trainer fit` writes). Each run has a
+   module, e.g. tests/standins/weights_plausible.py, an earlier regeneration
+   with the plausibility block but without the speed and onset blocks). Each run has a
    fault-free twin (same subject, session, script) that places the fault:
    rest at REST_S; closing just after the twin's first window that moves the
    fingers towards the object after the grasp prompt (CLOSING_FALLBACK_S if

@@ -22,14 +22,29 @@ from mpy import kernel_impls, run_micropython  # noqa: E402
 REST, OPEN, GRASP = 0, 1, 2
 
 CLIP_SCRIPT = r"""
-import json
+import gc, json, sys
 from array import array
-from device import kernels, weights, weights_fd
+import device
+from device import kernels
 from device.model import load_model
 from device.pipeline import Classifier
 
-def run(W, impl):
-    m = load_model(W)
+
+def load(name):
+    # the Model only: the weights module is dropped (a 143 KB board compiling every
+    # kernel family after both modules has no room to keep them)
+    __import__("device." + name)
+    m = load_model(getattr(device, name))
+    sys.modules.pop("device." + name, None)
+    delattr(device, name)
+    return m
+
+
+MODELS = [load("weights"), load("weights_fd")]
+gc.collect()
+
+
+def run(m, impl):
     clf = Classifier(m, impl)
     f = array('i', [0] * 3)
     got = []
@@ -43,7 +58,7 @@ def run(W, impl):
             got.append(list(clf.clipped))
     return got
 
-print(json.dumps({"%s/%s" % (W.FEATURES, i): run(W, i) for W in (weights, weights_fd)
+print(json.dumps({"%s/%s" % (m.features, i): run(m, i) for m in MODELS
                   for i in sorted(kernels.IMPLS)}))
 """
 
