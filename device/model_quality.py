@@ -1,6 +1,8 @@
 """The optional signal-quality block of a weights module (`load_quality`;
 limits of `device.quality`, written by trainer.quality)."""
 
+from array import array
+
 from device import config
 from device.model_fields import _fail, _get, checksum_of
 from device.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
@@ -26,9 +28,9 @@ def quality_fields(has_run_ref):
 
 
 def load_quality(module, where, f):
-    """Validated QUALITY_* limits of `module` as one flat tuple (channel-major,
-    `device.quality` L_* order), or None if the module has none. `f`: the
-    already validated main fields."""
+    """Validated QUALITY_* limits of `module` as one flat array('i')
+    (channel-major, `device.quality` L_* order; the check reads it in place),
+    or None if the module has none. `f`: the already validated main fields."""
     if not hasattr(module, "QUALITY_CHECKSUM"):
         for n, _ in QUALITY_FIELDS + RUN_REF_FIELDS:
             if hasattr(module, n):
@@ -67,8 +69,8 @@ def load_quality(module, where, f):
         for x in v:
             if not 0 <= x <= top[name]:
                 _fail(where, "%s value %d outside 0..%d" % (name, x, top[name]))
-    out = []
+    out = array("i")
     for c in range(ch):
         for name, _ in QUALITY_FIELDS:
             out.append(q[name][c])
-    return tuple(out)
+    return out
