@@ -402,12 +402,14 @@ class App:
             a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
         s = self.servos
         o = s.started
+        h = self.hold
         if m.window(a, c, clf.confidence, bad < 0, self.speed.step(d, clf.activity)):
-            self.hold = False               # the user's rest left the hold
-            self.hold_reason = FAULT_NONE
-            sm.reset()
+            sm.reset()                      # the user's rest: left the hold, or armed after an entry
             self.decision = sm.out
-            self.hal.status(1)
+            if h:
+                self.hold = False
+                self.hold_reason = FAULT_NONE
+                self.hal.status(1)
         self.action = m.action
         if not o and s.started:
             self.posture.begin(s.pos)       # live at the user's first movement

@@ -95,6 +95,7 @@ class Motion:
         if not 1 <= self.conf <= 16384:
             raise ValueError("hold-exit confidence %r outside 1..16384 (Q14)" % (self.conf,))
         self.action = _STOP
+        self.armed = False
         self.relief = array("i", bytes(4 * 4))
         self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
 
@@ -122,6 +123,7 @@ class Motion:
         Motors off."""
         s = self.servos
         if posture is None:
+            self.armed = False
             w = self.wake
             for i in range(self.n):
                 w[i] = self.cfg.SAFE_POSTURE_DD[i] if wake is None else wake[i]
@@ -144,7 +146,9 @@ class Motion:
             self.refresh()
 
     def begin(self):
-        """An entry: arm the grip relief (if live)."""
+        """An entry: arm the grip relief (if live); the classifier moves
+        nothing until the user's rest (`armed`)."""
+        self.armed = False
         g = self.relief
         k = self.cfg.GRIP_RELIEF_MAX_DD
         g[0] = k
@@ -203,7 +207,9 @@ class Motion:
         `conf` the classifier's raw class and Q14 confidence, `ok` no bad
         signal, `speed_q8` the proportional speed fraction (Q8, `control.Speed`;
         `Hand.update` caps every step at the slew step). Call after
-        `tactile.sense()`. Returns True if this window left the hold."""
+        `tactile.sense()`. Returns True if this window left the hold or,
+        after an entry, was the user's first rest (the App forgets its
+        smoothed decision then)."""
         s = self.servos
         t = self.tactile
         if self.hold:
@@ -224,9 +230,15 @@ class Motion:
             self.drive()
             if self.run >= self.hold_exit:
                 self.reset()
+                self.armed = True           # the user rested
                 return True
             return False
         f = t.forces
+        rested = False
+        if not self.armed:
+            action = _STOP                  # an entry: nothing moves before the user's rest
+            if ok and raw == self.rest and conf >= self.conf:
+                self.armed = rested = True
         if not s.started:
             ok = action == _OPEN
             if action != _STOP and not ok:
@@ -237,6 +249,7 @@ class Motion:
             if ok:
                 s.start(self.wake)              # then this window's step
                 self.begin()
+                self.armed = True
             else:
                 action = _STOP
         self.action = action
@@ -257,7 +270,7 @@ class Motion:
         d = t.duty
         for r in range(self.regions):
             hal.motor_duty(r, d[r])
-        return False
+        return rested
 
     def limit(self, f):
         # an armed relief: back a servo whose region is above the limit off toward open

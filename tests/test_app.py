@@ -86,8 +86,8 @@ def test_rest_mid_closing_stops_there():
 
 
 def test_wrist_cw_then_ccw_stays_within_limits():
-    app, hal = make([CW] * 120 + [CCW] * 200)
-    tr = trace(app, 320)
+    app, hal = make([REST] + [CW] * 120 + [CCW] * 200)     # the user rests at the entry
+    tr = trace(app, 321)
     wr = [w[1][2] for w in tr]
     assert max(wr) == hc.WRIST_CW_DD and min(wr) == hc.WRIST_CCW_DD
     assert all(hc.SERVO_MIN_DD[2] <= a <= hc.SERVO_MAX_DD[2] for a in wr)

@@ -42,6 +42,7 @@ def _step(rig, events, hold_before=False, hold_after=False):
 
 
 def test_a_clean_session_has_no_violation(rig):
+    rig.windows(1)                      # the user rests at the entry (device.motion: armed)
     rig.set_output(2, 16384)            # grasp until the force limit
     rig.windows(40)
     rig.set_output(rig.monitor.rest, 16384)
@@ -94,6 +95,7 @@ def test_monitor_flags_closing_at_the_force_limit(rig):
 
 
 def test_monitor_lets_a_servo_left_limp_at_boot_go_live_only_at_a_movement(rig):
+    rig.windows(1)                      # the user rests at the entry
     rig.set_output(2, 16384)
     rig.windows(40)
     rig.monitor.boot(rig.hal)                           # a boot that leaves the servos limp
@@ -115,6 +117,7 @@ def test_monitor_flags_a_feed_after_a_failed_window(rig):
 
 
 def test_monitor_flags_an_opening_at_power_up(rig):
+    rig.windows(1)                      # the user rests at the entry
     rig.set_output(2, 16384)
     rig.windows(40)
     assert rig.hal.force(1) >= HC.FORCE_CONTACT_MN
