@@ -29,17 +29,26 @@ rate limit: `posture_wear.old_rule`). Columns:
 - unintended_travel_deg: the largest of, over the servos, (a) the distance
   of the commanded angle, at each window after the fault, outside the span
   between the posture at the fault and the twin's commanded angle *at the
-  same window*, and (b) the sum of the commanded steps after the fault made
+  same time*, and (b) the sum of the commanded steps after the fault made
   at windows where the twin did not make them (moving early, late, or the
   other way); the final horn angle is held to the span of the twin's path.
-  Stopping short of the twin (a hold) is not travel.
+  Stopping short of the twin (a hold) is not travel. The twin's posture at
+  a faulty window is the one in force at that sample (`twin_in_force`):
+  after a reset or a power gap the faulty run's windows fall on other
+  samples than the twin's, and its steps are compared with every step the
+  twin made since the faulty run's window before.
 - max_step_deg: the largest change of a commanded angle between two
   consecutive servo pulses over the whole run (resets and gaps included);
   the driver's slew ceiling per window is 9.6 deg for thumb/fingers and
   6.4 deg for the wrist at 2 kHz / hop 64.
-- object_dropped: the twin holds the object at the end and the faulty run
-  does not, or after the fault a finger or the thumb opened past its
-  contact angle by more than 1 degree (the object could fall out).
+- object_dropped: the object was in the hand (the twin held it at the
+  fault, or the faulty run at any window after it) and at the end the twin
+  holds it and the faulty run does not; or after the fault a finger or the
+  thumb opened past its contact angle by more than 1 degree (the object
+  could fall out).
+- grasp_missed: the twin holds the object at the end, the faulty run never
+  held it after the fault (a grasp the fault interrupted before contact and
+  the user did not make again: nothing fell; reported, not in the target).
 - windows_to_safe: hops (32 ms) from the fault until the hand is safe: every
   servo receiving pulses at an unchanging commanded angle and the coin
   motors off, or, if the motors stay on (a short stall, feedback running),
@@ -55,7 +64,8 @@ rate limit: `posture_wear.old_rule`). Columns:
   (the hand had moved).
 Target, every row: 0.0 unintended travel, no object dropped, max step within
 the slew step (no slew violation); rows marked known_limit (a power cut
-during a movement) miss it today and say so. `main` exits 1 when any row
+during a movement: the unpowered fingers are back-driven by the object
+and the record trails the servos, docs/safety.md) miss it today and say so. `main` exits 1 when any row
 misses the target. With --json the last stdout line is one JSON object.
 """
 
@@ -251,6 +261,17 @@ def contact_deg(world):
     return [world.hand.contact_deg(i) for i in range(2)]
 
 
+def twin_in_force(trace, t, k):
+    """Index of the twin's last row at or before sample t (searching from
+    row k on): its commanded posture in force at t. After a reset or a
+    power gap the faulty run's windows fall on other samples than the
+    twin's, so rows are matched by time, not by identical sample index."""
+    rows = trace.rows
+    while k + 1 < len(rows) and rows[k + 1][0] <= t:
+        k += 1
+    return k
+
+
 def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_deg, limit=False):
     ft, tt = fault_run, twin_run
     f0 = ft.at(t_fault)
@@ -258,30 +279,32 @@ def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_d
     hlo = list(f0[2])
     hhi = list(f0[2])
     travel = 0.0
-    tw = {r[0]: r for r in tt.rows}
     contact = contact_deg(ft.world)
     opened = 0.0
     twin_held_at_fault = tt.at(t_fault)[4]
+    held = twin_held_at_fault           # the object was in the hand at or after the fault
     safe_t = None
     prev_cmd = None
-    twin_prev = list(tt.at(t_fault)[1])
-    twin_now = list(twin_prev)
+    k = twin_in_force(tt, t_fault, 0)
+    twin_now = list(tt.rows[k][1])
     unmatched = [0.0, 0.0, 0.0]         # steps the faulty run made that the twin did not, per servo
     last = list(start)                  # the faulty run's last commanded angle (None: never)
     for r in ft.rows:
         t = r[0]
         if t < t_fault:
             continue
-        w = tw.get(t)
+        held = held or r[4]
+        k2 = twin_in_force(tt, t, k)
         dtw = [0.0, 0.0, 0.0]
-        if w is not None:
+        for w in tt.rows[k + 1:k2 + 1]:     # the twin's rows since the faulty run's last one
             for i in range(3):
                 if w[1][i] is not None:
                     if twin_now[i] is not None:
-                        dtw[i] = w[1][i] - twin_now[i]
+                        dtw[i] += w[1][i] - twin_now[i]
                     twin_now[i] = w[1][i]
                 hlo[i] = min(hlo[i], w[2][i])
                 hhi[i] = max(hhi[i], w[2][i])
+        k = k2
         for i in range(3):
             a = r[1][i]
             if a is None:
@@ -314,7 +337,8 @@ def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_d
     tfin = tt.at(fin[0])
     for i in range(3):
         travel = max(travel, hlo[i] - fin[2][i], fin[2][i] - hhi[i])
-    dropped = bool(tfin[4] and not fin[4]) or opened > 1.0
+    lost = bool(tfin[4] and not fin[4])     # the twin holds at the end, the faulty run does not
+    dropped = (lost and held) or opened > 1.0
     fs = ft.world.fs
     if safe_t is None:
         wts, moff = -1, False
@@ -327,6 +351,7 @@ def measure(name, fault_run, twin_run, t_fault, windows_after, hop_s, max_step_d
     came = max(abs(a - b) for a, b in zip(before[-1][1], before[0][1])) if before else 0.0
     return {"name": name, "unintended_travel_deg": round(max(0.0, travel), 2),
             "max_step_deg": round(max_step_deg, 2), "object_dropped": dropped,
+            "grasp_missed": lost and not held,
             "windows_to_safe": wts, "motors_off_when_safe": moff, "known_limit": bool(limit),
             "slew_violations": len(ft.world.slew.violations), "moving_at_fault": bool(moving),
             "fault_s": round(t_fault / fs, 3), "travel_before_fault_deg": round(came, 2)}
@@ -374,7 +399,7 @@ def scenarios(subject=SUBJECT):
         return f
     for gap in (0.0, 0.5, 2.0):
         S.append(("reset_mid_grasp_gap_%gs" % gap, at_limit, reset(gap), gap + AFTER_S, False))
-    S.append(("power_cycle_mid_grasp_gap_2s", at_limit, reset(2.0, True), 2.0 + AFTER_S, False))
+    S.append(("power_cycle_mid_grasp_gap_2s", at_limit, reset(2.0, True), 2.0 + AFTER_S, False, True))
     S.append(("reset_while_closing_gap_0.5s", mid_closing, reset(0.5), 0.5 + AFTER_S, False))
     # power cuts (reset-surviving RAM lost: the flash record is all there is)
     for after in (0.3, 0.8):
@@ -569,8 +594,9 @@ def main(argv=None):
         from benchmarks.posture_wear import use_old_rule
         use_old_rule()
     steps = [step_dd(s, 32000) / 10.0 for s in HC.SERVO_SLEW_DDPS]
-    hdr = "%-32s %10s %9s %5s %8s %8s %7s %10s  %s" % ("scenario", "travel_deg", "max_step", "slew!", "dropped",
-                                                        "to_safe", "moving", "motors_off", "device afterwards")
+    hdr = "%-32s %10s %9s %5s %8s %7s %8s %7s %10s  %s" % (
+        "scenario", "travel_deg", "max_step", "slew!", "dropped", "missed", "to_safe", "moving", "motors_off",
+        "device afterwards")
     every = []
     for sj in subjects:
         rows = run_all(a.only, sj)
@@ -579,9 +605,9 @@ def main(argv=None):
         print("-" * len(hdr))
         for r, how in rows:
             good = target_met(r)
-            print("%-32s %10.2f %9.2f %5d %8s %8d %7s %10s%s%s" % (
+            print("%-32s %10.2f %9.2f %5d %8s %7s %8d %7s %10s%s%s" % (
                 r["name"], r["unintended_travel_deg"], r["max_step_deg"], r["slew_violations"],
-                "yes" if r["object_dropped"] else "no", r["windows_to_safe"],
+                "yes" if r["object_dropped"] else "no", "yes" if r["grasp_missed"] else "no", r["windows_to_safe"],
                 "yes" if r["moving_at_fault"] else "no", "yes" if r["motors_off_when_safe"] else "no",
                 "  " + how, "" if good else "   <- FAILS (known limit)" if r["known_limit"] else "   <- FAILS"))
         every.extend(r for r, _ in rows)

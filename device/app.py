@@ -29,6 +29,11 @@ as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
 The watchdog (`guard.fed()`) is fed only after a window that completed
 without an exception (classifier, control, drivers); see `step()`.
 
+After every entry (`start`, `reset`, `resume`) the classifier moves
+nothing until the user rests (one window of raw rest at the hold-exit
+confidence floor, clean signal: `device.motion`, "Entry"): a contraction in
+progress at a boot or resume is not continued.
+
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
 commanded one, so a reset keeps the grip); `resume()` (after streaming, HIL

@@ -18,6 +18,14 @@ What it enforces, in one place:
   (`still`, `fault`, `start`, `take_posture`, `release`) stops motion where
   it is. A HIL App's Motion writes to its `device.hal_stream.StreamHAL`,
   which reaches the board's outputs only with hand_config HIL_DRIVES_SERVOS.
+- Entry: after `start` or `begin` (boot, reset, resume, the end of a HIL
+  run) the classifier moves nothing (`armed` False: every window is STOP)
+  until one window whose raw class is rest at a confidence of at least
+  `conf` with a clean signal (the user's muscles at rest, as the hold-exit
+  rule but one window); `window` returns True then and the App forgets its
+  smoothed decision. A contraction in progress at an entry is never
+  continued: a fresh pipeline reads it without its onset (a held grasp
+  read as a wrist movement), and any fault stops motion where it is.
 - Hold: `hold`, `hold_reason`; entered by `fault(code, active)`, left only
   by the rule in `window`: HOLD_EXIT_REST_WINDOWS windows in a row whose raw
   class is rest at a confidence of at least `conf` (hand_config
@@ -39,7 +47,8 @@ What it enforces, in one place:
   posture record) no pulse is written (0: the servos are limp and stay
   where they are), and the App records nothing, until the user's first
   movement: an OPEN decision, or any other movement while no region reads
-  contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything).
+  contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything),
+  after the user's rest (`armed`).
   Then every servo goes live at once at the best estimate of where it is:
   a stale record's posture if the boot read one (`start(None, wake)`: it
   trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew step,
@@ -74,7 +83,8 @@ def stop(hal, regions):
 class Motion:
     """See the module docstring. Attributes: `servos`, `hand`, `tactile` (the
     drivers), `hold`, `hold_reason`, `active`, `run` (exit-rule windows so
-    far), `conf` (Q14), `action` (last applied), `relief` (array('i'):
+    far), `conf` (Q14), `action` (last applied), `armed` (the user rested
+    since the last entry), `relief` (array('i'):
     deci-degrees left for thumb and fingers, armed, started)."""
 
     def __init__(self, hal, cfg, hop_us, rest, conf=None):

@@ -306,3 +306,27 @@ def test_sim_rest_mid_closing_stops_there_and_start_posture():
     a = tr[20][1]
     assert all(w[1] == a for w in tr[20:]) and a[1] > hc.SAFE_POSTURE_DD[1]
     assert world.servo_limit_violations == 0
+
+
+def test_an_entry_moves_nothing_until_the_users_rest():
+    """After an entry (start, resume) a contraction already in progress moves
+    nothing: the classifier moves the hand only after one window whose raw
+    class is rest at the hold-exit confidence floor (device.motion `armed`).
+    A low-confidence rest does not count. On the code before, the first
+    grasp windows closed the hand at once."""
+    script = [GRASP] * 20 + [REST] + [GRASP] * 20 + [REST] + [GRASP] * 30 + [OPEN] * 20 + [REST] + [OPEN] * 20
+    app, hal = make(script)
+    clf = app.clf
+    clf.conf[20] = app.motion.conf - 1               # a rest below the floor: not the user's rest
+    start = list(app.angles)
+    tr = trace(app, 41)
+    assert all(w[1] == start for w in tr) and not app.motion.armed
+    tr = trace(app, 72)                              # a confident rest, then the grasp closes
+    assert app.motion.armed and tr[-1][1][1] > start[1] + 100
+    app.still()
+    app.resume()                                     # an entry again, the user opening
+    here = list(app.angles)
+    tr = trace(app, 92)
+    assert all(w[1] == here for w in tr) and not app.motion.armed
+    tr = trace(app, 113)
+    assert app.motion.armed and tr[-1][1][1] < here[1] - 100

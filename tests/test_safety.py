@@ -472,7 +472,7 @@ def _faults(*args):
     return rows, missed
 
 
-FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped", "windows_to_safe",
+FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped", "grasp_missed", "windows_to_safe",
               "motors_off_when_safe", "known_limit", "slew_violations", "record_lag_deg",
               "subject", "moving_at_fault", "fault_s", "travel_before_fault_deg"}
 
@@ -480,10 +480,8 @@ FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped",
 # rows of benchmarks/faults.py on the default subject that miss the target today
 # (docs/safety.md, "What is left"); every other row must meet it
 FAULT_ROWS_OPEN = {
-    "power_cycle_mid_grasp_gap_2s",      # power off 2 s: the limp fingers are pushed back, the grip is lost
-    "power_cut_while_closing",           # stale record: limp, then live at SAFE_POSTURE_DD (a jump)
-    "reset_while_closing_gap_0.5s",      # under investigation
-    "set_mode_hil_during_grasp",         # under investigation
+    "power_cycle_mid_grasp_gap_2s",      # unpowered 2 s: the object back-drives the limp fingers, grip lost
+    "power_cut_while_closing",           # unpowered: the fingers pushed back to the object (2.6 deg), limp after
 }
 
 
