@@ -234,6 +234,8 @@ if USE_MODEL:
 else:
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 6 + [3] * 30 + [1] * 30)))
 app.start()
+if USE_MODEL:
+    app.motion.armed = True     # the fake EMG never reads as the user's rest: armed as after one
 def run(n):
     micropython.heap_lock()
     try:
