@@ -467,8 +467,12 @@ def scenarios(subject=SUBJECT):
     def before_limit(twin):
         return max(0.1, at_limit(twin) - 1.0)
 
-    def near_wrap(sb):
-        sb.app.clf.ring.start_at((1 << 30) - 3000)
+    def near_wrap(sb, tf):
+        # at boot, before any window (the ring is empty: `start_at` clears it and loses nothing),
+        # so that the frame counter is 3000 frames from its 2**30 wrap at the fault time tf; set at
+        # tf itself, the clear cost the faulty run two windows its twin had (timing travel)
+        sb.app.clf.ring.start_at((1 << 30) - 3000 - tf)
+    near_wrap.at_boot = True
     S.append(("ring_counter_near_wrap", before_limit, near_wrap, 1.0 + AFTER_S, False))
 
     def corrupt(sb):
@@ -548,9 +552,13 @@ def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=Fals
         tf = int(round(t_fault * world.fs))
         end = tf + int(round(seconds * world.fs))
         _mark_windows(sb, tf)
-        sb.run_until(tf)
-        fault(sb)
-        sb.run_until(end)
+        if getattr(fault, "at_boot", False):
+            fault(sb, tf)               # a fault set up at boot to act at sample tf
+            sb.run_until(end)
+        else:
+            sb.run_until(tf)
+            fault(sb)
+            sb.run_until(end)
         out[True] = (tr, sb, world)
     (ft, fsb, fw), (tt, _, _) = out[True], out[False]
     t_loop = fsb.first_window_after
