@@ -29,11 +29,6 @@ as disconnected (hand_config FSR_OPEN_MAX_COUNTS) holds and blocks closing.
 The watchdog (`guard.fed()`) is fed only after a window that completed
 without an exception (classifier, control, drivers); see `step()`.
 
-After every entry (`start`, `reset`, `resume`) the classifier moves
-nothing until the user rests (one window of raw rest at the hold-exit
-confidence floor, clean signal: `device.motion`, "Entry"): a contraction in
-progress at a boot or resume is not continued.
-
 No jumps: every commanded angle moves by at most the servo slew step per
 window. `start()` commands the posture saved by `device.posture` (the last
 commanded one, so a reset keeps the grip); `resume()` (after streaming, HIL
@@ -47,12 +42,11 @@ Boot with no valid posture record (`posture.restore()` None, a record
 outside a servo's travel, or a stale one: `posture.trusted()` False, it may be
 behind the servos): no opening is commanded. The servos get no pulses
 (PWM off: limp, they stay where they are), nothing is recorded, and the hand
-waits for the user's first movement: an OPEN decision, or any other movement
-while no FSR region reads contact (nothing is held, so opening drops nothing).
+waits for the user's first movement after a rest (`device.motion`): an
+OPEN, or any other movement while no FSR reads contact (nothing is held).
 Then every servo goes live at once, at the stale record's posture if there
 was one (it trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew
-step), else at SAFE_POSTURE_DD (relaxed, half-flexed), and the posture
-record starts there. A close
+step), else at SAFE_POSTURE_DD, and the record starts there. A close
 while something touches an FSR keeps the hand limp (its position is unknown:
 closing from a guess could open it first). `servos.started` says whether the
 servos are commanded.

@@ -19,7 +19,7 @@ What it enforces, in one place:
   it is. A HIL App's Motion writes to its `device.hal_stream.StreamHAL`,
   which reaches the board's outputs only with hand_config HIL_DRIVES_SERVOS.
 - Entry: after `start` or `begin` (boot, reset, resume, the end of a HIL
-  run) the classifier moves nothing (`armed` False: every window is STOP)
+  run) the classifier moves nothing (`run` -1: every window is STOP)
   until one window whose raw class is rest at a confidence of at least
   `conf` with a clean signal (the user's muscles at rest, as the hold-exit
   rule but one window); `window` returns True then and the App forgets its
@@ -48,7 +48,7 @@ What it enforces, in one place:
   where they are), and the App records nothing, until the user's first
   movement: an OPEN decision, or any other movement while no region reads
   contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything),
-  after the user's rest (`armed`).
+  after the user's rest (`run` >= 0).
   Then every servo goes live at once at the best estimate of where it is:
   a stale record's posture if the boot read one (`start(None, wake)`: it
   trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew step,
@@ -83,8 +83,8 @@ def stop(hal, regions):
 class Motion:
     """See the module docstring. Attributes: `servos`, `hand`, `tactile` (the
     drivers), `hold`, `hold_reason`, `active`, `run` (exit-rule windows so
-    far), `conf` (Q14), `action` (last applied), `armed` (the user rested
-    since the last entry), `relief` (array('i'):
+    far; -1: no rest of the user since the last entry), `conf` (Q14),
+    `action` (last applied), `relief` (array('i'):
     deci-degrees left for thumb and fingers, armed, started)."""
 
     def __init__(self, hal, cfg, hop_us, rest, conf=None):
@@ -105,7 +105,6 @@ class Motion:
         if not 1 <= self.conf <= 16384:
             raise ValueError("hold-exit confidence %r outside 1..16384 (Q14)" % (self.conf,))
         self.action = _STOP
-        self.armed = False
         self.relief = array("i", bytes(4 * 4))
         self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
 
@@ -133,7 +132,7 @@ class Motion:
         Motors off."""
         s = self.servos
         if posture is None:
-            self.armed = False
+            self.run = -1
             w = self.wake
             for i in range(self.n):
                 w[i] = self.cfg.SAFE_POSTURE_DD[i] if wake is None else wake[i]
@@ -157,8 +156,8 @@ class Motion:
 
     def begin(self):
         """An entry: arm the grip relief (if live); the classifier moves
-        nothing until the user's rest (`armed`)."""
-        self.armed = False
+        nothing until the user's rest (`run` -1)."""
+        self.run = -1
         g = self.relief
         k = self.cfg.GRIP_RELIEF_MAX_DD
         g[0] = k
@@ -240,15 +239,15 @@ class Motion:
             self.drive()
             if self.run >= self.hold_exit:
                 self.reset()
-                self.armed = True           # the user rested
                 return True
             return False
         f = t.forces
-        rested = False
-        if not self.armed:
+        w = False
+        if self.run < 0:
             action = _STOP                  # an entry: nothing moves before the user's rest
             if ok and raw == self.rest and conf >= self.conf:
-                self.armed = rested = True
+                self.run = 0
+                w = True
         if not s.started:
             ok = action == _OPEN
             if action != _STOP and not ok:
@@ -259,7 +258,7 @@ class Motion:
             if ok:
                 s.start(self.wake)              # then this window's step
                 self.begin()
-                self.armed = True
+                self.run = 0
             else:
                 action = _STOP
         self.action = action
@@ -280,7 +279,7 @@ class Motion:
         d = t.duty
         for r in range(self.regions):
             hal.motor_duty(r, d[r])
-        return rested
+        return w
 
     def limit(self, f):
         # an armed relief: back a servo whose region is above the limit off toward open

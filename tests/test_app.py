@@ -235,7 +235,7 @@ else:
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 6 + [3] * 30 + [1] * 30)))
 app.start()
 if USE_MODEL:
-    app.motion.armed = True     # the fake EMG never reads as the user's rest: armed as after one
+    app.motion.run = 0          # the fake EMG never reads as the user's rest: armed as after one
 def run(n):
     micropython.heap_lock()
     try:
@@ -313,7 +313,7 @@ def test_sim_rest_mid_closing_stops_there_and_start_posture():
 def test_an_entry_moves_nothing_until_the_users_rest():
     """After an entry (start, resume) a contraction already in progress moves
     nothing: the classifier moves the hand only after one window whose raw
-    class is rest at the hold-exit confidence floor (device.motion `armed`).
+    class is rest at the hold-exit confidence floor (device.motion: `run` -1 until then).
     A low-confidence rest does not count. On the code before, the first
     grasp windows closed the hand at once."""
     script = [GRASP] * 20 + [REST] + [GRASP] * 20 + [REST] + [GRASP] * 30 + [OPEN] * 20 + [REST] + [OPEN] * 20
@@ -322,13 +322,13 @@ def test_an_entry_moves_nothing_until_the_users_rest():
     clf.conf[20] = app.motion.conf - 1               # a rest below the floor: not the user's rest
     start = list(app.angles)
     tr = trace(app, 41)
-    assert all(w[1] == start for w in tr) and not app.motion.armed
+    assert all(w[1] == start for w in tr) and app.motion.run < 0
     tr = trace(app, 72)                              # a confident rest, then the grasp closes
-    assert app.motion.armed and tr[-1][1][1] > start[1] + 100
+    assert app.motion.run >= 0 and tr[-1][1][1] > start[1] + 100
     app.still()
     app.resume()                                     # an entry again, the user opening
     here = list(app.angles)
     tr = trace(app, 92)
-    assert all(w[1] == here for w in tr) and not app.motion.armed
+    assert all(w[1] == here for w in tr) and app.motion.run < 0
     tr = trace(app, 113)
-    assert app.motion.armed and tr[-1][1][1] < here[1] - 100
+    assert app.motion.run >= 0 and tr[-1][1][1] < here[1] - 100

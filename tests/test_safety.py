@@ -661,7 +661,7 @@ class L:
     def readinto(self, b, n): return 0
     def close(self): pass
 b = board_main.build(PicoHAL(), L)
-b.app.motion.armed = True   # the fake ADC never reads as the user's rest: armed as after one
+b.app.motion.run = 0        # the fake ADC never reads as the user's rest: armed as after one
 b.run(20)
 w = machine.wdts
 print("WDT", len(w), w[0].timeout if w else 0, w[0].feeds if w else 0, b.app.windows)

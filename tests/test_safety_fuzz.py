@@ -42,7 +42,7 @@ def _step(rig, events, hold_before=False, hold_after=False):
 
 
 def test_a_clean_session_has_no_violation(rig):
-    rig.windows(1)                      # the user rests at the entry (device.motion: armed)
+    rig.windows(1)                      # the user rests at the entry (device.motion, Entry)
     rig.set_output(2, 16384)            # grasp until the force limit
     rig.windows(40)
     rig.set_output(rig.monitor.rest, 16384)
