@@ -42,12 +42,11 @@ Boot with no valid posture record (`posture.restore()` None, a record
 outside a servo's travel, or a stale one: `posture.trusted()` False, it may be
 behind the servos): no opening is commanded. The servos get no pulses
 (PWM off: limp, they stay where they are), nothing is recorded, and the hand
-waits for the user's first movement: an OPEN decision, or any other movement
-while no FSR region reads contact (nothing is held, so opening drops nothing).
+waits for the user's first movement after a rest (`device.motion`): an
+OPEN, or any other movement while no FSR reads contact (nothing is held).
 Then every servo goes live at once, at the stale record's posture if there
 was one (it trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew
-step), else at SAFE_POSTURE_DD (relaxed, half-flexed), and the posture
-record starts there. A close
+step), else at SAFE_POSTURE_DD, and the record starts there. A close
 while something touches an FSR keeps the hand limp (its position is unknown:
 closing from a guess could open it first). `servos.started` says whether the
 servos are commanded.
@@ -314,12 +313,14 @@ class App:
             a = hand_config.ACTION_STOP     # no grip limit without the sensor: no closing
         s = self.servos
         o = s.started
+        h = self.hold
         if m.window(a, c, clf.confidence, bad < 0, self.speed.step(d, clf.activity)):
-            self.hold = False               # the user's rest left the hold
-            self.hold_reason = FAULT_NONE
-            sm.reset()
+            sm.reset()                      # the user's rest: left the hold, or armed after an entry
             self.decision = sm.out
-            self.hal.status(1)
+            if h:
+                self.hold = False
+                self.hold_reason = FAULT_NONE
+                self.hal.status(1)
         self.action = m.action
         if not o and s.started:
             self.posture.begin(s.pos)       # live at the user's first movement

@@ -18,6 +18,14 @@ What it enforces, in one place:
   (`still`, `fault`, `start`, `take_posture`, `release`) stops motion where
   it is. A HIL App's Motion writes to its `device.hal_stream.StreamHAL`,
   which reaches the board's outputs only with hand_config HIL_DRIVES_SERVOS.
+- Entry: after `start` or `begin` (boot, reset, resume, the end of a HIL
+  run) the classifier moves nothing (`run` -1: every window is STOP)
+  until one window whose raw class is rest at a confidence of at least
+  `conf` with a clean signal (the user's muscles at rest, as the hold-exit
+  rule but one window); `window` returns True then and the App forgets its
+  smoothed decision. A contraction in progress at an entry is never
+  continued: a fresh pipeline reads it without its onset (a held grasp
+  read as a wrist movement), and any fault stops motion where it is.
 - Hold: `hold`, `hold_reason`; entered by `fault(code, active)`, left only
   by the rule in `window`: HOLD_EXIT_REST_WINDOWS windows in a row whose raw
   class is rest at a confidence of at least `conf` (hand_config
@@ -39,7 +47,8 @@ What it enforces, in one place:
   posture record) no pulse is written (0: the servos are limp and stay
   where they are), and the App records nothing, until the user's first
   movement: an OPEN decision, or any other movement while no region reads
-  contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything).
+  contact (FORCE_CONTACT_MN: nothing is held, so no opening drops anything),
+  after the user's rest (`run` >= 0).
   Then every servo goes live at once at the best estimate of where it is:
   a stale record's posture if the boot read one (`start(None, wake)`: it
   trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew step,
@@ -74,7 +83,8 @@ def stop(hal, regions):
 class Motion:
     """See the module docstring. Attributes: `servos`, `hand`, `tactile` (the
     drivers), `hold`, `hold_reason`, `active`, `run` (exit-rule windows so
-    far), `conf` (Q14), `action` (last applied), `relief` (array('i'):
+    far; -1: no rest of the user since the last entry), `conf` (Q14),
+    `action` (last applied), `relief` (array('i'):
     deci-degrees left for thumb and fingers, armed, started)."""
 
     def __init__(self, hal, cfg, hop_us, rest, conf=None):
@@ -122,6 +132,7 @@ class Motion:
         Motors off."""
         s = self.servos
         if posture is None:
+            self.run = -1
             w = self.wake
             for i in range(self.n):
                 w[i] = self.cfg.SAFE_POSTURE_DD[i] if wake is None else wake[i]
@@ -144,7 +155,9 @@ class Motion:
             self.refresh()
 
     def begin(self):
-        """An entry: arm the grip relief (if live)."""
+        """An entry: arm the grip relief (if live); the classifier moves
+        nothing until the user's rest (`run` -1)."""
+        self.run = -1
         g = self.relief
         k = self.cfg.GRIP_RELIEF_MAX_DD
         g[0] = k
@@ -203,7 +216,9 @@ class Motion:
         `conf` the classifier's raw class and Q14 confidence, `ok` no bad
         signal, `speed_q8` the proportional speed fraction (Q8, `control.Speed`;
         `Hand.update` caps every step at the slew step). Call after
-        `tactile.sense()`. Returns True if this window left the hold."""
+        `tactile.sense()`. Returns True if this window left the hold or,
+        after an entry, was the user's first rest (the App forgets its
+        smoothed decision then)."""
         s = self.servos
         t = self.tactile
         if self.hold:
@@ -227,6 +242,12 @@ class Motion:
                 return True
             return False
         f = t.forces
+        w = False
+        if self.run < 0:
+            action = _STOP                  # an entry: nothing moves before the user's rest
+            if ok and raw == self.rest and conf >= self.conf:
+                self.run = 0
+                w = True
         if not s.started:
             ok = action == _OPEN
             if action != _STOP and not ok:
@@ -237,6 +258,7 @@ class Motion:
             if ok:
                 s.start(self.wake)              # then this window's step
                 self.begin()
+                self.run = 0
             else:
                 action = _STOP
         self.action = action
@@ -257,7 +279,7 @@ class Motion:
         d = t.duty
         for r in range(self.regions):
             hal.motor_duty(r, d[r])
-        return False
+        return w
 
     def limit(self, f):
         # an armed relief: back a servo whose region is above the limit off toward open

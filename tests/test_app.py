@@ -86,8 +86,8 @@ def test_rest_mid_closing_stops_there():
 
 
 def test_wrist_cw_then_ccw_stays_within_limits():
-    app, hal = make([CW] * 120 + [CCW] * 200)
-    tr = trace(app, 320)
+    app, hal = make([REST] + [CW] * 120 + [CCW] * 200)     # the user rests at the entry
+    tr = trace(app, 321)
     wr = [w[1][2] for w in tr]
     assert max(wr) == hc.WRIST_CW_DD and min(wr) == hc.WRIST_CCW_DD
     assert all(hc.SERVO_MIN_DD[2] <= a <= hc.SERVO_MAX_DD[2] for a in wr)
@@ -233,6 +233,8 @@ if USE_MODEL:
 else:
     app = App(hal, classifier=ScriptedClassifier(bytes([0] * 5 + [2] * 40 + [0] * 6 + [3] * 30 + [1] * 30)))
 app.start()
+if USE_MODEL:
+    app.motion.run = 0          # the fake EMG never reads as the user's rest: armed as after one
 run_locked(app, 2)
 run_locked(app, 110)
 print(app.windows, app.hold, app.faults, hal.duty_max, hal.pulse_writes)
@@ -300,3 +302,27 @@ def test_sim_rest_mid_closing_stops_there_and_start_posture():
     a = tr[20][1]
     assert all(w[1] == a for w in tr[20:]) and a[1] > hc.SAFE_POSTURE_DD[1]
     assert world.servo_limit_violations == 0
+
+
+def test_an_entry_moves_nothing_until_the_users_rest():
+    """After an entry (start, resume) a contraction already in progress moves
+    nothing: the classifier moves the hand only after one window whose raw
+    class is rest at the hold-exit confidence floor (device.motion: `run` -1 until then).
+    A low-confidence rest does not count. On the code before, the first
+    grasp windows closed the hand at once."""
+    script = [GRASP] * 20 + [REST] + [GRASP] * 20 + [REST] + [GRASP] * 30 + [OPEN] * 20 + [REST] + [OPEN] * 20
+    app, hal = make(script)
+    clf = app.clf
+    clf.conf[20] = app.motion.conf - 1               # a rest below the floor: not the user's rest
+    start = list(app.angles)
+    tr = trace(app, 41)
+    assert all(w[1] == start for w in tr) and app.motion.run < 0
+    tr = trace(app, 72)                              # a confident rest, then the grasp closes
+    assert app.motion.run >= 0 and tr[-1][1][1] > start[1] + 100
+    app.still()
+    app.resume()                                     # an entry again, the user opening
+    here = list(app.angles)
+    tr = trace(app, 92)
+    assert all(w[1] == here for w in tr) and app.motion.run < 0
+    tr = trace(app, 113)
+    assert app.motion.run >= 0 and tr[-1][1][1] < here[1] - 100
