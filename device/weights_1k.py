@@ -3,8 +3,7 @@
 Trained on sim_s18_k1001.npz, sim_s18_k1002.npz, sim_s18_k1003.npz, sim_s18_k1004.npz; electrodes 0,1,2 (flexor,extensor,rotator); 1000 Hz, window 128, hop 64 samples;
 features td3, transform log2; 9-10-5 network, 70 epochs, seed 0.
 control calibrated on the training data (leave one repetition out (4 folds)): VOTE_N 5, ONSET_K 2,
-CONF_MIN_Q14 (9830, 9830, 9830, 11469, 11469), REST_GATE_Q4 (460, 472, 468), ONSET_Q14 0,
-speed levels (rest, per class) (115, (115, 1184, 1081, 1262, 910)) Q4.
+CONF_MIN_Q14 (9830, 9830, 9830, 11469, 11469), REST_GATE_Q4 (460, 472, 468).
 """
 
 FORMAT = 'myohand-weights'
@@ -69,20 +68,3 @@ QUALITY_RUN_REF = 1
 QUALITY_CHECKSUM = 0x1c154ee4
 GAIN = 500
 GAIN_CHECKSUM = 0x135f0215
-SPEED_REST_Q4 = 115
-SPEED_LEVEL_Q4 = (115, 1184, 1081, 1262, 910)
-SPEED_CHECKSUM = 0xe3630b6e
-PLAUS = (
-    19709, 24488, 8342, 14, 21, 19, 4701, 6249, 2472, 56, 64, 69,
-    120, 76, 80, 687, 638, 650, 29, 40, 41, -6279, -6278, -6261,
-    -6165, -6152, -6318, -6167, -6151, -6257, 3624, 3610, 3864, -230, -227, -40,
-    3092, 3089, 3041, 100, 95, 106, 2937, 2934, 3030, 1933, 1933, 1443,
-    1636, 1635, 1830, 4000, 4023, 3619, 2033, 2034, 2381, 2323, 2332, 1853,
-    1004, 1006, 1329, 457, 439, 721, 44, 45, 42, 43, 44, 42,
-    48, 48, 43, 32, 31, 32, 33, 33, 34, 26, 25, 26,
-    42, 42, 43, 43, 42, 45, 32, 31, 34, 37, 37, 39,
-    40, 40, 42, 30, 30, 33, 40, 39, 40, 49, 49, 51,
-    35, 35, 37, 447672, 291014, 197654, 139021, 99430, 0, 8050, 7085, 7191,
-    6952,
-)
-PLAUS_CHECKSUM = 0x2b3d520e

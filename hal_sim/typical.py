@@ -3,18 +3,17 @@
 SHIPPED: the shipped default weights (device/weights.py) on the default
 subject (hal_sim.subjects.DEFAULT_SUBJECT) and the built-in script, seeds
 1-5, measured with `for s in 1 2 3 4 5; do python -m hal_sim --fast --seed $s
---json; done` (the weights with the plausibility, speed and onset blocks).
-`lines(res)` says who ran (weights, subject, seed) and the typical range
-beside this run's figures.
+--json; done` (this tree, the weights of session 6). `lines(res)` says who ran
+(weights, subject, seed) and the typical range beside this run's figures.
 """
 
 SHIPPED_WEIGHTS = "device/weights.py"
 SHIPPED = {
     "seeds": "1-5",
-    "decision_accuracy": (0.743, 0.887),    # min, max over the seeds
-    "hold_windows": (0, 0),                 # windows in hold (signal fault, plausibility): none on a clean session
-    "false_movements": (0, 4),
-    "median_onset_delay_ms": (368, 508),
+    "decision_accuracy": (0.768, 0.869),    # min, max over the seeds
+    "hold_windows": (0, 0),                 # windows held for a signal fault: none on a clean session
+    "false_movements": (0, 3),
+    "median_onset_delay_ms": (420, 516),
 }
 
 

@@ -153,7 +153,7 @@ def test_simulator_summary_names_weights_subject_seed_and_typical_range(capsys):
     out = capsys.readouterr().out
     assert "session: weights device/weights.py (shipped default), subject %s, seed 3" % DEFAULT_SUBJECT in out
     assert "typical for the shipped weights on subject %s" % DEFAULT_SUBJECT in out
-    assert "decision accuracy 74-89 %" in out and "hold windows 0-0" in out
+    assert "decision accuracy 77-87 %" in out and "hold windows 0-0" in out
 
 
 def test_simulator_fault_report_names_the_injected_fault(capsys):
