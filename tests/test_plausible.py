@@ -126,9 +126,8 @@ def test_micropython_and_cpython_definitions_agree_with_every_reason():
 
 # --- the weights block ---
 
-#: the default subject's td3 weights as `python -m trainer.defaults` wrote them with the
-#: PLAUS block before the speed and onset blocks (the figures below were measured on them;
-#: device/weights.py now carries all three)
+#: the default subject's td3 weights as `python -m trainer.defaults` writes them with the
+#: PLAUS block (device/weights.py ships without it: see docs/plausibility.md, "On the board")
 PLAUS_WEIGHTS = ROOT / "tests" / "standins" / "weights_plausible.py"
 
 
@@ -148,7 +147,6 @@ def test_fitted_weights_carry_the_block_and_old_modules_still_load():
     m = plaus_model()
     assert m.plausible is not None and len(m.conf_floor_q14) == m.n_out
     assert min(m.conf_floor_q14[1:]) > 0          # no movement class needs zero confidence
-    assert dm.load_model(W).plausible is not None  # the shipped weights carry it too
     # a module without the block (written before it): no check, no floors
     old = types.SimpleNamespace(__name__="old_weights", **{k: getattr(W, k) for k in dir(W)
                                                             if k.isupper() and not k.startswith("PLAUS")})
