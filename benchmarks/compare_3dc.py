@@ -1,6 +1,6 @@
 """The paper's Table 1 on the shared 3DC data: `trainer compare` (td3 vs fd8)
 within subject, pNN_train -> pNN_test, for all 12 participants, plus the
-MicroPython feature-extraction times from device/bench.py.
+MicroPython feature-extraction times from benchmarks/device_bench.py.
 
     python benchmarks/compare_3dc.py [--channels 0,3,7] [--participants 1-12] [--json]
 

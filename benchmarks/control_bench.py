@@ -1,6 +1,6 @@
-"""Per-window cost of the control stage the calibration adds: `device.gate.Gate`
+"""Per-window cost of the control stage the calibration adds: `device.hand.gate.Gate`
 (rest gate over 3 channels + per-class confidence threshold) and the
-`device.control.Smoother` it feeds, beside the Smoother alone.
+`device.hand.control.Smoother` it feeds, beside the Smoother alone.
 
     micropython benchmarks/control_bench.py      (or python benchmarks/control_bench.py)
 
@@ -16,8 +16,8 @@ if "." not in sys.path:
 import gc
 import json
 
-from device.control import Smoother
-from device.gate import Gate
+from device.hand.control import Smoother
+from device.hand.gate import Gate
 
 try:
     from time import ticks_diff, ticks_us

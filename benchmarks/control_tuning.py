@@ -2,11 +2,11 @@
 
 Source: real EMG, the shared 3DC replays (../shared/datasets/3dc). For each
 participant a network is trained on `pNN_train` (trainer fit, 3 channels
-chosen by the trainer) and the device pipeline (device.pipeline.Classifier,
+chosen by the trainer) and the device pipeline (device.dsp.pipeline.Classifier,
 integer kernels) classifies every window of the continuous `pNN_test`
 stream (segments in recording order, so gestures change at segment
 boundaries the way a user changes them). The raw (class, confidence) stream
-then goes through device.control.Smoother for each setting.
+then goes through device.hand.control.Smoother for each setting.
 
 Per setting, pooled over participants:
   acc      smoothed decision accuracy, windows >= SETTLE ms after a change
@@ -45,9 +45,9 @@ import numpy as np  # noqa: E402
 
 from device import hand_config as hc  # noqa: E402
 from host.checks import UsageError, int_span  # noqa: E402
-from device.control import Smoother, actions_for  # noqa: E402
+from device.hand.control import Smoother, actions_for  # noqa: E402
 from device.model import load_model  # noqa: E402
-from device.pipeline import Classifier  # noqa: E402
+from device.dsp.pipeline import Classifier  # noqa: E402
 
 SETTLE_MS = 300
 SETTINGS = [(1, 1, 0), (1, 1, 9830), (3, 2, 0), (3, 2, 8192), (5, 2, 6554), (5, 3, 0), (5, 3, 6554), (5, 3, 8192),

@@ -78,7 +78,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from device import frames as F  # noqa: E402
+from device.link import frames as F  # noqa: E402
 from device import hand_config as HC  # noqa: E402
 from hal_sim.faults import BOOT_S, HilHost, SimBoard, SimLink  # noqa: E402
 from hal_sim.invariants import step_dd  # noqa: E402
@@ -150,12 +150,12 @@ def _code_hash():
 
 
 def weights_for(subject):
-    """(module name importable from WEIGHTS_CACHE or "device.weights", Model) of the
+    """(module name importable from WEIGHTS_CACHE or "device.trained.weights", Model) of the
     user's own weights: the shipped ones for DEFAULT_SUBJECT and `easy`; for
     another subject made as `trainer.defaults` makes the shipped ones (fitted
     gain, 4 training sessions, td3 net with calibration), cached."""
     if subject in ("easy", str(DEFAULT_SUBJECT)):
-        return "device.weights", load_weights()
+        return "device.trained.weights", load_weights()
     from hal_sim import fitting, recordings
     from trainer import fit
     from trainer.defaults import REC_ARGS, clear_recordings
@@ -376,7 +376,7 @@ def record_lag_deg(sb):
     not live (no record since boot: nothing is commanded, and the next boot
     commands nothing either)."""
     from array import array
-    from device import posture as PO
+    from device.safety import posture as PO
     from hal_sim import flash as FL
     if not sb.app.servos.started:
         return 0.0
@@ -478,7 +478,7 @@ def scenarios(subject=SUBJECT):
 
     def corrupt(sb):
         d = tempfile.mkdtemp(prefix="myohand-faults-")
-        src = open(os.path.join(ROOT, "device", "weights.py")).read()
+        src = open(os.path.join(ROOT, "device", "trained", "weights.py")).read()
         with open(os.path.join(d, "weights_corrupt.py"), "w") as f:
             f.write(src[:len(src) // 2])            # a write cut off half way
         sys.path.insert(0, d)
@@ -522,7 +522,7 @@ def outcome(sb):
         app.lost_windows, app.guard.trips, sb.resets, sb.hal.posture_store.writes, link, lag)
 
 
-def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=False, wname="device.weights"):
+def _run(name, model, t_fault, fault, seconds, link, subject=SUBJECT, limit=False, wname="device.trained.weights"):
     """The twin first (a fault time may depend on its trace), then the faulty run."""
     from device.model import load_gain
     out = {}

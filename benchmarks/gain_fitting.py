@@ -33,13 +33,13 @@ from host.checks import EXIT_USAGE, Parser, UsageError, int_span, weights_file  
 
 
 def rail_only_weights(path, src=None):
-    """Write the weights module `src` (default the shipped device/weights.py)
+    """Write the weights module `src` (default the shipped device/trained/weights.py)
     without its QUALITY_* block to `path` (the device then applies only the
     rail and flat rules of hand_config); returns `path`."""
     from device import model as dmodel
     from trainer import export
     if src is None:
-        import device.weights as mod
+        import device.trained.weights as mod
     else:
         mod = export.load_weights_module(src)
     qm = export.from_module(mod)
@@ -76,7 +76,7 @@ def main(argv=None):
     ap = Parser(prog="benchmarks/gain_fitting.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--subjects", default=",".join(map(str, DEFAULT_SUBJECTS)),
                     help="subject seeds (default DEFAULT_SUBJECTS: %(default)s)")
-    ap.add_argument("--weights", metavar="FILE", default=None, help="weights module (default device/weights.py)")
+    ap.add_argument("--weights", metavar="FILE", default=None, help="weights module (default device/trained/weights.py)")
     ap.add_argument("--json", action="store_true", help="last line: {subject: figures}")
     try:
         a = ap.parse_args(argv)

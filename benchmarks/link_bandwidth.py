@@ -1,4 +1,4 @@
-"""Link budget and codec speed of device/protocol.py (prints numbers; no asserts).
+"""Link budget and codec speed of host/protocol.py (prints numbers; no asserts).
 
     .venv/bin/python benchmarks/link_bandwidth.py
 
@@ -14,13 +14,13 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from device import protocol as P  # noqa: E402
+from host import protocol as P  # noqa: E402
 
 LINKS = (("UART 115200", 11520), ("UART 921600", 92160), ("USB CDC FS", 1000000))
 
 _CODEC = r"""
 import time
-from device import protocol as P
+from host import protocol as P
 enc = P.Encoder()
 dec = P.Decoder()
 def frame(k):

@@ -2,7 +2,7 @@
 
     python benchmarks/mcu_app_profile.py [--kit DIR] [--heap-locked] [--target armv6m|armv7m]
 
-Builds the App as `device/bench.py` does (BenchHAL, default kernels, device/
+Builds the App as `benchmarks/device_bench.py` does (BenchHAL, default kernels, device/
 as .mpy, a fit's proportional speed and evidence onset: `bench.fitted_control`) and times each piece of `App._window` on its own, 20 windows each:
 k instructions per call (1 k instr = 1 us of the kit's clock), the timing
 pair's own cost included and also printed ("empty call"). The pieces are
@@ -30,11 +30,12 @@ import mcu_bench  # noqa: E402
 PROFILE = r"""
 import micropython
 from time import ticks_us, ticks_diff
-from device import weights, kernels
+from device.trained import weights
+from device.dsp import kernels
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 from device.app import App
-import device.bench as B
+import device_bench as B
 hal = B.BenchHAL()
 app = App(hal, classifier=Classifier(B.fitted_control(load_model(weights)), kernels.DEFAULT))
 app.start(app.cfg.SAFE_POSTURE_DD)     # as from a record: the servos live

@@ -2,7 +2,7 @@
 
     python benchmarks/mcu_bench.py [--json] [--kit DIR] [--target armv6m|armv7m] [--heap-pads N,N,..]
 
-Runs `device/bench.py` and a heap probe under qemu-system-arm on the mcu-emu
+Runs `benchmarks/device_bench.py` and a heap probe under qemu-system-arm on the mcu-emu
 kit's boards (`../shared/tools/mcu-emu` from the repo root): microbit =
 Cortex-M0, armv6m (the RP2040's instruction set) and mps2-an385 = Cortex-M3,
 armv7m. The kit's qemu clock advances 1 ns per executed instruction, so a
@@ -24,7 +24,7 @@ With --json the last line is one object:
 {"targets": {"armv6m": {"td3": {"viper": {"kinstr_per_window", "alloc_bytes"},
  "python": {...}, "asm": {...}}, "fd8": {...}, "app_step_kinstr", "app_step_layouts_kinstr",
  "app_step_layouts_locked_kinstr", "quality_kinstr": {impl: k instr},
- "plausible_kinstr": {impl: k instr} (the plausibility check, device.plausible, per window;
+ "plausible_kinstr": {impl: k instr} (the plausibility check, device.safety.plausible, per window;
  the asm family runs the viper scan), "heap_py": {"app_running_bytes", "free_bytes",
  "max_free_block_bytes", "qstrs", "layouts": {"min_free_bytes", "memory_errors"}, ...},
  "heap_mpy": {...}, "heap_used_bytes", ...}, "armv7m": {...}}}
@@ -48,7 +48,7 @@ CPI = 1.3           # assumed cycles per instruction on a Cortex-M0+ running Mic
 PAPER_MS = {"td3": 26, "fd8": 198}     # the paper's Arduino Mega per-window times (TD, FD)
 
 # Heap probe: fresh interpreter, what a board's main.py does (boards/pico/main.py
-# without its machine-bound HAL): import device.board_main and device.links,
+# without its machine-bound HAL): import device.board_main and device.link.links,
 # then board_main.build (the weights, the App, the link Board in MODE_RUN) with
 # a do-nothing HAL and a link with no host, run WINDOWS windows. PAD dummy
 # qstrs and PAD short-lived bytearrays first shift the heap's layout (a
@@ -63,7 +63,7 @@ del junk
 gc.collect()
 m0 = gc.mem_alloc()
 from device import board_main
-from device.links import UartLink
+from device.link.links import UartLink
 gc.collect()
 m1 = gc.mem_alloc()
 from array import array
@@ -94,7 +94,7 @@ class ProbeHAL:
         self.ring = None
 
     def poll(self):         # one frame of low-passed noise whose amplitude changes every 1024 frames
-        f = self.frame      # (as device.bench.BenchHAL: white noise is a stuck ADC to device.plausible)
+        f = self.frame      # (as device_bench.BenchHAL: white noise is a stuck ADC to device.safety.plausible)
         amp = 100 + 900 * ((self.t >> 10) %% 3)
         for c in range(3):
             self.seed = (self.seed * 75 + 74) %% 65537
@@ -178,7 +178,7 @@ import sys, micropython
 for i in range(%d):
     getattr(sys, "pad%%d" %% i, None)       # a new qstr each
 from time import ticks_us, ticks_diff
-import device.app, device.bench as B
+import device.app, device_bench as B
 hal = B.BenchHAL()
 app = device.app.App(hal)
 app.start(app.cfg.SAFE_POSTURE_DD)   # as from a record: the servos live
@@ -244,6 +244,7 @@ def stage_device(tmp):
     """A copy of device/ in `tmp`/stage (the folder a board mounts); its path."""
     stage = Path(tmp) / "stage"
     shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "benchmarks" / "device_bench.py", stage / "device_bench.py")     # BenchHAL, on the board's path
     return stage
 
 
@@ -259,7 +260,7 @@ def run(kit, board, script, mount, mpy=False, timeout=900):
 def measure(kit, arch, board, stage, tmp, pads=HEAP_LAYOUTS):
     # device/ as .mpy in ROM (as frozen code): bytecode and viper code are the same as
     # compiled on the board, and the 143 KB heap stays free for the bench's buffers
-    out = run(kit, board, ROOT / "device" / "bench.py", stage, mpy=True)
+    out = run(kit, board, ROOT / "benchmarks" / "device_bench.py", stage, mpy=True)
     b = json.loads(out.strip().splitlines()[-1])
     res = {}
     for name, pipe in b["pipelines"].items():

@@ -190,8 +190,8 @@ def pairs(data, participants=None):
 
 def _code_hash():
     h = hashlib.sha256()
-    for pat in ("trainer/*.py", "device/model.py", "device/features_td.py", "device/features_fd.py",
-                "device/config.py", "device/control.py", "device/gate.py", "device/hand_config.py"):
+    for pat in ("trainer/*.py", "device/model.py", "device/dsp/features_td.py", "device/dsp/features_fd.py",
+                "device/config.py", "device/hand/control.py", "device/hand/gate.py", "device/hand_config.py"):
         for f in sorted(ROOT.glob(pat)):
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
@@ -233,8 +233,8 @@ def without_calibration(mod):
 
 
 def _speed_range(cfg):
-    """(floor, ceiling) of the speed fraction, Q8 (device.control.Speed)."""
-    from device.control import SPEED_MAX_Q8
+    """(floor, ceiling) of the speed fraction, Q8 (device.hand.control.Speed)."""
+    from device.hand.control import SPEED_MAX_Q8
     return cfg.PROP_MIN_PCT * 256 // 100, SPEED_MAX_Q8
 
 

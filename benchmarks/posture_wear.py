@@ -1,4 +1,4 @@
-"""Flash wear of the posture record (`device.posture`): writes per minute of
+"""Flash wear of the posture record (`device.safety.posture`): writes per minute of
 use, old rule against new, and what that means for a Pico's flash.
 
     python benchmarks/posture_wear.py [--subjects 1-5] [--seeds 1-5] [--lfs-saves N]
@@ -17,7 +17,7 @@ use, old rule against new, and what that means for a Pico's flash.
    writes per settle event, and the largest distance (degrees, per servo)
    between the commanded posture and the record, in settled windows and in
    any window: what a power cut there makes the power-up command.
-2. LittleFS: `--lfs-saves` records written by `device.posture.FileStore` (two
+2. LittleFS: `--lfs-saves` records written by `device.safety.posture.FileStore` (two
    slot files rewritten in place, alternately) and, for reference, by one file
    written to a temporary name and renamed over the record, under
    the real `micropython` (its `vfs.VfsLfs2`, the rp2 port's file system, with
@@ -70,7 +70,7 @@ def old_rule(keeper):
 def use_old_rule():
     """Every PostureKeeper made from now on in this process has the old rule
     (benchmarks/faults.py --rule old)."""
-    from device import posture
+    from device.safety import posture
     init = posture.PostureKeeper.__init__
     if getattr(init, "old_rule", False):
         return
@@ -106,7 +106,7 @@ def session(model, subject, seed):
     """One default session; per rule: writes after boot, settle events, lags."""
     from device import hand_config
     from device.app import App
-    from device.posture import PostureKeeper
+    from device.safety.posture import PostureKeeper
     from hal_sim.flash import MemStore
     from hal_sim.hal import SimHAL
     from hal_sim.scenario import Scenario
@@ -158,7 +158,7 @@ def session(model, subject, seed):
 LFS_SCRIPT = r"""
 import os, vfs
 from array import array
-from device.posture import FileStore, encode, record_len
+from device.safety.posture import FileStore, encode, record_len
 
 
 class RamFlash:
@@ -197,13 +197,19 @@ class RamFlash:
 dev = RamFlash(BLOCK_BYTES, BLOCKS)
 vfs.VfsLfs2.mkfs(dev, progsize=256)            # as the rp2 port formats and mounts it (_boot.py)
 vfs.mount(vfs.VfsLfs2(dev, progsize=256), "/flash")
-os.mkdir("/flash/device")                      # the firmware's files, as on a board
-for name in os.listdir("device"):
-    if name.endswith(".py"):
-        with open("device/" + name) as f:
-            src = f.read()
-        with open("/flash/device/" + name, "w") as f:
-            f.write(src)
+def _copy_tree(d):                             # the firmware's files, as on a board
+    os.mkdir("/flash/" + d)
+    for name in os.listdir(d):
+        if name.endswith(".py"):
+            with open(d + "/" + name) as f:
+                src = f.read()
+            with open("/flash/" + d + "/" + name, "w") as f:
+                f.write(src)
+        elif os.stat(d + "/" + name)[0] & 0x4000 and name != "__pycache__":
+            _copy_tree(d + "/" + name)
+
+
+_copy_tree("device")
 s = os.statvfs("/flash")
 free = s[3]
 
@@ -282,7 +288,7 @@ def main(argv=None):
     minutes = sum(r["minutes"] for r in rows)
     settles = sum(r["settle_events"] for r in rows)
     from device import hand_config as HC
-    from device.servo import slew_step_dd
+    from device.hand.servo import slew_step_dd
     steps = [slew_step_dd(s, 32000) / 10.0 for s in HC.SERVO_SLEW_DDPS]
     tot = {}
     deg = lambda v: "/".join("%.1f" % x for x in v)  # noqa: E731

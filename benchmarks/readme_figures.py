@@ -9,7 +9,7 @@ drift is visible (diff the output against docs/reference.md).
 Sections (docs/reference.md section in brackets; the command each figure comes from is
 printed above its table):
   startup   [Trainer]          wall time of `trainer --help`, `record/eval/monitor --help` (median of 5)
-  device    [Device core]      `micropython device/bench.py`, --runs times (min-max over runs)
+  device    [Device core]      `micropython benchmarks/device_bench.py`, --runs times (min-max over runs)
   3dc       [Trainer, Table 1] `trainer compare` on every 3DC participant, ONE set of fits:
                                the td3 rows give the within-subject bench table (the same fits as
                                `python -m trainer.bench`), td3+fd8 the paper's Table 1
@@ -82,15 +82,15 @@ def startup(a):
 
 def device(a):
     exe = micropython()
-    heading("device", "micropython device/bench.py  (x%d runs)" % a.runs)
+    heading("device", "micropython benchmarks/device_bench.py  (x%d runs)" % a.runs)
     if exe is None:
         say("skipped: no micropython on PATH")
         return
     runs = []
     for _ in range(a.runs):
-        p = run([exe, "device/bench.py"])
+        p = run([exe, "benchmarks/device_bench.py"])
         if p.returncode:
-            say("device/bench.py failed: %s" % p.stderr.strip()[-300:])
+            say("benchmarks/device_bench.py failed: %s" % p.stderr.strip()[-300:])
             return
         runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
     say("| pipeline | kernels | features (us) | network (us) | whole window (us) | heap per window |")
@@ -238,7 +238,7 @@ def main(argv=None):
     ap.add_argument("--only", default=None, help="comma-separated sections to run")
     ap.add_argument("--skip", default=None, help="comma-separated sections to leave out")
     ap.add_argument("--list", action="store_true", help="list the sections and exit")
-    ap.add_argument("--runs", type=int, default=5, help="device: runs of device/bench.py (default 5)")
+    ap.add_argument("--runs", type=int, default=5, help="device: runs of benchmarks/device_bench.py (default 5)")
     ap.add_argument("--participants", default="1-12", help="3dc: participants (default 1-12)")
     ap.add_argument("--data", default=DATA, help="3dc: folder of pNN_{train,test}.npz")
     try:

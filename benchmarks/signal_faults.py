@@ -57,7 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 
 from device import hand_config  # noqa: E402
-from device.plausible_layout import REASON_NAMES  # noqa: E402
+from device.safety.plausible_layout import REASON_NAMES  # noqa: E402
 from hal_sim import signal_faults as sf  # noqa: E402
 from hal_sim.subjects import DEFAULT_SUBJECT, DEFAULT_SUBJECTS  # noqa: E402
 
@@ -303,7 +303,7 @@ def main(argv=None):
     ap.add_argument("--data", default=str(DATA))
     ap.add_argument("--no-3dc", action="store_true", help="skip the 3DC false-alarm streams")
     ap.add_argument("--sim-seconds", type=float, default=120.0)
-    ap.add_argument("--weights", default=None, help="weights module (default: the shipped device/weights.py)")
+    ap.add_argument("--weights", default=None, help="weights module (default: the shipped device/trained/weights.py)")
     a = ap.parse_args(argv)
     try:
         seeds = [int(v) for v in a.seeds.split(",")]

@@ -78,7 +78,7 @@ def world_only(model, seed):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="1-5", help="seeds, e.g. 1-5 or 1,3,7 (default %(default)s)")
-    ap.add_argument("--weights", default=None, help="weights module (default: device/weights.py)")
+    ap.add_argument("--weights", default=None, help="weights module (default: device/trained/weights.py)")
     ap.add_argument("--no-micropython", action="store_true", help="skip the micropython runs")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     a = ap.parse_args(argv)
@@ -90,7 +90,7 @@ def main(argv=None):
     model = session.load_weights(a.weights)
     rows = []
     print("default scenario %.1f s, subject %s, weights %s; load average %.2f"
-          % (Scenario(fs=model.fs).seconds, DEFAULT_SUBJECT, a.weights or "device/weights.py", os.getloadavg()[0]))
+          % (Scenario(fs=model.fs).seconds, DEFAULT_SUBJECT, a.weights or "device/trained/weights.py", os.getloadavg()[0]))
     print("%5s %9s %9s %8s %8s %7s %6s %9s %9s %9s %6s" % (
         "seed", "accuracy", "acc(all)", "delay", "rawdelay", "missed", "false", "x(dma)", "x(frame)",
         "x(mpy)", "same"))

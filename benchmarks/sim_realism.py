@@ -23,7 +23,7 @@ Measures (per subject; `emg_stats.py` for the signal ones):
   error_first_0_5s     error rate of stream windows ending < 0.5 s after a change
   error_later          ... and of the later windows
   rest_false_onsets_per_min  movement onsets in rest (after its first 0.5 s)
-                       through device.control.Smoother with the hand_config defaults
+                       through device.hand.control.Smoother with the hand_config defaults
   rms_ratio_<class>    steady window RMS / rest RMS, mean over the 3 channels
                        (wrist_a = 3DC wrist_flexion / sim class 3, wrist_b = class 4)
   onset_ramp_ms        time until the channel pattern reaches its steady spread
@@ -111,7 +111,7 @@ def _load_module(path):
 def stream(model, emg, labels):
     """(window end sample, true label at it, raw class, confidence Q14) of the
     device classifier over the continuous stream."""
-    from device.pipeline import Classifier
+    from device.dsp.pipeline import Classifier
     clf = Classifier(model)
     ring = clf.ring
     x = np.clip(emg[:, list(model.electrodes)].astype(np.int64), model.adc_min, model.adc_max)
@@ -130,7 +130,7 @@ def stream(model, emg, labels):
 
 def stream_measures(s, seg_starts, fs, hop_s, rest=0):
     """Early/late error and rest false onsets of one test stream."""
-    from device.control import Smoother
+    from device.hand.control import Smoother
     t = np.array([w[0] for w in s])
     y = np.array([w[1] for w in s])
     k = np.array([w[2] for w in s])

@@ -34,12 +34,12 @@ _irq_us = getattr(machine, "ticks_us", None) or time.ticks_us
 
 
 class MachineHAL(BoardHAL):
-    guard = None            # device.watchdog.Guard, ticked by the sampling IRQ
+    guard = None            # device.safety.watchdog.Guard, ticked by the sampling IRQ
     missed = 0              # samples the sampling IRQ could not take (`_late`; App._losses reads it)
     late_max_us = 0         # worst lateness of a sampling call below LATE_PERIODS periods
     period_us = 500
     _due = 0
-    posture_store = None    # None: device.board_main uses a file (device.posture.FileStore)
+    posture_store = None    # None: device.board_main uses a file (device.safety.posture.FileStore)
     posture_fast = None     # reset-surviving RAM, set by the board HAL if the chip has it
 
     def watchdog(self, timeout_ms):

@@ -18,12 +18,12 @@ Fields of each profile:
 - `kernels`: the fast twins its build carries: "asm" (inline Thumb: `*_asm.py`, ARM
   only), "viper" (`*_viper.py`, MicroPython's native emitter); the pure-Python
   definitions are always there and used where a twin is absent;
-- `weights`: the default weights module its build installs as `device/weights.py`
+- `weights`: the default weights module its build installs as `device/trained/weights.py`
   (trained at its `fs_hz`).
 """
 
-DEFAULT_WEIGHTS_2K = "device/weights.py"        # td3, 2000 Hz (the Pico's rate)
-DEFAULT_WEIGHTS_1K = "device/weights_1k.py"     # td3, 1000 Hz (ESP32, CircuitPython)
+DEFAULT_WEIGHTS_2K = "device/trained/weights.py"        # td3, 2000 Hz (the Pico's rate)
+DEFAULT_WEIGHTS_1K = "device/trained/weights_1k.py"     # td3, 1000 Hz (ESP32, CircuitPython)
 
 ADC_BITS = 12                   # every board here reads 12-bit counts (`read_u16() >> 4`)
 EMG_CHANNELS = 3                # every pin map wires three EMG inputs

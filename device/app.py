@@ -1,11 +1,11 @@
 """The device application loop; the same file runs on a board and in hal_sim.
 
-    app = App(hal)          # model None -> device.weights, cfg None -> device.hand_config
+    app = App(hal)          # model None -> device.trained.weights, cfg None -> device.hand_config
     app.start()             # saved posture (or limp: no record), motors off, sampling on
     app.run()               # or: while True: app.step()
 
 Fixed schedule, one pass per EMG window (every `hop` samples, 32 ms at
-2 kHz / 64): classify -> smooth -> read FSRs -> `device.motion.Motion.window`
+2 kHz / 64): classify -> smooth -> read FSRs -> `device.hand.motion.Motion.window`
 (control with the force limit, servo update and refresh, tactile feedback).
 While no window is ready the loop calls `hal.poll()`. `self.motion` is the
 motion authority: the only writer of servo pulses and motor duty, the owner of
@@ -13,12 +13,12 @@ the commanded posture and of the hold state; every path below asks it.
 
 Hold state (`app.hold`): motion stops, servos keep their last position
 refreshed, coin motors off. Entered on any exception in the per-window path,
-on a bad electrode signal (`device.quality`: saturated, contact lost, dropout,
+on a bad electrode signal (`device.safety.quality`: saturated, contact lost, dropout,
 mains, baseline step, motion artefact or drift, against the user's limits;
 `app.bad_channel` and `app.bad_reason` name it; tactile feedback keeps
 running in a signal hold, the FSRs do not depend on the EMG, and any other
 fault during a signal hold takes over its reason and turns the motors off) and on
-`app.fault(code)`, on a software-deadline trip (`device.watchdog`: no window
+`app.fault(code)`, on a software-deadline trip (`device.safety.watchdog`: no window
 for DEADLINE_HOPS hops) and on sustained window loss (LOSS_WEIGHT per lost
 window, -1 per processed one, hold at LOSS_HOLD_SCORE); left only after
 HOLD_EXIT_REST_WINDOWS windows in a row whose raw class is rest at a
@@ -30,19 +30,19 @@ The watchdog (`guard.fed()`) is fed only after a window that completed
 without an exception (classifier, control, drivers); see `step()`.
 
 No jumps: every commanded angle moves by at most the servo slew step per
-window. `start()` commands the posture saved by `device.posture` (the last
+window. `start()` commands the posture saved by `device.safety.posture` (the last
 commanded one, so a reset keeps the grip); `resume()` (after streaming, HIL
 or idle) and `reset()` keep the commanded posture. `start(posture=...,
 hold_reason=...)` starts from a given posture (a HIL run starts from the
 board's) and, optionally, in hold. Every entry arms the grip relief: a region
 pressed well above GRIP_FORCE_LIMIT_MN backs its servo off toward open (slow
-step, at most GRIP_RELIEF_MAX_DD) until within the limit (`device.motion`).
+step, at most GRIP_RELIEF_MAX_DD) until within the limit (`device.hand.motion`).
 
 Boot with no valid posture record (`posture.restore()` None, a record
 outside a servo's travel, or a stale one: `posture.trusted()` False, it may be
 behind the servos): no opening is commanded. The servos get no pulses
 (PWM off: limp, they stay where they are), nothing is recorded, and the hand
-waits for the user's first movement after a rest (`device.motion`): an
+waits for the user's first movement after a rest (`device.hand.motion`): an
 OPEN, or any other movement while no FSR reads contact (nothing is held).
 Then every servo goes live at once, at the stale record's posture if there
 was one (it trails the servos by at most POSTURE_MOVING_SAVE_DD + one slew
@@ -57,20 +57,20 @@ deci-degrees: 0..1800 = 0..180 degrees, array('i')), `pulses` (us),
 `duty` (motor duty 0..65535, array('i')), `forces` (per region, mN),
 `hold` (bool), `hold_reason` (copies of `motion`'s), `windows` (count), `faults`, `last_error`, `busy_us`
 (processing time of the last window), `lost_windows` (windows lost to
-overruns, saturating below 2**30), `guard` (`device.watchdog.Guard`),
-`posture` (`device.posture.PostureKeeper`).
+overruns, saturating below 2**30), `guard` (`device.safety.watchdog.Guard`),
+`posture` (`device.safety.posture.PostureKeeper`).
 """
 
 from device import hand_config
 # the App's parts, built by `device.app_init`: imported with this module (on a
 # board compiling .py, before `board_main.build` frees its boot room)
-from device.control import Smoother, Speed, actions_for  # noqa: F401
-from device.gate import Gate, control_of  # noqa: F401
-from device.motion import Motion  # noqa: F401
-from device.quality import Quality, REASON_OK  # noqa: F401
+from device.hand.control import Smoother, Speed, actions_for  # noqa: F401
+from device.hand.gate import Gate, control_of  # noqa: F401
+from device.hand.motion import Motion  # noqa: F401
+from device.safety.quality import Quality, REASON_OK  # noqa: F401
 from device.ticks import ticks_diff as _ticks_diff
-from device.posture import PostureKeeper  # noqa: F401
-from device.watchdog import Guard  # noqa: F401
+from device.safety.posture import PostureKeeper  # noqa: F401
+from device.safety.watchdog import Guard  # noqa: F401
 
 # fault codes for `fault()` / `hold_reason` (device.config)
 from device.config import (FAULT_EXCEPTION, FAULT_FSR, FAULT_NONE, FAULT_OVERRUN,  # noqa: F401
@@ -272,8 +272,8 @@ class App:
 
     def _bad_signal(self):
         """Index of a channel with a bad signal in this window, or -1; its
-        REASON_* in `_why` (device.quality: rail, contact, dropout, mains, step
-        or motion burst, drift; then device.plausible: ceiling, stuck, spike,
+        REASON_* in `_why` (device.safety.quality: rail, contact, dropout, mains, step
+        or motion burst, drift; then device.safety.plausible: ceiling, stuck, spike,
         mains at a movement's level, shorted, a pattern that fits no training
         window of the class the gate passed)."""
         clf = self.clf

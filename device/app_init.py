@@ -3,12 +3,12 @@ device/ from .py forgets it once its App is built (`device.board_main`)."""
 
 from device import hand_config
 from device.config import FAULT_NONE
-from device.control import Smoother, Speed, actions_for
-from device.gate import Gate, control_of
-from device.motion import Motion
-from device.posture import PostureKeeper
-from device.quality import Quality, REASON_OK
-from device.watchdog import Guard
+from device.hand.control import Smoother, Speed, actions_for
+from device.hand.gate import Gate, control_of
+from device.hand.motion import Motion
+from device.safety.posture import PostureKeeper
+from device.safety.quality import Quality, REASON_OK
+from device.safety.watchdog import Guard
 
 
 def init(self, hal, model, cfg, classifier, posture, guard):
@@ -19,9 +19,9 @@ def init(self, hal, model, cfg, classifier, posture, guard):
     if classifier is None:
         if model is None:
             from device import model as _model
-            import device.weights
-            model = _model.load_model(device.weights)
-        from device.pipeline import Classifier
+            import device.trained.weights
+            model = _model.load_model(device.trained.weights)
+        from device.dsp.pipeline import Classifier
         classifier = Classifier(model)
     else:
         model = classifier.model
@@ -58,18 +58,18 @@ def init(self, hal, model, cfg, classifier, posture, guard):
     self.pulses = self.servos.pulse
     self.duty = self.tactile.duty
     self.forces = self.tactile.forces
-    # per-channel signal quality against the user's limits (device.quality)
+    # per-channel signal quality against the user's limits (device.safety.quality)
     self.quality = Quality(model, cfg)
-    # windows unlike the user's training data (device.plausible), judged as a signal fault;
+    # windows unlike the user's training data (device.safety.plausible), judged as a signal fault;
     # imported only for weights that carry its limits (a board compiling device/ from .py
     # spends no RAM on it otherwise)
     if getattr(model, "plausible", None) is not None:
-        from device.plausible import Plausible
+        from device.safety.plausible import Plausible
     else:
-        from device.plausible_off import Plausible
+        from device.safety.plausible_off import Plausible
     self.plausible = Plausible(model)
     self.bad_channel = -1       # channel of the last signal fault, -1 none
-    self.bad_reason = REASON_OK  # its device.quality REASON_* code
+    self.bad_reason = REASON_OK  # its device.safety.quality REASON_* code
     self.decision = rest
     self.raw_class = rest
     self.confidence = 0

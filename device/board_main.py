@@ -3,17 +3,17 @@
     board = build(MyHAL(), open_link)     # app started in MODE_RUN, sampling on
     run(board)                            # hand + link until the loop ends
 
-`build` makes the application (default weights `device/weights.py`, default
+`build` makes the application (default weights `device/trained/weights.py`, default
 configuration `device/hand_config.py`) with the posture store of the HAL
 (`hal.posture_store`, else the slot files POSTURE_FILE.0/.1; `hal.posture_fast` if the
 port has reset-surviving RAM) and the hardware watchdog (`hal.watchdog(ms)`
-if the HAL has one), and the `device.board_loop.Board` that serves the link
+if the HAL has one), and the `device.link.board_loop.Board` that serves the link
 in MODE_RUN: with no host the hand runs exactly as `app.run()`. The
 application starts in the saved posture (a reset keeps the grip).
 
 Boot failure (bad or missing weights, a configuration the HAL cannot run):
 one line on the console naming the module and the problem
-(`myohand: cannot start: device/weights.py: SyntaxError: ...`), motors off,
+(`myohand: cannot start: device/trained/weights.py: SyntaxError: ...`), motors off,
 servos commanded to the saved posture (the grip is kept; with nothing
 saved they stay limp: nothing is commanded that the hand was not already
 doing), the status LED blinks STATUS_BOOT_ERROR (three short blinks every
@@ -25,9 +25,9 @@ Boot memory (device/ compiled from .py on the board, as after `mpremote cp`):
 the classifier's machine code is compiled first (at import); `build` then
 loads the weights while the heap is young (compiled after the App's code,
 the validator hit MemoryError with 44 KB free) and forgets the boot-only
-modules (`forget`: the validator, the weights module,
+modules (`forget`: `device.board_boot`, the validator, the weights module,
 `device.hand_config_check`, `device.app_init`, after the Board
-`device.board_init`), and only then compiles `device.board_loop`
+`device.link.board_init`), and only then compiles `device.link.board_loop`
 and `device.app` (`App` and `Board` are None until the first `build`); a
 BOOT_ROOM_BYTES block held meanwhile keeps room in one piece for the App's
 buffers. Imports and build run `packed` (frequent collections, no line-number tables). README,
@@ -86,15 +86,15 @@ def packed(on):
 
 
 packed(True)
-# first, while the heap is young: the classifier's kernels (device.kernels
+# first, while the heap is young: the classifier's kernels (device.dsp.kernels
 # imports the default set's inline-assembler and viper code, each function one
 # contiguous block of machine code); compiled from .py after the rest, a
 # 143 KB heap can have 50 KB free and no 1.2 KB block left for them
-from device import pipeline  # noqa: F401,E402
-from device import frames  # noqa: E402
+from device.dsp import pipeline  # noqa: F401,E402
+from device.link import frames  # noqa: E402
 from device import hand_config  # noqa: E402
 packed(False)
-# device.app and device.board_loop: imported by `build` after the weights are
+# device.app and device.link.board_loop: imported by `build` after the weights are
 # loaded (the validator compiles while the heap is young, then is forgotten)
 App = None
 Board = None
@@ -108,30 +108,15 @@ BLINK_ON_US = 150000
 VALIDATOR = ("model", "model_fields", "model_check", "model_quality", "model_blocks", "model_plausible")
 
 
-def weights_path(name):
-    return name.replace(".", "/") + ".py"
-
-
-def load_weights(name="device.weights"):
-    """Import and validate a weights module; any failure is a ValueError whose
-    one-line text names the module file and the problem. On MicroPython the
-    validator (`device.model` and its VALIDATOR modules) and the weights module are then forgotten
-    (`forget`): the `Model` holds what the App needs."""
-    from device import model as _model
+def load_weights(name="device.trained.weights"):
+    """Import and validate a weights module (`device.board_boot.load_weights`:
+    any failure is a ValueError whose one-line text names the module file and
+    the problem); the boot-only module is forgotten after."""
+    from device import board_boot
     try:
-        mod = __import__(name)
-        for part in name.split(".")[1:]:
-            mod = getattr(mod, part)
-    except Exception as e:          # SyntaxError has no file name on MicroPython
-        _forget_validator()
-        raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
-    try:
-        return _model.load_model(mod)
-    except Exception as e:
-        raise ValueError("%s: %s: %s" % (weights_path(name), type(e).__name__, e))
+        return board_boot.load_weights(name)
     finally:
-        _forget_validator()
-        forget(name)
+        forget("device.board_boot")
 
 
 def _forget_validator():
@@ -169,11 +154,11 @@ def _exists(path):
 
 def _stores(hal):
     if getattr(hal, "posture_store", None) is None:
-        from device.posture import FileStore
+        from device.safety.posture import FileStore
         hal.posture_store = FileStore(POSTURE_FILE)
 
 
-def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
+def build(hal, open_link, weights="device.trained.weights", cfg=None, wdt=True):
     """HAL -> started App and link Board in MODE_RUN; `open_link()` makes the
     link. On a boot failure: a `Board` in boot-error state (see above)."""
     global App
@@ -189,11 +174,12 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         gc.collect()            # the compiler's garbage and the room freed before the App allocates
         app = App(hal, model, cfg)
     except Exception as e:
-        return boot_failure(hal, open_link, e, cfg)
+        from device import board_boot
+        return board_boot.boot_failure(hal, open_link, e, cfg)
     finally:
         forget("device.hand_config_check")
         forget("device.app_init")
-        forget("device.plausible_layout")   # device.plausible keeps the few codes it imported
+        forget("device.safety.plausible_layout")   # device.safety.plausible keeps the few codes it imported
         packed(False)
     if wdt and hasattr(hal, "watchdog") and not _exists(NO_WATCHDOG_FILE):
         c = cfg if cfg is not None else hand_config
@@ -205,59 +191,16 @@ def build(hal, open_link, weights="device.weights", cfg=None, wdt=True):
         link.close()
         raise
     finally:
-        forget("device.board_init")
+        forget("device.link.board_init")
     gc.collect()                # the loop allocates nothing from here on
     return board
-
-
-class _NoModel:
-    """What INFO needs when no weights could be loaded."""
-    window = 0
-    hop = 0
-    class_names = ()
 
 
 def _board_class():
     global Board
     if Board is None:
-        from device.board_loop import Board
+        from device.link.board_loop import Board
     return Board
-
-
-def boot_failure(hal, open_link, err, cfg=None):
-    """Safe state after a failed start (module docstring); returns the Board."""
-    from device.motion import Motion, stop
-    from device.posture import PostureKeeper
-    c = cfg if cfg is not None else hand_config
-    msg = "myohand: cannot start: %s" % (err,)
-    msg = msg.split("\n")[0]
-    try:
-        sys.stderr.write(msg + "\n")
-    except Exception:
-        pass
-    stop(hal, hal.regions)
-    posture = None
-    try:
-        motion = Motion(hal, c, 32000, 0)
-        keeper = PostureKeeper(motion.n, c, 32000, getattr(hal, "posture_store", None),
-                               getattr(hal, "posture_fast", None))
-        posture = keeper.restore()
-        if posture is not None:
-            motion.start(posture)       # PWM keeps the pulses: the grip is held
-    except Exception:
-        pass
-    hal.status(STATUS_BOOT_ERROR)
-    Board = _board_class()
-    link = open_link()
-    m = _NoModel()
-    m.channels = hal.channels
-    m.fs = hal.fs
-    m.adc_min = hal.adc_min
-    m.adc_max = hal.adc_max
-    board = Board(link, m, hal=hal, app=None, mode=frames.MODE_IDLE, cfg=cfg, boot_error=msg)
-    forget("device.board_init")
-    board.restored = posture
-    return board
 
 
 def blink(board):

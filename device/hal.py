@@ -10,11 +10,11 @@ PWM duty as 0..65535 of the supply, time in microseconds (wrapping at 2**30
 like `time.ticks_us`, compare with `device.ticks.ticks_diff`).
 
 Optional members (safety, see README "Safety"): `guard` (attribute the App
-sets to its `device.watchdog.Guard`; the sampling path calls
+sets to its `device.safety.watchdog.Guard`; the sampling path calls
 `guard.tick(n)` for every n samples taken, from an IRQ if need be),
 `watchdog(timeout_ms)` (starts the hardware watchdog, returns an object with
 `feed()` or None), `posture_store` (non-volatile) and `posture_fast`
-(reset-surviving RAM), slot stores for `device.posture` (`slots` >= 2,
+(reset-surviving RAM), slot stores for `device.safety.posture` (`slots` >= 2,
 `load(i)` -> bytes or None, `save(i, buf)`), `missed` (samples the sampling timer could not take).
 """
 
@@ -60,7 +60,7 @@ class HAL:
 
     def servo_pulse_us(self, index, pulse_us):
         """Drive servo `index` with `pulse_us` microseconds at 50 Hz; 0 stops the
-        pulses (the servo goes limp). Only `device.motion` calls it."""
+        pulses (the servo goes limp). Only `device.hand.motion` calls it."""
         raise NotImplementedError
 
     def fsr_read(self, region):
@@ -69,8 +69,8 @@ class HAL:
 
     def motor_duty(self, region, duty_u16):
         """Coin motor of `region`: PWM duty 0..65535 of `supply_mv`. Only
-        `device.motion` calls it (and, with duty 0, the deadline's
-        `device.watchdog.Guard.tick`)."""
+        `device.hand.motion` calls it (and, with duty 0, the deadline's
+        `device.safety.watchdog.Guard.tick`)."""
         raise NotImplementedError
 
     def status(self, code):

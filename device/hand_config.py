@@ -35,7 +35,7 @@ WRIST_CCW_DD = 0                   # wrist_ccw turns toward this limit
 WRIST_SPEED_DDPS = 900             # 90 deg/s: 180 degrees in 2 s
 # the posture (thumb, fingers, wrist) the servos go live at after a boot with no
 # valid posture record, at the user's first movement (an open, or any movement
-# while no FSR reads contact; until then they get no pulses: device/motion.py):
+# while no FSR reads contact; until then they get no pulses: device/hand/motion.py):
 # relaxed half-flexed, wrist neutral
 SAFE_POSTURE_DD = (600, 600, 900)
 
@@ -54,7 +54,7 @@ CLASS_ACTIONS = {
 }
 REST_NAME = "rest"
 
-# --- proportional speed (device.control.Speed; docs/control.md) ---
+# --- proportional speed (device.hand.control.Speed; docs/control.md) ---
 # The speed follows the user's contraction level: the user's typical level of
 # each class (calibrated by `trainer fit` into the weights module's speed
 # block) moves at the speeds above, a stronger one faster up to the servo's
@@ -66,7 +66,7 @@ PROP_MIN_PCT = 30                  # slowest speed, % of the configured speed
 # --- decision smoothing: device defaults for a weights module without a
 # control calibration (trainer fit writes one per user, chosen on the user's
 # training recording: VOTE_N, ONSET_K, CONF_MIN_Q14 per class, REST_GATE_Q4;
-# see device/gate.py; these defaults: benchmarks/control_tuning.py).
+# see device/hand/gate.py; these defaults: benchmarks/control_tuning.py).
 # Added delay: onset ONSET_K - 1 hops, release ceil(VOTE_N / 2) - 1 hops, on
 # top of the raw classifier's. ---
 VOTE_N = 5                         # majority vote over the last N windows
@@ -77,7 +77,7 @@ HOLD_EXIT_REST_WINDOWS = 16        # rest windows in a row that leave the hold s
 # row whose *raw* classifier class is rest at a confidence of at least CONF_MIN_Q14
 # (raised by a weights module's calibrated rest threshold CONF_MIN_Q14[rest]),
 # with a clean signal: a low-confidence window is never rest for this rule,
-# whatever the gate makes of it (device/motion.py).
+# whatever the gate makes of it (device/hand/motion.py).
 
 # --- signal quality (a saturated, lifted or disconnected electrode -> hold) ---
 # A channel with CLIP_MAX_PCT % or more of its window at an ADC rail (0 or
@@ -112,7 +112,7 @@ GRIP_SLOW_PCT = 25                 # ... to this % of its speed (less overshoot)
 # slow step's force: less than that), each window a region above the limit backs
 # its servo off toward open at the slow closing step until every region is within
 # GRIP_FORCE_LIMIT_MN, by at most GRIP_RELIEF_MAX_DD per servo (an FSR stuck high
-# opens that servo no further; device/motion.py).
+# opens that servo no further; device/hand/motion.py).
 GRIP_RELIEF_MAX_DD = 500           # 50 degrees
 # coin motors: 0..2.5 V, but they do not spin below about 2 V
 MOTOR_MIN_MV = 2000                # at first contact
@@ -135,7 +135,7 @@ HOST_TIMEOUT_MS = 2000             # streaming / HIL host silent this long: back
 # as they are, and its hold and posture record are untouched. 1: the HIL
 # commands drive the board's outputs (a bench with no user and no object only).
 HIL_DRIVES_SERVOS = 0
-# The flash record of the posture (device/posture.py; a power cut loses the RAM copy):
+# The flash record of the posture (device/safety/posture.py; a power cut loses the RAM copy):
 # a settled posture more than one window's slew step (SERVO_SLEW_DDPS x hop) from the
 # record on any servo is written as soon as it settles; a smaller change of at least
 # POSTURE_SAVE_MIN_DD waits for POSTURE_SAVE_MIN_S since the last write; during a

@@ -1,6 +1,6 @@
 """Load and validate a generated weights module into a `Model`.
 
-A weights module (written by `trainer fit`, e.g. `device/weights.py`) is plain
+A weights module (written by `trainer fit`, e.g. `device/trained/weights.py`) is plain
 Python: integer constants and tuples, with the configuration it was trained
 for and a checksum over all of it. `load_model` checks everything before it
 builds anything, so a module that fails is never half-used: on any problem it
@@ -17,7 +17,7 @@ Fields (all required):
   N_IN, N_HIDDEN, N_OUT, F1, F2 (fraction bits of W1, W2)
   PRE, OFF, MUL (N_IN each), W1 (N_HIDDEN*N_IN), B1 (N_HIDDEN), W2 (N_OUT*N_HIDDEN), B2 (N_OUT)
   VOTE_N, ONSET_K, CONF_MIN_Q14 (N_OUT values, Q14), REST_GATE_Q4 (CHANNELS
-      values, Q4 counts): the user's control calibration (`device.gate`,
+      values, Q4 counts): the user's control calibration (`device.hand.gate`,
       written by `trainer fit`); 0 / () = the device's hand_config default,
       checked by `check_control`
   CHECKSUM  `checksum(module)`: Adler-32 over the canonical integer stream
@@ -31,13 +31,13 @@ Optional block (front end, see `device.model_blocks.load_gain`): GAIN, the front
   loaders ignore both blocks. Two more optional blocks (evidence onset,
   proportional speed): `device.model_blocks`.
 Optional block (plausibility, see `device.model_plausible.load_plausible`): PLAUS_* limits of the
-  check `device.plausible` runs (per channel, per channel pair, per class)
-  and the per-class confidence floors PLAUS_CONF_FLOOR_Q14 (`device.gate`),
+  check `device.safety.plausible` runs (per channel, per channel pair, per class)
+  and the per-class confidence floors PLAUS_CONF_FLOOR_Q14 (`device.hand.gate`),
   then PLAUS_CHECKSUM; a module without it (written before the block) gets
   `plausible = None` (no check) and no floors. Older loaders ignore it.
 The checks of the main fields and of the control calibration:
 `device.model_check`; checksum and field readers: `device.model_fields`.
-See `device.network` for what the numbers mean. Version 1 modules (no control
+See `device.dsp.network` for what the numbers mean. Version 1 modules (no control
 calibration) are refused with a message to refit them.
 """
 
@@ -51,7 +51,7 @@ from device.model_fields import (FIELDS, FORMAT, FORMAT_VERSION, WeightsError,  
                                  _fail, _get, checksum, checksum_of)
 from device.model_quality import (QUALITY_FIELDS, RUN_REF_FIELDS, load_quality,  # noqa: F401
                                   quality_fields)
-from device.quality import LIMIT_FIELDS, RUN_REF_PREV  # noqa: F401
+from device.safety.quality import LIMIT_FIELDS, RUN_REF_PREV  # noqa: F401
 
 
 def load_model(module, expect=None):
@@ -88,7 +88,7 @@ def load_model(module, expect=None):
     check_control(f, where)
     m = _arrays(f, where)
     m.quality = load_quality(module, where, f)
-    # S_RUN's reference (device.quality P_RUN_REF); validated by load_quality
+    # S_RUN's reference (device.safety.quality P_RUN_REF); validated by load_quality
     m.quality_run_ref = getattr(module, RUN_REF_FIELDS[0][0], RUN_REF_PREV) if m.quality else RUN_REF_PREV
     m.gain = load_gain(module, where)
     from device import model_blocks as _blocks
@@ -137,6 +137,6 @@ def _arrays(f, where):
     m.onset_k = f["ONSET_K"]
     m.conf_min_q14 = f["CONF_MIN_Q14"]
     m.rest_gate_q4 = f["REST_GATE_Q4"]
-    m.plausible = None       # device.plausible limits (device.model_plausible.load_plausible)
-    m.conf_floor_q14 = ()    # per-class confidence floors (device.gate), () none
+    m.plausible = None       # device.safety.plausible limits (device.model_plausible.load_plausible)
+    m.conf_floor_q14 = ()    # per-class confidence floors (device.hand.gate), () none
     return m

@@ -2,20 +2,20 @@
 own checksum; a module without one loads as before; `load_model` calls these).
 
 Evidence onset: ONSET_Q14 (the user's onset evidence threshold,
-`device.control.Smoother`, Q14; 0 = the ONSET_K rule) and ONSET_CHECKSUM; a
+`device.hand.control.Smoother`, Q14; 0 = the ONSET_K rule) and ONSET_CHECKSUM; a
 module without it runs the ONSET_K rule.
 Proportional speed: SPEED_REST_Q4 (the user's mean activity at rest:
 per-channel MAD averaged over channels, Q4 counts), SPEED_LEVEL_Q4 (N_OUT
 values: each class's typical mean activity in the training recording, the
 rest class's equal to SPEED_REST_Q4) and SPEED_CHECKSUM; a module without it
-moves at constant speed (`device.control.Speed`).
+moves at constant speed (`device.hand.control.Speed`).
 """
 
 from device import config
 from device.model_fields import _fail, _get, checksum_of
 
 ONSET_FIELDS = (("ONSET_Q14", "i"),)
-ONSET_Q14_MAX = 32 * config.CONF_ONE     # = device.control.ONSET_Q14_MAX
+ONSET_Q14_MAX = 32 * config.CONF_ONE     # = device.hand.control.ONSET_Q14_MAX
 SPEED_FIELDS = (("SPEED_REST_Q4", "i"), ("SPEED_LEVEL_Q4", "t"))
 
 

@@ -3,7 +3,7 @@ its control calibration (`check_control`), on the dict `f` that
 `device.model.load_model` read (field list there)."""
 
 from device import config
-from device.features_td import var_shift
+from device.dsp.features_td import var_shift
 from device.model_fields import _fail
 
 _I16 = 32767
@@ -61,7 +61,7 @@ def _check(f, where):
               % (name, f["FEATURES_VERSION"], config.FEATURE_SETS[name]))
     fp = f["FEATURE_PARAMS"]
     if name == "fd8":
-        from device.features_fd import BINS_PER_CHANNEL, fd_pre     # here: a td3 board never loads fd8's code
+        from device.dsp.features_fd import BINS_PER_CHANNEL, fd_pre     # here: a td3 board never loads fd8's code
         if n & (n - 1) or n < 8:
             _fail(where, "fd8 needs a power-of-two WINDOW >= 8, got %d" % n)
         if len(fp) != 1 + BINS_PER_CHANNEL * ch:

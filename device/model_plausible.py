@@ -1,5 +1,5 @@
 """Validation of a weights module's optional PLAUS_* block (the plausibility
-check's limits, `device.plausible`; written by `trainer.plausible`). Imported
+check's limits, `device.safety.plausible`; written by `trainer.plausible`). Imported
 by `device.model.load_model` only for a module that has the block, and, like
 the validator, boot-only code (`device.board_main` forgets it)."""
 
@@ -7,8 +7,8 @@ from array import array
 
 from device import config
 from device.model import _fail, _get, checksum_of
-from device.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
-from device.plausible_layout import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
+from device.safety.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
+from device.safety.plausible_layout import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
 
 
 #: the parts of the one PLAUS tuple, in order: (name, size) with size in "ch"
@@ -54,11 +54,11 @@ def unpack(t, ch, ni, no):
 def load_plausible(module, where, f):
     """(limits, floors) of `module`'s PLAUS block (PLAUS, its parts in
     PLAUS_LAYOUT order, and PLAUS_CHECKSUM): the limits as one flat
-    array('i') in `device.plausible.Plausible.lim` layout (per-channel PL_*
+    array('i') in `device.safety.plausible.Plausible.lim` layout (per-channel PL_*
     blocks, the pair limits, MU + MU_OFFSET, ISD, DIST_MAX; the check reads
     this array in place, so the board holds one copy) and the per-class
     confidence floors (Q14); (None, ()) if the module has no block. `f`: the
-    already validated main fields. Bounds (device.plausible): 2 * HOP * span
+    already validated main fields. Bounds (device.safety.plausible): 2 * HOP * span
     < 2**30 (16 * HOP * span: whiteness); |MU| <= 32767 (Z_CLAMP), ISD 0..32767, DIST_MAX 0..N_IN * U_CAP**2,
     floors 0..16384."""
     if not hasattr(module, "PLAUS_CHECKSUM"):

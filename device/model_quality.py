@@ -1,19 +1,19 @@
 """The optional signal-quality block of a weights module (`load_quality`;
-limits of `device.quality`, written by trainer.quality)."""
+limits of `device.safety.quality`, written by trainer.quality)."""
 
 from array import array
 
 from device import config
 from device.model_fields import _fail, _get, checksum_of
-from device.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
+from device.safety.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
 
-# --- signal-quality limits (device.quality; written by trainer.quality) ---
+# --- signal-quality limits (device.safety.quality; written by trainer.quality) ---
 #: per-channel limits, one tuple of CHANNELS ints each, then QUALITY_CHECKSUM
 #: (`checksum_of(get, QUALITY_FIELDS)`). Optional as a block: a module without
 #: them (older weights) gets `quality = None`, and the device then keeps only
 #: the rail and flat rules of hand_config.
 QUALITY_FIELDS = tuple((n, "t") for n in LIMIT_FIELDS)
-#: QUALITY_RUN_REF (int): the flat run's reference (`device.quality` S_RUN):
+#: QUALITY_RUN_REF (int): the flat run's reference (`device.safety.quality` S_RUN):
 #: RUN_REF_FIRST in what `trainer fit` writes; a module without it (written
 #: before the field, its QUALITY_RUN_MAX fitted on previous-sample runs) reads
 #: as RUN_REF_PREV. When present it is inside QUALITY_CHECKSUM, so a loader
@@ -29,7 +29,7 @@ def quality_fields(has_run_ref):
 
 def load_quality(module, where, f):
     """Validated QUALITY_* limits of `module` as one flat array('i')
-    (channel-major, `device.quality` L_* order; the check reads it in place),
+    (channel-major, `device.safety.quality` L_* order; the check reads it in place),
     or None if the module has none. `f`: the already validated main fields."""
     if not hasattr(module, "QUALITY_CHECKSUM"):
         for n, _ in QUALITY_FIELDS + RUN_REF_FIELDS:

@@ -53,7 +53,7 @@ def build_parser():
     p.add_argument("--no-object", action="store_true", help="nothing between the fingers")
     p.add_argument("--object-closure", type=float, default=None, metavar="FRAC",
                    help="closure (0..1) at which the fingers meet the object (default 0.55)")
-    p.add_argument("--weights", metavar="FILE", help="weights module to load instead of device/weights.py")
+    p.add_argument("--weights", metavar="FILE", help="weights module to load instead of device/trained/weights.py")
     from hal_sim.emg import GAIN, GAIN_STEPS
     p.add_argument("--gain", type=int, default=None, metavar="N",
                    help="front-end gain of the simulated board, V/V: %s (default: the weights' GAIN, the one "
@@ -223,7 +223,7 @@ def _main(argv=None):
         for f in res["faults"]:
             del f["bad_channel"], f["reason"]
     if app_state.get("app") is not None:
-        from device.plausible_layout import REASON_NAMES
+        from device.safety.plausible_layout import REASON_NAMES
         app = app_state["app"]
         res["bad_channel"] = app.bad_channel
         res["bad_reason"] = REASON_NAMES[app.bad_reason]
@@ -231,7 +231,7 @@ def _main(argv=None):
     res.update({"seed": args.seed, "subject": None if args.replay else args.subject,
                 "changes": ch.as_dict() if ch is not None and ch.active else None,
                 "interpreter": args.interpreter, "replay": args.replay,
-                "weights": args.weights or "device/weights.py", "fast": bool(args.fast),
+                "weights": args.weights or "device/trained/weights.py", "fast": bool(args.fast),
                 "gain": None if args.replay else args.board_gain, "weights_gain": model.gain})
     if args.replay:
         res["unscored_classes"] = list(world.emg.unmapped)
@@ -246,7 +246,7 @@ def _main(argv=None):
                  if f["windows_to_hold"] is not None else "the hand never held"))
     if res.get("bad_reason") not in (None, "ok"):
         print("the device's own diagnosis of the last signal fault it saw: channel %d, %s "
-              "(device.quality's reason: it names what the signal looked like, not the injected type)"
+              "(device.safety.quality's reason: it names what the signal looked like, not the injected type)"
               % (res["bad_channel"], res["bad_reason"]))
     for line in typical.lines(res, DEFAULT_SUBJECT, default_script=not args.script and args.seconds is None):
         print(line)

@@ -6,8 +6,8 @@ serves the link protocol on it until interrupted (Ctrl-C or SIGTERM):
     python -m hal_sim --board-pty &                # -> /dev/pts/5
     trainer record --port /dev/pts/5 --reps 2 --seconds 2 --out /tmp/rec
 
-It runs the device's own board loop (`device.board_loop.Board`, with
-`device.stream_mode` for streaming) on a `SimHAL` over a simulated `World`
+It runs the device's own board loop (`device.link.board_loop.Board`, with
+`device.link.stream_mode` for streaming) on a `SimHAL` over a simulated `World`
 paced to the wall clock (`--speed`, default real time). The simulated
 subject rests until told otherwise and follows the prompts of
 `trainer record`: the recorder sends C_SIM_GESTURE with the prompted
@@ -36,8 +36,8 @@ import sys
 import tty
 
 from device import config
-from device import protocol as P
-from device.board_loop import Board
+from host import protocol as P
+from device.link.board_loop import Board
 
 DEFAULT_BLOCK = 16          # samples per simulation step (8 ms at 2 kHz): the command latency
 SCRIPT_REPEAT_S = 6 * 3600  # the default script repeats for this long (s of board time), then rest
@@ -45,7 +45,7 @@ OUT_LIMIT = 1 << 16         # bytes queued for a host that does not read
 
 
 class PtyLink:
-    """The pty master as a link (`device.links` link contract)."""
+    """The pty master as a link (`device.link.links` link contract)."""
 
     def __init__(self, fd):
         self.fd = fd

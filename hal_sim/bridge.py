@@ -1,17 +1,17 @@
 """Drive the device firmware in another interpreter (or on a board) in lockstep
-with a simulated `World`, over the link protocol (`device.protocol`).
+with a simulated `World`, over the link protocol (`host.protocol`).
 
     records = run(world, model_path=None, max_windows=100)          # micropython subprocess
     log = run_session(world, seconds, weights=None, block=64)        # python -m hal_sim --interpreter micropython
     records = run(world, port="/dev/ttyACM0", max_windows=100)       # hardware in the loop
 
-The far end runs `device.link_main` (the same device files as in-process):
-`micropython -m device.link_main --weights MOD` with MICROPYPATH set
+The far end runs `device.link.link_main` (the same device files as in-process):
+`micropython -m device.link.link_main --weights MOD` with MICROPYPATH set
 (interpreter="micropython"), the same under CPython (interpreter="cpython"),
 or a real board reached through `port` (a pyserial device or URL) whose
-firmware serves `device.link_main.Board` (its own servos and motors follow the
+firmware serves `device.link.link_main.Board` (its own servos and motors follow the
 run only if its hand_config sets HIL_DRIVES_SERVOS = 1; by default it computes
-and reports the commands and its outputs stay where they are, `device.hil`). Handshake: GET_INFO (the protocol
+and reports the commands and its outputs stay where they are, `device.link.hil`). Handshake: GET_INFO (the protocol
 version is checked: VersionError if it differs), SET_MODE HIL. Then, per
 block of `block` samples: the device reports its actuator commands
 (T_ACTUATORS) when it wants more EMG; the bridge applies them to the world,
@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 
-from device import protocol as P
+from host import protocol as P
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPLY_TIMEOUT_S = 30.0      # first reply: the far end imports the device code (a few s on a board)
@@ -60,7 +60,7 @@ def micropython_exe():
 def _weights_arg(model_path):
     """(module name, extra path) for `--weights`."""
     if model_path is None:
-        return "device.weights", None
+        return "device.trained.weights", None
     path = os.fspath(model_path)
     if path.endswith(".py"):
         if not os.path.isfile(path):
@@ -160,10 +160,10 @@ class Bridge:
             env = dict(os.environ)
             paths = ([extra] if extra else []) + [REPO]
             if interpreter == "micropython":
-                cmd = [micropython_exe(), "-m", "device.link_main", "--weights", name]
+                cmd = [micropython_exe(), "-m", "device.link.link_main", "--weights", name]
                 env["MICROPYPATH"] = os.pathsep.join(paths + [".frozen"])
             elif interpreter == "cpython":
-                cmd = [sys.executable, "-m", "device.link_main", "--weights", name]
+                cmd = [sys.executable, "-m", "device.link.link_main", "--weights", name]
                 env["PYTHONPATH"] = os.pathsep.join(paths + [env.get("PYTHONPATH", "")])
             else:
                 raise ValueError("interpreter must be 'micropython' or 'cpython', got %r" % (interpreter,))

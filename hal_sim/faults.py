@@ -6,7 +6,7 @@
     board.reset(gap_s=0.5)                # reset: no PWM for gap_s, then a new App
     board.hang(seconds)                   # the loop hangs; the watchdog resets the board
     board.stall(ms)                       # the loop stops for ms, sampling goes on
-    board.serve_link()                    # run a device.board_loop.Board on `board.link`
+    board.serve_link()                    # run a device.link.board_loop.Board on `board.link`
 
 - Reset (`reset`): the MCU's outputs stop (servo pulses 0, motors 0) for
   `gap_s` of simulated time (a servo without pulses goes limp after 2 frames
@@ -26,9 +26,9 @@ Every servo write still passes the world's slew checker (`hal_sim.invariants`).
 
 import numpy as np
 
-from device import frames as F
+from device.link import frames as F
 from device import hand_config
-from device import payloads as PL
+from device.link import payloads as PL
 from hal_sim.hal import SimHAL
 
 BOOT_S = 0.5            # reset -> first servo pulse of the new firmware (boot + imports)
@@ -66,7 +66,7 @@ class SimBoard:
         self.resets = 0
         self.boot_error = None
         self.on_window = None           # callback(app) after every processed window
-        self.weights = "device.weights"     # module name a link board boots with (board_main.build)
+        self.weights = "device.trained.weights"     # module name a link board boots with (board_main.build)
 
     # --- life cycle ---
     def boot(self, weights=None):

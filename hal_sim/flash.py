@@ -1,4 +1,4 @@
-"""Simulated posture stores (device.posture's slot-store contract:
+"""Simulated posture stores (device.safety.posture's slot-store contract:
 `slots`, `load(i)`, `save(i, buf)`), the ones that fail the way real ones
 do, and the tools' reader of a store. Not compiled on a board (every name in
 device/ costs a qstr there), so it also runs under MicroPython.
@@ -22,7 +22,7 @@ device/ costs a qstr there), so it also runs under MicroPython.
 from array import array
 
 from device import hand_config
-from device.posture import SLOTS, PostureKeeper, R_STORE
+from device.safety.posture import SLOTS, PostureKeeper, R_STORE
 
 MODELS = ("old", "erased", "truncated")
 ENOSPC = 28

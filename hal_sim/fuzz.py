@@ -4,8 +4,8 @@ breaks a safety invariant of the real device code.
     from hal_sim.fuzz import SafetyMachine, INVARIANTS, run
     run(steps=2000, seed=1)           # -> {"steps", "sequences", "invariants", "violations"}
 
-What runs: the real `device.app.App`, `device.board_loop.Board` (home mode
-RUN, as boards/*/main.py), `device.posture` on the simulated drivers below,
+What runs: the real `device.app.App`, `device.link.board_loop.Board` (home mode
+RUN, as boards/*/main.py), `device.safety.posture` on the simulated drivers below,
 and, for HIL, the real classifier on simulated EMG. The board's own
 classifier is scripted (`FuzzClassifier`): each window returns the class and
 Q14 confidence the fuzzer chose, so every interleaving of classifier outputs
@@ -60,10 +60,10 @@ search per invariant (only that one asserted), each shrunk to a minimal
 sequence when it fails. Needs hypothesis (the `test` extra).
 """
 
-from device import frames as F
+from device.link import frames as F
 from device import hand_config as HC
-from device import payloads as PL
-from device.control import actions_for
+from device.link import payloads as PL
+from device.hand.control import actions_for
 from device.ringbuf import RingBuffer
 from hal_sim.invariants import step_dd
 
@@ -144,7 +144,7 @@ def _torn(old, buf, k):
 
 class FuzzStore:
     """Non-volatile record store: survives resets and power cuts. Either
-    interface of `device.posture`: one record (`load()` / `save(buf)`) or
+    interface of `device.safety.posture`: one record (`load()` / `save(buf)`) or
     `slots` slots (`load(i)` / `save(i, buf)`). `full` makes every write
     raise OSError(28); `cut_at` >= 0 makes the next write stop after that
     many bytes with a power cut."""
@@ -606,13 +606,13 @@ class Rig:
         movement)."""
         if model is None:
             from device import model as _model
-            import device.weights
-            model = _model.load_model(device.weights)
+            import device.trained.weights
+            model = _model.load_model(device.trained.weights)
         self.model = model
         self.cfg = cfg
         self.hal = FuzzHAL(model, cfg)
         if record is not None:
-            from device import posture as PO
+            from device.safety import posture as PO
             n = len(cfg.SERVO_NAMES)
             for slot, gen in ((0, 1), (1, 2)):
                 b = bytearray(PO.record_len(n))
@@ -634,7 +634,7 @@ class Rig:
         A power cut during the boot (a store write) boots again; a boot that
         raises is retried with the drivers healthy (the watchdog would reset)."""
         from device.app import App
-        from device.board_loop import Board
+        from device.link.board_loop import Board
         for attempt in range(8):
             hal = self.hal
             hal.events = []

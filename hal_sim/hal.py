@@ -34,7 +34,7 @@ class SimHAL(HAL):
     regions = 3
     fsr_max = 4095
     supply_mv = 3300
-    guard = None            # device.watchdog.Guard the sampling path ticks (set by the App)
+    guard = None            # device.safety.watchdog.Guard the sampling path ticks (set by the App)
 
     def __init__(self, world, block=DEFAULT_BLOCK, pacer=None, push="dma"):
         if not 1 <= block <= 4096:

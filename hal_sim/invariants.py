@@ -3,7 +3,7 @@
 `SlewChecker` sees each pulse the device commands (`SimHAL.servo_pulse_us`,
 and the HIL bridge applying T_ACTUATORS): converted back to deci-degrees with
 the hand's calibration, no commanded angle may change by more than the
-servo's slew step per window (`SERVO_SLEW_DDPS` x hop, as `device.servo`
+servo's slew step per window (`SERVO_SLEW_DDPS` x hop, as `device.hand.servo`
 computes it, plus 1 deci-degree for pulse rounding) between two consecutive
 non-zero pulses, whatever happens in between: a reset, a PWM gap (0 = no
 pulses, the servo limp), a mode change, a HIL run. The very first pulse a
@@ -24,7 +24,7 @@ _MADE = []              # every SlewChecker since the last forget_all(), strongl
 
 
 def step_dd(slew_ddps, hop_us):
-    """The device's slew step per window (deci-degrees), as device.servo."""
+    """The device's slew step per window (deci-degrees), as device.hand.servo."""
     return max(1, (slew_ddps * (hop_us // 10) + 50000) // 100000)
 
 

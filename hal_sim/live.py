@@ -15,7 +15,7 @@ from hal_sim.timeline import WindowLog
 
 def probabilities(app, model):
     """Class probabilities of the last window: softmax of the device's logits
-    (`device.network.mlp` leaves them in out[:n_out], scaled by 2**(8+F2) x 16)."""
+    (`device.dsp.network.mlp` leaves them in out[:n_out], scaled by 2**(8+F2) x 16)."""
     k = model.n_out
     z = np.asarray(app.clf.out[:k], dtype=np.float64) / float(1 << (8 + model.dims[5])) / 16.0
     e = np.exp(z - z.max())

@@ -24,7 +24,7 @@ def load_weights(path=None):
     """device.model.Model of the shipped weights, or of the weights module at `path`."""
     from device import model as dmodel
     if path is None:
-        import device.weights as mod
+        import device.trained.weights as mod
     else:
         import importlib.util
         import os

@@ -1,13 +1,13 @@
 """What a session's figures usually are, so one run's summary can be judged.
 
-SHIPPED: the shipped default weights (device/weights.py) on the default
+SHIPPED: the shipped default weights (device/trained/weights.py) on the default
 subject (hal_sim.subjects.DEFAULT_SUBJECT) and the built-in script, seeds
 1-5, measured with `for s in 1 2 3 4 5; do python -m hal_sim --fast --seed $s
 --json; done` (this tree, the weights of session 6). `lines(res)` says who ran
 (weights, subject, seed) and the typical range beside this run's figures.
 """
 
-SHIPPED_WEIGHTS = "device/weights.py"
+SHIPPED_WEIGHTS = "device/trained/weights.py"
 SHIPPED = {
     "seeds": "1-5",
     "decision_accuracy": (0.768, 0.869),    # min, max over the seeds

@@ -32,10 +32,10 @@ DEFAULT_OBJECT = "default"        # sentinel: World(obj=...) default is GraspObj
 
 
 def shipped_gain():
-    """GAIN of the shipped weights (device/weights.py) if it is a board step, else GAIN (1000)."""
-    import device.weights as shipped
+    """GAIN of the shipped weights (device/trained/weights.py) if it is a board step, else GAIN (1000)."""
+    import device.trained.weights as shipped
     from device.model import load_gain
-    g = load_gain(shipped, "device.weights")
+    g = load_gain(shipped, "device.trained.weights")
     return g if g in GAIN_STEPS else GAIN
 
 

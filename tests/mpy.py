@@ -15,7 +15,7 @@ body then runs once per target in `TARGETS`:
 
 The boards come from the mcu-emu kit (`../shared/tools/mcu-emu` from the repo
 root, or $MCU_EMU_DIR) under qemu-system-arm: no files, no stdin, 143 KB heap.
-On a board the repo's device/ and boards/ packages (and every `extra_path`
+On a board the repo's device/ and boards/ packages, host.protocol (and every `extra_path`
 folder) are mounted read-only as a ROMFS image; one boot per call.
 """
 
@@ -72,7 +72,7 @@ def unavailable(target):
 
 
 def kernel_impls(target):
-    """Names in `device.kernels.IMPLS` on `target`: the pure-Python and viper
+    """Names in `device.dsp.kernels.IMPLS` on `target`: the pure-Python and viper
     kernels everywhere, plus the inline-Thumb ("asm") set on the ARM boards."""
     base = {"python", "viper"}
     return base if target in UNIX else base | {"asm"}
@@ -126,6 +126,10 @@ def stage(march):
         d = _tmpdir("myohand-stage-")
         for pkg in ("device", "boards"):
             _copy_tree(ROOT / pkg, d / pkg, march)
+        host = _tmpdir("myohand-host-")     # host.protocol: the link's desktop facade, which the codec tests import
+        for name in ("__init__.py", "protocol.py"):
+            shutil.copyfile(ROOT / "host" / name, host / name)
+        _copy_tree(host, d / "host", march)
         _stages[march] = d
     return _stages[march]
 

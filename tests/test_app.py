@@ -307,7 +307,7 @@ def test_sim_rest_mid_closing_stops_there_and_start_posture():
 def test_an_entry_moves_nothing_until_the_users_rest():
     """After an entry (start, resume) a contraction already in progress moves
     nothing: the classifier moves the hand only after one window whose raw
-    class is rest at the hold-exit confidence floor (device.motion: `run` -1 until then).
+    class is rest at the hold-exit confidence floor (device.hand.motion: `run` -1 until then).
     A low-confidence rest does not count. On the code before, the first
     grasp windows closed the hand at once."""
     script = [GRASP] * 20 + [REST] + [GRASP] * 20 + [REST] + [GRASP] * 30 + [OPEN] * 20 + [REST] + [OPEN] * 20

@@ -334,10 +334,10 @@ def test_mip_install_from_package_json_gives_a_working_tree(board, tmp_path, cap
     lib = tmp_path / "lib"
     assert (lib / "device" / "app.py").read_text() == (ROOT / "device" / "app.py").read_text()
     assert (lib / "boards" / board / "hal.py").is_file() and not (lib / "main.py").exists()
-    assert not (lib / "device" / "protocol.py").exists()        # desktop-only parsers stay home
+    assert not (lib / "host" / "protocol.py").exists()        # desktop-only parsers stay home
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',
               "esp32": 'import machine\nmachine.configure("esp32")\n', "circuitpython": ""}[board]
-    code = prefix + ("import boards.%s.hal, device.app, device.pipeline, device.board_main, device.hil\n"
+    code = prefix + ("import boards.%s.hal, device.app, device.dsp.pipeline, device.board_main, device.link.hil\n"
                      "print(device.app.__file__)" % board)
     import subprocess
     from mpy import micropython_exe

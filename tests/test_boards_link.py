@@ -13,7 +13,7 @@ import tty
 
 import pytest
 
-from device import protocol as P
+from host import protocol as P
 from linkwire import PySerial, Wire, decode_frames
 import mpy
 from mpy import ROOT, micropython_exe, mpy_env, run_micropython
@@ -105,10 +105,10 @@ def duty(o):
 COMMON = r"""
 import micropython, time
 from handfakes import ScriptedClassifier, FakeModel
-from device import protocol as P
+from host import protocol as P
 from device import board_main
 from device.app import App
-from device.link_main import StdioLink
+from device.link.link_main import StdioLink
 from linkwire import Wire, Stdin, Stdout, Serial, FastPoll
 CP = BOARD == "circuitpython"
 class M(FakeModel):
@@ -120,7 +120,7 @@ def new_app(hal, *args):
     APPS.append(app)
     return app
 board_main.App = new_app
-from device import posture as PO
+from device.safety import posture as PO
 from device import hand_config as HC
 def live_stores(hal):
     # no posture file here: a RAM record at SAFE_POSTURE_DD, so every build starts
@@ -536,7 +536,7 @@ def test_circuitpython_boot_enables_the_data_port():
 HIL_BODY = r"""
 import machine
 HC.HIL_DRIVES_SERVOS = DRIVES
-board_main.App = App              # the real classifier (device.weights, 2000 Hz)
+board_main.App = App              # the real classifier (device.trained.weights, 2000 Hz)
 seed = [1]
 def emg_block(index, n, amp):
     length = P.put_samples_header(enc.buf, P.HEADER, index, 3, n, P.ENC_12)
@@ -721,7 +721,7 @@ def test_trainer_record_against_the_pico_main_over_a_pty(tmp_path):
 # --- a host that reconnects (its sequence numbers restart at 0) --------------------
 
 def test_a_host_that_reconnects_is_answered():
-    from device.link_main import Board
+    from device.link.link_main import Board
     from hal_sim.hal import SimHAL
     from hal_sim.world import World
     link = Wire()

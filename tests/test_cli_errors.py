@@ -53,7 +53,7 @@ def files(tmp_path_factory):
     rec = Recording(np.clip(2048 + rng.normal(0, 50, (n, 3)), 0, 4095).astype(np.uint16), 2000,
                     labels, class_names=config.CLASS_NAMES)
     save_recording(d / "rec.npz", rec)
-    (d / "w.py").write_text((ROOT / "device" / "weights.py").read_text())
+    (d / "w.py").write_text((ROOT / "device" / "trained" / "weights.py").read_text())
     (d / "syntax.py").write_text("N_IN = (\n")
     signed = Recording(np.clip(rng.normal(0, 300, (n, 3)), -32768, 32767).astype(np.int16), 2000,
                        labels, class_names=config.CLASS_NAMES)
@@ -267,7 +267,7 @@ def test_help_and_light_commands_do_not_import_torch():
 
 
 def test_gen_luts_help_does_not_rewrite_the_tables(tmp_path):
-    luts = ROOT / "device" / "luts.py"
+    luts = ROOT / "device" / "dsp" / "luts.py"
     stamp = luts.stat().st_mtime_ns
     p = subprocess.run([sys.executable, "-m", "trainer.gen_luts", "--help"], cwd=ROOT,
                        capture_output=True, text=True)

@@ -1,4 +1,4 @@
-"""Decision smoothing, gesture -> motion, force limit, proportional speed (device/control.py)."""
+"""Decision smoothing, gesture -> motion, force limit, proportional speed (device/hand/control.py)."""
 
 import sys
 from array import array
@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from device import hand_config as hc
-from device.control import SPEED_MAX_Q8, Hand, Smoother, Speed, actions_for
-from device.servo import Servos
+from device.hand.control import SPEED_MAX_Q8, Hand, Smoother, Speed, actions_for
+from device.hand.servo import Servos
 from handfakes import FakeHAL
 
 REST, OPEN, GRASP, CW, CCW = range(5)

@@ -1,4 +1,4 @@
-"""The viper twin of `Hand.update` (`device/control_viper.py`, the default on
+"""The viper twin of `Hand.update` (`device/hand/control_viper.py`, the default on
 MicroPython ports with viper) gives the same servo targets, force-limit state
 and speed scale as the pure-Python update, heap locked, on every MicroPython
 target: every action (and one that is none), forces below, at and above the
@@ -18,8 +18,8 @@ SCRIPT = r"""
 from array import array
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.control import Hand, Speed, _twin
-from device.servo import Servos
+from device.hand.control import Hand, Speed, _twin
+from device.hand.servo import Servos
 from handfakes import FakeHAL
 
 
@@ -77,7 +77,7 @@ def run(cfg):
 
 
 def evidence():
-    from device.control import Smoother
+    from device.hand.control import Smoother
     sm = Smoother(5, 0, 7, 1, 0, 2 * 16384)
     seed = 5
     starts = 0

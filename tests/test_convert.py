@@ -106,7 +106,7 @@ def test_files_get_the_users_umask(tmp_path):
     old = os.umask(0o027)
     try:
         save_recording(tmp_path / "r.npz", rec)
-        qm = export.from_module(__import__("device.weights", fromlist=["x"]))
+        qm = export.from_module(__import__("device.trained.weights", fromlist=["x"]))
         export.write_weights_module(tmp_path / "w.py", qm)
     finally:
         os.umask(old)
@@ -130,7 +130,7 @@ def test_record_refuses_to_overwrite_unless_forced(tmp_path):
 
 def _imports(pkg):
     found = set()
-    for f in (ROOT / pkg).glob("*.py"):
+    for f in (ROOT / pkg).rglob("*.py"):
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.Import):
                 found |= {(f.name, a.name.split(".")[0]) for a in node.names}
@@ -203,16 +203,16 @@ def test_defaults_check_compares_accuracy_within_the_tolerance(tmp_path, monkeyp
             if not test.is_dir():
                 test.mkdir(parents=True)
                 save_recording(test / "t.npz", simulate_recording(2001, reps=1, fs=rate))
-            shutil.copy(ROOT / "device" / name, Path(out_dir) / name)
+            shutil.copy(ROOT / "device" / "trained" / name, Path(out_dir) / name)
             from trainer.evaluate import run_eval
-            res[name] = run_eval(str(ROOT / "device" / name), [str(test)])
+            res[name] = run_eval(str(ROOT / "device" / "trained" / name), [str(test)])
         res["weights.py"]["test_accuracy_device"] -= shift["pp"] / 100
         return res
 
     shift = {"pp": 0.5}
     monkeypatch.setattr(defaults, "regenerate", fake_regenerate)
-    ok, lines = defaults.check(ROOT / "device", tolerance=1.0)
+    ok, lines = defaults.check(ROOT / "device" / "trained", tolerance=1.0)
     assert ok and "bytes identical" in lines[0] and "-0.50 points" in lines[0]
     shift["pp"] = 1.5
-    ok, lines = defaults.check(ROOT / "device", tolerance=1.0)
+    ok, lines = defaults.check(ROOT / "device" / "trained", tolerance=1.0)
     assert not ok and "FAIL" in lines[0] and "ok" in lines[1]

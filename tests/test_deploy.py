@@ -84,20 +84,20 @@ def test_readme_build_line_writes_the_board_file_set(name, tmp_path, capsys):
     asm = {n for n in names if "_asm." in n}
     viper = {n for n in names if "_viper." in n}
     if p["runtime"] == "circuitpython":
-        assert {"code.py", "boot.py", "device/weights.py", "boards/circuitpython/hal.py"} <= names
+        assert {"code.py", "boot.py", "device/trained/weights.py", "boards/circuitpython/hal.py"} <= names
         assert not asm and not viper and not any(n.endswith(".mpy") for n in names)
-        assert (out / "device" / "weights.py").read_bytes() == (ROOT / p["weights"]).read_bytes()
+        assert (out / "device" / "trained" / "weights.py").read_bytes() == (ROOT / p["weights"]).read_bytes()
     else:
-        assert "main.py" in names and "device/weights.mpy" in names and "device/app.mpy" in names
+        assert "main.py" in names and "device/trained/weights.mpy" in names and "device/app.mpy" in names
         assert all(n.endswith(".mpy") for n in names - {"main.py"})
         assert viper
-        # inline Thumb only where it compiles: ARM (elsewhere device.kernels uses the viper twins)
+        # inline Thumb only where it compiles: ARM (elsewhere device.dsp.kernels uses the viper twins)
         assert bool(asm) == (p["arch"] in profiles.THUMB_ARCHS), asm
         assert (out / "device" / "app.mpy").read_bytes()[:2] == b"M\x06"
-    assert not any(n.startswith("device/protocol") or n.startswith("device/link_main") for n in names)
-    assert not any(n.startswith("device/weights_1k") for n in names)
+    assert not any(n.startswith("host/protocol") or n.startswith("device/link/link_main") for n in names)
+    assert not any(n.startswith("device/trained/weights_1k") for n in names)
     if p["fs_hz"] == 1000:
-        assert not any(n.startswith("device/weights_fd") for n in names)   # a 2 kHz module
+        assert not any(n.startswith("device/trained/weights_fd") for n in names)   # a 2 kHz module
     total = sum((out / n).stat().st_size for n in names)
     assert "total %d bytes" % total in text and str(p["flash_bytes"]) in text
     for n in names:
@@ -111,7 +111,7 @@ def test_readme_build_line_writes_the_board_file_set(name, tmp_path, capsys):
 
 def test_build_refuses_weights_the_board_cannot_run(tmp_path, capsys):
     out = tmp_path / "esp32"
-    assert build.main(["esp32", "--weights", str(ROOT / "device" / "weights.py"), "--out", str(out)]) == 2
+    assert build.main(["esp32", "--weights", str(ROOT / "device" / "trained" / "weights.py"), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "2000 Hz" in err[0] and "1000 Hz" in err[0] and "--board esp32" in err[0]
     assert not out.exists()
@@ -121,7 +121,7 @@ def test_build_refuses_weights_the_board_cannot_run(tmp_path, capsys):
                                         ("edited.py", "checksum mismatch")])
 def test_build_bad_weights_is_one_line_naming_the_file(bad, expect, tmp_path, capsys):
     (tmp_path / "syntax.py").write_text("N_IN = (\n")
-    (tmp_path / "edited.py").write_text((ROOT / "device" / "weights.py").read_text().replace(
+    (tmp_path / "edited.py").write_text((ROOT / "device" / "trained" / "weights.py").read_text().replace(
         "HOP = 64", "HOP = 32"))
     w = tmp_path / bad
     assert build.main(["pico", "--weights", str(w), "--out", str(tmp_path / "o")]) == 2
@@ -148,7 +148,7 @@ def test_simulator_profile_needs_no_build(capsys):
 BOOT = """
 PREFIX
 from device.model import load_model
-import device.weights as w
+import device.trained.weights as w
 from device.app import App
 from boards.HAL.hal import CLS
 hal = CLS()

@@ -151,7 +151,7 @@ def test_simulator_summary_names_weights_subject_seed_and_typical_range(capsys):
     from hal_sim.subjects import DEFAULT_SUBJECT
     assert main(["--fast", "--quiet", "--seed", "3", "--seconds", "4"]) == 0
     out = capsys.readouterr().out
-    assert "session: weights device/weights.py (shipped default), subject %s, seed 3" % DEFAULT_SUBJECT in out
+    assert "session: weights device/trained/weights.py (shipped default), subject %s, seed 3" % DEFAULT_SUBJECT in out
     assert "typical for the shipped weights on subject %s" % DEFAULT_SUBJECT in out
     assert "decision accuracy 77-87 %" in out and "hold windows 0-0" in out
 
@@ -169,7 +169,7 @@ def test_simulator_fault_report_names_the_injected_fault(capsys):
 def test_edited_weights_error_names_the_file_not_a_module(tmp_path, capsys):
     from hal_sim.__main__ import main
     w = tmp_path / "mine.py"
-    w.write_text((ROOT / "device" / "weights.py").read_text().replace("HOP = 64", "HOP = 32"))
+    w.write_text((ROOT / "device" / "trained" / "weights.py").read_text().replace("HOP = 64", "HOP = 32"))
     assert main(["--fast", "--quiet", "--weights", str(w)]) == 2
     err = capsys.readouterr().err
     assert str(w) in err and "checksum mismatch" in err and "hal_sim_weights_" not in err

@@ -18,9 +18,9 @@ from trainer import features as F
 SCRIPT = r"""
 import gc, json
 from array import array
-from device import kernels
+from device.dsp import kernels
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 import {weights} as W
 
 m = load_model(W)
@@ -93,7 +93,7 @@ def hudgins_weights(tmp_path_factory):
 
 
 @pytest.mark.mcu
-@pytest.mark.parametrize("weights", ["device.weights", "device.weights_fd", "hudgins_w", "wide_w"])
+@pytest.mark.parametrize("weights", ["device.trained.weights", "device.trained.weights_fd", "hudgins_w", "wide_w"])
 def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weights):
     code = SCRIPT.format(weights=weights)
     mp = _rows(run_micropython(code, extra_path=[hudgins_weights]))
@@ -110,9 +110,10 @@ def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weight
 HEAP_SCRIPT = r"""
 import micropython
 from array import array
-from device import kernels, weights, weights_fd
+from device.dsp import kernels
+from device.trained import weights, weights_fd
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 
 
 def run(m, impl):
@@ -179,7 +180,7 @@ except WeightsError as e:
 
 
 def test_bench_prints_json_with_zero_allocation():
-    proc = subprocess.run([micropython_exe(), "device/bench.py"], capture_output=True, text=True,
+    proc = subprocess.run([micropython_exe(), "benchmarks/device_bench.py"], capture_output=True, text=True,
                           cwd=ROOT, env=mpy_env(), timeout=300)
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout.strip().splitlines()[-1])

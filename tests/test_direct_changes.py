@@ -9,8 +9,8 @@ import pytest
 
 from device import config
 from device import model as dmodel
-from device.control import Smoother
-from device.gate import Gate
+from device.hand.control import Smoother
+from device.hand.gate import Gate
 from hal_sim import recordings, session
 from hal_sim.scenario import Scenario
 from hal_sim.world import World

@@ -1,4 +1,4 @@
-"""Servo and tactile drivers and the hand configuration (device/servo.py, tactile.py, hand_config.py)."""
+"""Servo and tactile drivers and the hand configuration (device/hand/servo.py, tactile.py, hand_config.py)."""
 
 from pathlib import Path
 
@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from device import hand_config as hc
-from device.servo import Servos
-from device.tactile import Tactile
+from device.hand.servo import Servos
+from device.hand.tactile import Tactile
 from handfakes import FakeHAL
 from mpy import run_micropython
 
@@ -43,7 +43,7 @@ def test_start_goes_straight_to_safe_posture_and_refreshes():
     s.start(hc.SAFE_POSTURE_DD)
     assert list(s.pos) == list(hc.SAFE_POSTURE_DD)
     assert list(s.pulse) == [s.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
-    assert hal.pulse_writes == 0        # the driver computes; device.motion writes
+    assert hal.pulse_writes == 0        # the driver computes; device.hand.motion writes
     for _ in range(5):
         s.update()                      # nothing to do: the pulses stay computed
     assert list(s.pulse) == [s.pulse_of(i, hc.SAFE_POSTURE_DD[i]) for i in range(3)]
@@ -81,7 +81,7 @@ def test_pulse_never_leaves_calibrated_range(moves):
         s.set_target(i, a)
         s.update()
         for j in range(3):
-            hal.servo_pulse_us(j, s.pulse[j])     # what device.motion writes
+            hal.servo_pulse_us(j, s.pulse[j])     # what device.hand.motion writes
     for i in range(3):
         lo = min(hc.SERVO_PULSE_0_US[i], hc.SERVO_PULSE_180_US[i])
         hi = max(hc.SERVO_PULSE_0_US[i], hc.SERVO_PULSE_180_US[i])
@@ -254,8 +254,8 @@ def test_unknown_override():
 
 DRIVER_SCRIPT = r"""
 from device import hand_config as hc
-from device.servo import Servos
-from device.tactile import Tactile
+from device.hand.servo import Servos
+from device.hand.tactile import Tactile
 from handfakes import FakeHAL
 hal = FakeHAL()
 s = Servos(hal, hc, 32000)

@@ -4,8 +4,8 @@ linear search of the FSR table, `Tactile.mv_of`) for every input."""
 
 
 from device import hand_config as hc
-from device.servo import Servos
-from device.tactile import Tactile
+from device.hand.servo import Servos
+from device.hand.tactile import Tactile
 from handfakes import FakeHAL
 
 

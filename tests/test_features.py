@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from device import features_td
-from device.features_td import P_SIZE, var_shift
+from device.dsp import features_td
+from device.dsp.features_td import P_SIZE, var_shift
 from trainer import features as F
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "3dc"
@@ -127,7 +127,7 @@ def test_float_reference_within_documented_tolerance():
 
 
 def test_log2_transform_mirror_and_accuracy():
-    from device.network import log2q8
+    from device.dsp.network import log2q8
     vals = np.unique(np.concatenate([np.arange(0, 600), (1 << np.arange(31)) - 1,
                                      np.random.default_rng(0).integers(0, SMALL - 1, 2000)]))
     vals = vals[vals < SMALL - 1]

@@ -9,9 +9,9 @@ import pytest
 import types
 from pathlib import Path
 
-from device import features_fd as D
+from device.dsp import features_fd as D
 from device import model as dmodel
-from device import weights, weights_fd
+from device.trained import weights, weights_fd
 from device.model import WeightsError, load_model
 from trainer import features as F
 
@@ -112,6 +112,6 @@ def test_unsafe_input_shift_is_refused():
 
 
 def test_viper_constants_match_their_definitions():
-    src = (Path(__file__).resolve().parents[1] / "device" / "features_fd_viper.py").read_text()
+    src = (Path(__file__).resolve().parents[1] / "device" / "dsp" / "features_fd_viper.py").read_text()
     assert "_BFP_LIMIT = const(%d)" % D.BFP_LIMIT in src
     assert "_POWER_MAX = const(0x%X)" % D.POWER_MAX in src

@@ -1,9 +1,9 @@
-"""The inline-Thumb fd8 (`device/features_fd_asm.py`) equals the definition
-(`device.features_fd.fd8`) integer for integer on every window length and ADC
+"""The inline-Thumb fd8 (`device/dsp/features_fd_asm.py`) equals the definition
+(`device.dsp.features_fd.fd8`) integer for integer on every window length and ADC
 width, on full-scale square waves (saturated bin powers), rails, noise and
 quiet windows, with the heap locked, on both emulated boards (.py and .mpy);
 where asm_thumb is missing the module does not import. Also: every raw
-instruction it and `device/quality_asm.py` emit as data() is the one its comment names."""
+instruction it and `device/safety/quality_asm.py` emit as data() is the one its comment names."""
 
 import re
 import subprocess
@@ -17,22 +17,22 @@ from mpy import ROOT, kernel_impls, mpy_env, run_micropython
 # Prints per case: n span kind python==viper python==asm|None sum(features) max(features)
 CASES = r"""
 from array import array
-from device import features_fd as D
+from device.dsp import features_fd as D
 try:
     from micropython import heap_lock, heap_unlock
 except ImportError:         # CPython: the reference run
     heap_lock = heap_unlock = lambda: None
 try:
-    from device import features_fd_viper as V
+    from device.dsp import features_fd_viper as V
 except (ImportError, SyntaxError):
     V = None
 try:
-    from device import features_fd_asm as A
+    from device.dsp import features_fd_asm as A
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None)
 if A is not None:
-    from device import kernels
+    from device.dsp import kernels
     print("default", kernels.DEFAULT, kernels.get(kernels.DEFAULT, "fd8") is A.fd8)
 
 
@@ -132,7 +132,7 @@ def _encode(m):
     return {"add": 0b01000100, "cmp": 0b01000101}[g[1]] << 8 | (d >> 3) << 7 | s << 3 | (d & 7)
 
 
-@pytest.mark.parametrize("name", ["features_fd_asm", "quality_asm"])
+@pytest.mark.parametrize("name", ["dsp/features_fd_asm", "safety/quality_asm"])
 def test_raw_instructions_match_their_comments(name):
     found = re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", (ROOT / "device" / (name + ".py")).read_text())
     assert len(found) >= 2

@@ -134,7 +134,7 @@ def test_a_strong_subject_gets_a_lower_gain_than_a_weak_one():
 
 
 def test_world_board_defaults_to_the_shipped_weights_gain(monkeypatch):
-    import device.weights as shipped
+    import device.trained.weights as shipped
     from hal_sim.world import World
     assert World().emg.gain == dmodel.load_model(shipped).gain
     monkeypatch.setattr(shipped, "GAIN", 250, raising=False)
@@ -164,7 +164,7 @@ def test_strong_subject_at_its_fitted_gain_never_holds_on_the_rail(capsys):
 def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
     """A channel so quiet (here: a recording at 250 with one channel's
     signal scaled to a fifth, rest about 1 count RMS) that its rest stays
-    within device.quality.FLAT_STEP of one level for most of a window: the
+    within device.safety.quality.FLAT_STEP of one level for most of a window: the
     fitted flat-run limit (training max x margin) would pass the window,
     which the weights format refuses (a fit at 500 of session 5's subject 4
     wrote 225 > 128), so the fit clamps it to the window."""
@@ -183,7 +183,7 @@ def test_quality_run_limit_stays_inside_the_window_at_a_low_gain():
 def _weights_at(tmp_path, gain, name="w_gain.py"):
     """The shipped weights re-exported with GAIN = gain (None: without the
     GAIN block, as written before the field)."""
-    import device.weights as shipped
+    import device.trained.weights as shipped
     qm = export.from_module(shipped)
     fields = {k: v for k, v in qm.fields.items() if k not in ("GAIN", "GAIN_CHECKSUM")}
     if gain is not None:

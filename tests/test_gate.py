@@ -1,15 +1,15 @@
-"""Per-user control calibration: device.gate (rest gate, per-class confidence),
+"""Per-user control calibration: device.hand.gate (rest gate, per-class confidence),
 its numpy mirror in trainer.calibrate, the weights-module fields and their
 validation, the online scores, and the calibrated App under heap_lock."""
 
 import numpy as np
 import pytest
 
-import device.weights as default_weights
+import device.trained.weights as default_weights
 from device import hand_config as hc
-from device.control import Smoother
+from device.hand.control import Smoother
 from device import model as dmodel
-from device.gate import Gate, control_of
+from device.hand.gate import Gate, control_of
 from device.model import WeightsError, load_model
 from mpy import run_micropython
 from trainer import calibrate, online
@@ -165,7 +165,7 @@ def test_search_picks_a_gate_that_silences_rest_bursts():
 
 HEAP = r"""
 import micropython
-from device.gate import Gate
+from device.hand.gate import Gate
 g = Gate(5, 0, (0, 8192, 9000, 12000, 16384), (300, 800, 1500), True)
 act = [[0, 0, 0], [400, 0, 0], [0, 0, 1600], [299, 799, 1499]]
 out = bytearray(64)

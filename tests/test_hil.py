@@ -1,5 +1,5 @@
 """Hardware-in-the-loop / `--interpreter micropython`: the device firmware over
-the link (device/link_main.py, device/hal_stream.py) in lockstep with the
+the link (device/link/link_main.py, device/link/hal_stream.py) in lockstep with the
 simulator (hal_sim/bridge.py) gives the in-process decisions; the streaming
 mode holds the hand; the device-side link code allocates nothing."""
 
@@ -11,7 +11,7 @@ from collections import Counter
 
 import pytest
 
-from device import protocol as P
+from host import protocol as P
 from hal_sim import bridge
 from linkwire import Wire, decode_frames
 from hal_sim.world import World
@@ -53,7 +53,7 @@ def test_cpython_subprocess_gives_in_process_decisions(reference):
 
 
 def test_weights_module_from_a_file(tmp_path):
-    src = os.path.join(ROOT, "device", "weights.py")
+    src = os.path.join(ROOT, "device", "trained", "weights.py")
     path = tmp_path / "myweights.py"
     shutil.copy(src, path)
     ref = bridge.run_in_process(World(seed=2), model_path=str(path), max_windows=120)
@@ -61,12 +61,12 @@ def test_weights_module_from_a_file(tmp_path):
 
 
 def test_hil_over_a_pty_with_micropython_on_the_far_end():
-    """The board side of a real HIL run: device.link_main under micropython on
+    """The board side of a real HIL run: device.link.link_main under micropython on
     one end of a pseudo-terminal, the bridge on the other end through pyserial."""
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
-    proc = subprocess.Popen([micropython_exe(), "-m", "device.link_main"], stdin=master,
+    proc = subprocess.Popen([micropython_exe(), "-m", "device.link.link_main"], stdin=master,
                             stdout=master, stderr=subprocess.PIPE, cwd=ROOT, env=mpy_env())
     try:
         ref = bridge.run_in_process(World(seed=9), max_windows=250)
@@ -105,7 +105,7 @@ def _command(link, enc, t, payload=b""):
 def _grasping_board():
     """A link Board on a SimHAL (16-sample blocks) whose world grasps; its
     fake link and the host's encoder."""
-    from device.link_main import Board
+    from device.link.link_main import Board
     from hal_sim.hal import SimHAL
     world = World(seed=3)
     world.set_gesture("grasp")
@@ -159,7 +159,7 @@ def test_streaming_holds_the_hand_still():
 
 
 def test_streaming_with_classification_reports_but_never_moves():
-    from device.stream_mode import SF_CLASSIFY
+    from device.link.stream_mode import SF_CLASSIFY
     world, link, enc, board = _grasping_board()
     _command(link, enc, P.C_SET_MODE, bytes([P.MODE_RUN]))
     board.step()
@@ -174,7 +174,7 @@ def test_streaming_with_classification_reports_but_never_moves():
     assert all(s["decision"] == -1 for s in states)                              # not acted on
     assert [s.pulse_us for s in world.hand.servos] == pulses
     # the classes reported are the classifier's on exactly the streamed samples
-    from device.pipeline import Classifier
+    from device.dsp.pipeline import Classifier
     clf = Classifier(board.model)
     want = []
     for t, p in frames:
@@ -189,7 +189,7 @@ def test_streaming_with_classification_reports_but_never_moves():
 
 
 def test_board_refuses_other_versions_and_unknown_commands():
-    from device.link_main import Board
+    from device.link.link_main import Board
     from hal_sim.hal import SimHAL
     link = Wire()
     board = Board(link, hal=SimHAL(World(seed=1)))
@@ -213,10 +213,10 @@ def test_board_refuses_other_versions_and_unknown_commands():
 _ALLOC_SCRIPT = r"""
 import micropython
 from array import array
-from device import protocol as P
+from host import protocol as P
 from device.ringbuf import RingBuffer
-from device.hal_stream import StreamHAL
-from device.stream_mode import StreamMode
+from device.link.hal_stream import StreamHAL
+from device.link.stream_mode import StreamMode
 from handfakes import FakeHAL
 from linkwire import Wire
 
@@ -309,7 +309,7 @@ def test_device_link_code_allocates_nothing_under_micropython():
 _HIL_LOOP_SCRIPT = r"""
 import micropython
 from array import array
-from device import frames as P, payloads as S      # what a board imports (not the desktop parsers)
+from device.link import frames as P, payloads as S      # what a board imports (not the desktop parsers)
 from linkwire import Wire
 
 enc = P.Encoder()
@@ -332,8 +332,8 @@ for blk in range(26):                # the 48 steps below consume 25 blocks
     nd += k
 import gc
 gc.collect()
-from device.hal_stream import StreamHAL
-from device.stream_mode import send_state
+from device.link.hal_stream import StreamHAL
+from device.link.stream_mode import send_state
 from device.app import App
 link = Wire(script=memoryview(data)[:nd], keep=False)   # output only counted
 hal = StreamHAL(link)
@@ -372,7 +372,7 @@ def test_small_blocks_give_the_same_decisions():
 
 
 def test_malformed_hil_frame_ends_the_run_with_a_nak_and_the_board_goes_on():
-    from device.link_main import Board
+    from device.link.link_main import Board
     link = Wire()
     board = Board(link)                       # no board HAL: the micropython-subprocess case
     enc = P.Encoder()

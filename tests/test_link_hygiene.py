@@ -1,10 +1,10 @@
-"""Link hygiene of the board loop (device/board_loop.py): SET_MODE to the
+"""Link hygiene of the board loop (device/link/board_loop.py): SET_MODE to the
 current mode changes nothing, malformed payloads are counted and NAKed (not
 link faults, the link stays read), and a flood of frames cannot starve the
 control loop (poll_link's work per call is bounded)."""
 
-from device import frames as F
-from device import protocol as P
+from device.link import frames as F
+from host import protocol as P
 from hal_sim.faults import SimBoard, SimLink
 from hal_sim.session import load_weights
 from hal_sim.world import World

@@ -32,9 +32,10 @@ import sys
 from device import board_main
 m = board_main.load_weights()
 import device
-print(sorted(n for n in ["device.weights"] + ["device." + v for v in board_main.VALIDATOR]
-             if n in sys.modules), hasattr(device, "model"), hasattr(device, "weights"))
-from device import model, weights      # importing again compiles them again
+print(sorted(n for n in ["device.trained.weights"] + ["device." + v for v in board_main.VALIDATOR]
+             if n in sys.modules), hasattr(device, "model"), hasattr(device.trained, "weights"))
+from device import model
+from device.trained import weights      # importing again compiles them again
 print(model.load_model(weights).checksum == m.checksum)
 """)
     assert out.split("\n")[:2] == ["[] False False", "True"], out

@@ -10,9 +10,10 @@ import types
 
 import pytest
 
-from device import config, model as dmodel, network
-from device.features_fd import fd_pre
-from device.features_td import var_shift
+from device import config, model as dmodel
+from device.dsp import network
+from device.dsp.features_fd import fd_pre
+from device.dsp.features_td import var_shift
 import mpy
 from mpy import ROOT, kernel_impls, mpy_env, run_micropython
 
@@ -129,9 +130,9 @@ def test_limit_weights_load_and_one_step_beyond_is_refused():
 WORST = r"""
 import json, micropython
 from array import array
-from device import kernels
+from device.dsp import kernels
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 import {weights} as W
 
 m = load_model(W)
@@ -270,9 +271,9 @@ def _worst_case(weights, limit_weights, mcu):
 WRAP = r"""
 import micropython
 from array import array
-from device import weights
+from device.trained import weights
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 m = load_model(weights)
 clf = Classifier(m)
 r = clf.ring
@@ -318,9 +319,9 @@ def test_ring_counters_across_the_wrap_under_heap_lock():
 KERNELS = r"""
 import micropython
 from array import array
-from device import features_td as T, features_td_viper as V
+from device.dsp import features_td as T, features_td_viper as V
 try:
-    from device import features_td_asm as A
+    from device.dsp import features_td_asm as A
 except (ImportError, SyntaxError, AttributeError):
     A = None
 
@@ -386,10 +387,11 @@ def test_viper_time_domain_kernels_equal_python_for_every_window_length(mcu):
 NETWORK = r"""
 import micropython
 from array import array
-from device import network, weights, weights_fd
+from device.dsp import network
+from device.trained import weights, weights_fd
 from device.model import load_model
 try:
-    from device import network_asm as A
+    from device.dsp import network_asm as A
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None)

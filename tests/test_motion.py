@@ -1,8 +1,8 @@
-"""The motion authority (device/motion.py): the only writer of servo pulses and
+"""The motion authority (device/hand/motion.py): the only writer of servo pulses and
 motor duty; the grip-force limit at every entry, start included; the hold-exit
 rule on the raw class; HIL never drives the board's servos unless configured;
 a boot with no valid posture record commands no opening. Each hazard test
-here failed on the code before device/motion.py (docs/safety.md, "Motion authority")."""
+here failed on the code before device/hand/motion.py (docs/safety.md, "Motion authority")."""
 
 import ast
 from array import array
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from device import frames as F
+from device.link import frames as F
 from device import hand_config as hc
-from device import posture as PO
+from device.safety import posture as PO
 from hal_sim import flash as FL
 from device.app import FAULT_SIGNAL, App
 from handfakes import FakeHAL, ScriptedClassifier
@@ -50,9 +50,9 @@ def _calls(path):
 
 def test_only_the_motion_authority_writes_servo_pulses_and_motor_duty():
     """Scans device/ and boards/: a HAL servo or motor write outside
-    device/motion.py is allowed only as a HAL's own method forwarding the same
-    call (device/hal_stream.py), and the software deadline's IRQ motors-off
-    (device/watchdog.py, duty 0: it can only stop). `Motion.window`, the one
+    device/hand/motion.py is allowed only as a HAL's own method forwarding the same
+    call (device/link/hal_stream.py), and the software deadline's IRQ motors-off
+    (device/safety/watchdog.py, duty 0: it can only stop). `Motion.window`, the one
     call that moves the hand toward a gesture, is called only by the App."""
     bad = []
     for top in ("device", "boards"):
@@ -60,12 +60,12 @@ def test_only_the_motion_authority_writes_servo_pulses_and_motor_duty():
             rel = path.relative_to(ROOT).as_posix()
             for fn, attr, args in _calls(path):
                 if attr == "window":
-                    if rel != "device/app.py" and rel != "device/motion.py":
+                    if rel != "device/app.py" and rel != "device/hand/motion.py":
                         bad.append((rel, fn, attr))
                     continue
-                if rel == "device/motion.py" or fn == attr:
+                if rel == "device/hand/motion.py" or fn == attr:
                     continue
-                if rel == "device/watchdog.py" and attr == "motor_duty" and len(args) == 2 \
+                if rel == "device/safety/watchdog.py" and attr == "motor_duty" and len(args) == 2 \
                         and isinstance(args[1], ast.Constant) and args[1].value == 0:
                     continue
                 bad.append((rel, fn, attr))

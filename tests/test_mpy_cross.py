@@ -36,7 +36,7 @@ def compile_(path, tmp_path, *args):
 
 def test_files_found():
     names = {p.relative_to(ROOT).as_posix() for p in FILES}
-    for want in ("device/app.py", "device/control.py", "device/servo.py", "device/tactile.py",
+    for want in ("device/app.py", "device/hand/control.py", "device/hand/servo.py", "device/hand/tactile.py",
                  "boards/pico/hal.py", "boards/esp32/hal.py", "boards/circuitpython/hal.py"):
         assert want in names
     assert any(is_native(p) for p in FILES)
@@ -69,11 +69,13 @@ def test_mpy_runs_under_micropython(tmp_path):
     # the x64 build of the control modules imports and behaves like the source
     pkg = tmp_path / "device"
     pkg.mkdir()
-    for name in ("__init__", "config", "hand_config", "control", "servo", "tactile"):
+    for name in ("__init__", "config", "hand_config", "hand/__init__", "hand/control", "hand/servo",
+                 "hand/tactile"):
+        (pkg / name).parent.mkdir(exist_ok=True)
         r = subprocess.run([str(MPY_CROSS), "-march=x64", "-o", str(pkg / (name + ".mpy")),
                             str(ROOT / "device" / (name + ".py"))], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
-    code = ("import device.control as c\nprint(c.__file__)\n"
+    code = ("import device.hand.control as c\nprint(c.__file__)\n"
             "s = c.Smoother(5, 0, 5, 3, 0)\nprint([s.step(k, 16000) for k in (2, 2, 2, 0, 0, 0)])")
     from mpy import micropython_exe
     r = subprocess.run([micropython_exe(), "-c", code], capture_output=True, text=True,

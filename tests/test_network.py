@@ -8,9 +8,10 @@ from array import array
 import numpy as np
 import pytest
 
-from device import config, network
+from device import config
+from device.dsp import network
 from device import model as dmodel
-from device import weights as default_weights
+from device.trained import weights as default_weights
 from device.model import WeightsError, load_model
 from trainer import export as E
 from trainer import features as F
@@ -55,7 +56,7 @@ def test_tansig_lut_max_error():
     worst = 0.0
     for a in range(-40000, 40001, 7):
         worst = max(worst, abs(network.tansig_q12(a) / 4096 - math.tanh(a / 4096)))
-    assert worst <= 4.5e-4          # documented in device.network: 257 entries, <= 4.1e-4 measured
+    assert worst <= 4.5e-4          # documented in device.dsp.network: 257 entries, <= 4.1e-4 measured
     assert network.tansig_q12(1 << 29) == 4096 and network.tansig_q12(-(1 << 29)) == -4096
 
 
@@ -213,12 +214,12 @@ def test_written_module_roundtrips_and_truncated_file_is_refused(tmp_path):
 def test_luts_module_is_generated():
     from pathlib import Path
     from trainer import gen_luts
-    path = Path(__file__).resolve().parents[1] / "device" / "luts.py"
+    path = Path(__file__).resolve().parents[1] / "device" / "dsp" / "luts.py"
     assert path.read_text() == gen_luts.render()
 
 
 def test_viper_bias_offset_matches_config():
     from pathlib import Path
-    src = (Path(__file__).resolve().parents[1] / "device" / "network_viper.py").read_text()
+    src = (Path(__file__).resolve().parents[1] / "device" / "dsp" / "network_viper.py").read_text()
     assert "_BIAS = const(0x%X)" % config.BIAS_OFFSET in src
     assert network._BIAS == config.BIAS_OFFSET

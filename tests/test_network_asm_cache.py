@@ -9,10 +9,11 @@ from mpy import kernel_impls, run_micropython
 SCRIPT = r"""
 import micropython
 from array import array
-from device import network, weights, weights_fd
+from device.dsp import network
+from device.trained import weights, weights_fd
 from device.model import load_model
 try:
-    from device import network_asm as A
+    from device.dsp import network_asm as A
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None)

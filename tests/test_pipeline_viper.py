@@ -1,5 +1,5 @@
 """`Classifier.step` on MicroPython is the viper twin of `pipeline.step_python`
-(`device/pipeline_viper.py`): fed the same frames, two classifiers give the
+(`device/dsp/pipeline_viper.py`): fed the same frames, two classifiers give the
 same class, confidence, window slot, window count, ring counters (write count,
 window ends, overruns, lost), features and logits after every step, for every
 kernel set, with the heap locked around each step: ready and not-ready
@@ -14,9 +14,10 @@ from mpy import kernel_impls, run_micropython
 SCRIPT = r"""
 import micropython
 from array import array
-from device import kernels, pipeline, weights
+from device.dsp import kernels, pipeline
+from device.trained import weights
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 
 print("twin", Classifier.step is not pipeline.step_python)
 model = load_model(weights)

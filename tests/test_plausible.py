@@ -1,4 +1,4 @@
-"""The plausibility check (`device/plausible.py`): the viper twin equals the
+"""The plausibility check (`device/safety/plausible.py`): the viper twin equals the
 definition on every MicroPython target (32-bit boards included) heap locked,
 and CPython's definition gives the same integers; the weights block loads
 (and old modules without it still do), its checksum and bounds are enforced;
@@ -21,8 +21,8 @@ try:
     from micropython import heap_lock, heap_unlock
 except ImportError:
     heap_lock = heap_unlock = lambda: None
-from device import plausible as P
-from device.plausible_ref import scan_impls
+from device.safety import plausible as P
+from device.safety.plausible_ref import scan_impls
 IMPLS = scan_impls()
 impls = sorted(IMPLS)
 seed = 7
@@ -119,7 +119,7 @@ def test_micropython_and_cpython_definitions_agree_with_every_reason():
     mp = json.loads(run_micropython(CASES).strip().splitlines()[-1])
     cp = json.loads(_cpython(CASES).strip().splitlines()[-1])
     assert mp == cp
-    from device import plausible as P
+    from device.safety import plausible as P
     reasons = {r[1 + P.P_REASON] for r in cp}
     assert {P.REASON_CEILING, P.REASON_SPIKE, P.REASON_MAINS_ON, P.REASON_SHORTED, P.REASON_MISFIT} <= reasons
 
@@ -127,7 +127,7 @@ def test_micropython_and_cpython_definitions_agree_with_every_reason():
 # --- the weights block ---
 
 #: the default subject's td3 weights as `python -m trainer.defaults` writes them with the
-#: PLAUS block (device/weights.py ships without it: see docs/plausibility.md, "On the board")
+#: PLAUS block (device/trained/weights.py ships without it: see docs/plausibility.md, "On the board")
 PLAUS_WEIGHTS = ROOT / "tests" / "standins" / "weights_plausible.py"
 
 
@@ -143,7 +143,7 @@ def plaus_model():
 
 def test_fitted_weights_carry_the_block_and_old_modules_still_load():
     from device import model as dm
-    import device.weights as W
+    import device.trained.weights as W
     m = plaus_model()
     assert m.plausible is not None and len(m.conf_floor_q14) == m.n_out
     assert min(m.conf_floor_q14[1:]) > 0          # no movement class needs zero confidence
@@ -187,7 +187,7 @@ def test_a_bad_block_is_refused(change, msg):
 def test_confidence_floor_gates_the_running_decision_too():
     """Old gate: a running OPEN at confidence 0.2 kept moving (open needed zero
     confidence); with floors it is rest on every window below its floor."""
-    from device.gate import Gate
+    from device.hand.gate import Gate
     g = Gate(5, 0, (8192, 0, 0, 8192, 8192), None, True, (0, 8000, 6000, 6000, 6000))
     assert g.step(1, 3000, None, current=1) == 0
     assert g.step(1, 9000, None, current=1) == 1

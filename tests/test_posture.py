@@ -1,4 +1,4 @@
-"""The flash record of the posture (device/posture.py) after a power cut:
+"""The flash record of the posture (device/safety/posture.py) after a power cut:
 a settled posture more than one window's slew step from the record is
 written at once, smaller changes keep the 2 s rate limit, a movement gets a
 record every POSTURE_MOVING_SAVE_DD, at most one write per settle event plus
@@ -14,10 +14,10 @@ import pytest
 STANDINS = Path(__file__).resolve().parent / "standins"
 
 from device import hand_config as hc  # noqa: E402
-from device import posture as PO  # noqa: E402
+from device.safety import posture as PO  # noqa: E402
 from hal_sim import flash as FL  # noqa: E402
 from device.app import App  # noqa: E402
-from device.servo import slew_step_dd  # noqa: E402
+from device.hand.servo import slew_step_dd  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
 from mpy import run_micropython  # noqa: E402
 
@@ -254,7 +254,7 @@ HEAP = r"""
 import micropython
 from array import array
 from device import hand_config as hc
-from device import posture as PO
+from device.safety import posture as PO
 from handfakes import RamStore
 
 fast = RamStore(PO.record_len(3))   # the reset-surviving RAM: the same kind of store
@@ -353,7 +353,7 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
     from hal_sim.faults import HilHost, SimBoard, SimLink
     from hal_sim.session import load_weights
     from hal_sim.world import World
-    from device import frames as F
+    from device.link import frames as F
     world = World(seed=4)
     world.set_gesture("open")                             # the user's first movement: live
     sb = SimBoard(world, load_weights(), cfg=hc.Config(HIL_DRIVES_SERVOS=1))
@@ -383,7 +383,7 @@ def test_a_hil_run_on_the_board_keeps_the_records_of_the_posture_it_drives():
 FS_CUTS = r"""
 import os, vfs
 from array import array
-from device.posture import FileStore, encode, record_len
+from device.safety.posture import FileStore, encode, record_len
 from hal_sim.flash import read_newest
 
 
@@ -527,7 +527,7 @@ def test_posture_wear_command_prints_its_figures(capsys):
 FAT_TWO_CUTS = r"""
 import os, vfs
 from array import array
-from device import posture as PO
+from device.safety import posture as PO
 from hal_sim import flash as FL
 
 

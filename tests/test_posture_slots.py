@@ -1,4 +1,4 @@
-"""The two-slot posture store (device/posture.py) against power cuts at every
+"""The two-slot posture store (device/safety/posture.py) against power cuts at every
 byte of every write (hal_sim.flash.CutStore, three tear models), a full
 flash (hal_sim.flash.FullStore), records that must be rejected, and the
 board backends (FileStore, NvmStore, ScratchRam, RtcRam)."""
@@ -8,13 +8,13 @@ from array import array
 import pytest
 
 from device import hand_config as hc
-from device import posture as PO
+from device.safety import posture as PO
 from hal_sim import flash as FL
-from device import frames as F
+from device.link import frames as F
 from device.app import App
-from device.servo import slew_step_dd
-from device.stream_mode import send_state
-from device import protocol
+from device.hand.servo import slew_step_dd
+from device.link.stream_mode import send_state
+from host import protocol
 from hal_sim.flash import MODELS, CutStore, FullStore, PowerCut
 from handfakes import FakeHAL, ScriptedClassifier
 from linkwire import Wire, decode_frames
@@ -32,7 +32,7 @@ def rec(pos, gen, n=3, version=None):
     PO.encode(b, pos, n, gen)
     if version is not None:
         b[2] = version
-        from device.frames import crc32_into
+        from device.link.frames import crc32_into
         crc32_into(b, 0, len(b) - 4, b, len(b) - 4)
     return bytes(b)
 
@@ -169,7 +169,7 @@ def test_a_cut_during_any_store_write_of_a_grasp_leaves_the_servos_limp_or_withi
     read, within POSTURE_MOVING_SAVE_DD + one slew step of the posture
     commanded at the cut; the torn slot marks it stale, so the power-up
     commands it only within one slew step of the cut posture, else boots
-    limp (device.posture, "Stale"). The write after the grasp is among them."""
+    limp (device.safety.posture, "Stale"). The write after the grasp is among them."""
     def seeded():
         st = CutStore("erased")
         st.data = [rec(list(hc.SAFE_POSTURE_DD), 1), rec(list(hc.SAFE_POSTURE_DD), 2)]   # a settled record
@@ -340,7 +340,7 @@ def test_a_failed_write_never_overwrites_the_newest_valid_slot():
 BACKENDS = r"""
 from array import array
 from device import hand_config as hc
-from device import posture as PO
+from device.safety import posture as PO
 from hal_sim import flash as FL
 from boards.circuitpython.hal import NvmStore
 import machine

@@ -1,4 +1,4 @@
-"""Link protocol (device/protocol.py): framing, CRC, resynchronisation, gap
+"""Link protocol (host/protocol.py): framing, CRC, resynchronisation, gap
 counting, version refusal; allocation-free and byte-identical under MicroPython."""
 
 import os
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from device import protocol as P
+from host import protocol as P
 from mpy import run_micropython
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -251,7 +251,7 @@ def test_state_actuator_info_payloads_round_trip():
 _MPY_SCRIPT = r"""
 import micropython
 from array import array
-from device import protocol as P
+from host import protocol as P
 enc = P.Encoder()
 dec = P.Decoder()
 garbage = bytearray(b'\xa5\x5a\x01\x02\x30\x00\x10\x00zzzz\xa5')
@@ -308,7 +308,7 @@ def test_encode_decode_allocation_free_under_micropython():
 
 
 _BYTES_SCRIPT = r"""
-from device import protocol as P
+from host import protocol as P
 enc = P.Encoder()
 enc.seq = 65533
 res = []
@@ -356,7 +356,7 @@ def test_micropython_decoder_resyncs_like_cpython():
         else:
             stream += w
     code = r"""
-from device import protocol as P
+from host import protocol as P
 data = bytes.fromhex('%s')
 dec = P.Decoder()
 i = 0

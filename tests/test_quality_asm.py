@@ -1,5 +1,5 @@
-"""The inline-Thumb and viper signal-quality figures (`device/quality_asm.py`,
-`device/quality_viper.py`, `device/quality_measure_viper.py`) equal the definition (`device.quality.measure`) on
+"""The inline-Thumb and viper signal-quality figures (`device/safety/quality_asm.py`,
+`device/safety/quality_viper.py`, `device/safety/quality_measure_viper.py`) equal the definition (`device.safety.quality.measure`) on
 every target where they exist, heap locked: short and long windows, 12- and
 16-bit spans, noise, full-scale square waves, flat signals, ramps and a slow
 wander of small steps, hops shorter than and equal to the window, both flat-run
@@ -13,9 +13,9 @@ from mpy import kernel_impls, run_micropython
 CASES = r"""
 from array import array
 from micropython import heap_lock, heap_unlock
-from device import quality as Q
+from device.safety import quality as Q
 try:
-    from device import quality_asm as A
+    from device.safety import quality_asm as A
 except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None, A is not None and Q.IMPLS[Q.DEFAULT] is A.measure)
@@ -106,7 +106,7 @@ try:
     from micropython import heap_lock, heap_unlock
 except ImportError:
     heap_lock = heap_unlock = lambda: None
-from device import quality as Q
+from device.safety import quality as Q
 impls = sorted(Q.JUDGE_IMPLS)
 print("impls", " ".join(impls), Q.JUDGE_DEFAULT)
 ch = 3

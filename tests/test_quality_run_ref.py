@@ -1,4 +1,4 @@
-"""The flat run's reference (`device.quality` S_RUN, QUALITY_RUN_REF): runs
+"""The flat run's reference (`device.safety.quality` S_RUN, QUALITY_RUN_REF): runs
 measured from each run's first sample keep a lost electrode's run far above
 the user's own at any front-end gain; weights written before the field keep
 the previous-sample rule they were fitted with."""
@@ -9,7 +9,7 @@ import pytest
 
 from device import hand_config
 from device import model as dmodel
-from device import quality as dq
+from device.safety import quality as dq
 from hal_sim.recordings import simulate_recording
 from trainer import export
 from trainer import quality as tq
@@ -64,7 +64,7 @@ def _module(run_ref, sign_with_ref=None):
     """The shipped weights' fields with QUALITY_RUN_REF = run_ref (None:
     without it), QUALITY_CHECKSUM over the fields with the reference or not
     (sign_with_ref; default: as the module has it)."""
-    import device.weights as W
+    import device.trained.weights as W
     m = _Mod()
     for k in dir(W):
         if k.isupper() and k != "QUALITY_RUN_REF":

@@ -41,5 +41,5 @@ def test_quickstart_runs_end_to_end(tmp_path):
     out = fit.splitlines()
     assert len(out) <= 30 and max(len(ln) for ln in out) <= 200, [ln for ln in out if len(ln) > 200] or fit  # short
     assert "total" in res["detail"]["build"] and "of the board's 1441792-byte filesystem" in res["detail"]["build"]
-    assert (tmp_path / "board_fs" / "device" / "weights.mpy").is_file()
+    assert (tmp_path / "board_fs" / "device" / "trained" / "weights.mpy").is_file()
     assert (tmp_path / "board_fs" / "main.py").is_file()

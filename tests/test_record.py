@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from device import protocol as P
+from host import protocol as P
 from trainer import link as L
 from trainer.record import Session, make_plan
 from host.recording import load_recording

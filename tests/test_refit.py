@@ -97,7 +97,7 @@ def test_refit_on_the_sim_against_a_fresh_fit(shifted):
 
 
 def test_dequantize_round_trips():
-    mod = export.load_weights_module(ROOT / "device" / "weights.py")
+    mod = export.load_weights_module(ROOT / "device" / "trained" / "weights.py")
     qm = export.from_module(mod)
     layers, mean, std = refit.dequantize(qm)
     again = export.quantize(*layers, mean, std, qm.meta)
@@ -147,7 +147,7 @@ def test_refit_protocol_records_every_gesture_once_in_30_s():
     assert (c.reps, c.seconds, c.rest_seconds) == (5, 3.0, None)
     # what it records is what refit accepts
     from device import model as dmodel
-    m = dmodel.load_model(export.load_weights_module(ROOT / "device" / "weights.py"))
+    m = dmodel.load_model(export.load_weights_module(ROOT / "device" / "trained" / "weights.py"))
     refit.check_recording(short_session(3003), m)
 
 
@@ -157,7 +157,7 @@ def bad(tmp_path_factory):
     d = tmp_path_factory.mktemp("refit_bad")
     good = short_session(3004)
     save_recording(d / "good.npz", good)
-    (d / "old.py").write_text((ROOT / "device" / "weights.py").read_text())
+    (d / "old.py").write_text((ROOT / "device" / "trained" / "weights.py").read_text())
     (d / "notweights.py").write_text("X = 1\n")
 
     def variant(name, **kw):

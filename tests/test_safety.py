@@ -14,14 +14,14 @@ import pytest
 
 STANDINS = Path(__file__).resolve().parent / "standins"
 
-from device import frames as F  # noqa: E402
+from device.link import frames as F  # noqa: E402
 from device import hand_config as hc  # noqa: E402
-from device import posture as PO  # noqa: E402
+from device.safety import posture as PO  # noqa: E402
 from hal_sim import flash as FL  # noqa: E402
-from device import protocol as P  # noqa: E402
+from host import protocol as P  # noqa: E402
 from device.app import FAULT_FSR, FAULT_OVERRUN, FAULT_STALL, App  # noqa: E402
 from device.ringbuf import RingBuffer, wrap_add, wrap_diff  # noqa: E402
-from device.watchdog import Guard  # noqa: E402
+from device.safety.watchdog import Guard  # noqa: E402
 from handfakes import FakeHAL, ScriptedClassifier  # noqa: E402
 from linkwire import Wire, decode_frames  # noqa: E402
 from mpy import ROOT, run_micropython  # noqa: E402
@@ -365,7 +365,7 @@ def test_signed_adc_range_survives_info_and_samples():
 @pytest.mark.mcu
 def test_info_and_signed_samples_identical_under_micropython():
     code = r"""
-from device import protocol as P
+from host import protocol as P
 b = P.info_payload(3, 1000, -32768, 32767, 3, 3, 1, 0, 128, 64, "fw", ("rest",), "boot error")
 print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
 """
@@ -375,7 +375,7 @@ print(bytes(b).hex(), P.parse_info(b, 0, len(b))["adc_min"])
 
 
 def test_stream_mode_sends_signed_counts_for_a_signed_adc():
-    from device.stream_mode import StreamMode
+    from device.link.stream_mode import StreamMode
     sm = StreamMode(FakeHAL(adc_min=-32768, adc_max=32767), Wire(), F.Encoder())
     assert sm.kind == F.ENC_S16
 
@@ -404,7 +404,7 @@ def test_ticks_diff_wraps_at_2_30():
 @pytest.mark.mcu
 def test_uart_link_read_times_out():
     out = run_micropython(r"""
-from device.links import UartLink
+from device.link.links import UartLink
 class U:
     def any(self):
         return 0
@@ -496,8 +496,8 @@ import micropython
 from array import array
 from handfakes import FakeHAL, ScriptedClassifier
 from device.app import App
-from device import frames as F
-from device.stream_mode import StreamMode
+from device.link import frames as F
+from device.link.stream_mode import StreamMode
 from linkwire import Wire
 hal = FakeHAL()
 app = App(hal, classifier=ScriptedClassifier(bytes([0] * 50)))
@@ -639,7 +639,7 @@ import machine, micropython
 machine.configure("rp2")
 from array import array
 from boards.pico.hal import ScratchRam
-from device import posture as PO
+from device.safety import posture as PO
 from device import hand_config as hc
 class Mem:       # machine.mem32 stand-in; addresses are long ints on 32-bit ports:
     def __init__(self):     # looked up, not computed with (that would allocate)

@@ -8,7 +8,7 @@ with its shrunk sequence (the evidence cannot be skipped).
 
 import pytest
 
-from device import frames as F
+from device.link import frames as F
 from device import hand_config as HC
 from hal_sim import fuzz
 SHORT_RULES = 30            # rules per sequence
@@ -42,7 +42,7 @@ def _step(rig, events, hold_before=False, hold_after=False):
 
 
 def test_a_clean_session_has_no_violation(rig):
-    rig.windows(1)                      # the user rests at the entry (device.motion, Entry)
+    rig.windows(1)                      # the user rests at the entry (device.hand.motion, Entry)
     rig.set_output(2, 16384)            # grasp until the force limit
     rig.windows(40)
     rig.set_output(rig.monitor.rest, 16384)
@@ -169,7 +169,7 @@ def test_known_hazard_sequence_keeps_its_invariant(invariant, sequence):
 
 
 def test_the_fuzzer_sends_every_link_command():
-    """The rules cover every command of device.frames."""
+    """The rules cover every command of device.link.frames."""
     import inspect
     src = inspect.getsource(fuzz)
     for name in ("C_GET_INFO", "C_START_STREAM", "C_STOP_STREAM", "C_SET_MODE", "C_SIM_GESTURE",

@@ -1,4 +1,4 @@
-"""The viper twin of `Servos.update` (`device/servo_viper.py`, the default on
+"""The viper twin of `Servos.update` (`device/hand/servo_viper.py`, the default on
 MicroPython ports with viper) gives the same positions, pulses and HAL writes
 as the pure-Python update, heap locked, on every MicroPython target: targets
 far and near, angles outside the travel and negative, every servo's slew."""
@@ -12,7 +12,7 @@ STANDINS = ROOT / "tests" / "standins"
 SCRIPT = r"""
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.servo import Servos, _slew_pulses
+from device.hand.servo import Servos, _slew_pulses
 from handfakes import FakeHAL
 
 

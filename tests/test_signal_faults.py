@@ -25,9 +25,9 @@ CLIP_SCRIPT = r"""
 import gc, json, sys
 from array import array
 import device
-from device import kernels
+from device.dsp import kernels
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 
 
 def load(name):
@@ -138,7 +138,7 @@ def test_a_non_signal_fault_during_a_signal_hold_turns_the_motors_off(other):
     """The issue-10 paths (deadline trip, window loss, link fault) take over a
     signal hold, whose coin motors were still running for the gripped object."""
     from device.app import FAULT_OVERRUN, FAULT_STALL
-    from device.board_loop import FAULT_LINK
+    from device.link.board_loop import FAULT_LINK
     app, hal, clf = make([REST] * 3 + [GRASP] * 400)
     hal.contact_dd[:] = array("i", [300, 300, 300])
     run_windows(app, 150)
@@ -229,9 +229,10 @@ _SIN = {hz: [int(1000 * math.sin(2 * math.pi * hz * t / 2000)) for t in range(n)
 QUALITY_SCRIPT = r"""
 import json
 from array import array
-from device import hand_config, weights
+from device import hand_config
+from device.trained import weights
 from device.model import load_model
-from device import quality as Q
+from device.safety import quality as Q
 from device.ringbuf import RingBuffer
 
 m = load_model(weights)
@@ -305,7 +306,7 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
     check must fire at window 19 or 20 (mains: by 21). MicroPython runs `check` under heap_lock."""
     import subprocess
     from mpy import ROOT, mpy_env
-    from device import quality as dq
+    from device.safety import quality as dq
     mp = _quality_runs(run_micropython(QUALITY_SCRIPT))
     env = dict(mpy_env())
     env["PYTHONPATH"] = str(ROOT)
@@ -338,7 +339,7 @@ def test_quality_decisions_are_identical_under_cpython_and_micropython_and_catch
 
 def test_weights_quality_fields_are_validated():
     from device import model as dmodel
-    import device.weights as W
+    import device.trained.weights as W
 
     class Mod:
         pass
@@ -366,7 +367,7 @@ def test_weights_quality_fields_are_validated():
     with pytest.raises(dmodel.WeightsError, match="hop's trend sum would pass 2"):
         dmodel.load_quality(m, "edited", f)
     # the window trend runs on x >> window_shift: inside 2**30 up to 16-bit spans and N = 1024
-    from device import quality as dq
+    from device.safety import quality as dq
     assert dq.window_shift(128, 4095) == 0 and dq.window_shift(128, 65535) == 1
     for n in (2, 128, 256, 1024):
         for span in (1, 4095, 32767, 65535):
@@ -381,7 +382,7 @@ def test_a_drift_on_the_resting_flexor_holds_within_two_windows_by_its_shape():
     the two names it depends on the user's limits, so either reason counts."""
     import benchmarks.signal_faults as bench
     from hal_sim import session
-    from device import quality as dq
+    from device.safety import quality as dq
     model = session.load_weights(None)
     for seed in (11, 12):
         r = bench.run_fault(model, "drift", 0, "rest", seed)
@@ -409,7 +410,7 @@ def test_a_drift_starting_late_in_a_window_holds_within_two_windows_by_the_windo
     limits, e.g. the shipped weights', it catches this ramp first, as a step.)"""
     import benchmarks.signal_faults as bench
     from hal_sim import session
-    from device import quality as dq
+    from device.safety import quality as dq
     model = session.load_weights(None)
     q = list(model.quality)
     q[2 * dq.NLIM + dq.L_STEP_Q4] = 2 ** 29
@@ -431,9 +432,9 @@ def test_window_slope_is_the_least_squares_slope_and_a_ramp_needs_both_slopes_ag
     import numpy as np
     from array import array
     from device import hand_config
-    from device import quality as dq
+    from device.safety import quality as dq
     from device.model import load_model
-    import device.weights as W
+    import device.trained.weights as W
     m = load_model(W)
     n, h = m.window, m.hop
     rng = np.random.default_rng(3)
@@ -479,8 +480,8 @@ def test_injected_fault_at_rest_holds_within_two_windows(kind):
 
 
 def test_state_frame_carries_the_signal_reason_and_channel():
-    from device import protocol as P
-    from device import quality as dq
+    from host import protocol as P
+    from device.safety import quality as dq
     b = bytearray(100)
     n = P.put_state(b, 2, 9, 0, 0, 100, 1, [0, 0, 0], [0, 0, 0], [0, 0, 0], 1, 7, dq.REASON_MAINS, 2)
     assert n == 38                      # v2: ... faults u16, lost u32, reason u8, channel s8
@@ -520,7 +521,7 @@ def test_trainer_limits_never_trip_on_their_own_training_windows():
     from hal_sim import recordings
     from trainer import quality as tq
     from trainer.recording import load_recording
-    from device import quality as dq
+    from device.safety import quality as dq
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         recordings.main(["--out", tmp, "--subject-seed", "2", "--train-sessions", "2",

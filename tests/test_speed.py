@@ -10,8 +10,8 @@ import pytest
 
 from device import hand_config as hc
 from device import model as dmodel
-from device.control import SPEED_MAX_Q8
-import device.weights as shipped
+from device.hand.control import SPEED_MAX_Q8
+import device.trained.weights as shipped
 from hal_sim import recordings
 from hal_sim.subjects import DEFAULT_SUBJECT
 from trainer import calibrate, export

@@ -1,5 +1,5 @@
 """The viper twins of `Tactile.sense` / `Tactile.drive`'s arithmetic
-(`device/tactile_viper.py`, the default on MicroPython ports with viper) give
+(`device/hand/tactile_viper.py`, the default on MicroPython ports with viper) give
 the same raw counts, forces, motor voltages, duties, contact/kick state and
 HAL writes as the pure-Python code, heap locked (but for the sense() that raises), on every MicroPython target:
 readings over the whole FSR range (at the calibration points, the ends and a
@@ -17,7 +17,7 @@ STANDINS = ROOT / "tests" / "standins"
 SCRIPT = r"""
 from micropython import heap_lock, heap_unlock
 from device import hand_config as hc
-from device.tactile import Tactile, _twins
+from device.hand.tactile import Tactile, _twins
 from handfakes import FakeHAL
 
 

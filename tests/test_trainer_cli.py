@@ -53,7 +53,7 @@ def synth(seed, reps=3, seg=1000, fs=2000, channels=5):
 STREAM = """
 import sys
 from device.model import load_model
-from device.pipeline import Classifier
+from device.dsp.pipeline import Classifier
 import %s as w
 clf = Classifier(load_model(w))
 vals = [int(v) for v in sys.stdin.read().split()]

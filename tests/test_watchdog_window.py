@@ -72,7 +72,7 @@ def test_the_simulated_watchdog_resets_a_board_whose_servo_driver_keeps_raising(
     world = World(seed=3)
     world.set_gesture("rest")
     sb = SimBoard(world, load_weights())
-    from device import posture as PO
+    from device.safety import posture as PO
     # a record from an earlier session: the App boots live (with none the servos stay
     # limp until the user's first movement and the servo driver is never called)
     PO.PostureKeeper(3, hc, 32000, sb.hal.posture_store).begin(hc.SAFE_POSTURE_DD)

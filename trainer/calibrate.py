@@ -1,7 +1,7 @@
 """Per-user control calibration from the training recording, by cross-validation.
 
-The device runs `device.gate.Gate` (rest gate per channel, confidence threshold
-per class to start or switch a movement) then `device.control.Smoother`
+The device runs `device.hand.gate.Gate` (rest gate per channel, confidence threshold
+per class to start or switch a movement) then `device.hand.control.Smoother`
 (VOTE_N, ONSET_K). This module picks
 those settings for one user from their own training recording only:
 
@@ -48,13 +48,13 @@ which is in the cost.
 import numpy as np
 
 from device import config
-from device.control import Smoother
+from device.hand.control import Smoother
 from trainer import features, online, windows
 
 GATE_MULTS = (0.0, 1.5, 2.0, 3.0, 4.0, 6.0)      # 0 = no rest gate
 CONF_Q14 = (0, 6554, 8192, 9830, 11469, 13107, 14746)   # 0, 0.40 .. 0.90
 # (VOTE_N, ONSET_K, ONSET_Q14): ONSET_Q14 0 is the K-agreeing-windows onset,
-# > 0 the evidence onset (`device.control.Smoother`: confidence summed, Q14)
+# > 0 the evidence onset (`device.hand.control.Smoother`: confidence summed, Q14)
 VOTE_K = ((1, 1, 0), (3, 2, 0), (5, 2, 0), (5, 3, 0), (7, 3, 0), (7, 4, 0), (9, 4, 0), (9, 5, 0),
           (7, 1, 32768), (9, 1, 32768), (9, 1, 49152))
 # Each term is 1 at the issue's target: 0.25 rest onsets per minute, wrong
@@ -92,7 +92,7 @@ def cost(sc):
 
 
 def gate_numpy(raw, conf, activity, rest, conf_q14, rest_q4=None):
-    """Vectorised `device.gate.Gate.step` (onset_only False) over windows."""
+    """Vectorised `device.hand.gate.Gate.step` (onset_only False) over windows."""
     raw = np.asarray(raw, dtype=np.int64)
     t = np.where(np.asarray(conf) >= np.asarray(conf_q14, dtype=np.int64)[raw], raw, rest)
     if rest_q4 is not None and len(rest_q4):
@@ -365,7 +365,7 @@ def final_gate(st, mult):
 
 def speed_levels(st):
     """(rest level, level per class) for the device's proportional speed
-    (`device.control.Speed`, Q4 counts) from the training windows of `st`
+    (`device.hand.control.Speed`, Q4 counts) from the training windows of `st`
     (a Streams, or the first of a list: gain 1): the mean over channels of
     each window's activity, as the device averages it; the rest level is its
     median over the rest windows, each class's level its median over the

@@ -1,19 +1,19 @@
 """Regenerate the shipped default weights from simulated recordings:
 
-    python -m trainer.defaults            # writes device/weights.py, weights_fd.py and weights_1k.py
+    python -m trainer.defaults            # writes device/trained/weights.py, weights_fd.py and weights_1k.py
     python -m trainer.defaults --check    # regenerate in a temp folder, compare with the committed ones
 
 Equivalent to
     python -m hal_sim.fitting --subject 18       # DEFAULT_SUBJECT's front-end gain G, set at fitting (500)
     python -m hal_sim.recordings --out build/simrec --subject-seed 18 --train-sessions 4 --test-sessions 1 --reps 4 --direct 2 --gain G
-    trainer fit build/simrec/train --test build/simrec/test --out device/weights.py
-    trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/weights_fd.py
+    trainer fit build/simrec/train --test build/simrec/test --out device/trained/weights.py
+    trainer fit build/simrec/train --test build/simrec/test --features fd8 --out device/trained/weights_fd.py
     python -m hal_sim.recordings --out build/simrec/fs1000 ... --gain G --fs 1000
-    trainer fit build/simrec/fs1000/train --test build/simrec/fs1000/test --out device/weights_1k.py
+    trainer fit build/simrec/fs1000/train --test build/simrec/fs1000/test --out device/trained/weights_1k.py
 
 weights.py and weights_fd.py are for 2000 Hz boards (the Pico, the
 simulator's default); weights_1k.py for the 1000 Hz boards (ESP32, ESP32-C3,
-CircuitPython), whose builds install it as device/weights.py
+CircuitPython), whose builds install it as device/trained/weights.py
 (`boards.profiles`, `python -m boards.build BOARD`).
 
 Reproducible on one machine (fixed seeds, one thread, float64: the same tree
@@ -117,7 +117,7 @@ def main(argv=None):
     ap = Parser(prog="python -m trainer.defaults", description=__doc__,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--recordings", default=str(ROOT / "build" / "simrec"), help="where the simulated recordings go (its earlier sim_*.npz are removed first)")
-    ap.add_argument("--out-dir", default=str(ROOT / "device"), help="where the weights modules go")
+    ap.add_argument("--out-dir", default=str(ROOT / "device" / "trained"), help="where the weights modules go")
     ap.add_argument("--check", action="store_true",
                     help="regenerate in a temp folder and compare with the modules in --out-dir (exit 1 if off)")
     ap.add_argument("--tolerance", type=float, default=TOLERANCE_PP,

@@ -3,7 +3,7 @@ checking recordings, integer features of windows, the device kernel's
 predictions, and the text/JSON report.
 
 eval: score an existing weights module on recordings with the device kernel
-(`device.network.mlp`, pure Python) on every window.
+(`device.dsp.network.mlp`, pure Python) on every window.
 """
 
 import json
@@ -14,7 +14,8 @@ from array import array
 
 import numpy as np
 
-from device import config, network
+from device import config
+from device.dsp import network
 from device import model as dmodel
 from trainer import export, features, metrics, windows
 from trainer.recording import RecordingError, load_recordings
@@ -98,7 +99,7 @@ def extract(recs, win, chs, window, feature_set, params, adc_min, adc_max):
 
 def device_predict(mod, feats):
     """Class and Q14 confidence of every row of `feats` by the device's own
-    integer kernel (`device.network.mlp`, pure Python) on the loaded module."""
+    integer kernel (`device.dsp.network.mlp`, pure Python) on the loaded module."""
     m = dmodel.load_model(mod)
     f = array("i", bytes(4 * m.n_in))
     out = array("i", bytes(4 * (2 * m.n_out + 1)))

@@ -1,9 +1,9 @@
 """Quantise a float network into the device's fixed-point format, emulate the
 device's integer inference in numpy, and write the weights module.
 
-Formats are defined in `device.network` (kernel) and `device.model` (module
+Formats are defined in `device.dsp.network` (kernel) and `device.model` (module
 fields, bounds, checksum); this module only produces numbers that satisfy
-them. `QuantModel.predict` is bit-identical to `device.network.mlp`
+them. `QuantModel.predict` is bit-identical to `device.dsp.network.mlp`
 (tested against the device kernels under CPython and MicroPython).
 """
 
@@ -18,7 +18,7 @@ from device import config
 from device import model as dmodel
 from device import model_blocks as blocks
 from device import model_plausible as dmp
-from device.luts import EXP_Q14, TANH_Q12
+from device.dsp.luts import EXP_Q14, TANH_Q12
 from host.files import give_umask_mode
 from trainer.features import transform as feat_transform
 
@@ -146,7 +146,7 @@ def quantize(W1, b1, W2, b2, mean, std, meta):
 
 
 def with_control(qm, vote_n=0, onset_k=0, conf_min_q14=(), rest_gate_q4=()):
-    """A copy of `qm` carrying this control calibration (see `device.gate`;
+    """A copy of `qm` carrying this control calibration (see `device.hand.gate`;
     0 / () = the device's hand_config default), re-signed."""
     fields = dict(qm.fields, VOTE_N=int(vote_n), ONSET_K=int(onset_k),
                   CONF_MIN_Q14=tuple(int(v) for v in conf_min_q14),

@@ -1,5 +1,5 @@
 """Vectorised numpy mirror of the device features, bit-identical to
-`device.features_td` (the definition; its docstring gives formulas and units).
+`device.dsp.features_td` (the definition; its docstring gives formulas and units).
 
 `tests/test_features_mirror.py` checks equality with the device kernels on
 random signals, worst-case square waves and the shared recordings.
@@ -8,9 +8,9 @@ random signals, worst-case square waves and the shared recordings.
 import numpy as np
 
 from device import config
-from device.features_fd import BFP_LIMIT, BINS_PER_CHANNEL, POWER_MAX, FFTPlan, fd_pre
-from device.features_td import var_shift
-from device.luts import LOG2_Q8
+from device.dsp.features_fd import BFP_LIMIT, BINS_PER_CHANNEL, POWER_MAX, FFTPlan, fd_pre
+from device.dsp.features_td import var_shift
+from device.dsp.luts import LOG2_Q8
 
 _LOG2 = np.asarray(LOG2_Q8, dtype=np.int64)
 
@@ -106,7 +106,7 @@ def hudgins4(x, params):
 
 def spectrum(x, pre):
     """Integer block-floating-point FFT of every window, exactly as
-    `device.features_fd.fd8`: (re, im, e) with re, im int64 [..., N] after the
+    `device.dsp.features_fd.fd8`: (re, im, e) with re, im int64 [..., N] after the
     last stage (bins in natural order) and the exponent e [...]."""
     n = x.shape[-1]
     plan = FFTPlan(n, 1, (pre,) + (0,) * BINS_PER_CHANNEL)
@@ -182,7 +182,7 @@ def extract(emg, starts, window, feature_set="td3", adc_min=config.ADC_MIN,
 
 
 def log2q8(v):
-    """Vectorised `device.network.log2q8`: log2(1 + v) in Q8, v in 0..2**30."""
+    """Vectorised `device.dsp.network.log2q8`: log2(1 + v) in Q8, v in 0..2**30."""
     x = np.asarray(v, dtype=np.int64) + 1
     b = np.zeros_like(x)
     for k in range(1, 32):

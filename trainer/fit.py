@@ -16,7 +16,7 @@
   5. `fit_model.build`: the chosen model on all training windows, quantised
      (`trainer.export`); the calibrated control and plausibility blocks added;
   6. `fit_score`: the scored windows, the device's own integer kernel
-     (`device.network.mlp`) on them in-process, and the weights module written
+     (`device.dsp.network.mlp`) on them in-process, and the weights module written
      atomically and read back.
 `run_fit_select` runs it per candidate (feature set, hidden width). `trainer
 refit` reuses the training-set, block and output steps.

@@ -1,4 +1,4 @@
-"""Generate `device/luts.py`: the integer lookup tables of the device network.
+"""Generate `device/dsp/luts.py`: the integer lookup tables of the device network.
 
 Run `python -m trainer.gen_luts` to rewrite it (`--check`: compare only, exit
 1 if the file differs; `--out FILE`: write elsewhere); a test checks the committed file
@@ -50,7 +50,7 @@ def render():
     return "\n".join(out)
 
 
-LUTS = Path(__file__).resolve().parent.parent / "device" / "luts.py"
+LUTS = Path(__file__).resolve().parent.parent / "device" / "dsp" / "luts.py"
 
 
 def main(argv=None):

@@ -1,4 +1,4 @@
-"""Desktop end of the board link: pyserial port, framing from `device.protocol`.
+"""Desktop end of the board link: pyserial port, framing from `host.protocol`.
 
     link = Link("/dev/ttyACM0")            # or any pyserial URL: "loop://", "socket://..."
     info = link.hello()                    # INFO, version checked (VersionError if not ours)
@@ -7,7 +7,7 @@
         ...
     link.stop_stream(); link.close()
 
-The frame format, CRC and sample packing are `device.protocol`'s (the same
+The frame format, CRC and sample packing are `host.protocol`'s (the same
 file the board runs). The reader resynchronises after garbage or half
 frames, never returns a frame that fails its CRC, and counts what was lost:
 `stats()` gives frames lost (sequence gaps), samples lost (sample-index
@@ -26,8 +26,8 @@ import time
 
 import numpy as np
 
-from device import protocol as P
-from device.protocol import ProtocolError, VersionError  # noqa: F401  (re-exported)
+from host import protocol as P
+from host.protocol import ProtocolError, VersionError  # noqa: F401  (re-exported)
 
 DEFAULT_BAUD = 921600       # ignored by USB CDC and ptys; matters for a plain UART
 READ_TIMEOUT_S = 0.02       # one pyserial read waits at most this long
@@ -227,7 +227,7 @@ class Link:
                         "running the link firmware?)" % (self.port, P.TYPE_NAMES.get(cmd, cmd), timeout))
 
     def hello(self, timeout=REPLY_TIMEOUT_S, tries=3):
-        """GET_INFO -> dict (see `device.protocol.parse_info`); checks the version.
+        """GET_INFO -> dict (see `host.protocol.parse_info`); checks the version.
         A board whose application did not start (IF_BOOT_ERROR) raises
         LinkError with the board's own error text."""
         last = None

@@ -4,7 +4,7 @@
     trainer monitor --port /dev/pts/5 --seconds 6 --snapshot monitor.png   # headless
 
 Two ways to watch, neither changes what the board would do on its own:
-- `--mode stream` (default): the board's streaming mode (`device.stream_mode`,
+- `--mode stream` (default): the board's streaming mode (`device.link.stream_mode`,
   as `trainer record` uses it) with SF_CLASSIFY | SF_STATE: every raw EMG
   sample, and per window the classifier's class and confidence; the hand is
   held still while streaming (servos refreshed, motors off) and runs again
@@ -14,7 +14,7 @@ Two ways to watch, neither changes what the board would do on its own:
   (the link carries no samples in RUN). Entering it re-enters RUN, which
   stops motion for one window (no posture change).
 The view is redrawn 10 times a second from the frames decoded by
-`trainer.link` (the host side of `device.protocol`). `--sim-script` makes a
+`trainer.link` (the host side of `host.protocol`). `--sim-script` makes a
 simulated board's subject (`python -m hal_sim --board-pty`) follow its
 built-in script (a real board ignores it).
 """
@@ -22,7 +22,7 @@ built-in script (a real board ignores it).
 import sys
 import time
 
-from device import protocol as P
+from host import protocol as P
 from host import checks
 
 MODES = ("stream", "run")

@@ -181,7 +181,7 @@ def score(segments, rest):
 def speed_reference_q8(level_q4, rest_q4, class_q4, min_q8, max_q8):
     """The speed fraction (Q8) a contraction at `level_q4` asks for: linear from
     the user's rest level (0) to the class's typical level (256), clamped to
-    min_q8..max_q8 (`device.control.Speed`'s mapping, on a level measured
+    min_q8..max_q8 (`device.hand.control.Speed`'s mapping, on a level measured
     over a whole segment)."""
     if class_q4 <= rest_q4:
         return 256

@@ -1,7 +1,7 @@
 """The user's plausibility limits and confidence floors, fitted on the training recording.
 
 `fit_block(recs, chs, fields)` runs the device's own kernels (features,
-network, signal-quality figures; the module `device.plausible` documents the
+network, signal-quality figures; the module `device.safety.plausible` documents the
 rules) over every window of every recorded segment of the training
 recordings, as the device sees them, and picks the PLAUS_* fields of the
 weights module whose quantised `fields` it is given:
@@ -24,7 +24,7 @@ weights module whose quantised `fields` it is given:
   PLAUS_MU, ISD      per class, over the windows the network calls that class:
                      the mean and 65536 / standard deviation of each normalised
                      input (sd at least SD_FLOOR_Q12)
-  PLAUS_DIST_MAX     per class: max D of those windows x m (D: device.plausible)
+  PLAUS_DIST_MAX     per class: max D of those windows x m (D: device.safety.plausible)
   PLAUS_CONF_FLOOR_Q14 per movement class: the FLOOR_PCT percentile of the
                      confidence of the windows labelled and called that class,
                      at most FLOOR_MAX_Q14 (rest: 0)
@@ -42,13 +42,13 @@ import numpy as np
 from device import config
 from device import model as dmodel
 from device import model_plausible as dmp
-from device import network
-from device import plausible as dp
-from device import plausible_layout
-from device import quality as dq
+from device.dsp import network
+from device.safety import plausible as dp
+from device.safety import plausible_layout
+from device.safety import quality as dq
 from device import hand_config
-from device import kernels
-from device.pipeline import feature_params
+from device.dsp import kernels
+from device.dsp.pipeline import feature_params
 from trainer import quality as tq
 from trainer.evaluate import _FieldModule
 
@@ -129,7 +129,7 @@ def window_figures(recs, chs, model):
 
 
 def distance(z, mu, isd):
-    """D of device.plausible for rows z [W, n_in] against one class (mu, isd [n_in]) -> [W]."""
+    """D of device.safety.plausible for rows z [W, n_in] against one class (mu, isd [n_in]) -> [W]."""
     e = np.minimum(np.abs(z - mu[None, :]), dp.DIFF_CAP)
     u = np.minimum((e * isd[None, :]) >> 12, dp.U_CAP)
     return (u * u).sum(axis=1)

@@ -1,9 +1,9 @@
 """The user's own signal-quality limits, measured on the training recording.
 
 `fit_limits(recs, chs, window, hop, fs, adc_min, adc_max)` runs the device's
-own check (`device.quality.Quality`) over every window of every recorded
+own check (`device.safety.quality.Quality`) over every window of every recorded
 segment, window after window as the device sees them, and picks one limit per
-channel and figure (the QUALITY_* fields, see `device.quality`):
+channel and figure (the QUALITY_* fields, see `device.safety.quality`):
 
   upper limits (RUN, STEP, STEP_R, DRIFT, TREND, TREND_R, WTREND, WTREND_R): max over training
   x m + floor
@@ -30,7 +30,7 @@ from array import array
 import numpy as np
 
 from device import hand_config
-from device import quality as dq
+from device.safety import quality as dq
 
 SAFETY = 1.5             # on top of the cross-validated margin
 DRIFT_FLOOR_DIV = 16     # drift limit >= span / this (counts): a smaller offset is harmless
@@ -55,7 +55,7 @@ def segment_stats(x, window, hop, fs, adc_min, adc_max, limits=None, run_ref=Non
     """Figures of every window of one continuous segment x [n, C] (counts):
     (stats [W, C, NSTAT], baseline [W, C] Q4, bad channel [W], reason [W]),
     exactly as the device computes them (same module, same state); `run_ref`:
-    S_RUN's reference (device.quality RUN_REF_*; None: RUN_REF, the fitted one)."""
+    S_RUN's reference (device.safety.quality RUN_REF_*; None: RUN_REF, the fitted one)."""
     n, ch = x.shape
     spec = _Spec(ch, window, hop, fs, adc_min, adc_max)
     spec.quality = limits

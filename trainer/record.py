@@ -5,7 +5,7 @@
     trainer record --port /dev/ttyACM0 --protocol refit --out today.npz   # 29 s, for `trainer refit`
 
 Like the screen-guided training of research toolkits: the board streams raw
-EMG (`device.stream_mode`, the hand held still) while the screen prompts each
+EMG (`device.link.stream_mode`, the hand held still) while the screen prompts each
 gesture in turn: for every repetition, every gesture once for `--seconds`;
 `--direct N` of them (default `host.prompts.DIRECT`, at most one fewer than
 the gestures) follow the gesture before directly ("then change directly to
@@ -43,12 +43,12 @@ import time
 import numpy as np
 
 from device import config
-from device import protocol as P
+from host import protocol as P
 from host import prompts
 from host.recording import COUNTER_MOD, Recording, save_recording
 
 REST = config.CLASS_NAMES[config.REST]
-SAMPLES_PER_FRAME = 32          # see the bandwidth budget in device/protocol.py
+SAMPLES_PER_FRAME = 32          # see the bandwidth budget in host/protocol.py
 COUNTDOWN_S = 3                 # the rest before a gesture counts down its last seconds
 EXIT_OK, EXIT_LINK, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 

@@ -36,7 +36,7 @@ _CAL_SCALE = 8191                # ms figures scaled below this: _SPIN_MAX x 819
 
 
 class NvmStore:
-    """The posture (device.posture) in `microcontroller.nvm`: two slots of
+    """The posture (device.safety.posture) in `microcontroller.nvm`: two slots of
     `length` bytes (a record of up to 11 servos), slot i at offset + i *
     (len(nvm) - offset) // 2,
     so the two halves of the nvm hold the two slots. A power cut while a

@@ -1,9 +1,9 @@
 """Entry point on the board: copy as /main.py, and boot.py as /boot.py (see
 README "Deploy").
 
-Builds the board HAL, the application (default weights device/weights.py,
+Builds the board HAL, the application (default weights device/trained/weights.py,
 default configuration device/hand_config.py) and the serial link
-(`device.board_loop.Board` in MODE_RUN) on the second USB CDC interface,
+(`device.link.board_loop.Board` in MODE_RUN) on the second USB CDC interface,
 `usb_cdc.data`, which boot.py enables; the REPL console stays separate, so
 Ctrl-C and print() never touch the frames. Without boot.py the link falls
 back to the console (Ctrl-C off while it runs where this CircuitPython has
@@ -18,14 +18,14 @@ import supervisor
 
 from boards.circuitpython.hal import CircuitPythonHAL
 from device import board_main
-from device.links import LINK_TIMEOUT_MS
+from device.link.links import LINK_TIMEOUT_MS
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 WRITE_TIMEOUT_S = 0.05           # a host that does not read costs the loop at most this per frame
 
 
 class CdcLink:
-    """A `usb_cdc.Serial` as the link (`device.links` link contract).
+    """A `usb_cdc.Serial` as the link (`device.link.links` link contract).
 
     Reads never wait (`timeout` 0; CircuitPython's readinto takes no
     length, so `readinto(buf, n)` reads one byte per call, waiting at most

@@ -19,7 +19,7 @@ _SAT = 0x3FFFFFFF
 
 
 class RtcRam:
-    """The posture (device.posture) in `machine.RTC().memory()`: two slots
+    """The posture (device.safety.posture) in `machine.RTC().memory()`: two slots
     of `length` bytes (a record of up to 11 servos) side by side in one image,
     loaded from the RTC memory at start (so the slot not written keeps its
     record); a save copies one slot into the image and writes the image (a

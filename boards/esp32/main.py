@@ -1,8 +1,8 @@
 """Entry point on the board: copy as /main.py (see README "Deploy").
 
-Builds the board HAL, the application (default weights device/weights.py,
+Builds the board HAL, the application (default weights device/trained/weights.py,
 default configuration device/hand_config.py) and the serial link on the REPL
-port (`device.board_loop.Board` in MODE_RUN): UART0 through the DevKit's
+port (`device.link.board_loop.Board` in MODE_RUN): UART0 through the DevKit's
 USB-serial chip at 115200 baud on a classic ESP32 (`--baud 115200` on the
 desktop), native USB CDC on an ESP32-S2/S3. With no host the hand runs
 exactly as `app.run()`; a host can stream raw samples (`trainer record
@@ -18,7 +18,7 @@ import micropython
 
 from boards.esp32.hal import Esp32HAL
 from device import board_main
-from device.links import LINK_TIMEOUT_MS, StdioLink
+from device.link.links import LINK_TIMEOUT_MS, StdioLink
 
 
 if hasattr(micropython, 'alloc_emergency_exception_buf'):   # not on the unix port

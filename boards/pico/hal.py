@@ -27,7 +27,7 @@ _TORN = b"torn"                 # what `load` gives for a slot whose check fails
 
 
 class ScratchRam:
-    """The posture (device.posture, 3 servos) in watchdog scratch registers
+    """The posture (device.safety.posture, 3 servos) in watchdog scratch registers
     0-3: two slots of two words, slot i in registers 2i and 2i+1:
     w0 = a0 | a1 << 12 | (gen & 63) << 24, w1 = a2 | (gen >> 6) << 12 |
     crc14 << 14 (angles 0..4095 deci-degrees, gen the record's u8
@@ -56,7 +56,7 @@ class ScratchRam:
         m[w[1]] = a2 | ((g >> 6) << 12) | (c << 14)
 
     def load(self, i):
-        from device.posture import encode, record_len
+        from device.safety.posture import encode, record_len
         w = self.addr[i]
         m = self.mem
         w0 = m[w[0]]

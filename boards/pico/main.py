@@ -1,8 +1,8 @@
 """Entry point on the board: copy as /main.py (see README "Deploy").
 
-Builds the board HAL, the application (default weights device/weights.py,
+Builds the board HAL, the application (default weights device/trained/weights.py,
 default configuration device/hand_config.py) and the serial link on the USB
-CDC port (sys.stdin/stdout.buffer, `device.board_loop.Board` in MODE_RUN):
+CDC port (sys.stdin/stdout.buffer, `device.link.board_loop.Board` in MODE_RUN):
 with no host the hand runs exactly as `app.run()`; a host can stream raw
 samples (`trainer record --port`, the hand held still) or run HIL. Nothing is
 printed while the link runs. Ctrl-C is off while it runs (0x03 is data);
@@ -16,7 +16,7 @@ import micropython
 
 from boards.pico.hal import PicoHAL
 from device import board_main
-from device.links import LINK_TIMEOUT_MS, StdioLink
+from device.link.links import LINK_TIMEOUT_MS, StdioLink
 
 
 if hasattr(micropython, 'alloc_emergency_exception_buf'):   # not on the unix port

@@ -77,7 +77,7 @@ class FakeHAL:
 
     def poll(self):
         # one frame of deterministic noise around mid-scale per call, low-passed
-        # (y = (3 y + 2 e) / 4): white noise is what a stuck ADC makes (device.plausible)
+        # (y = (3 y + 2 e) / 4): white noise is what a stuck ADC makes (device.safety.plausible)
         if self.emg_on:
             for c in range(3):
                 self.seed = (self.seed * 75 + 74) % 65537
@@ -187,7 +187,7 @@ class ScriptedClassifier:
 
 
 class RamStore:
-    """A posture slot store (device.posture: `slots`, `load`, `save`) in
+    """A posture slot store (device.safety.posture: `slots`, `load`, `save`) in
     preallocated RAM: `save` copies `buf` into slot i (`nbytes` each),
     allocation-free; `writes` counts the saves."""
     slots = 2

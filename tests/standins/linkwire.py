@@ -18,7 +18,7 @@ A Wire is itself a device link (`readinto(buf, n)`, `read_available(buf)`,
 Port-shaped fronts on one wire:
 - `Stdin(wire)` / `Stdout(wire)`: io.IOBase streams like a MicroPython
   board's sys.stdin.buffer / sys.stdout.buffer (poll-able through `ioctl`),
-  for `device.link_main.StdioLink(stdin=..., stdout=...)`;
+  for `device.link.link_main.StdioLink(stdin=..., stdout=...)`;
 - `Serial(wire)`: like CircuitPython's usb_cdc.Serial (readinto(buf) without
   a length, `timeout`, `write_timeout`, `in_waiting`, `connected`);
 - `PySerial(wire)`: like the desktop's pyserial port, for
@@ -132,8 +132,8 @@ class Wire:
         self.ends.append(len(self.data))
 
     def send(self, t, payload=b""):
-        """The host sends one frame of type `t` (device.frames)."""
-        from device import frames
+        """The host sends one frame of type `t` (device.link.frames)."""
+        from device.link import frames
         enc = frames.Encoder()
         self.feed(enc.buf[:enc.frame(t, payload)])
 
@@ -155,10 +155,10 @@ class Wire:
 
 
 def decode_frames(data, n=-1, dec=None, seq=False):
-    """The frames in `data[:n]` (device.frames), as a list of (type, payload
+    """The frames in `data[:n]` (device.link.frames), as a list of (type, payload
     bytes), or with `seq` of (type, seq, payload bytes); through the Decoder
     `dec` if given (its counters then tell what it skipped)."""
-    from device import frames
+    from device.link import frames
     if n < 0:
         n = len(data)
     if dec is None:
