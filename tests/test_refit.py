@@ -55,10 +55,16 @@ def shifted(tmp_path_factory):
     return p
 
 
-def test_refit_recovers_most_of_a_shifted_session(shifted):
+@pytest.fixture(scope="module")
+def refitted(shifted):
+    """(result, path) of the default re-fit of yesterday's weights on the shifted short recording."""
+    out = str(shifted["dir"] / "new.py")
+    return refit.run_refit(shifted["old_w"], shifted["short"], out), out
+
+
+def test_refit_recovers_most_of_a_shifted_session(shifted, refitted):
     p = shifted
-    out = str(p["dir"] / "new.py")
-    r = refit.run_refit(p["old_w"], p["short"], out)
+    r, out = refitted
     same = accuracy(p["old_w"], p["same"])
     none = accuracy(p["old_w"], p["test"])
     new = accuracy(out, p["test"])
@@ -81,6 +87,80 @@ def test_refit_recovers_most_of_a_shifted_session(shifted):
     assert mod.QUALITY_DIFF_MIN == limits["QUALITY_DIFF_MIN"]
 
 
+def test_refit_writes_the_control_its_calibration_chose(refitted):
+    """Every control block `trainer fit` writes, as the calibration priced it
+    (the fixture's calibration picks the evidence onset: before, the module
+    went without ONSET_Q14 and SPEED, and the board ran another control)."""
+    from device import model as dmodel
+    r, out = refitted
+    c = r["calibration"]
+    mod = export.load_weights_module(out)
+    m = dmodel.load_model(mod)                     # the device's validation
+    assert (mod.VOTE_N, mod.ONSET_K) == (c["vote_n"], c["onset_k"])
+    assert tuple(mod.CONF_MIN_Q14) == tuple(c["conf_q14"])
+    assert tuple(mod.REST_GATE_Q4) == tuple(c["rest_gate_q4"])
+    assert c["onset_q14"] > 0, "the fixture no longer exercises the evidence onset"
+    assert getattr(mod, "ONSET_Q14", 0) == c["onset_q14"] == m.onset_q14
+    rest_q4, levels_q4 = c["speed_levels_q4"]
+    assert m.speed is not None
+    assert (mod.SPEED_REST_Q4, tuple(mod.SPEED_LEVEL_Q4)) == (rest_q4, tuple(levels_q4))
+    head = Path(out).read_text()
+    assert "ONSET_Q14 %d" % c["onset_q14"] in head and "speed levels" in head
+
+
+def _rejected(mod, rec):
+    """(windows the App found a bad signal in, windows) over every segment of
+    `rec` replayed through the device App from a fresh start (quality, then plausibility)."""
+    import importlib.util
+    from device import hand_config
+    from device import model as dmodel
+    from device.app import App
+    spec = importlib.util.spec_from_file_location("online_replay", ROOT / "benchmarks" / "online_replay.py")
+    replay = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(replay)
+    m = dmodel.load_model(mod)
+    chs = list(m.electrodes)
+    verdicts = []
+    for s0, n in zip(rec.segment_starts.tolist(), rec.segment_lengths.tolist()):
+        hal = replay.ReplayHAL(rec.emg[s0:s0 + n][:, chs], rec.fs, m.adc_min, m.adc_max, m.hop)
+        app = App(hal, model=m, cfg=hand_config)
+        judge = app._bad_signal
+
+        def judged(judge=judge):
+            verdicts.append(judge())
+            return verdicts[-1]
+        app._bad_signal = judged
+        app.start()
+        while app.step() or not hal.done or app.clf.ring.ready():
+            pass
+    return sum(v >= 0 for v in verdicts), len(verdicts)
+
+
+def test_refit_plausibility_is_fitted_on_the_new_recording_only(shifted, refitted):
+    """The PLAUS block is the one `trainer fit`'s step fits on the new short
+    recording (its two halves) for the new network, not yesterday's; the App
+    with it accepts every window of that recording."""
+    from device import model as dmodel
+    from device import model_plausible as dmp
+    from trainer import plausible as tplausible
+    r, out = refitted
+    mod = export.load_weights_module(out)
+    m = dmodel.load_model(mod)
+    assert m.plausible is not None and len(m.conf_floor_q14) == len(m.class_names)
+    assert min(m.conf_floor_q14[1:]) > 0
+    short = load_recordings([shifted["short"]])[0]
+    bare = export.with_plausible(export.from_module(mod), None)
+    block, _ = tplausible.fit_block([refit.split_halves(short)], list(m.electrodes), bare.fields)
+    assert (tuple(mod.PLAUS), mod.PLAUS_CHECKSUM) == (tuple(block["PLAUS"]), block["PLAUS_CHECKSUM"])
+    assert r["plausibility"]["windows"] > 0
+    old = export.load_weights_module(shifted["old_w"])
+    parts = [dict(dmp.unpack(w.PLAUS, w.CHANNELS, w.N_IN, w.N_OUT)) for w in (old, mod)]
+    for name in ("PLAUS_ACT_MAX_Q4", "PLAUS_MU", "PLAUS_DIST_MAX"):
+        assert tuple(parts[0][name]) != tuple(parts[1][name]), name       # today's envelopes
+    bad, n = _rejected(mod, short)
+    assert n > 500 and bad == 0
+
+
 def test_refit_on_the_sim_against_a_fresh_fit(shifted):
     """In the simulator one repetition trains nearly as well as three (its
     repetitions barely differ), so the old weights add little there: the
@@ -89,6 +169,8 @@ def test_refit_on_the_sim_against_a_fresh_fit(shifted):
     p = shifted
     out = str(p["dir"] / "new2.py")
     refit.run_refit(p["old_w"], p["short"], out, calibrate=False)
+    mod = export.load_weights_module(out)
+    assert hasattr(mod, "PLAUS") and not hasattr(mod, "ONSET_Q14") and not hasattr(mod, "SPEED_LEVEL_Q4")
     split = str(p["dir"] / "split.npz")
     save_recording(split, refit.split_halves(load_recordings([p["short"]])[0]))
     fresh = str(p["dir"] / "fresh.py")

@@ -42,19 +42,15 @@ def search_control(ts, build_qm):
 
 def finish_control(calibration, streams, model_name, folds, t0):
     """`calibration` completed: the model it was searched for, the final rest
-    gate (from every training rest window), the folds' description and the
-    seconds since `t0` (time.perf_counter)."""
+    gate (from every training rest window), the proportional-speed levels (the
+    user's rest and contraction levels, `calib.speed_levels`), the folds'
+    description and the seconds since `t0` (time.perf_counter)."""
     calibration["model"] = model_name
     calibration["rest_gate_q4"] = list(calib.final_gate(streams, calibration["gate_mult"]))
+    calibration["speed_levels_q4"] = calib.speed_levels(streams)
     calibration["folds"] = folds
     calibration["seconds"] = time.perf_counter() - t0
     return calibration
-
-
-def with_control(qm, calibration):
-    """`qm` carrying the calibrated VOTE_N, ONSET_K, CONF_MIN_Q14 and REST_GATE_Q4."""
-    return export.with_control(qm, calibration["vote_n"], calibration["onset_k"],
-                               calibration["conf_q14"], calibration["rest_gate_q4"])
 
 
 def choose_control(ts, build, kinds):
@@ -72,18 +68,19 @@ def choose_control(ts, build, kinds):
     calibration["model_cv_cost"] = {kd: found[kd][0]["cv_cost"] for kd in kinds}
     calibration = finish_control(calibration, streams, kind, "leave one %s out (%d folds)"
                                  % (ts.group_kind, ts.n_folds), t0)
-    calibration["speed_levels_q4"] = calib.speed_levels(streams)   # the user's rest and contraction levels
     log("control calibration: %s" % calibration_text(calibration))
     return kind, calibration, streams
 
 
 def with_fit_control(qm, calibration):
-    """`qm` carrying everything `choose_control` calibrated (control, onset
-    evidence, proportional speed); unchanged for None."""
+    """`qm` carrying everything a finished calibration (`finish_control`)
+    chose: VOTE_N, ONSET_K, CONF_MIN_Q14, REST_GATE_Q4, the onset evidence
+    (ONSET_Q14; none for 0) and the proportional speed; unchanged for None."""
     if calibration is None:
         return qm
-    qm = export.with_onset(with_control(qm, calibration), calibration["onset_q14"])
-    return export.with_speed(qm, calibration["speed_levels_q4"])
+    c = calibration
+    qm = export.with_control(qm, c["vote_n"], c["onset_k"], c["conf_q14"], c["rest_gate_q4"])
+    return export.with_speed(export.with_onset(qm, c["onset_q14"]), c["speed_levels_q4"])
 
 
 def with_plausible(ts, qm):

@@ -101,12 +101,10 @@ def write_module(out, qm, header):
         return hashlib.sha256(fh.read()).hexdigest()
 
 
-def control_header(calibration, where, extra=True):
-    """The header lines naming the calibrated control (`extra`: onset and speed too)."""
+def control_header(calibration, where):
+    """The header lines naming the calibrated control, onset evidence and speed levels."""
     c = calibration
-    text = ("\ncontrol calibrated on %s (%s): VOTE_N %d, ONSET_K %d,\nCONF_MIN_Q14 %s, REST_GATE_Q4 %s"
-            % (where, c["folds"], c["vote_n"], c["onset_k"], tuple(c["conf_q14"]), tuple(c["rest_gate_q4"])))
-    if not extra:
-        return text + "."
-    return text + (", ONSET_Q14 %d,\nspeed levels (rest, per class) %s Q4."
-                   % (c["onset_q14"], c["speed_levels_q4"]))
+    return ("\ncontrol calibrated on %s (%s): VOTE_N %d, ONSET_K %d,\nCONF_MIN_Q14 %s, REST_GATE_Q4 %s"
+            ", ONSET_Q14 %d,\nspeed levels (rest, per class) %s Q4."
+            % (where, c["folds"], c["vote_n"], c["onset_k"], tuple(c["conf_q14"]), tuple(c["rest_gate_q4"]),
+               c["onset_q14"], c["speed_levels_q4"]))

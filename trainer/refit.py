@@ -17,10 +17,13 @@ in `trainer.refit_model`, the rest with the steps of `trainer fit`)
      an LDA through the same integer kernel, `lda.as_network`) on the new
      windows, and runs both side by side as one network whose logits are the
      sum of the two (`joined`: F-(H+K)-K, the device's kernel unchanged);
-  4. refreshes every block fitted to the signal from the new recording only
-     (`trainer.fit_blocks`): the signal-quality limits and the control
-     calibration (rest gate, confidence thresholds, VOTE_N/ONSET_K: the
-     search `trainer fit` runs).
+  4. refreshes every block `trainer fit` fits to the signal, from the new
+     recording only (`trainer.fit_blocks`; yesterday's are not kept: the
+     electrodes moved): the signal-quality limits, the control calibration
+     (rest gate, confidence thresholds, VOTE_N/ONSET_K, onset evidence: the
+     search `trainer fit` runs, written as it priced it; the proportional
+     speed levels) and the plausibility limits and confidence floors of the
+     new network.
 
 One repetition has no repetition to hold out, so for the cross-validated steps
 (quality margins, control calibration) every segment is cut at its middle into
@@ -51,7 +54,6 @@ import time
 
 import numpy as np
 
-from device import hand_config
 from device import model as dmodel
 from host.recording import COUNTER_MOD, Recording
 from trainer import export, fit, fit_blocks, fit_data, fit_score, metrics, windows
@@ -135,7 +137,6 @@ def check_recording(rec, m, min_gesture_s=MIN_GESTURE_S):
                          % (where, min_gesture_s, ", ".join(short)))
 
 
-# --- the warm-started network and the new class statistics ---
 # --- the command ---
 def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iterations=ITERATIONS,
               calibrate=True, test=()):
@@ -158,17 +159,17 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     qm = build(np.ones(len(ts.y), dtype=bool))
     fit_seconds = time.perf_counter() - t_fit
     calibration = None
-    if calibrate and hand_config.REST_NAME in m.class_names:
+    if calibrate and fit_blocks.can_calibrate(ts):
         t_cal = time.perf_counter()
         calibration, st = fit_blocks.search_control(ts, lambda g: build(ts.groups != g))
         calibration = fit_blocks.finish_control(calibration, st, kind, FOLDS, t_cal)
-        qm = fit_blocks.with_control(qm, calibration)
         log("control calibration (%s): %s" % (calibration["folds"], calibration_text(calibration)))
+    qm, plausible_report = fit_blocks.with_plausible(ts, fit_blocks.with_fit_control(qm, calibration))
     result = {"old_weights": os.fspath(old_weights), "recording": rec.path,
               "recording_s": rec.n_samples / rec.fs, "channels": ts.chs, "class_names": ts.class_names,
               "n_windows": int(len(ts.y)), "model": kind, "penalty": penalty, "iterations": iterations,
-              "calibration": calibration,
-              "signal_quality": quality_report, "fit_seconds": fit_seconds}
+              "calibration": calibration, "signal_quality": quality_report,
+              "plausibility": plausible_report, "fit_seconds": fit_seconds}
     f_tr = ts.features(ts.recs, ts.win)
     pred_dev = fit_score.check_device(fit_score.unsaved(qm), f_tr, qm.predict(f_tr)[0])
     result["recording_accuracy_device"] = float(np.mean(pred_dev == ts.y))
@@ -230,8 +231,7 @@ def refit_header(old_weights, rec, ts, qm, kind, calibration):
             % (os.path.basename(os.fspath(old_weights)), rec.name, rec.n_samples / rec.fs,
                ",".join(map(str, ts.chs)), int(round(rec.fs)), ts.window, ts.hop, ts.feature_set,
                ts.transform, qm.n_in, qm.n_hidden, qm.n_out, KIND_TEXT[kind]))
-    return text + (fit_score.control_header(calibration, "the new recording", extra=False)
-                   if calibration else "")
+    return text + (fit_score.control_header(calibration, "the new recording") if calibration else "")
 
 
 def report_text(r):
@@ -244,6 +244,10 @@ def report_text(r):
                      % (100 * r["test_accuracy_device"], 100 * r["test_balanced_accuracy_device"]))
     if r.get("calibration"):
         lines.append("control: " + calibration_text(r["calibration"]))
+    if r.get("plausibility"):
+        p = r["plausibility"]
+        lines.append("plausibility limits from the new recording (%d windows): confidence floors %s Q14"
+                     % (p["windows"], tuple(p["plaus_conf_floor_q14"])))
     if r.get("out"):
         lines.append("wrote %s (checksum %s); the old module is unchanged" % (r["out"], r["checksum"]))
     return "\n".join(lines)
@@ -264,8 +268,8 @@ def add_parser(subparsers):
     p = subparsers.add_parser("refit", help="adapt a weights module to a short new recording",
                               description="Adapt OLD_WEIGHTS to RECORDING (one repetition of each "
                               "gesture, `trainer record --protocol refit`): new input normalisation, "
-                              "network warm-started from the old weights, signal-quality limits and "
-                              "control calibration from the new recording.")
+                              "network warm-started from the old weights; signal-quality limits, "
+                              "control calibration and plausibility limits from the new recording only.")
     p.add_argument("old_weights", metavar="OLD_WEIGHTS", help="weights module to adapt (.py)")
     p.add_argument("recording", metavar="RECORDING", help="the short new recording (.npz)")
     p.add_argument("--out", required=True, metavar="FILE", help="weights module to write (.py)")
