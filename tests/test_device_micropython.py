@@ -108,11 +108,20 @@ def test_micropython_and_cpython_give_identical_integers(weights, hudgins_weight
 
 
 HEAP_SCRIPT = r"""
-import micropython
+import gc, micropython, sys
 from array import array
-from device.dsp import kernels
-from device.trained import weights, weights_fd
 from device.model import load_model
+import device.trained
+from device.trained import weights, weights_fd
+# the Models only: a 143 KB board compiling every kernel family after both weights
+# modules has no room to keep them (a board drops its weights module after loading)
+MODELS = (load_model(weights), load_model(weights_fd))
+for n in ("weights", "weights_fd"):
+    sys.modules.pop("device.trained." + n, None)
+    delattr(device.trained, n)
+del weights, weights_fd
+gc.collect()
+from device.dsp import kernels
 from device.dsp.pipeline import Classifier
 
 
@@ -135,9 +144,9 @@ def run(m, impl):
     print(m.features, impl, done, clf.windows, clf.confidence > 0)
 
 
-for W in (weights, weights_fd):
+for m in MODELS:
     for impl in sorted(kernels.IMPLS):
-        run(load_model(W), impl)
+        run(m, impl)
 """
 
 

@@ -288,9 +288,8 @@ def test_nak_error_codes_are_distinct_and_unsupported_is_not_a_version_error():
     assert set(P.ERR_NAMES) == set(codes.values())
     # a board that refuses LOAD_WEIGHTS (ERR_UNSUPPORTED) speaks our version
     nak = bytes([P.C_LOAD_WEIGHTS, 0, 0, P.ERR_UNSUPPORTED, P.VERSION])
-    ser = FakeSerial()
     e = P.Encoder()
-    ser.rx += e.buf[:e.frame(P.T_NAK, nak)]
+    ser = fake_serial(bytes(e.buf[:e.frame(P.T_NAK, nak)]))
     with pytest.raises(L.LinkError, match="unsupported command") as err:
         L.Link("/dev/ttyFAKE", ser=ser).request(P.C_LOAD_WEIGHTS, timeout=1.0)
     assert not isinstance(err.value, P.VersionError)

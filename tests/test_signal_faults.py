@@ -33,10 +33,11 @@ from device.dsp.pipeline import Classifier
 def load(name):
     # the Model only: the weights module is dropped (a 143 KB board compiling every
     # kernel family after both modules has no room to keep them)
-    __import__("device." + name)
-    m = load_model(getattr(device, name))
-    sys.modules.pop("device." + name, None)
-    delattr(device, name)
+    __import__("device.trained." + name)
+    pkg = sys.modules["device.trained"]
+    m = load_model(getattr(pkg, name))
+    sys.modules.pop("device.trained." + name, None)
+    delattr(pkg, name)
     return m
 
 
