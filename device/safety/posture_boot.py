@@ -3,8 +3,9 @@
 board compiles it once at boot and forgets it (`device.board_main`), so its
 code costs no RAM while the hand runs. Allocation-free."""
 
-from device.safety.posture import (R_EMPTY, R_FAST, R_INVALID, R_STORE, RECORD_VERSION, SLOTS, _MAGIC0,
-                            _MAGIC1, _MOVING, crc32_into, record_len)
+from device.crc import crc32_into
+from device.safety.posture import R_EMPTY, R_FAST, R_INVALID, R_STORE
+from device.safety.posture_store import RECORD_VERSION, SLOTS, _MAGIC0, _MAGIC1, _MOVING, record_len
 
 _crc = bytearray(4)     # decode's CRC scratch
 
