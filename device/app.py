@@ -69,6 +69,7 @@ from device.hand.gate import Gate, control_of  # noqa: F401
 from device.hand.motion import Motion  # noqa: F401
 from device.safety.quality import Quality, REASON_OK  # noqa: F401
 from device.ticks import ticks_diff as _ticks_diff
+from device.app_start import reset as _reset, resume as _resume, start as _start
 from device.safety.posture import PostureKeeper  # noqa: F401
 from device.safety.watchdog import Guard  # noqa: F401
 
@@ -88,52 +89,10 @@ class App:
         from device.app_init import init
         init(self, hal, model, cfg, classifier, posture, guard)
 
-    # --- life cycle ---
-    def start(self, posture=None, hold_reason=FAULT_NONE):
-        """Motors off, sampling on, servos at: `posture` if given (deci-degrees,
-        inside every servo's travel, else ValueError); else the commanded
-        posture if the servos already run; else the saved one
-        (`self.posture.restore()`, rejected if outside a servo's travel);
-        else limp until the user's first movement (module docstring).
-        `hold_reason` != FAULT_NONE starts in hold."""
-        s = self.servos
-        m = self.motion
-        if posture is None and not s.started:
-            posture = self.posture.restore()
-            wake = None
-            if posture is not None:
-                for i in range(s.n):
-                    if not s.lo[i] <= posture[i] <= s.hi[i]:
-                        posture = None  # rejected, not clamped
-                        break
-            if posture is not None and not self.posture.trusted():
-                wake = posture          # the servos may be ahead of the record: limp, and live
-                posture = None          # there (not at SAFE_POSTURE_DD) at the first movement
-            self.posture.booted()
-            if posture is None:
-                m.start(None, wake)     # no usable record: limp, nothing recorded
-        if posture is not None:
-            m.start(posture)
-            self.posture.begin(s.pos)
-        elif s.started:
-            m.still()
-            m.begin()
-            self.posture.begin(s.pos)
-        self._begin_sampling()
-        if hold_reason != FAULT_NONE:
-            self.fault(hold_reason)
-        self.hal.status(2 if self.hold else 1)
-
-    def resume(self):
-        """Run again (after streaming, idle or HIL) from the commanded posture:
-        motion stopped, no posture change, hold state kept, the ring fed again."""
-        if not self.servos.started:
-            self.start()
-            return
-        self.motion.still()
-        self.motion.begin()
-        self._begin_sampling()
-        self.hal.status(2 if self.hold else 1)
+    # --- life cycle (start, resume, reset: device.app_start) ---
+    start = _start
+    resume = _resume
+    reset = _reset
 
     def _begin_sampling(self):
         """Motion stopped, motors off, smoothing, ring, quality baseline and the
@@ -171,15 +130,6 @@ class App:
         self.hand.stop()
         self.started = False
         self.hal.status(0)
-
-    def reset(self):
-        """A power-on without the power cut: hold cleared, the commanded
-        posture kept (no jump), motors off, buffers cleared. Only code on the
-        board calls it; no link command does."""
-        self.motion.reset()
-        self.hold = False
-        self.hold_reason = FAULT_NONE
-        self.start()
 
     # --- hold ---
     def fault(self, code=FAULT_PIPELINE):

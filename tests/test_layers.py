@@ -20,7 +20,7 @@ TOP = {
     "hand_config": "base", "hand_config_check": "base",
     "model": "model", "model_arrays": "model", "model_blocks": "model", "model_plausible": "model",
     "model_check": "model", "model_fields": "model", "model_quality": "model",
-    "app": "app", "app_init": "app",
+    "app": "app", "app_init": "app", "app_start": "app",
     "board_main": "boot", "board_boot": "boot",
 }
 # layer -> the layers its modules may import (bottom to top)
