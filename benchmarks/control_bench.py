@@ -19,16 +19,7 @@ import json
 from device.hand.control import Smoother
 from device.hand.gate import Gate
 
-try:
-    from time import ticks_diff, ticks_us
-except ImportError:     # CPython
-    from time import perf_counter_ns
-
-    def ticks_us():
-        return perf_counter_ns() // 1000
-
-    def ticks_diff(a, b):
-        return a - b
+from bench_hal import ticks_diff, ticks_us
 
 REPS = 20000
 RUNS = 5            # the fastest of RUNS runs is reported (the machine is shared)

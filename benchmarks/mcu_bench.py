@@ -50,7 +50,7 @@ PAPER_MS = {"td3": 26, "fd8": 198}     # the paper's Arduino Mega per-window tim
 # Heap probe: fresh interpreter, what a board's main.py does (boards/pico/main.py
 # without its machine-bound HAL): import device.board_main and device.link.links,
 # then board_main.build (the weights, the App, the link Board in MODE_RUN) with
-# a do-nothing HAL and a link with no host, run WINDOWS windows. PAD dummy
+# a do-nothing HAL (bench_hal.BenchHAL) and a link with no host, run WINDOWS windows. PAD dummy
 # qstrs and PAD short-lived bytearrays first shift the heap's layout (a
 # different main.py or HAL). A MemoryError while building is a boot failure
 # (board_main.build catches it): printed as -1.
@@ -66,58 +66,7 @@ from device import board_main
 from device.link.links import UartLink
 gc.collect()
 m1 = gc.mem_alloc()
-from array import array
-from time import ticks_us
-
-
-class ProbeHAL:
-    channels = 3
-    fs = 2000
-    adc_min = 0
-    adc_max = 4095
-    servos = 3
-    regions = 3
-    fsr_max = 4095
-    supply_mv = 3300
-
-    def __init__(self):
-        self.ring = None
-        self.t = 0
-        self.frame = array("i", [0, 0, 0])
-        self.seed = 1
-        self.lp = array("i", [0, 0, 0])
-
-    def start_emg(self, ring):
-        self.ring = ring
-
-    def stop_emg(self):
-        self.ring = None
-
-    def poll(self):         # one frame of low-passed noise whose amplitude changes every 1024 frames
-        f = self.frame      # (as device_bench.BenchHAL: white noise is a stuck ADC to device.safety.plausible)
-        amp = 100 + 900 * ((self.t >> 10) %% 3)
-        for c in range(3):
-            self.seed = (self.seed * 75 + 74) %% 65537
-            y = (3 * self.lp[c] + self.seed %% (2 * amp + 1) - amp) >> 2
-            self.lp[c] = y
-            f[c] = 2048 + y
-        self.ring.push_frame(f)
-        self.t += 1
-
-    def ticks_us(self):
-        return ticks_us()
-
-    def servo_pulse_us(self, index, pulse_us):
-        pass
-
-    def fsr_read(self, region):
-        return 600 if region == 1 else 0
-
-    def motor_duty(self, region, duty_u16):
-        pass
-
-    def status(self, code):
-        pass
+from bench_hal import BenchHAL
 
 
 class NoHost:
@@ -131,7 +80,7 @@ class NoHost:
         return n
 
 
-board = board_main.build(ProbeHAL(), lambda: UartLink(NoHost()))
+board = board_main.build(BenchHAL(), lambda: UartLink(NoHost()))
 if board.app is None:
     if "memory allocation failed" not in board.boot_error:
         raise SystemExit(board.boot_error)
@@ -154,8 +103,11 @@ BLOCK_BYTES = 16                    # GC block on a 32-bit port (mem_info counts
 
 
 def heap_probe(pad=0, windows=HEAP_WINDOWS):
-    """The heap probe's script for layout `pad`."""
-    return HEAP % (pad, pad, windows, windows)
+    """The heap probe's script for layout `pad`, with `bench_hal.py`'s text in
+    place of its import (a board compiles its HAL from .py into RAM; the
+    probe's mount holds device/ and boards/ only)."""
+    hal = (ROOT / "benchmarks" / "bench_hal.py").read_text()
+    return (HEAP % (pad, pad, windows, windows)).replace("from bench_hal import BenchHAL\n", hal, 1)
 
 
 def parse_heap(out):
@@ -244,7 +196,8 @@ def stage_device(tmp):
     """A copy of device/ in `tmp`/stage (the folder a board mounts); its path."""
     stage = Path(tmp) / "stage"
     shutil.copytree(ROOT / "device", stage / "device", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "benchmarks" / "device_bench.py", stage / "device_bench.py")     # BenchHAL, on the board's path
+    for name in ("device_bench.py", "bench_hal.py"):      # on the board's path
+        shutil.copy(ROOT / "benchmarks" / name, stage / name)
     return stage
 
 
