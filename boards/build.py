@@ -44,11 +44,11 @@ BOARDS = ("pico", "esp32", "circuitpython")       # HAL folders (one package.jso
 # -march per target of the older `mpy HAL --arch` form (native/viper code is compiled for it)
 ARCHS = {name: p["arch"] for name, p in profiles.PROFILES.items() if p["arch"]}
 ALL_ARCHS = ("armv6m", "armv7m", "armv7emsp", "xtensawin", "rv32imc")
-# boards/-level modules each board's HAL imports (machine_hal needs `machine`: not on CircuitPython)
+# boards/-level modules each board's main.py and HAL import (machine_hal needs `machine`: not on CircuitPython)
 SHARED = {
-    "pico": ("hal_common.py", "machine_hal.py"),
-    "esp32": ("hal_common.py", "machine_hal.py"),
-    "circuitpython": ("hal_common.py",),
+    "pico": ("board_entry.py", "hal_common.py", "machine_hal.py"),
+    "esp32": ("board_entry.py", "hal_common.py", "machine_hal.py"),
+    "circuitpython": ("board_entry.py", "hal_common.py"),
 }
 HAL_FS_HZ = {"pico": 2000, "esp32": 1000, "circuitpython": 1000}    # boards/<hal>/pins.FS_HZ (tested)
 HAL_ARCH = {"pico": "armv6m", "esp32": "xtensawin", "circuitpython": None}   # the mip tree's .py twins

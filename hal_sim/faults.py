@@ -29,6 +29,7 @@ import numpy as np
 from device.link import frames as F
 from device import hand_config
 from device.link import payloads as PL
+from device.link.links import NullLink
 from hal_sim.hal import SimHAL
 
 BOOT_S = 0.5            # reset -> first servo pulse of the new firmware (boot + imports)
@@ -160,22 +161,6 @@ class SimBoard:
             if wdt is not None and wdt.expired():
                 return self.reset(BOOT_S)
         return None
-
-
-class NullLink:
-    repl_escape = False
-
-    def write(self, buf, n):
-        pass
-
-    def read_available(self, buf):
-        return 0
-
-    def readinto(self, buf, n):
-        return 0
-
-    def close(self):
-        pass
 
 
 class SimLink:

@@ -288,7 +288,9 @@ print("SPIN", a)
 @pytest.mark.parametrize("board", BOARDS)
 def test_main_entry_point_imports_and_names_its_hal(board):
     src = (ROOT / "boards" / board / "main.py").read_text()
-    assert "board_main.build(" in src and "board_main.run(" in src
+    assert "build, main = entry(" in src
+    entry = (ROOT / "boards" / "board_entry.py").read_text()
+    assert "board_main.build(" in entry and "board_main.run(" in entry
     common = (ROOT / "device" / "board_main.py").read_text()
     assert "App(hal, model, cfg)" in common and "app.stop()" in common
     prefix = {"pico": 'import machine\nmachine.configure("rp2")\n',

@@ -16,9 +16,9 @@ On any exit the motors stop and the servos keep their last position.
 
 import supervisor
 
+from boards.board_entry import entry
 from boards.circuitpython.hal import CircuitPythonHAL
-from device import board_main
-from device.link.links import LINK_TIMEOUT_MS
+from device.link.links import LINK_TIMEOUT_MS, NullLink
 
 _TICKS_MASK = (1 << 29) - 1      # supervisor.ticks_ms() wraps at 2**29
 WRITE_TIMEOUT_S = 0.05           # a host that does not read costs the loop at most this per frame
@@ -74,24 +74,6 @@ class CdcLink:
             self._kbd = None
 
 
-class NullLink:
-    """No serial channel: the board runs standalone."""
-
-    repl_escape = False
-
-    def write(self, buf, n):
-        pass
-
-    def read_available(self, buf):
-        return 0
-
-    def readinto(self, buf, n):
-        return 0
-
-    def close(self):
-        pass
-
-
 def open_link():
     """usb_cdc.data if boot.py enabled it; else the console if Ctrl-C can be
     turned off; else no link."""
@@ -112,13 +94,7 @@ def open_link():
     return CdcLink(usb_cdc.console, console=True)
 
 
-def build():
-    """HAL, app and link board in MODE_RUN (app started, sampling on)."""
-    return board_main.build(CircuitPythonHAL(), open_link)
-
-
-def main(max_windows=None, max_steps=None):
-    return board_main.run(build(), max_windows, max_steps)
+build, main = entry(CircuitPythonHAL, open_link)     # boards.board_entry
 
 
 if __name__ == "__main__":

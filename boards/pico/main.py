@@ -14,8 +14,8 @@ Ctrl-C works again.
 
 import micropython
 
+from boards.board_entry import entry
 from boards.pico.hal import PicoHAL
-from device import board_main
 from device.link.links import LINK_TIMEOUT_MS, StdioLink
 
 
@@ -28,13 +28,7 @@ def open_link():
     return StdioLink(timeout_ms=LINK_TIMEOUT_MS)
 
 
-def build():
-    """HAL, app and link board in MODE_RUN (app started, sampling on)."""
-    return board_main.build(PicoHAL(), open_link)
-
-
-def main(max_windows=None, max_steps=None):
-    return board_main.run(build(), max_windows, max_steps)
+build, main = entry(PicoHAL, open_link)     # boards.board_entry
 
 
 if __name__ == "__main__":

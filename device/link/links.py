@@ -8,7 +8,8 @@ bytes read without blocking (0 if none); `close()`; optional
 `repl_escape` (the REPL port: Enter then Ctrl-C outside a frame stops the
 loop: `escape`). `StdioLink` uses stdin/stdout on MicroPython (unix port or a board's
 USB REPL, where Ctrl-C is disabled so binary frames pass) and on CPython.
-`UartLink(uart)` wraps a `machine.UART`. Nothing here prints to stdout.
+`UartLink(uart)` wraps a `machine.UART`; `NullLink` is no channel at all (the
+board runs standalone). Nothing here prints to stdout.
 """
 
 import sys
@@ -160,6 +161,24 @@ class UartLink:
         if not k:
             return 0
         return self.uart.readinto(buf, k if k < len(buf) else len(buf)) or 0
+
+    def close(self):
+        pass
+
+
+class NullLink:
+    """No serial channel: the board runs standalone (nothing read, writes dropped)."""
+
+    repl_escape = False
+
+    def write(self, buf, n):
+        pass
+
+    def read_available(self, buf):
+        return 0
+
+    def readinto(self, buf, n):
+        return 0
 
     def close(self):
         pass
