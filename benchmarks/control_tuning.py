@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 
 from device import hand_config as hc  # noqa: E402
 from host.checks import UsageError, int_span  # noqa: E402
+from host.pyfile import import_file  # noqa: E402
 from device.hand.control import Smoother, actions_for  # noqa: E402
 from device.model import load_model  # noqa: E402
 from device.dsp.pipeline import Classifier  # noqa: E402
@@ -64,14 +65,6 @@ def train(data, pid, tmp, train_path=None):
     if r.returncode != 0:
         raise RuntimeError("trainer fit failed for p%02d:\n%s" % (pid, r.stderr[-2000:]))
     return out
-
-
-def load_module(path):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def raw_stream(model, emg, labels):
@@ -173,7 +166,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for pid in pids:
             w = train(data, pid, tmp)
-            model = load_model(load_module(w))
+            model = load_model(import_file(w))
             d = np.load(data / ("p%02d_test.npz" % pid))
             s = raw_stream(model, d["emg"], d["labels"])
             streams.append((model.class_names, s))
@@ -194,7 +187,7 @@ def main_sim(a):
         if r.returncode != 0:
             raise RuntimeError("hal_sim.recordings failed:\n%s" % r.stderr[-2000:])
         w = train(None, 0, tmp, train_path=Path(tmp) / "train")
-        model = load_model(load_module(w))
+        model = load_model(import_file(w))
         for f in sorted((Path(tmp) / "test").glob("*.npz")):
             d = np.load(f)
             s = raw_stream(model, d["emg"], d["labels"])

@@ -65,6 +65,7 @@ import emg_stats as st  # noqa: E402
 from device import hand_config as hc  # noqa: E402
 from hal_sim.subjects import DEFAULT_SUBJECTS  # noqa: E402
 from host.checks import EXIT_USAGE, Parser, UsageError, at_least, int_span  # noqa: E402
+from host.pyfile import import_file  # noqa: E402
 
 DEFAULT_DATA = os.path.join(ROOT, "..", "shared", "datasets", "3dc")
 CHANNELS_3DC = "0,3,7"
@@ -98,14 +99,6 @@ FLOOR_ZERO = ("accuracy_block_swap",)        # range checked from 0 (an absolute
 CHANGE_SET = (("none", {}), ("shift 5 mm", {"shift_mm": 5.0}), ("drift 1 h", {"drift_hours": 1.0}),
               ("fatigue 0.6", {"fatigue": 0.6}), ("arm front", {"arm": "front"}), ("arm up", {"arm": "up"}),
               ("day 2", {"day": 2}))
-
-
-def _load_module(path):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("realism_w_%d" % abs(hash(path)), path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def stream(model, emg, labels):
@@ -158,7 +151,7 @@ def evaluate(train, test, channels, tmp, tag, fit_kw=None, reverse=True):
     from trainer.recording import load_recording
     out = os.path.join(tmp, "w_%s.py" % tag)
     r = fit.run_fit([train], [test], out=out, channels=channels, **(fit_kw or {}))
-    model = load_model(_load_module(out))
+    model = load_model(import_file(out))
     te = load_recording(test)
     s = stream(model, te.emg, te.labels)
     res = {"raw_accuracy": float(r["test_accuracy_device"])}

@@ -24,7 +24,6 @@ modules its HAL imports (SHARED) and its own `boards/<hal>/*.py`; `main.py`
 (and on CircuitPython `boot.py`) go to the board's root.
 """
 
-import importlib.util
 import json
 import os
 import re
@@ -161,17 +160,15 @@ def load_weights_file(path):
     """device.model.Model of the weights module at `path`; BuildError (one
     line naming the file) if it is missing or not a valid weights module."""
     from device import model as dmodel
+    from host.pyfile import import_file
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise BuildError("--weights %s: no such file" % path)
-    spec = importlib.util.spec_from_file_location("weights", path)
-    mod = importlib.util.module_from_spec(spec)
     try:
-        spec.loader.exec_module(mod)
+        mod = import_file(path)
     except Exception as e:
         raise BuildError("--weights %s is not a weights module: %s: %s"
                          % (path, type(e).__name__, str(e).split("\n")[0])) from None
-    mod.__name__ = path
     try:
         return dmodel.load_model(mod)
     except dmodel.WeightsError as e:

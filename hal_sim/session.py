@@ -26,18 +26,12 @@ def load_weights(path=None):
     if path is None:
         import device.trained.weights as mod
     else:
-        import importlib.util
-        import os
-        if not os.path.isfile(path):
-            raise FileNotFoundError("weights module %s: no such file" % path)
-        spec = importlib.util.spec_from_file_location("weights", path)
-        mod = importlib.util.module_from_spec(spec)
+        from host.pyfile import import_file
         try:
-            spec.loader.exec_module(mod)
+            mod = import_file(path)     # errors name the file, never an internal module
         except SyntaxError as e:
             raise dmodel.WeightsError("%s is not valid Python (line %s): the file is corrupt"
                                       % (path, e.lineno)) from None
-        mod.__name__ = path             # errors name the file, never an internal module
     m = dmodel.load_model(mod)
     m.module = mod
     return m

@@ -7,7 +7,6 @@ them. `QuantModel.predict` is bit-identical to `device.dsp.network.mlp`
 (tested against the device kernels under CPython and MicroPython).
 """
 
-import importlib.util
 import os
 import tempfile
 from pathlib import Path
@@ -252,17 +251,11 @@ def write_weights_module(path, qm, header=""):
 
 def load_weights_module(path):
     """Import a weights module from a file path (not validated: see `device.model.load_model`)."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError("no weights module at %s" % path)
-    spec = importlib.util.spec_from_file_location("myohand_weights_%d" % abs(hash(str(path.resolve()))), path)
-    mod = importlib.util.module_from_spec(spec)
+    from host.pyfile import import_file
     try:
-        spec.loader.exec_module(mod)
+        return import_file(path)
     except SyntaxError as e:
         raise dmodel.WeightsError("weights module %s: not valid Python (%s): the file is corrupt" % (path, e)) from e
-    mod.__name__ = str(path)
-    return mod
 
 
 def from_module(mod):

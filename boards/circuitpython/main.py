@@ -94,7 +94,7 @@ def open_link():
     return CdcLink(usb_cdc.console, console=True)
 
 
-build, main = entry(CircuitPythonHAL, open_link)     # boards.board_entry
+build, main = entry(CircuitPythonHAL, lambda: open_link())     # boards.board_entry; open_link looked up per build
 
 
 if __name__ == "__main__":

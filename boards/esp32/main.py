@@ -36,7 +36,7 @@ def open_link():
     return StdioLink(timeout_ms=LINK_TIMEOUT_MS)
 
 
-build, main = entry(Esp32HAL, open_link)     # boards.board_entry
+build, main = entry(Esp32HAL, lambda: open_link())     # boards.board_entry; open_link looked up per build
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def open_link():
     return StdioLink(timeout_ms=LINK_TIMEOUT_MS)
 
 
-build, main = entry(PicoHAL, open_link)     # boards.board_entry
+build, main = entry(PicoHAL, lambda: open_link())     # boards.board_entry; open_link looked up per build
 
 
 if __name__ == "__main__":

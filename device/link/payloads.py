@@ -105,6 +105,18 @@ def _s16(v):
     return -32768 if v < -32768 else (32767 if v > 32767 else v)
 
 
+def _put16s(b, p, vals, signed):
+    """Each of `vals` clamped to s16 (`signed`) or u16, 2 bytes each from b[p];
+    returns the end."""
+    for i in range(len(vals)):
+        if signed:
+            put_s16(b, p, _s16(vals[i]))
+        else:
+            put_u16(b, p, _u16(vals[i]))
+        p += 2
+    return p
+
+
 def put_state(b, off, windows, decision, raw_class, confidence, flags,
               angles, duty, forces, faults, lost=0, signal_reason=0, bad_channel=-1):
     """T_STATE payload at b[off]; returns its length. `angles` (int16 each,
@@ -118,24 +130,12 @@ def put_state(b, off, windows, decision, raw_class, confidence, flags,
     b[off + 5] = raw_class & 0xFF
     put_u16(b, off + 6, _u16(confidence))
     b[off + 8] = flags
-    s = len(angles)
-    b[off + 9] = s
-    p = off + 10
-    for i in range(s):
-        put_s16(b, p, _s16(angles[i]))
-        p += 2
-    r = len(duty)
-    b[p] = r
-    p += 1
-    for i in range(r):
-        put_u16(b, p, _u16(duty[i]))
-        p += 2
-    rf = len(forces)
-    b[p] = rf
-    p += 1
-    for i in range(rf):
-        put_u16(b, p, _u16(forces[i]))
-        p += 2
+    b[off + 9] = len(angles)
+    p = _put16s(b, off + 10, angles, True)
+    b[p] = len(duty)
+    p = _put16s(b, p + 1, duty, False)
+    b[p] = len(forces)
+    p = _put16s(b, p + 1, forces, False)
     put_u16(b, p, _u16(faults))
     put_u32(b, p + 2, lost & INDEX_MASK)
     b[p + 6] = signal_reason & 0xFF
@@ -148,20 +148,12 @@ def put_actuators(b, off, consumed, pulses, smask, duty, dmask):
     (0..65535) are the last values commanded; bit i of `smask`/`dmask` says
     output i was commanded since the previous T_ACTUATORS."""
     put_u32(b, off, consumed & INDEX_MASK)
-    s = len(pulses)
-    b[off + 4] = s
+    b[off + 4] = len(pulses)
     b[off + 5] = smask
-    p = off + 6
-    for i in range(s):
-        put_u16(b, p, _u16(pulses[i]))
-        p += 2
-    r = len(duty)
-    b[p] = r
+    p = _put16s(b, off + 6, pulses, False)
+    b[p] = len(duty)
     b[p + 1] = dmask
-    p += 2
-    for i in range(r):
-        put_u16(b, p, _u16(duty[i]))
-        p += 2
+    p = _put16s(b, p + 2, duty, False)
     return p - off
 
 
