@@ -69,6 +69,16 @@ class MachineHAL(BoardHAL):
         self.period_us = period_us
         self._due = ticks_add(_irq_us(), period_us)
 
+    def _begin_emg(self, ring):
+        """What a board's `start_emg` does before it starts its timer: `ring`
+        checked (3 channels: the ADCs `_sample` reads), sampling stopped, the
+        ring kept, the schedule started."""
+        if ring.channels != 3:
+            raise ValueError("%s samples 3 EMG channels, the ring has %d" % (type(self).__name__, ring.channels))
+        self.stop_emg()
+        self._ring = ring
+        self._schedule(self.period_us)
+
     def _late(self):
         """Called by the sampling IRQ before it takes a frame: a call more
         than LATE_PERIODS periods behind its schedule (the IRQ was held off:

@@ -29,9 +29,11 @@ def block(module, where, fields, name):
     v = {}
     for n, kind in fields:
         v[n] = _get(module, where, n, kind)
+    stored = _get(module, where, name, "i")
     got = checksum_of(lambda n: v[n], fields)
-    if got != _get(module, where, name, "i"):
-        _fail(where, "%s mismatch (computed 0x%08x): the file is corrupt or was edited" % (name, got))
+    if got != stored:
+        _fail(where, "%s mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
+              % (name, stored, got))
     return v
 
 
@@ -66,16 +68,10 @@ GAIN_MAX = 1000000                 # V/V, sanity bound
 
 def load_gain(module, where):
     """The validated GAIN of `module` (V/V, 0 = unknown), LEGACY_GAIN if it has none."""
-    if not hasattr(module, "GAIN_CHECKSUM"):
-        if hasattr(module, "GAIN"):
-            _fail(where, "has GAIN but no GAIN_CHECKSUM")
+    v = block(module, where, GAIN_FIELDS, "GAIN_CHECKSUM")
+    if v is None:
         return LEGACY_GAIN
-    g = _get(module, where, "GAIN", "i")
-    stored = _get(module, where, "GAIN_CHECKSUM", "i")
-    got = checksum_of(lambda n: g, GAIN_FIELDS)
-    if got != stored:
-        _fail(where, "GAIN_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
-              % (stored, got))
+    g = v["GAIN"]
     if not 0 <= g <= GAIN_MAX:
         _fail(where, "GAIN %d outside 0..%d (V/V, 0 = unknown)" % (g, GAIN_MAX))
     return g

@@ -6,7 +6,8 @@ the validator, boot-only code (`device.board_main` forgets it)."""
 from array import array
 
 from device import config
-from device.model import _fail, _get, checksum_of
+from device.model import _fail
+from device.model_blocks import block
 from device.safety.plausible_layout import CHANNEL_FIELDS as PLAUS_CHANNEL_FIELDS
 from device.safety.plausible_layout import MU_OFFSET as PLAUS_MU_OFFSET, U_CAP as PLAUS_U_CAP
 
@@ -61,16 +62,10 @@ def load_plausible(module, where, f):
     already validated main fields. Bounds (device.safety.plausible): 2 * HOP * span
     < 2**30 (16 * HOP * span: whiteness); |MU| <= 32767 (Z_CLAMP), ISD 0..32767, DIST_MAX 0..N_IN * U_CAP**2,
     floors 0..16384."""
-    if not hasattr(module, "PLAUS_CHECKSUM"):
-        if hasattr(module, "PLAUS"):
-            _fail(where, "has PLAUS but no PLAUS_CHECKSUM")
+    v = block(module, where, PLAUS_FIELDS, "PLAUS_CHECKSUM")
+    if v is None:
         return None, ()
-    t = _get(module, where, "PLAUS", "t")
-    stored = _get(module, where, "PLAUS_CHECKSUM", "i")
-    got = checksum_of(lambda n: t, PLAUS_FIELDS)
-    if got != stored:
-        _fail(where, "PLAUS_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
-              % (stored, got))
+    t = v["PLAUS"]
     ch, ni, no, hop = f["CHANNELS"], f["N_IN"], f["N_OUT"], f["HOP"]
     q = unpack(t, ch, ni, no)
     if q is None:

@@ -4,7 +4,8 @@ limits of `device.safety.quality`, written by trainer.quality)."""
 from array import array
 
 from device import config
-from device.model_fields import _fail, _get, checksum_of
+from device.model_blocks import block
+from device.model_fields import _fail
 from device.safety.quality import LIMIT_FIELDS, RUN_REF_FIRST, RUN_REF_PREV, window_shift
 
 # --- signal-quality limits (device.safety.quality; written by trainer.quality) ---
@@ -31,20 +32,9 @@ def load_quality(module, where, f):
     """Validated QUALITY_* limits of `module` as one flat array('i')
     (channel-major, `device.safety.quality` L_* order; the check reads it in place),
     or None if the module has none. `f`: the already validated main fields."""
-    if not hasattr(module, "QUALITY_CHECKSUM"):
-        for n, _ in QUALITY_FIELDS + RUN_REF_FIELDS:
-            if hasattr(module, n):
-                _fail(where, "has %s but no QUALITY_CHECKSUM" % n)
+    q = block(module, where, quality_fields(hasattr(module, RUN_REF_FIELDS[0][0])), "QUALITY_CHECKSUM")
+    if q is None:
         return None
-    q = {}
-    fields = quality_fields(hasattr(module, RUN_REF_FIELDS[0][0]))
-    for n, kind in fields:
-        q[n] = _get(module, where, n, kind)
-    stored = _get(module, where, "QUALITY_CHECKSUM", "i")
-    got = checksum_of(lambda n: q[n], fields)
-    if got != stored:
-        _fail(where, "QUALITY_CHECKSUM mismatch (stored 0x%08x, computed 0x%08x): the file is corrupt or was edited"
-              % (stored, got))
     ref = q.get(RUN_REF_FIELDS[0][0], RUN_REF_PREV)
     if ref not in (RUN_REF_PREV, RUN_REF_FIRST):
         _fail(where, "QUALITY_RUN_REF %d is neither %d (previous sample) nor %d (the run's first sample)"

@@ -92,11 +92,7 @@ class Esp32HAL(MachineHAL):
         self.frames = 0 if n == _SAT else n + 1      # wraps below 2**30, never a long int
 
     def start_emg(self, ring):
-        if ring.channels != 3:
-            raise ValueError("Esp32HAL samples 3 EMG channels, the ring has %d" % ring.channels)
-        self.stop_emg()
-        self._ring = ring
-        self._schedule(self.period_us)
+        self._begin_emg(ring)
         self._timer = Timer(pins.SAMPLE_TIMER_ID)
         self._timer.init(mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb)
 

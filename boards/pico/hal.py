@@ -105,11 +105,7 @@ class PicoHAL(MachineHAL):
         self._sample()
 
     def start_emg(self, ring):
-        if ring.channels != 3:
-            raise ValueError("PicoHAL samples 3 EMG channels, the ring has %d" % ring.channels)
-        self.stop_emg()
-        self._ring = ring
-        self._schedule(self.period_us)
+        self._begin_emg(ring)
         try:
             self._timer = Timer(-1, mode=Timer.PERIODIC, freq=self.fs, callback=self._tick_cb, hard=True)
         except TypeError:
