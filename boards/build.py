@@ -24,7 +24,6 @@ modules its HAL imports (SHARED) and its own `boards/<hal>/*.py`; `main.py`
 (and on CircuitPython `boot.py`) go to the board's root.
 """
 
-import importlib.util
 import json
 import os
 import re
@@ -44,11 +43,11 @@ BOARDS = ("pico", "esp32", "circuitpython")       # HAL folders (one package.jso
 # -march per target of the older `mpy HAL --arch` form (native/viper code is compiled for it)
 ARCHS = {name: p["arch"] for name, p in profiles.PROFILES.items() if p["arch"]}
 ALL_ARCHS = ("armv6m", "armv7m", "armv7emsp", "xtensawin", "rv32imc")
-# boards/-level modules each board's HAL imports (machine_hal needs `machine`: not on CircuitPython)
+# boards/-level modules each board's main.py and HAL import (machine_hal needs `machine`: not on CircuitPython)
 SHARED = {
-    "pico": ("hal_common.py", "machine_hal.py"),
-    "esp32": ("hal_common.py", "machine_hal.py"),
-    "circuitpython": ("hal_common.py",),
+    "pico": ("board_entry.py", "hal_common.py", "machine_hal.py"),
+    "esp32": ("board_entry.py", "hal_common.py", "machine_hal.py"),
+    "circuitpython": ("board_entry.py", "hal_common.py"),
 }
 HAL_FS_HZ = {"pico": 2000, "esp32": 1000, "circuitpython": 1000}    # boards/<hal>/pins.FS_HZ (tested)
 HAL_ARCH = {"pico": "armv6m", "esp32": "xtensawin", "circuitpython": None}   # the mip tree's .py twins
@@ -161,17 +160,15 @@ def load_weights_file(path):
     """device.model.Model of the weights module at `path`; BuildError (one
     line naming the file) if it is missing or not a valid weights module."""
     from device import model as dmodel
+    from host.pyfile import import_file
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise BuildError("--weights %s: no such file" % path)
-    spec = importlib.util.spec_from_file_location("weights", path)
-    mod = importlib.util.module_from_spec(spec)
     try:
-        spec.loader.exec_module(mod)
+        mod = import_file(path)
     except Exception as e:
         raise BuildError("--weights %s is not a weights module: %s: %s"
                          % (path, type(e).__name__, str(e).split("\n")[0])) from None
-    mod.__name__ = path
     try:
         return dmodel.load_model(mod)
     except dmodel.WeightsError as e:
