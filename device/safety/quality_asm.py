@@ -29,7 +29,6 @@ Labels are L0, L1, ..., as in the other asm modules (qstrs when compiled from .p
 from array import array
 
 import micropython
-from micropython import const
 
 _TAB = array("i", bytes(4 * 30))
 
@@ -351,35 +350,22 @@ def _measure(r0):
     mov(r0, 0)
 
 
-# `measure`'s p slots (`device.safety.quality`'s P_*, tests/test_twin_names.py checks the values)
-_P_N = const(0)
-_P_STRIDE = const(1)
-_P_CH = const(2)
-_P_HOP = const(3)
-_P_K50 = const(4)
-_P_K60 = const(5)
-_P_TDEN = const(6)
-_P_WDEN = const(7)
-_P_WSHIFT = const(8)
-_P_RUN_REF = const(9)
-
-
 @micropython.viper
 def measure(buf, base: int, p, st):
     q = ptr32(p)
-    if int(q[_P_N]) < 3:
+    if int(q[0]) < 3:
         raise ValueError("window too short")
     t = ptr32(_TAB)
     t[0] = uint(ptr16(buf)) + uint(base << 1)
-    t[1] = q[_P_STRIDE] << 1
-    t[2] = q[_P_CH]
-    t[3] = q[_P_N]
-    t[4] = q[_P_HOP]
-    t[5] = q[_P_K50]
-    t[6] = q[_P_K60]
-    t[7] = q[_P_TDEN]
-    t[8] = q[_P_WDEN]
-    t[9] = q[_P_WSHIFT]
+    t[1] = q[1] << 1
+    t[2] = q[2]
+    t[3] = q[0]
+    t[4] = q[3]
+    t[5] = q[4]
+    t[6] = q[5]
+    t[7] = q[6]
+    t[8] = q[7]
+    t[9] = q[8]
     t[10] = uint(ptr32(st))
-    t[29] = q[_P_RUN_REF]
+    t[29] = q[9]
     _measure(_TAB)
