@@ -20,7 +20,7 @@ those settings for one user from their own training recording only:
    classes (CONF_Q14), VOTE_N and ONSET_K (VOTE_K) is scored on the pooled
    out-of-fold runs by `trainer.online.score` and `cost`, averaged over the
    streams replayed at each amplitude gain in GAINS; the highest gate
-   within GATE_TOL of the best cost is kept with its best other settings;
+   within GATE_TOL (one movement's timing) of the best cost is kept with its best other settings;
    then each movement class's threshold is refined in turn (two passes);
 4. the final rest level comes from every training rest window.
 
@@ -70,9 +70,12 @@ COST_LEAK = 1 / 0.05
 COST_FAST = 1 / 0.40
 # The rest gate chosen is the highest multiplier whose best cost is within
 # GATE_TOL of the best of all: a user's training file holds about 20 s of
-# rest, too little to show the rare false onsets a gate prevents, so at equal
-# cost the higher gate is kept.
-GATE_TOL = 0.0
+# rest, too little to show the rare false onsets a gate prevents, so at a
+# cost that differs by less than one movement's timing the higher gate is
+# kept. One of the ~64 training movements crossing the 300 ms mark at one of
+# the three gains moves the cost by COST_FAST / 64 / 3 = 0.013, crossing
+# 500 ms by COST_LATE / 64 / 3 = 0.052; GATE_TOL is that one movement.
+GATE_TOL = 0.05
 # Session-to-session amplitude change (electrode contact, effort): the cost is
 # the mean over the out-of-fold streams with the EMG scaled by each gain (the
 # features scaled exactly as the amplitude scales them, `features.GAIN_EXPONENT`),
