@@ -163,6 +163,22 @@ def test_search_picks_a_gate_that_silences_rest_bursts():
     assert calibrate.final_gate(st, res["gate_mult"])[0] >= 100
 
 
+
+def test_search_keeps_the_higher_gate_within_one_movements_timing():
+    # subject 18's shipped fit: no gate won by 0.005 cost points of 12.86 (one training
+    # movement inside 300 ms at one gain) and the hand opened a held grasp at rest
+    # (benchmarks/faults.py); a gate whose cost is within GATE_TOL is kept, one beyond it is not
+    extra = {0.0: 0.0, 1.5: 0.004, 2.0: 0.006, 3.0: calibrate.GATE_TOL - 0.001,
+             4.0: calibrate.GATE_TOL + 0.01, 6.0: 1.0}
+
+    class Scorer:
+        def score(self, conf, mult, n, kk, onset_only=True, oq=0):
+            return {"cost_over_gains": 12.86 + extra[mult] + 0.1 * (n != 9) + 1e-4 * sum(conf) / 16384}
+
+    res = calibrate._search(Scorer(), 3, 0, (1, 1, 0))
+    assert calibrate.GATE_TOL > 0.005
+    assert res["gate_mult"] == 3.0 and res["vote_n"] == 9
+
 HEAP = r"""
 import micropython
 from device.hand.gate import Gate
