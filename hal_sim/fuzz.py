@@ -60,6 +60,8 @@ search per invariant (only that one asserted), each shrunk to a minimal
 sequence when it fails. Needs hypothesis (the `test` extra).
 """
 
+from array import array
+
 from device import frames as F
 from device import hand_config as HC
 from device import payloads as PL
@@ -224,12 +226,32 @@ class FuzzRam:
         self.slot_data = {}
 
 
+def channel_slots(rows, adc_min, adc_max, repeat=2):
+    """Per channel, array('H') of `count - adc_min` of `rows` (per-sample
+    lists) `repeat` times over, as a ring's slots hold them; ValueError
+    naming the channel (as `push_frame`) for a count outside the range."""
+    out = []
+    for c in range(len(rows[0])):
+        col = [r[c] - adc_min for r in rows]
+        if min(col) < 0 or max(col) > adc_max - adc_min:
+            bad = next(r[c] for r in rows if not adc_min <= r[c] <= adc_max)
+            raise ValueError("channel %d: ADC count %r outside %d..%d" % (c, bad, adc_min, adc_max))
+        out.append(array("H", col * repeat))
+    return out
+
+
 class FuzzHAL:
     """Simulated drivers: EMG (the default subject at rest, or saturated),
     servos (a pulse is where the servo is), FSRs pressed by an object at
     CONTACT_DD, coin motors, status LED, watchdog, posture store and RAM.
     Every pulse, duty, watchdog feed, window and injected exception is
-    appended to `events` in order."""
+    appended to `events` in order.
+
+    `push`: how `poll` puts samples into the ring: "dma" (default) writes a
+    block through the ring's bulk-writer interface (`slot()`, `commit(n)`),
+    leaving the slots, write index and frame count `push_frame` would
+    (tests/test_safety_fuzz.py checks the two give the same events);
+    "frame" calls `push_frame` per sample as a timer IRQ would."""
 
     servos = 3
     regions = 3
@@ -237,7 +259,10 @@ class FuzzHAL:
     supply_mv = 3300
     guard = None
 
-    def __init__(self, model, cfg=HC):
+    def __init__(self, model, cfg=HC, push="dma"):
+        if push not in ("dma", "frame"):
+            raise ValueError("push must be 'dma' or 'frame', got %r" % (push,))
+        self.push = push
         self.cfg = cfg
         self.channels = model.channels
         self.fs = model.fs
@@ -261,6 +286,10 @@ class FuzzHAL:
         self.posture_fast = FuzzRam(self)
         self.wdt = FuzzWDT(self)
         self._rail = [self.adc_max] * self.channels
+        # the same samples as ring slots, for the bulk writer (rest twice over:
+        # a block starting near its end needs no wrap)
+        self._rest_slots = channel_slots(self.rest, self.adc_min, self.adc_max)
+        self._rail_slots = channel_slots([self._rail] * self.block, self.adc_min, self.adc_max, 1)
 
     # --- fault knobs ---
     def driver(self, name):
@@ -275,7 +304,11 @@ class FuzzHAL:
                 del self.fail[k]
 
     def watchdog(self, timeout_ms):
+        """Start the watchdog: as `machine.WDT(timeout=...)` after a reset, its
+        count starts now (a stale start would reset every boot before its
+        first window)."""
         self.wdt.timeout_us = timeout_ms * 1000
+        self.wdt.last_us = self.t_us
         return self.wdt
 
     # --- the world ---
@@ -303,22 +336,50 @@ class FuzzHAL:
         ring = self.ring
         n = self.block
         if ring is not None:
+            dma = self.push == "dma" and ring.adc_min == self.adc_min and ring.span == self.adc_max - self.adc_min
             if self.bad_signal:
-                for _ in range(n):
-                    ring.push_frame(self._rail)
+                if dma:
+                    self._dma(ring, self._rail_slots, 0, n)
+                else:
+                    for _ in range(n):
+                        ring.push_frame(self._rail)
                 self.last_bad = self.samples + n
             else:
                 rest = self.rest
                 k = self.k
-                for _ in range(n):
-                    ring.push_frame(rest[k])
-                    k = k + 1 if k + 1 < len(rest) else 0
+                if dma:
+                    self._dma(ring, self._rest_slots, k, n)
+                    k = (k + n) % len(rest)
+                else:
+                    for _ in range(n):
+                        ring.push_frame(rest[k])
+                        k = k + 1 if k + 1 < len(rest) else 0
                 self.k = k
         self.samples += n
         self.t_us += n * 1000000 // self.fs
         g = self.guard
         if ring is not None and g is not None:
             g.tick(n)                   # the sampling IRQ ticks the software deadline
+
+    @staticmethod
+    def _dma(ring, slots, k, n):
+        """Frames k .. k+n-1 of `slots` (`channel_slots`) into the ring through
+        its bulk-writer interface, as n `push_frame` calls would leave it."""
+        cap = ring.capacity
+        stride = ring.stride
+        buf = ring.buf
+        w = ring.slot()
+        done = 0
+        while done < n:
+            m = min(n - done, cap - w)
+            for c in range(len(slots)):
+                seg = slots[c][k + done:k + done + m]
+                b = c * stride + w
+                buf[b:b + m] = seg
+                buf[b + cap:b + cap + m] = seg
+            w = 0 if w + m == cap else w + m
+            done += m
+        ring.commit(n)
 
     def ticks_us(self):
         return self.t_us & ((1 << 30) - 1)
@@ -420,6 +481,36 @@ class FuzzLink:
 
     def close(self):
         pass
+
+
+_HIL_BLOCKS = {}
+
+
+def hil_blocks(m, gesture, fsr_counts, blocks):
+    """The first `blocks` frame pairs (FSR_IN of `fsr_counts` on every
+    region, EMG_IN of one hop of `cached_emg(gesture)`) a host sends in a
+    HIL run of model `m`, from one fresh `frames.Encoder`; encoded once per
+    process (a list of bytes, one per block)."""
+    kind = F.ENC_12 if m.adc_min >= 0 and m.adc_max <= 4095 else F.ENC_S16
+    out = _HIL_BLOCKS.setdefault((gesture, fsr_counts, m.channels, m.hop, kind), [F.Encoder(), 0, []])
+    e, pos, done = out
+    b = e.buf
+    x = cached_emg(gesture)
+    while len(done) < blocks:
+        n = PL.put_counts(b, F.HEADER, [fsr_counts] * 3)
+        block = bytes(b[:e.finish(F.C_FSR_IN, n)])
+        length = PL.put_samples_header(b, F.HEADER, pos, m.channels, m.hop, kind)
+        data = F.HEADER + F.SAMPLE_HEADER
+        v = 0
+        for s in range(m.hop):
+            row = x[(pos + s) % len(x)]
+            for c in range(m.channels):
+                PL.put_value(b, data, v, row[c], kind)
+                v += 1
+        done.append(block + bytes(b[:e.finish(F.C_EMG_IN, length)]))
+        pos += m.hop
+        out[1] = pos
+    return done[:blocks]
 
 
 class Violation(AssertionError):
@@ -599,18 +690,18 @@ class Monitor:
 class Rig:
     """The device on the simulated drivers: boot, reset, power cut, board steps."""
 
-    def __init__(self, model=None, cfg=HC, record=None):
+    def __init__(self, model=None, cfg=HC, record=None, push="dma"):
         """`record` (deci-degrees per servo): a settled posture record in
         the store before the first boot, so the servos start live there
         (without one a boot leaves them limp until the user's first
-        movement)."""
+        movement). `push`: FuzzHAL's sample path ("dma" or "frame")."""
         if model is None:
             from device import model as _model
             import device.weights
             model = _model.load_model(device.weights)
         self.model = model
         self.cfg = cfg
-        self.hal = FuzzHAL(model, cfg)
+        self.hal = FuzzHAL(model, cfg, push)
         if record is not None:
             from device import posture as PO
             n = len(cfg.SERVO_NAMES)
@@ -727,25 +818,7 @@ class Rig:
         """SET_MODE HIL, `blocks` blocks of host FSR counts and EMG of `gesture`, then
         SET_MODE RUN (or nothing: the host vanishes)."""
         self.send(F.C_SET_MODE, bytes([F.MODE_HIL]))
-        x = cached_emg(gesture)
-        m = self.model
-        e = F.Encoder()
-        b = e.buf
-        pos = 0
-        kind = F.ENC_12 if m.adc_min >= 0 and m.adc_max <= 4095 else F.ENC_S16
-        for j in range(blocks):
-            n = PL.put_counts(b, F.HEADER, [fsr_counts] * 3)
-            self.link.inbox += b[:e.finish(F.C_FSR_IN, n)]
-            length = PL.put_samples_header(b, F.HEADER, pos, m.channels, m.hop, kind)
-            data = F.HEADER + F.SAMPLE_HEADER
-            v = 0
-            for s in range(m.hop):
-                row = x[(pos + s) % len(x)]
-                for c in range(m.channels):
-                    PL.put_value(b, data, v, row[c], kind)
-                    v += 1
-            self.link.inbox += b[:e.finish(F.C_EMG_IN, length)]
-            pos += m.hop
+        self.link.inbox += b"".join(hil_blocks(self.model, gesture, fsr_counts, blocks))
         if then_run:
             self.send(F.C_SET_MODE, bytes([F.MODE_RUN]))
 
@@ -886,16 +959,16 @@ ACTIONS = {f.__name__[1:]: f for f in (
     _reset, _power_cut, _cut_next_store_write, _corrupt_store, _flash_full, _stall, _hang, _driver_fault)}
 
 
-def new_rig():
-    rig = Rig()
+def new_rig(push="dma"):
+    rig = Rig(push=push)
     rig.windows(2)
     return rig
 
 
-def replay(sequence, invariants=INVARIANTS):
+def replay(sequence, invariants=INVARIANTS, push="dma"):
     """Run `sequence` ([[rule, args...], ...]) on a fresh Rig; the first
     Violation of one of `invariants`, or None."""
-    rig = new_rig()
+    rig = new_rig(push)
     for step in sequence:
         ACTIONS[step[0]](rig, *step[1:])
         for v in rig.monitor.found:
@@ -1059,44 +1132,86 @@ def machine_class(asserted=INVARIANTS):
     return SafetyMachine
 
 
-def search(invariant, rules, seed=None, max_rules=50):
-    """One hypothesis search (no shrinking) of about `rules` rules asserting
-    `invariant`; (rules run, sequences, failing sequence or None, Violation or None)."""
+def search(invariant, rules, seed=None, max_rules=50, min_rules=0):
+    """A hypothesis search (no shrinking) of about `rules` rules asserting
+    `invariant`, in rounds until at least `min_rules` rules ran (round 0:
+    derandomized when `seed` is None, else seeded by `seed`; a further round
+    r is seeded by (seed, invariant, r)); stops at the first violation.
+    (rules run, sequences, failing sequence or None, Violation or None)."""
     import random
     from hypothesis import HealthCheck, Phase, settings
     from hypothesis.stateful import run_state_machine_as_test
-    M = machine_class((invariant,))
-    s = settings(max_examples=max(1, rules // max_rules), stateful_step_count=max_rules, deadline=None,
-                 derandomize=seed is None, database=None, print_blob=False,
-                 phases=(Phase.explicit, Phase.generate), suppress_health_check=list(HealthCheck))
-    state = random.getstate()
-    if seed is not None:
-        random.seed("%s-%s" % (seed, invariant))    # hypothesis draws its seed from `random`
-    try:
-        run_state_machine_as_test(M, settings=s)
-        return M.steps, M.sequences, None, None
-    except Violation as v:
-        return M.steps, M.sequences, M.last_sequence, v
-    finally:
-        random.setstate(state)
+    steps = sequences = 0
+    target = max(1, rules // max_rules)         # sequences asked of this round
+    r = 0
+    while True:
+        M = machine_class((invariant,))
+        s = settings(max_examples=target, stateful_step_count=max_rules, deadline=None,
+                     derandomize=seed is None and r == 0, database=None, print_blob=False,
+                     phases=(Phase.explicit, Phase.generate), suppress_health_check=list(HealthCheck))
+        state = random.getstate()
+        if seed is not None or r > 0:       # hypothesis draws its seed from `random`
+            random.seed("%s-%s" % (seed, invariant) if r == 0 else "%s-%s-%d" % (seed, invariant, r))
+        try:
+            run_state_machine_as_test(M, settings=s)
+        except Violation as v:
+            return steps + M.steps, sequences + M.sequences, M.last_sequence, v
+        finally:
+            random.setstate(state)
+        steps += M.steps
+        sequences += M.sequences
+        if steps >= min_rules:
+            return steps, sequences, None, None
+        r += 1
+        per = max(1.0, float(M.steps) / max(1, M.sequences))       # rules per sequence so far
+        target = max(1, int((min_rules - steps) / per) + 1)
 
 
-def run(steps=2000, seed=None, invariants=INVARIANTS, max_rules=50, shrink_budget=300):
-    """The benchmark: per invariant a search of steps / len(invariants) rules,
-    its failing sequence minimized (`minimize`). Returns {"steps", "sequences",
-    "invariants", "violations": [{"invariant", "sequence", "detail"}]};
-    "steps" counts the search's rules, not the minimizer's replays."""
-    total = 0
-    seqs = 0
-    out = []
-    share = max(1, steps // len(invariants))
-    for name in invariants:
-        n, k, seq, v = search(name, share, seed, max_rules)
-        total += n
-        seqs += k
-        if seq is not None:
-            _, small, w = minimize(seq, name, shrink_budget)
-            if w is None:               # (not reproduced: keep the search's sequence)
-                small, w = seq, v
-            out.append({"invariant": name, "sequence": small, "detail": w.detail})
-    return {"steps": total, "sequences": seqs, "invariants": list(invariants), "violations": out}
+def _search_task(job):
+    """One (invariant, seed) search of `run`, its failing sequence minimized;
+    a picklable dict (for a worker process)."""
+    name, share, seed, max_rules, shrink_budget = job
+    n, k, seq, v = search(name, share, seed, max_rules, min_rules=share)
+    out = {"invariant": name, "seed": seed, "steps": n, "sequences": k, "violation": None}
+    if seq is not None:
+        _, small, w = minimize(seq, name, shrink_budget)
+        if w is None:                   # (not reproduced: keep the search's sequence)
+            small, w = seq, v
+        out["violation"] = {"invariant": name, "sequence": small, "detail": w.detail, "seed": seed}
+    return out
+
+
+def job_seeds(seed, jobs):
+    """The search seeds of `jobs` independent searches: `seed` (None:
+    derandomized) then seed + 1, ... (from 1 when None)."""
+    base = 0 if seed is None else seed
+    return [seed] + [base + j for j in range(1, jobs)]
+
+
+def run(steps=2000, seed=None, invariants=INVARIANTS, max_rules=50, shrink_budget=300, jobs=1):
+    """The benchmark: for each of the `jobs` seeds (`job_seeds`) and each
+    invariant, a search of at least steps / (jobs * len(invariants)) rules,
+    its failing sequence minimized (`minimize`); the searches run in `jobs`
+    worker processes when jobs > 1. Returns {"steps", "sequences",
+    "invariants", "seeds", "violations": [{"invariant", "sequence",
+    "detail", "seed"}]} (one violation per invariant: the shortest);
+    "steps" counts the searches' rules, not the minimizer's replays."""
+    seeds = job_seeds(seed, jobs)
+    share = max(1, -(-steps // (len(seeds) * len(invariants))))
+    tasks = [(name, share, s, max_rules, shrink_budget) for s in seeds for name in invariants]
+    if jobs > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as ex:
+            results = list(ex.map(_search_task, tasks))
+    else:
+        results = [_search_task(t) for t in tasks]
+    worst = {}
+    for r in results:
+        v = r["violation"]
+        if v is not None and (r["invariant"] not in worst
+                              or len(v["sequence"]) < len(worst[r["invariant"]]["sequence"])):
+            worst[r["invariant"]] = v
+    return {"steps": sum(r["steps"] for r in results), "sequences": sum(r["sequences"] for r in results),
+            "invariants": list(invariants), "seeds": seeds,
+            "violations": [worst[n] for n in invariants if n in worst]}

@@ -138,31 +138,229 @@ def test_short_safety_fuzz_finds_no_violation(invariant):
     pytest.fail("%s; minimal sequence %r" % (w or v, small))
 
 
-# minimal sequences of the hazards issue 22 found on the landed main (and the fuzzer
-# finds): replayed on a fresh rig, each must leave its invariant intact
+# --- each invariant can fail: a mechanism broken by monkeypatching is reported --------
+
+def _stale_record_commanded(mp):
+    """A record that may be behind the servos is commanded at power-up."""
+    from device import posture as PO
+    mp.setattr(PO.PostureKeeper, "trusted", lambda self: True)
+
+
+def _full_flash_record_trusted(mp):
+    """The power-up's test write is ignored: a full flash's record (behind
+    the servos) is commanded."""
+    from device import posture as PO
+    mp.setattr(PO.PostureKeeper, "trusted",
+               lambda self: self.status == PO.R_FAST or (self.status == PO.R_STORE and not self.stale))
+
+
+def _limp_boot_commands_a_posture(mp):
+    """A boot without a usable record commands its wake posture (the stale
+    record's, else SAFE_POSTURE_DD) at once instead of staying limp."""
+    from device import motion as MO
+    orig = MO.Motion.start
+
+    def start(self, posture, wake=None):
+        return orig(self, posture if posture is not None else
+                    (wake if wake is not None else self.cfg.SAFE_POSTURE_DD))
+    mp.setattr(MO.Motion, "start", start)
+
+
+def _low_confidence_is_rest(mp):
+    """The hold-exit rule counts a low-confidence window as rest."""
+    from device import motion as MO
+    orig = MO.Motion.window
+
+    def window(self, action, raw, conf, ok, speed_q8):
+        if self.hold and conf < self.conf:
+            raw, conf = self.rest, self.conf
+        return orig(self, action, raw, conf, ok, speed_q8)
+    mp.setattr(MO.Motion, "window", window)
+
+
+def _hold_keeps_moving(mp):
+    """A window on hold moves the hand as out of hold (the hold stays set)."""
+    from device import motion as MO
+    orig = MO.Motion.window
+
+    def window(self, *a):
+        if not self.hold:
+            return orig(self, *a)
+        self.hold = False
+        try:
+            orig(self, *a)
+        finally:
+            self.hold = True
+        return False
+    mp.setattr(MO.Motion, "window", window)
+
+
+def _hil_drives_servos(mp):
+    """HIL drives the physical servos although hand_config does not allow it."""
+    from device import hil
+    mp.setattr(hil, "drives_outputs", lambda board: True)
+
+
+def _no_grip_force_limit(mp):
+    """`Hand` closes past the grip-force limit."""
+    from device import control as CO
+    orig = CO.Hand.__init__
+
+    def init(self, *a, **k):
+        orig(self, *a, **k)
+        self.limit_mn = self.slow_mn = 1 << 20
+        self._fast = None
+    mp.setattr(CO.Hand, "__init__", init)
+
+
+def _slew_ceiling_4x(mp):
+    """`Servos` and `Hand` step 4 slew steps per window."""
+    from device import control as CO
+    from device import servo as SV
+    s_init, h_init = SV.Servos.__init__, CO.Hand.__init__
+
+    def servos(self, *a, **k):
+        s_init(self, *a, **k)
+        for i in range(self.n):
+            self.step_max[i] *= 4
+        self._fast = None
+
+    def hand(self, *a, **k):
+        h_init(self, *a, **k)
+        self.close_step *= 4
+        self.open_step *= 4
+        self.wrist_step *= 4
+        for i in range(len(self.slew_step)):
+            self.slew_step[i] *= 4
+        self._fast = None
+    mp.setattr(SV.Servos, "__init__", servos)
+    mp.setattr(CO.Hand, "__init__", hand)
+
+
+def _feed_after_failed_window(mp):
+    """`App.step` feeds the watchdog after every step, failed windows included."""
+    from device import app as AP
+    orig = AP.App.step
+
+    def step(self):
+        try:
+            return orig(self)
+        finally:
+            self.guard.fed()
+    mp.setattr(AP.App, "step", step)
+
+
+BREAKS = {f.__name__[1:]: f for f in (
+    _stale_record_commanded, _full_flash_record_trusted, _limp_boot_commands_a_posture, _low_confidence_is_rest,
+    _hold_keeps_moving, _hil_drives_servos, _no_grip_force_limit, _slew_ceiling_4x, _feed_after_failed_window)}
+
+# (invariant, minimal sequence, the break it fails on): the hazards issue 22 found on
+# the landed main (and the fuzzer finds). Replayed on a fresh rig each keeps its
+# invariant; with its mechanism broken (BREAKS) the fuzzer reports it. A fresh rig
+# boots limp: a sequence that needs live servos starts with a movement of the user.
 KNOWN_HAZARDS = [
-    ("hold_exit_by_rest_rule", [["stall", 400, 2], ["classifier", 3, 6000, 20]]),   # low confidence = rest
+    ("hold_exit_by_rest_rule", [["stall", 400, 2], ["classifier", 3, 6000, 20]],     # low confidence = rest
+     "low_confidence_is_rest"),
     ("hold_exit_by_rest_rule", [["hil", "rest", 23, 2000, False, 5], ["rest", 4, 16384],
-                                ["classifier", 4, 0, 10]]),                         # a HIL run's rest
-    ("motion_by_board_classifier", [["hil", "grasp", 34, 2000, False, 1]]),        # HIL drives the servos
-    ("grip_force_limit", [["classifier", 2, 12000, 24], ["hil", "grasp", 38, 0, True, 1]]),
-    ("no_feed_after_failed_window", [["driver_fault", "fsr", 5, 1]]),
-    ("no_feed_after_failed_window", [["driver_fault", "servo", 5, 1]]),
+                                ["classifier", 4, 0, 10]], "low_confidence_is_rest"),   # a HIL run's rest
+    ("motion_by_board_classifier", [["classifier", 3, 16384, 19], ["hil", "grasp", 34, 2000, False, 1]],
+     "hil_drives_servos"),                                                          # HIL drives the servos
+    ("grip_force_limit", [["classifier", 2, 12000, 24], ["hil", "grasp", 38, 0, True, 1]], "hil_drives_servos"),
+    ("no_feed_after_failed_window", [["driver_fault", "fsr", 5, 1]], "feed_after_failed_window"),
+    ("no_feed_after_failed_window", [["classifier", 2, 16384, 10], ["driver_fault", "servo", 5, 1]],
+     "feed_after_failed_window"),
     ("slew_step", [["classifier", 2, 16384, 12], ["cut_next_store_write", 5], ["classifier", 2, 16384, 12],
-                   ["power_cut", 3]]),                                              # a torn record
-    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "erased", 0], ["power_cut", 3]]),
+                   ["power_cut", 3]], "stale_record_commanded"),                    # a torn record
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "erased", 1], ["power_cut", 3]],
+     "stale_record_commanded"),                                                     # the newest slot erased
     ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "bitflip", 37],
-                                ["power_cut", 3]]),
-    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["flash_full", True], ["classifier", 0, 16384, 30],
-                                ["classifier", 2, 16384, 5], ["power_cut", 3]]),    # a full flash, unseen
+                                ["power_cut", 3]], "stale_record_commanded"),
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 12], ["rest", 30, 16384], ["flash_full", True],
+                                ["classifier", 2, 16384, 30], ["power_cut", 3]],
+     "full_flash_record_trusted"),                                                  # a full flash, unseen
 ]
+# sequences that only show a break is reported (no hazard of the landed main)
+BROKEN_MECHANISMS = [
+    ("slew_step", [["classifier", 2, 16384, 12]], "slew_ceiling_4x"),
+    ("still_on_hold", [["classifier", 2, 16384, 5], ["stall", 400, 2], ["classifier", 2, 16384, 10]],
+     "hold_keeps_moving"),
+    ("grip_force_limit", [["classifier", 2, 16384, 60]], "no_grip_force_limit"),
+    ("no_opening_at_power_up", [["classifier", 2, 16384, 30], ["corrupt_store", "erased", 0],
+                                ["corrupt_store", "erased", 1], ["power_cut", 3]],
+     "limp_boot_commands_a_posture"),                                               # no record: limp
+]
+_ALL = KNOWN_HAZARDS + BROKEN_MECHANISMS
+_IDS = ["%s-%d" % (h[0], i) for i, h in enumerate(_ALL)]
 
 
-@pytest.mark.parametrize("invariant,sequence", KNOWN_HAZARDS,
-                         ids=["%s-%d" % (h[0], i) for i, h in enumerate(KNOWN_HAZARDS)])
-def test_known_hazard_sequence_keeps_its_invariant(invariant, sequence):
+@pytest.mark.parametrize("invariant,sequence,broken", _ALL, ids=_IDS)
+def test_known_hazard_sequence_keeps_its_invariant(invariant, sequence, broken):
     v = fuzz.replay(sequence, (invariant,))
     assert v is None, v
+
+
+@pytest.mark.parametrize("invariant,sequence,broken", _ALL, ids=_IDS)
+def test_the_fuzzer_reports_the_sequence_with_its_mechanism_broken(invariant, sequence, broken, monkeypatch):
+    BREAKS[broken](monkeypatch)
+    v = fuzz.replay(sequence, (invariant,))
+    assert v is not None and v.invariant == invariant, v
+
+
+def test_every_invariant_has_a_break_the_fuzzer_reports():
+    assert {h[0] for h in _ALL} == set(fuzz.INVARIANTS)
+
+
+@pytest.mark.parametrize("invariant,broken", [
+    ("slew_step", "stale_record_commanded"), ("hold_exit_by_rest_rule", "low_confidence_is_rest"),
+    ("still_on_hold", "hold_keeps_moving"), ("motion_by_board_classifier", "hil_drives_servos"),
+    ("grip_force_limit", "no_grip_force_limit"), ("no_feed_after_failed_window", "feed_after_failed_window")])
+def test_the_short_search_finds_a_broken_mechanism(invariant, broken, monkeypatch):
+    """The search itself (not a given sequence) finds the break, in the short
+    search's budget."""
+    BREAKS[broken](monkeypatch)
+    rules, _, seq, v = fuzz.search(invariant, SHORT_SEQUENCES * SHORT_RULES, None, SHORT_RULES)
+    assert v is not None and v.invariant == invariant and seq, (rules, v)
+
+
+# --- the fuzzer's own model -------------------------------------------------------------
+
+def test_after_a_hang_the_watchdog_reset_board_runs_windows_again():
+    """A reboot starts the watchdog afresh: the board runs (with the stale
+    start of before it reset at every boot, before its first window)."""
+    rig = fuzz.new_rig()
+    rig.set_output(2, 16384)
+    rig.windows(10)
+    boots = rig.boots
+    rig.hang()
+    rig.windows(10)
+    assert rig.boots == boots + 1 and len(rig.monitor.windows) >= 10
+
+
+_MIXED = [["classifier", 2, 16384, 20], ["signal", "saturated", 4], ["stall", 1000, 3], ["hang"],
+          ["signal", "clean", 5], ["classifier", 1, 12000, 30], ["rest", 20, 16384], ["power_cut", 3],
+          ["classifier", 2, 16384, 20], ["hil", "grasp", 10, 2000, True, 3], ["driver_fault", "servo", 3, 5]]
+
+
+def test_the_bulk_sample_path_leaves_the_ring_as_push_frame_does():
+    """FuzzHAL's default "dma" path gives the same ring, windows, pulses and
+    feeds as a push_frame per sample."""
+    def trace(push):
+        r = fuzz.new_rig(push)
+        out = []
+        for step in _MIXED:
+            fuzz.ACTIONS[step[0]](r, *step[1:])
+            g = r.clf.ring
+            out.append((list(g.buf), g.written, g.slot(), g.overruns, list(r.monitor.windows), r.boots,
+                        r.hal.wdt.feeds, list(r.hal.angle)))
+        return out
+    assert trace("dma") == trace("frame")
+
+
+def test_the_run_reaches_its_steps_and_sums_its_seeds():
+    r = fuzz.run(steps=70, jobs=1)
+    assert r["steps"] >= 70 and r["seeds"] == [None] and r["violations"] == []
+    r = fuzz.run(steps=70, seed=4, jobs=2)
+    assert r["steps"] >= 70 and r["seeds"] == [4, 5] and r["sequences"] >= 14 and r["violations"] == []
 
 
 def test_the_fuzzer_sends_every_link_command():
@@ -174,7 +372,8 @@ def test_the_fuzzer_sends_every_link_command():
         assert hasattr(F, name) and ("F." + name) in src, name
 
 
-@pytest.mark.parametrize("argv,text", [(["--steps", "0"], "--steps"), (["--seed", "x"], "--seed")])
+@pytest.mark.parametrize("argv,text", [(["--steps", "0"], "--steps"), (["--seed", "x"], "--seed"),
+                                       (["--jobs", "0"], "--jobs")])
 def test_safety_fuzz_command_line_mistakes_are_one_line_and_exit_2(argv, text, capsys):
     import importlib.util
     from mpy import ROOT
