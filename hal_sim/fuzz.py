@@ -1,8 +1,8 @@
 """Stateful safety fuzzer: hypothesis searches for a sequence of events that
 breaks a safety invariant of the real device code.
 
-    from hal_sim.fuzz import SafetyMachine, INVARIANTS, run
-    run(steps=2000, seed=1)           # -> {"steps", "sequences", "invariants", "violations"}
+    from hal_sim.fuzz import machine_class, INVARIANTS, run
+    run(steps=2000, seed=1, jobs=2)   # -> {"steps", "sequences", "invariants", "seeds", "violations"}
 
 What runs: the real `device.app.App`, `device.board_loop.Board` (home mode
 RUN, as boards/*/main.py), `device.posture` on the simulated drivers below,
@@ -56,8 +56,10 @@ step `Monitor` checks the INVARIANTS:
   they were commanded before the reset while the hand touched the object.
 
 `run()` is the benchmark (`benchmarks/safety_fuzz.py`): one hypothesis
-search per invariant (only that one asserted), each shrunk to a minimal
-sequence when it fails. Needs hypothesis (the `test` extra).
+search per invariant and seed (only that invariant asserted), in rounds
+until its share of the rules ran, each shrunk to a minimal sequence when it
+fails; with jobs > 1 the seeds run in worker processes. Needs hypothesis
+(the `test` extra).
 """
 
 from array import array
