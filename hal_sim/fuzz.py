@@ -44,8 +44,8 @@ step `Monitor` checks the INVARIANTS:
   HIL (unless hand_config sets HIL_DRIVES_SERVOS_FLAG), in a direction one of
   its last MOTION_MEMORY_WINDOWS outputs since boot asked for (grasp closes,
   open opens, wrist_cw / wrist_ccw turn), or, for thumb or fingers, towards
-  open while their region presses above the grip-force limit (easing the
-  grip); power-up pulses are checked by no_opening_at_power_up;
+  open while their region pressed above the grip-force limit before the
+  pulse (easing the grip); power-up pulses are checked by no_opening_at_power_up;
 - grip_force_limit: no commanded closing of a servo whose region already
   pressed at or above GRIP_FORCE_LIMIT_MN (the HAL's world), and no power-up
   posture that presses above it;
@@ -655,9 +655,12 @@ class Monitor:
             self.flag("motion_by_board_classifier", "servo %d moved %.0f -> %.0f dd with no board window"
                       % (i, last, a))
             return
-        if i < 2 and d < 0 and any(hal.force(r) > self.limit for r in range(hal.regions)
-                                   if self.cfg.REGION_SERVO[r] == i):
-            return                      # easing a grip above its limit back towards it
+        if i < 2 and d < 0:
+            before = list(hal.angle)
+            before[i] = last            # the force the device sensed: before this pulse
+            if any(hal.force(r, before) > self.limit for r in range(hal.regions)
+                   if self.cfg.REGION_SERVO[r] == i):
+                return                  # easing a grip above its limit back towards it
         want = self.may[(i, 1 if d > 0 else -1)]
         recent = [c for c, _, _ in self.windows[-MOTION_MEMORY_WINDOWS:] if c >= 0]
         if not any(self.acts[c] == want for c in recent):

@@ -84,6 +84,21 @@ def test_monitor_flags_motion_on_hold_and_without_the_classifier(rig):
     assert _found(rig) == ["motion_by_board_classifier"]       # closing with only rest asked for
 
 
+def test_monitor_lets_a_grip_above_the_limit_ease_to_below_it(rig):
+    """The relief backs a grip above the limit off to below it: judged at the
+    force before the pulse (the long run's false report: 1448 dd at 6378 mN
+    -> 1436 dd at 4904 mN, "recent classes [2]")."""
+    a = fuzz.CONTACT_DD[0] + 448
+    rig.hal.angle[0] = a
+    rig.monitor.last[0] = a
+    assert rig.hal.force(0) > HC.GRIP_FORCE_LIMIT_MN > rig.hal.force(0, [a - 12] + rig.hal.angle[1:])
+    for b in (a - 12, a - 24):
+        rig.hal.angle[0] = b            # as FuzzHAL: the pulse is where the servo is, before the check
+        rig.monitor.step(rig.hal, [("window", 2, 16384, True), ("pulse", 0, _pulse_us(0, b))],
+                         False, False, True, False)
+        assert _found(rig) == ([] if b == a - 12 else ["motion_by_board_classifier"])   # then: not asked for
+
+
 def test_monitor_flags_closing_at_the_force_limit(rig):
     a = fuzz.CONTACT_DD[0] + 460        # about 6 N on the thumb region
     rig.hal.angle[0] = a
@@ -291,6 +306,32 @@ BROKEN_MECHANISMS = [
 ]
 _ALL = KNOWN_HAZARDS + BROKEN_MECHANISMS
 _IDS = ["%s-%d" % (h[0], i) for i, h in enumerate(_ALL)]
+
+
+# violations the long run (benchmarks/safety_fuzz.py --steps 200000 --jobs 2, seed 1) found
+# on the device code, not fixed yet (docs/safety.md, "What is left"): strict xfails, so a
+# fix turns them into failures that ask to move them to KNOWN_HAZARDS
+OPEN_HAZARDS = [
+    # a servo write raises after the window's slew step was applied: the commanded step
+    # is never delivered, and the first pulse after the driver recovers, on hold, makes it
+    ("still_on_hold", [["classifier", 4, 12000, 11], ["driver_fault", "servo", 34, 18],
+                       ["command", 32, "a0a54a3e79014ba453ed", 20]]),
+    # a power cut after the pulse that takes the hand more than a slew step from its
+    # settled record, before the moving record is written (here: torn at byte 2, which
+    # leaves the old slot as it was): the power-up commands the settled record, two steps
+    # back, into the object
+    ("slew_step", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
+                   ["classifier", 1, 16384, 17]]),
+    ("grip_force_limit", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
+                          ["classifier", 1, 16384, 17]]),
+]
+
+
+@pytest.mark.xfail(strict=True, reason="open hazard: docs/safety.md, What is left")
+@pytest.mark.parametrize("invariant,sequence", OPEN_HAZARDS, ids=[h[0] for h in OPEN_HAZARDS])
+def test_open_hazard_sequence_keeps_its_invariant(invariant, sequence):
+    v = fuzz.replay(sequence, (invariant,))
+    assert v is None, v
 
 
 @pytest.mark.parametrize("invariant,sequence,broken", _ALL, ids=_IDS)
