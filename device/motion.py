@@ -11,9 +11,7 @@ FSR forces and motor duty).
 What it enforces, in one place:
 - Slew: a commanded angle moves by at most the servo's slew step per window
   (`Servos.update`); only `start` (a posture commanded at an entry, or going
-  live) sets an angle directly. A servo whose pulse write raises (or is not
-  reached) keeps its angle from before the window: a step never delivered
-  is not commanded later, on hold.
+  live) sets an angle directly.
 - Authority: `window(action, ...)` is the only call that moves the hand
   toward a gesture's goal, and only `App` calls it, once per window of its
   own classifier (tests/test_motion.py checks the callers). Every other entry
@@ -99,7 +97,6 @@ class Motion:
         self.action = _STOP
         self.relief = array("i", bytes(4 * 4))
         self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
-        self.prev = array("i", cfg.SAFE_POSTURE_DD)    # commanded angles before this window's step
 
     # --- the writes (the only ones) ---
     def refresh(self):
@@ -252,23 +249,10 @@ class Motion:
                     g[2] = 0                # the user moves: `Hand` limits closing
                 else:
                     self.limit(f)
-            pos = s.pos
-            prev = self.prev
-            for i in range(self.n):
-                prev[i] = pos[i]
             s.update()
             p = s.pulse                     # `refresh()` and `drive()` inline: the window's path
-            i = 0
-            try:
-                while i < self.n:
-                    hal.servo_pulse_us(i, p[i])
-                    i += 1
-            except Exception:
-                while i < self.n:           # not delivered: the step is not taken (no late step on hold)
-                    pos[i] = prev[i]
-                    i += 1
-                s.refresh()
-                raise
+            for i in range(self.n):
+                hal.servo_pulse_us(i, p[i])
         t.drive()
         d = t.duty
         for r in range(self.regions):

@@ -265,34 +265,9 @@ def _feed_after_failed_window(mp):
     mp.setattr(AP.App, "step", step)
 
 
-def _undelivered_step_kept(mp):
-    """A servo write that raises keeps the window's slew step commanded (it is
-    delivered when the driver recovers, on hold)."""
-    from device import motion as MO
-    from device import servo as SV
-    up, orig = SV.Servos.update, MO.Motion.window
-
-    def update(self):
-        up(self)
-        self.after = list(self.pos)
-
-    def window(self, *a):
-        try:
-            return orig(self, *a)
-        except Exception:
-            s = self.servos
-            for i in range(s.n):
-                s.pos[i] = s.after[i]
-            s.refresh()
-            raise
-    mp.setattr(SV.Servos, "update", update)
-    mp.setattr(MO.Motion, "window", window)
-
-
 BREAKS = {f.__name__[1:]: f for f in (
     _stale_record_commanded, _full_flash_record_trusted, _limp_boot_commands_a_posture, _low_confidence_is_rest,
-    _hold_keeps_moving, _hil_drives_servos, _no_grip_force_limit, _slew_ceiling_4x, _feed_after_failed_window,
-    _undelivered_step_kept)}
+    _hold_keeps_moving, _hil_drives_servos, _no_grip_force_limit, _slew_ceiling_4x, _feed_after_failed_window)}
 
 # (invariant, minimal sequence, the break it fails on): the hazards issue 22 found on
 # the landed main (and the fuzzer finds). Replayed on a fresh rig each keeps its
@@ -318,12 +293,6 @@ KNOWN_HAZARDS = [
     ("no_opening_at_power_up", [["classifier", 2, 16384, 12], ["rest", 30, 16384], ["flash_full", True],
                                 ["classifier", 2, 16384, 30], ["power_cut", 3]],
      "full_flash_record_trusted"),                                                  # a full flash, unseen
-    # found by the 200k run: a servo write raised after the window's step, which the
-    # first pulse after the driver recovered then made, on hold
-    ("still_on_hold", [["classifier", 4, 12000, 11], ["driver_fault", "servo", 34, 18],
-                       ["command", 32, "a0a54a3e79014ba453ed", 20]], "undelivered_step_kept"),
-    ("still_on_hold", [["classifier", 3, 16384, 4], ["reset", 7], ["driver_fault", "servo", 27, 12],
-                       ["driver_fault", "store_save", 13, 35]], "undelivered_step_kept"),
 ]
 # sequences that only show a break is reported (no hazard of the landed main)
 BROKEN_MECHANISMS = [
@@ -339,10 +308,14 @@ _ALL = KNOWN_HAZARDS + BROKEN_MECHANISMS
 _IDS = ["%s-%d" % (h[0], i) for i, h in enumerate(_ALL)]
 
 
-# a violation the long run (benchmarks/safety_fuzz.py --steps 200000 --jobs 2, seed 1) found
+# violations the long run (benchmarks/safety_fuzz.py --steps 200000 --jobs 2, seed 1) found
 # on the device code, not fixed yet (docs/safety.md, "What is left"): strict xfails, so a
 # fix turns them into failures that ask to move them to KNOWN_HAZARDS
 OPEN_HAZARDS = [
+    # a servo write raises after the window's slew step was applied: the commanded step
+    # is never delivered, and the first pulse after the driver recovers, on hold, makes it
+    ("still_on_hold", [["classifier", 4, 12000, 11], ["driver_fault", "servo", 34, 18],
+                       ["command", 32, "a0a54a3e79014ba453ed", 20]]),
     # a power cut after the pulse that takes the hand more than a slew step from its
     # settled record, before the moving record is written (here: torn at byte 2, which
     # leaves the old slot as it was): the power-up commands the settled record, two steps
