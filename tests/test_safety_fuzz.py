@@ -308,7 +308,7 @@ _ALL = KNOWN_HAZARDS + BROKEN_MECHANISMS
 _IDS = ["%s-%d" % (h[0], i) for i, h in enumerate(_ALL)]
 
 
-# violations the long run (benchmarks/safety_fuzz.py --steps 200000 --jobs 2, seed 1) found
+# violations the long runs (benchmarks/safety_fuzz.py --steps 200000 --jobs 2) found
 # on the device code, not fixed yet (docs/safety.md, "What is left"): strict xfails, so a
 # fix turns them into failures that ask to move them to KNOWN_HAZARDS
 OPEN_HAZARDS = [
@@ -316,6 +316,8 @@ OPEN_HAZARDS = [
     # is never delivered, and the first pulse after the driver recovers, on hold, makes it
     ("still_on_hold", [["classifier", 4, 12000, 11], ["driver_fault", "servo", 34, 18],
                        ["command", 32, "a0a54a3e79014ba453ed", 20]]),
+    ("still_on_hold", [["classifier", 3, 16384, 4], ["reset", 7], ["driver_fault", "servo", 27, 12],
+                       ["driver_fault", "store_save", 13, 35]]),                   # (the derandomized search)
     # a power cut after the pulse that takes the hand more than a slew step from its
     # settled record, before the moving record is written (here: torn at byte 2, which
     # leaves the old slot as it was): the power-up commands the settled record, two steps
@@ -328,7 +330,8 @@ OPEN_HAZARDS = [
 
 
 @pytest.mark.xfail(strict=True, reason="open hazard: docs/safety.md, What is left")
-@pytest.mark.parametrize("invariant,sequence", OPEN_HAZARDS, ids=[h[0] for h in OPEN_HAZARDS])
+@pytest.mark.parametrize("invariant,sequence", OPEN_HAZARDS,
+                         ids=["%s-%d" % (h[0], i) for i, h in enumerate(OPEN_HAZARDS)])
 def test_open_hazard_sequence_keeps_its_invariant(invariant, sequence):
     v = fuzz.replay(sequence, (invariant,))
     assert v is None, v
