@@ -326,6 +326,8 @@ OPEN_HAZARDS = [
                    ["classifier", 1, 16384, 17]]),
     ("grip_force_limit", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
                           ["classifier", 1, 16384, 17]]),
+    ("slew_step", [["classifier", 1, 6000, 15], ["garbage", "4d0a113be98b2c6fd758bc0a0f9ee68a6ed62b", 7],
+                   ["cut_next_store_write", 6], ["classifier", 4, 8192, 13]]),     # the wrist: 813 -> 900 dd
 ]
 
 
