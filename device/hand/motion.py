@@ -11,7 +11,8 @@ FSR forces and motor duty).
 What it enforces, in one place:
 - Slew: a commanded angle moves by at most the servo's slew step per window
   (`Servos.update`); only `start` (a posture commanded at an entry, or going
-  live) sets an angle directly.
+  live) sets an angle directly. A servo whose pulse write raised keeps its
+  angle from before the window (no late step, on hold).
 - Authority: `window(action, ...)` is the only call that moves the hand
   toward a gesture's goal, and only `App` calls it, once per window of its
   own classifier (tests/test_motion.py checks the callers). Every other entry
@@ -108,6 +109,7 @@ class Motion:
         self.action = _STOP
         self.relief = array("i", bytes(4 * 4))
         self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
+        self.prev = array("i", cfg.SAFE_POSTURE_DD)    # commanded angles before this window's step
 
     # --- the writes (the only ones) ---
     def refresh(self):
@@ -272,10 +274,23 @@ class Motion:
                     g[2] = 0                # the user moves: `Hand` limits closing
                 else:
                     self.limit(f)
+            pos = s.pos
+            prev = self.prev
+            for i in range(self.n):
+                prev[i] = pos[i]
             s.update()
             p = s.pulse                     # `refresh()` and `drive()` inline: the window's path
-            for i in range(self.n):
-                hal.servo_pulse_us(i, p[i])
+            i = 0
+            try:
+                while i < self.n:
+                    hal.servo_pulse_us(i, p[i])
+                    i += 1
+            except Exception:
+                while i < self.n:           # not delivered: the step is not taken (no late step on hold)
+                    pos[i] = prev[i]
+                    i += 1
+                s.refresh()
+                raise
         t.drive()
         d = t.duty
         for r in range(self.regions):
