@@ -1,28 +1,24 @@
-"""Rerun every figure docs/reference.md quotes and print ready tables, so
-drift is visible (diff the output against docs/reference.md).
+"""Run the benchmarks behind docs/results.md, store what they printed, and
+generate docs/results.md from the stored outputs (every table there comes
+from here; nothing in it is written by hand).
 
-    python benchmarks/readme_figures.py                       # all sections
-    python benchmarks/readme_figures.py --only startup,sim    # a subset
-    python benchmarks/readme_figures.py --skip 3dc,soak       # all but the slow ones
+    python benchmarks/readme_figures.py                        # run all, print the tables
+    python benchmarks/readme_figures.py --only sim,link --write  # run, store, regenerate
+    python benchmarks/readme_figures.py --render               # regenerate from the stored outputs only
+    python benchmarks/readme_figures.py --skip 3dc,soak        # all but the slow ones
     python benchmarks/readme_figures.py --list
 
-Sections (docs/reference.md section in brackets; the command each figure comes from is
-printed above its table):
-  startup   [Trainer]          wall time of `trainer --help`, `record/eval/monitor --help` (median of 5)
-  device    [Device core]      `micropython device/bench.py`, --runs times (min-max over runs)
-  3dc       [Trainer, Table 1] `trainer compare` on every 3DC participant, ONE set of fits:
-                               the td3 rows give the within-subject bench table (the same fits as
-                               `python -m trainer.bench`), td3+fd8 the paper's Table 1
-                               (`benchmarks/compare_3dc.py`); slow (24 fits, ~3-5 min on 2 cores)
-  sim       [Simulator]        `python -m hal_sim --fast --seed 1 --json`, `benchmarks/sim_bench.py --seeds 1-5`
-  soak      [Simulator]        `python -m hal_sim --fast --seed 7 --seconds 1800` (+ 600 s under micropython); slow
-  defaults  [Default weights]  `python -m trainer.defaults --check` (regenerates in a temp folder)
-  control   [Control]          `benchmarks/control_tuning.py --participants 2-9` and `--source sim`; slow
-  link      [Serial link]      `benchmarks/link_bandwidth.py`
-Skips a section whose inputs are missing (3DC data, micropython) with a note.
+`--write` stores each section's output in docs/results/SECTION.json (the
+command, the date, the commit and what the command printed) and rewrites
+docs/results.md from every stored section; a section whose command fails
+keeps its old stored output and is named on stderr. tests/test_results_doc.py
+re-renders docs/results.md from the stored outputs and reruns the cheap
+sections (`CHEAP`) to compare their deterministic figures.
+Skips a section whose inputs are missing (3DC data, micropython, the mcu-emu kit) with a note.
 """
 
 import argparse
+import datetime
 import json
 import os
 import shutil
@@ -38,17 +34,18 @@ from host.checks import EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError  # noqa
 
 DATA = os.path.join(os.path.dirname(ROOT), "shared", "datasets", "3dc")
 ENV = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+RESULTS_MD = os.path.join(ROOT, "docs", "results.md")
+STORE = os.path.join(ROOT, "docs", "results")
+#: sections tests/test_results_doc.py reruns (seconds each, deterministic figures)
+CHEAP = ("sim1", "link")
 
 
-def say(text=""):
-    print(text, flush=True)
+class Skipped(Exception):
+    """A section's inputs are missing (the message says which)."""
 
 
-def heading(name, cmd):
-    say()
-    say("## %s" % name)
-    say("`%s`" % cmd)
-    say()
+class Failed(Exception):
+    """A section's command failed (the message is the end of its stderr)."""
 
 
 def run(cmd, **kw):
@@ -56,19 +53,42 @@ def run(cmd, **kw):
     return subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, text=True, **kw)
 
 
+def checked(cmd):
+    """stdout of `cmd` (python scripts run with this interpreter); Failed if it fails."""
+    exe = [sys.executable] + cmd[1:] if cmd[0] == "python" else cmd
+    p = run(exe)
+    if p.returncode:
+        raise Failed("`%s` exited %d: %s" % (" ".join(cmd), p.returncode, p.stderr.strip()[-300:]))
+    return p.stdout
+
+
+def last_json(text):
+    return json.loads(text.strip().splitlines()[-1])
+
+
 def micropython():
     return shutil.which("micropython", path=os.path.dirname(sys.executable) + os.pathsep
                         + os.environ.get("PATH", ""))
 
 
-# --- sections ---
+def table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
 
-def startup(a):
-    heading("startup", "python -m trainer.cli CMD --help  (wall time, median of 5)")
-    say("| command | wall (s) | torch imported |")
-    say("|---|---|---|")
-    for cmd in ("--help", "record --help", "eval --help", "monitor --help", "convert --help",
-                "fit --help"):
+
+def text_block(text):
+    return "```\n" + text.rstrip() + "\n```"
+
+
+# --- sections: run(a) -> data (JSON-able), render(data) -> markdown ---
+
+STARTUP_CMDS = ("--help", "record --help", "eval --help", "monitor --help", "convert --help", "fit --help")
+
+
+def run_startup(a):
+    rows = []
+    for cmd in STARTUP_CMDS:
         times = []
         for _ in range(5):
             t0 = time.perf_counter()
@@ -77,150 +97,294 @@ def startup(a):
         probe = run([sys.executable, "-c", "import sys; from trainer import cli; "
                      "cli.build_parser(%r); print('torch' in sys.modules)"
                      % (cmd.split()[0] if cmd != "--help" else None)])
-        say("| `trainer %s` | %.2f | %s |" % (cmd, statistics.median(times), probe.stdout.strip()))
+        rows.append([cmd, round(statistics.median(times), 2), probe.stdout.strip()])
+    return rows
 
 
-def device(a):
+def render_startup(rows):
+    return table(("command", "wall (s), median of 5", "torch imported"),
+                 [("`trainer %s`" % c, "%.2f" % t, torch) for c, t, torch in rows])
+
+
+def run_device(a):
     exe = micropython()
-    heading("device", "micropython device/bench.py  (x%d runs)" % a.runs)
     if exe is None:
-        say("skipped: no micropython on PATH")
-        return
+        raise Skipped("no micropython on PATH")
     runs = []
     for _ in range(a.runs):
         p = run([exe, "device/bench.py"])
         if p.returncode:
-            say("device/bench.py failed: %s" % p.stderr.strip()[-300:])
-            return
-        runs.append(json.loads(p.stdout.strip().splitlines()[-1]))
-    say("| pipeline | kernels | features (us) | network (us) | whole window (us) | heap per window |")
-    say("|---|---|---|---|---|---|")
+            raise Failed("device/bench.py: %s" % p.stderr.strip()[-300:])
+        r = last_json(p.stdout)
+        runs.append({fs: {impl: {k: v[k] for k in ("features_us", "network_us", "window_us", "alloc_bytes")}
+                          for impl, v in r["pipelines"][fs]["impls"].items()}
+                     for fs in ("td3", "fd8")})
+    return runs
 
+
+def render_device(runs):
     def span(vals):
         lo, hi = min(vals), max(vals)
         f = "%.1f" if hi < 20 else "%.0f"
         return f % lo if f % lo == f % hi else (f % lo) + "-" + (f % hi)
+    rows = []
     for fs, net in (("td3", "9-10-5"), ("fd8", "24-10-5")):
         for impl in ("viper", "python"):
-            rows = [r["pipelines"][fs]["impls"].get(impl) for r in runs]
-            if None in rows:
+            rs = [r[fs].get(impl) for r in runs]
+            if None in rs:
                 continue
-            say("| %s %s | %s | %s | %s | %s | %d bytes |" % (
-                fs, net, impl, span([r["features_us"] for r in rows]),
-                span([r["network_us"] for r in rows]), span([r["window_us"] for r in rows]),
-                max(r["alloc_bytes"] for r in rows)))
+            rows.append(("%s %s" % (fs, net), impl, span([r["features_us"] for r in rs]),
+                         span([r["network_us"] for r in rs]), span([r["window_us"] for r in rs]),
+                         "%d bytes" % max(r["alloc_bytes"] for r in rs)))
+    return ("unix port on this machine's x86-64, min-max over %d runs (microseconds move with load on a "
+            "shared machine):\n\n" % len(runs)
+            + table(("pipeline", "kernels", "features (us)", "network (us)", "whole window (us)",
+                     "heap per window"), rows))
 
 
-def three_dc(a):
-    import numpy as np
-    from trainer import compare
-    heading("3dc", "trainer compare pNN_train.npz --test pNN_test.npz --channels 0,3,7 --no-bench, "
-                   "participants %s" % a.participants)
-    if not os.path.isdir(a.data):
-        say("skipped: no 3DC data at %s" % a.data)
-        return
+TD_KEYS = ("accuracy_float", "accuracy_device", "accuracy_lda", "agreement")
+
+
+def run_3dc(a):
     from host.checks import int_span
-    parts = int_span(a.participants, 1, 12, "--participants")
+    from trainer import compare
+    if not os.path.isdir(a.data):
+        raise Skipped("no 3DC data at %s" % a.data)
     per = {}
-    for p in parts:
+    for p in int_span(a.participants, 1, 12, "--participants"):
         tr, te = (os.path.join(a.data, "p%02d_%s.npz" % (p, k)) for k in ("train", "test"))
         if not (os.path.isfile(tr) and os.path.isfile(te)):
-            say("p%02d: files missing, skipped" % p)
             continue
-        per[p] = compare.compare([tr], [te], channels="0,3,7", bench=False)["pipelines"]
+        res = compare.compare([tr], [te], channels="0,3,7", bench=False)["pipelines"]
+        per["p%02d" % p] = {fs: {k: float(res[fs][k]) for k in TD_KEYS + ("epochs", "train_seconds")}
+                            for fs in ("td3", "fd8")}
         print("  p%02d done" % p, file=sys.stderr, flush=True)
     if not per:
-        return
-    say("Within subject, td3 (= `python -m trainer.bench`):")
-    say()
-    say("| subject | float net | device net | LDA | agreement | epochs | training (s) |")
-    say("|---|---|---|---|---|---|---|")
-    keys = ("accuracy_float", "accuracy_device", "accuracy_lda", "agreement")
-    for p, r in per.items():
-        t = r["td3"]
-        say("| p%02d | %s | %d | %.1f |" % (p, " | ".join("%.2f" % (100 * t[k]) for k in keys),
-                                            t["epochs"], t["train_seconds"]))
-    say("| **mean** | %s | %.0f | %.1f |" % (
-        " | ".join("**%.2f**" % (100 * np.mean([r["td3"][k] for r in per.values()])) for k in keys),
-        np.mean([r["td3"]["epochs"] for r in per.values()]),
-        np.mean([r["td3"]["train_seconds"] for r in per.values()])))
-    say()
-    say("Table 1 (= `python benchmarks/compare_3dc.py`), means over %d participants:" % len(per))
-    say()
-    say("| parameter | fd8 (here) | td3 (here) |")
-    say("|---|---|---|")
+        raise Skipped("no 3DC participant files in %s" % a.data)
+    return per
+
+
+def render_3dc(per):
+    def mean(fs, k):
+        return sum(r[fs][k] for r in per.values()) / len(per)
+    rows = [(p,) + tuple("%.2f" % (100 * r["td3"][k]) for k in TD_KEYS)
+            + ("%d" % r["td3"]["epochs"], "%.1f" % r["td3"]["train_seconds"]) for p, r in per.items()]
+    rows.append(("**mean**",) + tuple("**%.2f**" % (100 * mean("td3", k)) for k in TD_KEYS)
+                + ("%.0f" % mean("td3", "epochs"), "%.1f" % mean("td3", "train_seconds")))
+    within = table(("subject", "float net", "device net", "LDA", "agreement", "epochs", "training (s)"), rows)
+    t1 = []
     for label, k, fmt in (("accuracy, float net", "accuracy_float", "%.1f %%"),
                           ("accuracy, device integer net", "accuracy_device", "%.1f %%"),
                           ("accuracy, LDA on the same features", "accuracy_lda", "%.1f %%"),
                           ("training epochs (mean)", "epochs", "%.1f"),
                           ("training time (mean)", "train_seconds", "%.1f s")):
-        vals = []
-        for fs in ("fd8", "td3"):
-            v = np.mean([r[fs][k] for r in per.values()])
-            vals.append(fmt % (100 * v if "accuracy" in k else v))
-        say("| %s | %s | %s |" % (label, vals[0], vals[1]))
+        t1.append((label,) + tuple(fmt % (100 * mean(fs, k) if "accuracy" in k else mean(fs, k))
+                                   for fs in ("fd8", "td3")))
+    return ("Within subject, td3 (the same fits as `python -m trainer.bench`), per cent of test windows:\n\n"
+            + within + "\n\nThe paper's Table 1 on 3DC (`python benchmarks/compare_3dc.py` runs the same "
+            "fits), means over %d participants (paper: frequency 95.85 %%, time 97.25 %% float accuracy, "
+            "70 / 99 epochs, 1 s / 33 s training):\n\n" % len(per)
+            + table(("parameter", "fd8", "td3"), t1))
 
 
-def sim(a):
-    heading("sim", "python -m hal_sim --fast --seed 1 --json")
-    p = run([sys.executable, "-m", "hal_sim", "--fast", "--seed", "1", "--json", "--quiet"])
-    if p.returncode:
-        say("failed: %s" % p.stderr.strip()[-300:])
-        return
-    r = json.loads(p.stdout.strip().splitlines()[-1])
-    f = r["final"]
-    say("decision accuracy %.1f %% (%.1f %% over all windows), median onset delay %g ms (raw classifier "
-        "%g ms), %d onsets missed, %d servo limit violations; final forces %s N, vibration %s"
-        % (100 * r["decision_accuracy"], 100 * r["decision_accuracy_all_windows"],
-           r["median_onset_delay_ms"], r["median_raw_onset_delay_ms"], r["onsets_missed"],
-           r["servo_limit_violations"], " / ".join("%.2f" % v for v in f["forces_n"]),
-           " / ".join("%.2f" % v for v in f["vibration"])))
-    heading("sim over seeds", "python benchmarks/sim_bench.py --seeds 1-5")
-    p = run([sys.executable, "benchmarks/sim_bench.py", "--seeds", "1-5"])
-    say(p.stdout.rstrip() if p.returncode == 0 else "failed: %s" % p.stderr.strip()[-300:])
+SIM_KEYS = ("decision_accuracy", "decision_accuracy_all_windows", "median_onset_delay_ms",
+            "median_raw_onset_delay_ms", "onsets_missed", "false_movements", "servo_limit_violations",
+            "hold_windows")
 
 
-def soak(a):
+def run_sim1(a):
+    r = last_json(checked(["python", "-m", "hal_sim", "--fast", "--seed", "1", "--json", "--quiet"]))
+    d = {k: r[k] for k in SIM_KEYS}
+    d["forces_n"] = r["final"]["forces_n"]
+    return d
+
+
+def render_sim1(d):
+    return table(("decision accuracy", "over all windows", "median onset delay (ms)", "raw classifier (ms)",
+                  "onsets missed", "false movements", "servo limit violations", "hold windows",
+                  "final forces (N)"),
+                 [("%.1f %%" % (100 * d["decision_accuracy"]), "%.1f %%" % (100 * d["decision_accuracy_all_windows"]),
+                   "%g" % d["median_onset_delay_ms"], "%g" % d["median_raw_onset_delay_ms"], d["onsets_missed"],
+                   d["false_movements"], d["servo_limit_violations"], d["hold_windows"],
+                   " / ".join("%.2f" % v for v in d["forces_n"]))])
+
+
+def run_soak(a):
+    out = []
     for extra in (["--seconds", "1800"], ["--seconds", "600", "--interpreter", "micropython"]):
-        cmd = ["python", "-m", "hal_sim", "--fast", "--seed", "7"] + extra + ["--json", "--quiet"]
-        heading("soak", " ".join(cmd))
         if "micropython" in extra and micropython() is None:
-            say("skipped: no micropython on PATH")
             continue
         t0 = time.perf_counter()
-        p = run([sys.executable] + cmd[1:])
-        if p.returncode:
-            say("failed: %s" % p.stderr.strip()[-300:])
-            continue
-        r = json.loads(p.stdout.strip().splitlines()[-1])
-        say("%d windows, %.0f s wall: decision accuracy %.2f %%, median onset delay %g ms, "
-            "%d servo limit violations, %d hold windows"
-            % (r["windows"], time.perf_counter() - t0, 100 * r["decision_accuracy"],
-               r["median_onset_delay_ms"], r["servo_limit_violations"], r["hold_windows"]))
+        r = last_json(checked(["python", "-m", "hal_sim", "--fast", "--seed", "7"] + extra + ["--json", "--quiet"]))
+        out.append({"run": " ".join(extra), "wall_s": round(time.perf_counter() - t0),
+                    **{k: r[k] for k in ("windows", "decision_accuracy", "median_onset_delay_ms", "onsets_missed",
+                                         "false_movements", "servo_limit_violations", "hold_windows")}})
+    return out
 
 
-def defaults(a):
-    heading("defaults", "python -m trainer.defaults --check")
-    p = run([sys.executable, "-m", "trainer.defaults", "--check"])
-    say("\n".join(ln for ln in p.stdout.splitlines() if ln.startswith("weights")) or
-        "failed: %s" % p.stderr.strip()[-300:])
+def render_soak(rows):
+    return table(("run", "windows", "wall (s)", "decision accuracy", "median onset delay (ms)", "onsets missed",
+                  "false movements", "servo limit violations", "hold windows"),
+                 [("`%s`" % r["run"], r["windows"], r["wall_s"], "%.2f %%" % (100 * r["decision_accuracy"]),
+                   "%g" % r["median_onset_delay_ms"], r["onsets_missed"], r["false_movements"],
+                   r["servo_limit_violations"], r["hold_windows"]) for r in rows])
 
 
-def control(a):
-    for extra in (["--participants", "2-9"], ["--source", "sim"]):
-        heading("control", "python benchmarks/control_tuning.py " + " ".join(extra))
-        p = run([sys.executable, "benchmarks/control_tuning.py"] + extra)
-        say(p.stdout.rstrip() if p.returncode == 0 else "failed: %s" % p.stderr.strip()[-300:])
+def run_defaults(a):
+    return [ln for ln in checked(["python", "-m", "trainer.defaults", "--check"]).splitlines()
+            if ln.startswith("weights")]
 
 
-def link(a):
-    heading("link", "python benchmarks/link_bandwidth.py")
-    p = run([sys.executable, "benchmarks/link_bandwidth.py"])
-    say(p.stdout.rstrip() if p.returncode == 0 else "failed: %s" % p.stderr.strip()[-300:])
+def render_defaults(lines):
+    return text_block("\n".join(lines))
 
 
-SECTIONS = {"startup": startup, "device": device, "3dc": three_dc, "sim": sim, "soak": soak,
-            "defaults": defaults, "control": control, "link": link}
+def run_link(a):
+    text = checked(["python", "benchmarks/link_bandwidth.py"])
+    budget, _, codec = text.partition("\ncodec")
+    return {"budget": budget.rstrip(), "codec": ("codec" + codec).rstrip() if codec else ""}
+
+
+def render_link(d):
+    return text_block(d["budget"] + ("\n\n" + d["codec"] if d["codec"] else ""))
+
+
+def stdout_section(cmd, needs=None):
+    """A section whose output is the human table `cmd` prints (stdout, verbatim)."""
+    def go(a):
+        if needs:
+            why = needs(a)
+            if why:
+                raise Skipped(why)
+        return checked(cmd).rstrip()
+    return go
+
+
+def _need_3dc(a):
+    return None if os.path.isdir(a.data) else "no 3DC data at %s" % a.data
+
+
+def _need_kit(a):
+    kit = os.environ.get("MCU_EMU_DIR") or os.path.join(os.path.dirname(ROOT), "shared", "tools", "mcu-emu")
+    return None if os.path.isdir(kit) and shutil.which("qemu-system-arm") else "no mcu-emu kit or qemu-system-arm"
+
+
+# name: (title, command shown above the table, run, render)
+SECTIONS = {
+    "startup": ("Start-up time of the trainer commands",
+                "python -m trainer.cli CMD --help  (wall time, median of 5)", run_startup, render_startup),
+    "device": ("Device pipeline per window (unix MicroPython, x86-64)",
+               "micropython device/bench.py  (5 runs)", run_device, render_device),
+    "mcu": ("Device code on emulated Cortex-M0/M3 (k instructions per window, heap)",
+            "python benchmarks/mcu_bench.py", stdout_section(["python", "benchmarks/mcu_bench.py"], _need_kit),
+            text_block),
+    "3dc": ("3DC within subject and the paper's Table 1",
+            "trainer compare pNN_train.npz --test pNN_test.npz --channels 0,3,7 --no-bench, participants 1-12",
+            run_3dc, render_3dc),
+    "online": ("Online replay on 3DC: what the user feels",
+               "python benchmarks/online_replay.py",
+               stdout_section(["python", "benchmarks/online_replay.py"], _need_3dc), text_block),
+    "refit": ("Re-fit after re-donning (3DC, armband turned by one electrode)",
+              "python benchmarks/refit.py", stdout_section(["python", "benchmarks/refit.py"], _need_3dc), text_block),
+    "sim1": ("Simulator: the default session",
+             "python -m hal_sim --fast --seed 1 --json", run_sim1, render_sim1),
+    "sim": ("Simulator over seeds",
+            "python benchmarks/sim_bench.py --seeds 1-5",
+            stdout_section(["python", "benchmarks/sim_bench.py", "--seeds", "1-5"]), text_block),
+    "soak": ("Simulator soak",
+             "python -m hal_sim --fast --seed 7 --seconds 1800 (and --seconds 600 --interpreter micropython) --json",
+             run_soak, render_soak),
+    "defaults": ("Default weights regenerated",
+                 "python -m trainer.defaults --check", run_defaults, render_defaults),
+    "control": ("Decision smoothing defaults on 3DC",
+                "python benchmarks/control_tuning.py --participants 2-9",
+                stdout_section(["python", "benchmarks/control_tuning.py", "--participants", "2-9"], _need_3dc),
+                text_block),
+    "signal": ("Electrode faults and signal changes",
+               "python benchmarks/signal_faults.py",
+               stdout_section(["python", "benchmarks/signal_faults.py"]), text_block),
+    "wear": ("Flash wear of the posture record",
+             "python benchmarks/posture_wear.py",
+             stdout_section(["python", "benchmarks/posture_wear.py"]), text_block),
+    "faults": ("Resets, stalls, link faults in hal_sim",
+               "python benchmarks/faults.py", stdout_section(["python", "benchmarks/faults.py"]), text_block),
+    "link": ("Serial link budget and codec",
+             "python benchmarks/link_bandwidth.py", run_link, render_link),
+}
+
+#: figures docs/results.md does not carry, and the script that reproduces each
+NOT_HERE = (
+    ("the simulated subjects against 3DC (realism, ~20 min)", "python benchmarks/sim_realism.py --json"),
+    ("everyday changes on the simulated test block", "python benchmarks/sim_realism.py --skip-real --sessions 1 "
+                                                     "--jobs 1 --changes"),
+    ("the default population's choice", "python benchmarks/sim_population.py"),
+    ("front-end gain per subject", "python benchmarks/gain_fitting.py"),
+    ("model choice on training data only", "python benchmarks/model_cv.py --participants 1-12"),
+    ("where one App step spends its instructions", "python benchmarks/mcu_app_profile.py --heap-locked"),
+    ("the long safety fuzzer run", "python benchmarks/safety_fuzz.py"),
+    ("gate and smoother cost", "micropython benchmarks/control_bench.py"),
+    ("the quickstart's steps timed", "python benchmarks/deploy_journey.py"),
+)
+
+
+# --- store and render ---
+
+def commit():
+    p = run(["git", "rev-parse", "--short", "HEAD"])
+    dirty = run(["git", "status", "--porcelain", "--untracked-files=no"]).stdout.strip()
+    return (p.stdout.strip() or "unknown") + (" (uncommitted changes)" if dirty else "")
+
+
+def store(name, data, when=None):
+    os.makedirs(STORE, exist_ok=True)
+    rec = {"section": name, "command": SECTIONS[name][1], "date": when or datetime.date.today().isoformat(),
+           "commit": commit(), "data": data}
+    with open(os.path.join(STORE, name + ".json"), "w") as f:
+        json.dump(rec, f, indent=1, sort_keys=True)
+        f.write("\n")
+
+
+def stored(folder=STORE):
+    """{section: record} of every stored output, in SECTIONS order."""
+    out = {}
+    for name in SECTIONS:
+        path = os.path.join(folder, name + ".json")
+        if os.path.isfile(path):
+            with open(path) as f:
+                out[name] = json.load(f)
+    return out
+
+
+def render_section(name, rec):
+    title, cmd, _, render = SECTIONS[name]
+    return "## %s\n\n`%s` (run %s, commit %s; stored in `docs/results/%s.json`)\n\n%s\n" % (
+        title, cmd, rec["date"], rec["commit"], name, render(rec["data"]))
+
+
+def render_all(records):
+    """docs/results.md from the stored records (deterministic: same records, same text)."""
+    parts = ["# Results\n",
+             "Generated by `python benchmarks/readme_figures.py --write` from the outputs stored in "
+             "`docs/results/`: do not edit by hand (`--render` regenerates this file; "
+             "`tests/test_results_doc.py` fails when it and the stored outputs disagree). Each table gives "
+             "the command that printed it and the date it ran; timings are this project's 2-core shared "
+             "machine. What each figure means: the script's docstring.\n"]
+    parts += [render_section(n, r) for n, r in records.items()]
+    missing = [n for n in SECTIONS if n not in records]
+    if missing:
+        parts.append("## Not run yet\n\n" + "\n".join(
+            "- %s: `python benchmarks/readme_figures.py --only %s --write`" % (SECTIONS[n][0], n)
+            for n in missing) + "\n")
+    parts.append("## Not in this file\n\nFigures quoted nowhere here, and the script that reproduces each:\n\n"
+                 + "\n".join("- %s: `%s`" % (what, cmd) for what, cmd in NOT_HERE) + "\n")
+    return "\n".join(parts)
+
+
+def write_results(path=RESULTS_MD):
+    text = render_all(stored())
+    with open(path, "w") as f:
+        f.write(text)
+    return text
 
 
 def _names(text, option):
@@ -234,10 +398,13 @@ def _names(text, option):
 
 def main(argv=None):
     ap = Parser(prog="benchmarks/readme_figures.py", description=__doc__,
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
+                formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default=None, help="comma-separated sections to run")
     ap.add_argument("--skip", default=None, help="comma-separated sections to leave out")
     ap.add_argument("--list", action="store_true", help="list the sections and exit")
+    ap.add_argument("--write", action="store_true",
+                    help="store each section's output in docs/results/ and regenerate docs/results.md")
+    ap.add_argument("--render", action="store_true", help="only regenerate docs/results.md from docs/results/")
     ap.add_argument("--runs", type=int, default=5, help="device: runs of device/bench.py (default 5)")
     ap.add_argument("--participants", default="1-12", help="3dc: participants (default 1-12)")
     ap.add_argument("--data", default=DATA, help="3dc: folder of pNN_{train,test}.npz")
@@ -256,17 +423,33 @@ def main(argv=None):
         return EXIT_USAGE
     if a.list:
         for n in SECTIONS:
-            print(n)
+            print("%-9s %s: `%s`" % (n, SECTIONS[n][0], SECTIONS[n][1]))
         return 0
+    if a.render:
+        write_results()
+        print("wrote %s from %d stored sections" % (os.path.relpath(RESULTS_MD, ROOT), len(stored())))
+        return 0
+    failed = []
     try:
         for n in names:
             t0 = time.perf_counter()
-            SECTIONS[n](a)
+            try:
+                data = SECTIONS[n][2](a)
+            except (Skipped, Failed) as e:
+                print("  %s: %s: %s" % (n, type(e).__name__.lower(), e), file=sys.stderr, flush=True)
+                failed += [n] if isinstance(e, Failed) else []
+                continue
+            if a.write:
+                store(n, data)
+            print(render_section(n, {"date": datetime.date.today().isoformat(), "commit": commit(), "data": data}),
+                  flush=True)
             print("  (%s: %.0f s)" % (n, time.perf_counter() - t0), file=sys.stderr, flush=True)
     except KeyboardInterrupt:
         print("benchmarks/readme_figures.py: interrupted (Ctrl-C)", file=sys.stderr)
         return EXIT_INTERRUPTED
-    return 0
+    if a.write:
+        write_results()
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
