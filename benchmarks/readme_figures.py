@@ -331,8 +331,10 @@ NOT_HERE = (
 
 def commit():
     p = run(["git", "rev-parse", "--short", "HEAD"])
-    dirty = run(["git", "status", "--porcelain", "--untracked-files=no"]).stdout.strip()
-    return (p.stdout.strip() or "unknown") + (" (uncommitted changes)" if dirty else "")
+    # docs and other prose do not change a figure: only code counts as a change
+    dirty = [ln for ln in run(["git", "status", "--porcelain", "--untracked-files=no"]).stdout.splitlines()
+             if not ln[3:].startswith("docs/") and not ln.endswith(".md")]
+    return (p.stdout.strip() or "unknown") + (" (uncommitted code changes)" if dirty else "")
 
 
 def store(name, data, when=None):
