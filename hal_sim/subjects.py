@@ -12,9 +12,10 @@ movement, onset ramps, spectrum and mains share come from the 3DC recordings
 (`hal_sim/calibration.py`, written by `python benchmarks/measure_3dc.py`;
 `DEFAULT_SUBJECTS` span the 12 participants' range, some easy, some hard).
 The same seed always gives the same subject. `Subject.easy()` (`--subject
-easy`) is the default subject's anatomy with the old simulator's clean,
-steady contractions, for tests of the hand rather than of the classifier;
-`Subject.legacy(n)` is the old (pre-calibration) population. The default
+easy`) is the default subject's anatomy with clean, steady contractions (no
+reaction time, the same rest every time), for tests of the hand rather than
+of the classifier; `Subject.legacy(n)` is the muscle-model population that is
+not calibrated to 3DC (`--subject legacyN`). The default
 weights are trained on subject `DEFAULT_SUBJECT`.
 
 Calibrated subjects have one electrode pair per channel (channel i over
@@ -85,8 +86,8 @@ SESSION_GAIN_SPREAD = 0.10        # lognormal sigma of electrode gain per sessio
 # --- calibrated population (3DC, see hal_sim/calibration.py) ---
 # Taken from the measurements (MEASURED): patterns and their spread, subject
 # level, rest spread between channels, mains share, effort and jitter ranges.
-# Tuned so that benchmarks/sim_realism.py measures the simulated subjects like
-# the 3DC participants (the sim-side measures are what is calibrated, since
+# Set so that benchmarks/sim_realism.py measures the simulated subjects like
+# the 3DC participants (the sim-side measures are what is matched, since
 # the physiology behind them is not observable): reaction, ramps, fluctuation,
 # spectrum scale and mix, noise share and corner, bursts, overshoot. The
 # co-contraction at direct gesture changes is not in 3DC (every elicitation
@@ -100,8 +101,8 @@ CAL_LEVEL_CLIP = (-2.2, 1.2)      # subject level (log) within these x its sd (3
 CAL_RESID_CLIP = 1.5              # pattern residuals within +/- this x their sd
 CAL_RATIO_MARGIN = (1.1, 0.85)    # drawn class RMS ratios within (1.1 x min, 0.85 x max) of 3DC (the measure reads higher)
 CAL_RATIO_LOG_SHIFT = (0.041, 0.061, 0.089, -0.115)  # added to the mean log pattern of open, grasp, wrist_a,
-                                  # wrist_b: the sim's rms_ratio medians over seeds 1-150 (3 screening
-                                  # sessions each) read 7.35, 6.22, 6.02, 9.70 without it, 3DC 7.66, 6.61, 6.58, 8.64
+                                  # wrist_b, so that the sim's rms_ratio medians (emg_stats, seeds 1-150)
+                                  # match 3DC's 7.66, 6.61, 6.58, 8.64 (the drawn patterns alone read off)
 CAL_MIN_DISTANCE = 0.40           # closest two gestures (rest included), log RMS over 3 channels;
                                   # 11 of the 12 3DC participants are at least this far apart (0.399;
                                   # one: 0.24)
@@ -132,14 +133,14 @@ CAL_DRIFT_MEAN_BASE = (0.116, -0.123, -0.22)  # ... its level mean, per subject:
                                   # c x overshoot (fit over subjects 1-12 without drift, 3 screening
                                   # sessions each; residual sd 0.018)
 CAL_DRIFT_GAIN_S = 0.92           # drift between the measure's two parts per unit rate (s; DRIFT_TAU_S 3 s) ...
-CAL_DRIFT_PATTERN_GAIN_S = 0.73   # ... and for the per-channel part (median over seeds 1-150, 3 screening
-                                  # sessions each: 0.059 at 0.83 for 3DC's 0.064)
+CAL_DRIFT_PATTERN_GAIN_S = 0.73   # ... and for the per-channel part: the value at which the sim's
+                                  # hold_drift_pattern_log median (seeds 1-150) matches 3DC's 0.064
 CAL_REST_SPAN = 0.8               # rest variation, pre-state sd and hold drift drawn over this share of
                                   # the 3DC spread
-CAL_REST_JITTER_X = 1.35         # rest jitter sd drawn in the 3DC range x this (the measure read a median
-                                  # 0.062 on the sim at 1.0, 3DC 0.086)
-CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (sim_realism's pre_log_dev
-                                  # median read 0.31 on the sim at 1.0, 3DC 0.28)
+CAL_REST_JITTER_X = 1.35         # rest jitter sd drawn in the 3DC range x this (the measure reads the
+                                  # sim's jitter low: at 1.35 its median matches 3DC's 0.086)
+CAL_PRE_X = 0.95                  # pre-state sd drawn in the 3DC range x this (the measure reads the
+                                  # sim's pre-state high: at 0.95 pre_log_dev's median is near 3DC's 0.28)
 
 
 class Subject:
@@ -396,7 +397,7 @@ class Subject:
 
     @classmethod
     def legacy(cls, seed=DEFAULT_SUBJECT):
-        """The pre-calibration population (muscle model, 100 % separable):
+        """The muscle-model population, not calibrated to 3DC (100 % separable):
         draws whose gestures are not distinguishable (see `separation`) are
         rejected and redrawn from the same seeded stream."""
         _check_seed(seed)
