@@ -21,6 +21,7 @@ import argparse
 import datetime
 import json
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -37,7 +38,7 @@ ENV = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH
 RESULTS_MD = os.path.join(ROOT, "docs", "results.md")
 STORE = os.path.join(ROOT, "docs", "results")
 #: sections tests/test_results_doc.py reruns (seconds each, deterministic figures)
-CHEAP = ("sim1", "link")
+CHEAP = ("sim1", "link", "builds")
 
 
 class Skipped(Exception):
@@ -249,6 +250,31 @@ def render_link(d):
     return text_block(d["budget"] + ("\n\n" + d["codec"] if d["codec"] else ""))
 
 
+BUILD_HEAD = re.compile(r"^(\S+) \((.*)\): (\d+) files")
+BUILD_TOTAL = re.compile(r"^total (\d+) bytes = ([\d.]+) % of the board's (\d+)-byte filesystem \((.*)\)")
+
+
+def run_builds(a):
+    import tempfile
+    from boards import profiles
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for board in profiles.HARDWARE:
+            text = checked(["python", "-m", "boards.build", board, "--out", os.path.join(tmp, board)])
+            head = [m for m in map(BUILD_HEAD.match, text.splitlines()) if m][0]
+            total = [m for m in map(BUILD_TOTAL.match, text.splitlines()) if m][0]
+            rows.append({"board": board, "name": head.group(2), "files": int(head.group(3)),
+                         "bytes": int(total.group(1)), "flash_bytes": int(total.group(3)),
+                         "pct": float(total.group(2)), "how": total.group(4)})
+    return rows
+
+
+def render_builds(rows):
+    return table(("board", "files", "bytes", "of the filesystem", "share", "compiled as"),
+                 [("`%s` (%s)" % (r["board"], r["name"]), r["files"], "{:,}".format(r["bytes"]),
+                   "{:,}".format(r["flash_bytes"]), "%.1f %%" % r["pct"], r["how"]) for r in rows])
+
+
 def stdout_section(cmd, needs=None):
     """A section whose output is the human table `cmd` prints (stdout, verbatim)."""
     def go(a):
@@ -308,6 +334,8 @@ SECTIONS = {
              stdout_section(["python", "benchmarks/posture_wear.py"]), text_block),
     "faults": ("Resets, stalls, link faults in hal_sim",
                "python benchmarks/faults.py", stdout_section(["python", "benchmarks/faults.py"]), text_block),
+    "builds": ("Board builds with the shipped weights",
+               "python -m boards.build BOARD  (every board of boards/profiles.py)", run_builds, render_builds),
     "link": ("Serial link budget and codec",
              "python benchmarks/link_bandwidth.py", run_link, render_link),
 }
