@@ -165,6 +165,7 @@ def weights_for(subject):
             fit.run_fit([os.path.join(rec, "train")], [os.path.join(rec, "test")], out=tmp,
                         feature_set="td3", model_kind="net", calibrate=True)
         os.replace(tmp, path)
+        __import__("importlib").invalidate_caches()   # the finder may have listed the folder before
     return name, load_weights(path)
 
 
