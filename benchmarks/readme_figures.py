@@ -402,7 +402,8 @@ def render_all(records):
     parts += [render_section(n, r) for n, r in records.items()]
     missing = [n for n in SECTIONS if n not in records]
     if missing:
-        parts.append("## Not run yet\n\n" + "\n".join(
+        parts.append("## No stored output\n\nNot run yet, or the command failed on the last `--write` "
+                     "(it says why on stderr):\n\n" + "\n".join(
             "- %s: `python benchmarks/readme_figures.py --only %s --write`" % (SECTIONS[n][0], n)
             for n in missing) + "\n")
     parts.append("## Not in this file\n\nFigures quoted nowhere here, and the script that reproduces each:\n\n"
