@@ -54,13 +54,14 @@ def run(cmd, **kw):
     return subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, text=True, **kw)
 
 
-def checked(cmd):
-    """stdout of `cmd` (python scripts run with this interpreter); Failed if it fails."""
+def checked(cmd, ok=(0,)):
+    """stdout of `cmd` (python scripts run with this interpreter); Failed if its exit status is
+    not in `ok`. With ok=(0, 1) -> (stdout, status) (status 1: the script says a target is missed)."""
     exe = [sys.executable] + cmd[1:] if cmd[0] == "python" else cmd
     p = run(exe)
-    if p.returncode:
+    if p.returncode not in ok:
         raise Failed("`%s` exited %d: %s" % (" ".join(cmd), p.returncode, p.stderr.strip()[-300:]))
-    return p.stdout
+    return p.stdout if ok == (0,) else (p.stdout, p.returncode)
 
 
 def last_json(text):
@@ -275,15 +276,28 @@ def render_builds(rows):
                    "{:,}".format(r["flash_bytes"]), "%.1f %%" % r["pct"], r["how"]) for r in rows])
 
 
-def stdout_section(cmd, needs=None):
-    """A section whose output is the human table `cmd` prints (stdout, verbatim)."""
+def stdout_section(cmd, needs=None, target_exit=False):
+    """A section whose output is the human table `cmd` prints (stdout, verbatim). With
+    `target_exit` the script exits 1 when one of its targets is missed: the output is kept
+    with its status ({"stdout", "exit"})."""
     def go(a):
         if needs:
             why = needs(a)
             if why:
                 raise Skipped(why)
-        return checked(cmd).rstrip()
+        if not target_exit:
+            return checked(cmd).rstrip()
+        out, status = checked(cmd, ok=(0, 1))
+        return {"stdout": out.rstrip(), "exit": status}
     return go
+
+
+def render_text(d):
+    """A stdout section: the text, and the exit status when the script says a target is missed."""
+    if isinstance(d, str):
+        return text_block(d)
+    return text_block(d["stdout"]) + ("\n\nExit status %d: the script says at least one of its targets is "
+                                      "missed (its docstring names them)." % d["exit"] if d["exit"] else "")
 
 
 def _need_3dc(a):
@@ -303,24 +317,24 @@ SECTIONS = {
                "micropython device/bench.py  (5 runs)", run_device, render_device),
     "mcu": ("Device code on emulated Cortex-M0/M3 (k instructions per window, heap)",
             "python benchmarks/mcu_bench.py", stdout_section(["python", "benchmarks/mcu_bench.py"], _need_kit),
-            text_block),
+            render_text),
     "profile": ("App step profile on the emulated Cortex-M0 (k instructions per call)",
                 "python benchmarks/mcu_app_profile.py --target armv6m",
                 stdout_section(["python", "benchmarks/mcu_app_profile.py", "--target", "armv6m"], _need_kit),
-                text_block),
+                render_text),
     "3dc": ("3DC within subject and the paper's Table 1",
             "trainer compare pNN_train.npz --test pNN_test.npz --channels 0,3,7 --no-bench, participants 1-12",
             run_3dc, render_3dc),
     "online": ("Online replay on 3DC: what the user feels",
                "python benchmarks/online_replay.py",
-               stdout_section(["python", "benchmarks/online_replay.py"], _need_3dc), text_block),
+               stdout_section(["python", "benchmarks/online_replay.py"], _need_3dc), render_text),
     "refit": ("Re-fit after re-donning (3DC, armband turned by one electrode)",
-              "python benchmarks/refit.py", stdout_section(["python", "benchmarks/refit.py"], _need_3dc), text_block),
+              "python benchmarks/refit.py", stdout_section(["python", "benchmarks/refit.py"], _need_3dc), render_text),
     "sim1": ("Simulator: the default session",
              "python -m hal_sim --fast --seed 1 --json", run_sim1, render_sim1),
     "sim": ("Simulator over seeds",
             "python benchmarks/sim_bench.py --seeds 1-5",
-            stdout_section(["python", "benchmarks/sim_bench.py", "--seeds", "1-5"]), text_block),
+            stdout_section(["python", "benchmarks/sim_bench.py", "--seeds", "1-5"]), render_text),
     "soak": ("Simulator soak",
              "python -m hal_sim --fast --seed 7 --seconds 1800 (and --seconds 600 --interpreter micropython) --json",
              run_soak, render_soak),
@@ -329,15 +343,16 @@ SECTIONS = {
     "control": ("Decision smoothing defaults on 3DC",
                 "python benchmarks/control_tuning.py --participants 2-9",
                 stdout_section(["python", "benchmarks/control_tuning.py", "--participants", "2-9"], _need_3dc),
-                text_block),
+                render_text),
     "signal": ("Electrode faults and signal changes",
                "python benchmarks/signal_faults.py",
-               stdout_section(["python", "benchmarks/signal_faults.py"]), text_block),
+               stdout_section(["python", "benchmarks/signal_faults.py"], target_exit=True), render_text),
     "wear": ("Flash wear of the posture record",
              "python benchmarks/posture_wear.py",
-             stdout_section(["python", "benchmarks/posture_wear.py"]), text_block),
+             stdout_section(["python", "benchmarks/posture_wear.py"]), render_text),
     "faults": ("Resets, stalls, link faults in hal_sim",
-               "python benchmarks/faults.py", stdout_section(["python", "benchmarks/faults.py"]), text_block),
+               "python benchmarks/faults.py", stdout_section(["python", "benchmarks/faults.py"], target_exit=True),
+               render_text),
     "builds": ("Board builds with the shipped weights",
                "python -m boards.build BOARD  (every board of boards/profiles.py)", run_builds, render_builds),
     "link": ("Serial link budget and codec",
