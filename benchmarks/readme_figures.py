@@ -13,7 +13,8 @@ command, the date, the commit and what the command printed) and rewrites
 docs/results.md from every stored section; a section whose command fails
 keeps its old stored output and is named on stderr. tests/test_results_doc.py
 re-renders docs/results.md from the stored outputs and reruns the cheap
-sections (`CHEAP`) to compare their deterministic figures.
+sections (`CHEAP`) to compare their deterministic figures. Each section's command and table:
+benchmarks/results_sections.py.
 Skips a section whose inputs are missing (3DC data, micropython, the mcu-emu kit) with a note.
 """
 
