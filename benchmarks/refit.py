@@ -127,7 +127,7 @@ def wrong_movements(mod, rec):
         lab = rec.labels[s0:s0 + n]
         if lab.min() != lab.max() or lab[0] < 0:
             continue
-        t, raw, dec, trav = online_replay.replay(model, hand_config, rec.emg[s0:s0 + n][:, chs], int(model.fs))
+        t, raw, dec, trav = online_replay.replay(model, hand_config, rec.emg[s0:s0 + n][:, chs], int(model.fs))[:4]
         segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav))
     sc = online.score(segs, rest)
     return int(sc["false_starts"]), sum(s.ms for s in segs) / 60000.0
