@@ -248,6 +248,16 @@ def bench_plausible(model, impl, reps=REPS):
             "alloc_bytes": None if _mem() is None else alloc}
 
 
+def _forget(name):
+    """Drop the weights module `name` (device.trained) once its Model is built."""
+    import device.trained
+    sys.modules.pop("device.trained." + name, None)
+    if hasattr(device.trained, name):
+        delattr(device.trained, name)
+    globals().pop(name, None)
+    gc.collect()
+
+
 def main():
     pipelines = {}
     for mod in (weights, weights_fd):
@@ -259,6 +269,7 @@ def main():
                   % (model.features, impl, r["features_us"], r["network_us"], r["window_us"],
                      r["alloc_bytes"]))
         pipelines[model.features] = {"n_in": model.n_in, "impls": res}
+    _forget("weights_fd")               # room for the App and checks below on a 143 KB board
     model = load_model(weights)
     app = {"step_us": bench_app(kernels.DEFAULT), "step_python_us": bench_app("python")}
     print("app   step %8.2f us (%s kernels), %8.2f us (python)" % (app["step_us"], kernels.DEFAULT, app["step_python_us"]))
