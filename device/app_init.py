@@ -91,6 +91,7 @@ def init(self, hal, model, cfg, classifier, posture, guard):
                                 getattr(hal, "posture_store", None),
                                 getattr(hal, "posture_fast", None))
     self.posture = posture
+    m.ahead = posture.ahead     # the store's write-ahead before a window's pulses
     if guard is None:
         guard = Guard(hal, cfg.DEADLINE_HOPS * model.hop,
                       getattr(hal, "wdt", None), self.tactile.n)

@@ -185,7 +185,7 @@ def test_a_cut_during_any_store_write_of_a_grasp_leaves_the_servos_limp_or_withi
         w = hal.posture_store.writes
         app.step()
         if hal.posture_store.writes != w:
-            records.append((app.windows, list(app.angles)))
+            records.append((app.windows, list(app.posture.saved)))     # the write-ahead's: before the step
     closed = max(r[1][1] for r in records)
     assert closed - hc.SAFE_POSTURE_DD[1] > 2 * MOVING        # the fingers closed > 60 degrees
     settle_after_grasp = [i for i, r in enumerate(records) if r[1][1] == closed][0]

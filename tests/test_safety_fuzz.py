@@ -302,10 +302,17 @@ def _undelivered_step_kept(mp):
     mp.setattr(MO.Motion, "window", window)
 
 
+def _no_write_ahead(mp):
+    """No record before the first pulse off a settled record: the moving
+    record follows the pulse that takes a servo more than a slew step away."""
+    from device.safety import posture as PO
+    mp.setattr(PO.PostureKeeper, "ahead", lambda self, prev, pos: None)
+
+
 BREAKS = {f.__name__[1:]: f for f in (
     _stale_record_commanded, _full_flash_record_trusted, _limp_boot_commands_a_posture, _low_confidence_is_rest,
     _hold_keeps_moving, _hil_drives_servos, _no_grip_force_limit, _slew_ceiling_4x, _feed_after_failed_window,
-    _undelivered_step_kept)}
+    _undelivered_step_kept, _no_write_ahead)}
 
 # (invariant, minimal sequence, the break it fails on): the hazards issue 22 found on
 # the landed main (and the fuzzer finds). Replayed on a fresh rig each keeps its
@@ -335,6 +342,16 @@ KNOWN_HAZARDS = [
     # first pulse after the driver recovered then made, on hold
     ("still_on_hold", [["classifier", 4, 12000, 11], ["driver_fault", "servo", 34, 18],
                        ["command", 32, "a0a54a3e79014ba453ed", 20]], "undelivered_step_kept"),
+    # found by the 200k runs: a power cut after the pulse that took the hand more than a slew
+    # step from its settled record, before the moving record was written (here torn at byte 2,
+    # which leaves the old slot as it was): the power-up commanded the settled record, two
+    # steps back, into the object (1312 -> 1440 dd, 5.3 N; the wrist 813 -> 900 dd)
+    ("slew_step", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
+                   ["classifier", 1, 16384, 17]], "no_write_ahead"),
+    ("grip_force_limit", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
+                          ["classifier", 1, 16384, 17]], "no_write_ahead"),
+    ("slew_step", [["classifier", 1, 6000, 15], ["garbage", "4d0a113be98b2c6fd758bc0a0f9ee68a6ed62b", 7],
+                   ["cut_next_store_write", 6], ["classifier", 4, 8192, 13]], "no_write_ahead"),
 ]
 # sequences that only show a break is reported (no hazard of the landed main)
 BROKEN_MECHANISMS = [
@@ -348,31 +365,6 @@ BROKEN_MECHANISMS = [
 ]
 _ALL = KNOWN_HAZARDS + BROKEN_MECHANISMS
 _IDS = ["%s-%d" % (h[0], i) for i, h in enumerate(_ALL)]
-
-
-# violations the long runs (benchmarks/safety_fuzz.py --steps 200000 --jobs 2) found
-# on the device code, not fixed yet (docs/safety.md, "What is left"): strict xfails, so a
-# fix turns them into failures that ask to move them to KNOWN_HAZARDS
-OPEN_HAZARDS = [
-    # a power cut after the pulse that takes the hand more than a slew step from its
-    # settled record, before the moving record is written (here: torn at byte 2, which
-    # leaves the old slot as it was): the power-up commands the settled record, two steps
-    # back, into the object
-    ("slew_step", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
-                   ["classifier", 1, 16384, 17]]),
-    ("grip_force_limit", [["classifier", 2, 6000, 20], ["set_mode", 2, False, 17], ["cut_next_store_write", 2],
-                          ["classifier", 1, 16384, 17]]),
-    ("slew_step", [["classifier", 1, 6000, 15], ["garbage", "4d0a113be98b2c6fd758bc0a0f9ee68a6ed62b", 7],
-                   ["cut_next_store_write", 6], ["classifier", 4, 8192, 13]]),     # the wrist: 813 -> 900 dd
-]
-
-
-@pytest.mark.xfail(strict=True, reason="open hazard: docs/safety.md, What is left")
-@pytest.mark.parametrize("invariant,sequence", OPEN_HAZARDS,
-                         ids=["%s-%d" % (h[0], i) for i, h in enumerate(OPEN_HAZARDS)])
-def test_open_hazard_sequence_keeps_its_invariant(invariant, sequence):
-    v = fuzz.replay(sequence, (invariant,))
-    assert v is None, v
 
 
 @pytest.mark.parametrize("invariant,sequence,broken", _ALL, ids=_IDS)

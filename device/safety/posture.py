@@ -30,14 +30,14 @@ store-fault blink, `device.app`), `errors` (the App's counter:
     `device.hand.servo`) from the record on any servo: at once;
   - when it has settled with a smaller change (a servo moved at least
     POSTURE_SAVE_MIN_DD): at most once per POSTURE_SAVE_MIN_S;
-  - during a movement, each time a servo gets more than
-    POSTURE_MOVING_SAVE_DD from the record (0: off).
+  - before the first pulse off a settled record (`ahead`), then each time
+    a servo gets more than POSTURE_MOVING_SAVE_DD from the record (0: off).
   At most one write per settle event and one per POSTURE_MOVING_SAVE_DD of
   movement; a failing store is retried at most once per POSTURE_SAVE_MIN_S.
 
 What a power cut restores (the servos have no position feedback, so this is
 how far the power-up command can be from where they were commanded):
-  - cut while settled, no write under way: within one slew step (`lag_dd`);
+  - cut while settled, no write under way: that posture (`ahead`);
   - cut during a movement, or during any write (the write is lost, the
     previous record is read): within POSTURE_MOVING_SAVE_DD + one slew step
     on every servo (the record was at most POSTURE_MOVING_SAVE_DD away the
@@ -50,8 +50,8 @@ how far the power-up command can be from where they were commanded):
 Stale: a record of the store that may be more than one slew step behind
 the servos is not commanded at power-up (`stale`, `trusted()`; `device.app`
 then leaves the servos limp, as without a record): a mid-movement record
-(written as soon as the posture is more than one slew step from a settled
-record, then every POSTURE_MOVING_SAVE_DD; flag bit 7 of the count byte),
+(written before the first pulse off a settled record, then every
+POSTURE_MOVING_SAVE_DD; flag bit 7 of the count byte),
 a newest record whose other slot fails its checks or is missing (a torn
 write; generation 0 alone is the first record, and 255 is followed by 1),
 or a store that does not take a write at power-up (`trusted()` rewrites the
@@ -218,6 +218,16 @@ class PostureKeeper:
                 self.pending = False            # nothing to write until the next movement
             elif self.since >= self.min_windows or (due == 2 and not self.failing):
                 self.pending = not self._save(pos)
+
+    def ahead(self, prev, pos):
+        """Before the pulses from `prev` to `pos` (deci-degrees, Motion): a
+        step off a settled record first writes the moving record of `prev`."""
+        if self.has_saved and not self.saved_moving and not self.failing:
+            s = self.saved
+            for i in range(self.n):
+                if pos[i] != prev[i] and pos[i] != s[i]:
+                    self._save(prev, True)
+                    return
 
     def _far(self, pos, dd):
         """A servo is more than `dd` from the record (or there is none)."""
