@@ -53,7 +53,7 @@ RULES = ("old", "settled", "new")
 RULE_TEXT = {
     "old": "old: settled, >= 1 deg, at most once per 2 s",
     "settled": "new without mid-movement records (POSTURE_MOVING_SAVE_DD = 0)",
-    "new": "new (default): + settled beyond one slew step at once, + every 30 deg of a movement",
+    "new": "new (default): + a mark before a movement, settled beyond one slew step at once, + every 30 deg",
 }
 
 

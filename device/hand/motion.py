@@ -12,9 +12,7 @@ What it enforces, in one place:
 - Slew: a commanded angle moves by at most the servo's slew step per window
   (`Servos.update`); only `start` (a posture commanded at an entry, or going
   live) sets an angle directly. A servo whose pulse write raised keeps its
-  angle from before the window (no late step, on hold). Before a window's
-  pulses it calls `ahead(prev, pos)` (the App's `PostureKeeper.ahead`: a
-  record written before a pulse leaves the settled posture).
+  angle from before the window (no late step, on hold).
 - Authority: `window(action, ...)` is the only call that moves the hand
   toward a gesture's goal, and only `App` calls it, once per window of its
   own classifier (tests/test_motion.py checks the callers). Every other entry
@@ -112,7 +110,7 @@ class Motion:
         self.relief = array("i", bytes(4 * 4))
         self.wake = array("i", cfg.SAFE_POSTURE_DD)    # where a limp boot goes live
         self.prev = array("i", cfg.SAFE_POSTURE_DD)    # commanded angles before this window's step
-        self.ahead = None       # called (prev, pos) before a window's pulses: `PostureKeeper.ahead`
+        self.ahead = None       # (prev, pos) before the pulses: `PostureKeeper.ahead` (App)
 
     # --- the writes (the only ones) ---
     def refresh(self):
