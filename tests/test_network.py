@@ -214,8 +214,10 @@ def test_written_module_roundtrips_and_truncated_file_is_refused(tmp_path):
 def test_luts_module_is_generated():
     from pathlib import Path
     from trainer import gen_luts
-    path = Path(__file__).resolve().parents[1] / "device" / "dsp" / "luts.py"
-    assert path.read_text() == gen_luts.render()
+    dsp = Path(__file__).resolve().parents[1] / "device" / "dsp"
+    assert sorted(gen_luts.FILES) == ["luts.py", "luts_fft.py"]
+    for file in gen_luts.FILES:
+        assert (dsp / file).read_text() == gen_luts.render(file)
 
 
 def test_viper_bias_offset_matches_config():

@@ -1,5 +1,5 @@
 """The inline-Thumb and viper signal-quality figures (`device/safety/quality_asm.py`,
-`device/safety/quality_viper.py`, `device/safety/quality_measure_viper.py`) equal the definition (`device.safety.quality.measure`) on
+`device/safety/quality_viper.py`, `device/safety/quality_measure_viper.py`) equal the definition (`device.safety.quality_ref.measure`) on
 every target where they exist, heap locked: short and long windows, 12- and
 16-bit spans, noise, full-scale square waves, flat signals, ramps and a slow
 wander of small steps, hops shorter than and equal to the window, both flat-run
@@ -20,6 +20,7 @@ except (ImportError, SyntaxError, AttributeError):
     A = None
 print("asm", A is not None, A is not None and Q.IMPLS[Q.DEFAULT] is A.measure)
 V = Q.measure_impls().get("viper")
+measure_ref = Q.measure_impls()["python"]
 
 
 def case(n, h, span, kind, ref):
@@ -55,7 +56,7 @@ def case(n, h, span, kind, ref):
     vip = array("i", bytes(4 * Q.NSTAT * ch))
     heap_lock()
     try:
-        Q.measure(buf, 2, p, want)
+        measure_ref(buf, 2, p, want)
         if A is not None:
             A.measure(buf, 2, p, got)
         if V is not None:
@@ -107,7 +108,8 @@ try:
 except ImportError:
     heap_lock = heap_unlock = lambda: None
 from device.safety import quality as Q
-impls = sorted(Q.JUDGE_IMPLS)
+JI = Q.judge_impls()
+impls = sorted(JI)
 print("impls", " ".join(impls), Q.JUDGE_DEFAULT)
 ch = 3
 seed = 11
@@ -142,7 +144,7 @@ for case in range(400):
         jp[Q.J_LIM] = case % 4 != 0
         heap_lock()
         try:
-            bad = Q.JUDGE_IMPLS[impl](st, bl, lim, clipped, jp)
+            bad = JI[impl](st, bl, lim, clipped, jp)
         finally:
             heap_unlock()
         row.append((bad, jp[Q.J_REASON], list(st), list(bl)))

@@ -72,7 +72,7 @@ def window_figures(recs, chs, model):
     nin, nout = model.n_in, model.n_out
     feats = array("i", bytes(4 * (nin + 2 * ch)))
     out = array("i", bytes(4 * (2 * nout + 1)))
-    q = dq.Quality(model, hand_config, dq.IMPLS["python"], dq.JUDGE_IMPLS["python"])
+    q = dq.Quality(model, hand_config, dq.measure_impls()["python"], dq.judge_impls()["python"])
     prs = plausible_layout.pairs(ch)
     hn = hop if hop < n - 1 else n - 2
     by_rep = all(len(set(r.segment_repetition.tolist())) >= 2 for r in recs)

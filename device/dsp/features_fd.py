@@ -7,7 +7,7 @@ in place on int16 scratch, bit-reversed load) in block floating point: before
 each stage, while the largest |part| (real or imaginary) shifted right by s
 exceeds BFP_LIMIT, s grows; every part is shifted right by s and the
 channel's exponent e grows by s. Twiddles are W_j = c_j - i*s_j with
-c, s = round(16384 * cos/sin(2*pi*j/N)) (Q14, from `luts.COS_Q14`);
+c, s = round(16384 * cos/sin(2*pi*j/N)) (Q14, from `luts_fft.COS_Q14`);
 t = ((b_re*c + b_im*s + 8192) >> 14) + i*((b_im*c - b_re*s + 8192) >> 14) (rounded);
 a, b -> a + t, a - t.
 For each of the channel's 8 selected bins k the feature is the power
@@ -33,7 +33,7 @@ out[9*channels + c], as the time-domain kernels do.
 
 from array import array
 
-from device.dsp.luts import COS_Q14
+from device.dsp.luts_fft import COS_Q14
 
 BINS_PER_CHANNEL = 8
 PART_LIMIT = 32752      # bound on every real/imaginary part (int16 scratch)

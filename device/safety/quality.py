@@ -252,14 +252,13 @@ class Quality:
         return bad
 
 
-from device.safety.quality_ref import judge, measure  # noqa: E402  (needs the names above)
-
-#: implementations of `measure` and `judge` (the viper twins only where MicroPython
-#: has viper, the inline-Thumb measure only on ARM); IMPLS holds the ones this port
-#: runs: on ARM the asm measure without its viper twin (`measure_impls` adds it)
-IMPLS = {"python": measure}
+#: implementations of `measure` and `judge` this port runs (the viper twins only where
+#: MicroPython has viper, the inline-Thumb measure only on ARM); the pure-Python
+#: definitions (`device.safety.quality_ref`) only where they are the default:
+#: `measure_impls` / `judge_impls` add the others (tests, benchmarks, the trainer)
+IMPLS = {}
 DEFAULT = "python"
-JUDGE_IMPLS = {"python": judge}
+JUDGE_IMPLS = {}
 JUDGE_DEFAULT = "python"
 try:
     from device.safety.quality_viper import judge as _judge_viper
@@ -278,13 +277,29 @@ except (ImportError, SyntaxError, AttributeError):
 else:
     IMPLS["asm"] = _measure_asm
     DEFAULT = "asm"
+if DEFAULT == "python" or JUDGE_DEFAULT == "python":
+    from device.safety.quality_ref import judge as _judge_ref, measure as _measure_ref
+    IMPLS["python"] = _measure_ref
+    JUDGE_IMPLS["python"] = _judge_ref
 
 
 def measure_impls():
-    """Every `measure` this port has, {name: function}: IMPLS plus, on ARM,
-    the viper twin (imported now: for tests and benchmarks; a board compiling
-    device/ from .py never compiles the one it does not run)."""
+    """Every `measure` this port has, {name: function}: IMPLS plus the pure-Python
+    definition and, on ARM, the viper twin (imported now: for tests and benchmarks; a
+    board compiling device/ from .py never compiles the ones it does not run)."""
+    if "python" not in IMPLS:
+        from device.safety.quality_ref import measure as m
+        IMPLS["python"] = m
     if _judge_viper is not None and "viper" not in IMPLS:
         from device.safety.quality_measure_viper import measure as m
         IMPLS["viper"] = m
     return IMPLS
+
+
+def judge_impls():
+    """Every `judge` this port has, {name: function}: JUDGE_IMPLS plus the
+    pure-Python definition (imported now: for tests and the trainer)."""
+    if "python" not in JUDGE_IMPLS:
+        from device.safety.quality_ref import judge as j
+        JUDGE_IMPLS["python"] = j
+    return JUDGE_IMPLS

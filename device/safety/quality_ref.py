@@ -2,7 +2,8 @@
 doc): `measure` (raw figures of each channel's window) and `judge` (steps,
 ratios, baselines and the first bad channel). The viper and inline-Thumb
 twins (`quality_viper`, `quality_measure_viper`, `quality_asm`) give the same
-integers; `device.safety.quality` re-exports both names."""
+integers; `device.safety.quality` imports them where they are the default
+(`measure_impls`, `judge_impls`: everywhere else)."""
 
 from device.safety.quality import (BASE_SHIFT, FLAT_STEP, J_CH, J_CLIP, J_FLAT, J_FRESH, J_HN, J_LIM,
                                    J_REASON, L_DIFF_MIN, L_DRIFT_Q4, L_LEVEL_Q4, L_MAINS_DIFF, L_MAINS_Q8,
