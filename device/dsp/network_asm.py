@@ -3,23 +3,18 @@ units and layout in that module). ARM MicroPython only, armv6m (Thumb-1)
 subset; elsewhere importing it raises ImportError, SyntaxError or
 AttributeError and `device.dsp.kernels` keeps the viper/Python network.
 
-`mlp(m, feats, out)` is viper: it writes the model's dimensions and the data
-addresses of its arrays into the scratch table `_TAB` (only when the model is
-not the one of the last call, which `_LAST` keeps alive so its arrays cannot
-be freed and their addresses reused) and calls `_mlp(_TAB)`. A caller with
-fixed arrays (`device.dsp.pipeline.Classifier`) builds its own table once with
-`table(m, feats, out)` and calls `core(tab)`: ~1.5 k instructions less per
-window on a Cortex-M0.
+`mlp(m, feats, out)` is viper: it writes the model's sizes and array addresses
+into the scratch table `_TAB` (only for a model other than the last call's, which
+`_LAST` keeps alive so its addresses cannot be reused) and runs the two phases on
+it: `network_in_asm.inputs` (z16 from feats), then `_mlp` (the layers and the
+confidence). A caller with fixed arrays (`device.dsp.pipeline.Classifier`) builds
+its own table once with `table(m, feats, out)` and calls `core(tab)`.
 `_TAB` words: 0 F, 1 H, 2 K, 3 log2, 4 f1, 5 f2, 6 &w16, 7 &b32, 8 &z16,
 9 &TANH_Q12, 10 &EXP_Q14, 11 &LOG2_Q8, 12 &feats, 13 &out, 16 best, 17 l_max.
-int16 loads are sign-extended with lsl/asr 16; products and sums are the
-same 32-bit values as in Python, inside +/-2**30 by the load-time bounds.
-Not re-entrant (one table): call it from the main loop only, as the others.
-
-Labels are L0, L1, ... (the name each stands for is the comment on its
-`label` line), the same names in `features_td_asm` and `network_asm`: on a
-board that compiles device/ from .py every distinct label is a qstr in RAM,
-and with descriptive names the running App used 64.9 KB of heap, 60.2 KB so.
+int16 loads are sign-extended with lsl/asr 16; products and sums are Python's,
+inside +/-2**30 by the load-time bounds. Not re-entrant (one table): main loop only.
+Labels are L0, L1, ... (what each stands for: the comment on its `label` line), the
+names every asm twin uses: compiled from .py, each distinct label is a qstr in RAM.
 """
 
 from array import array
@@ -27,6 +22,7 @@ from array import array
 import micropython
 
 from device.dsp.luts import EXP_Q14, LOG2_Q8, TANH_Q12
+from device.dsp.network_in_asm import inputs
 
 _TAB = array("i", bytes(4 * 18))
 
@@ -35,105 +31,6 @@ _TAB = array("i", bytes(4 * 18))
 def _mlp(r0):
     push({r0})
     mov(r7, r0)                 # r7: table, all along
-    # ---- inputs: z[i] = clamp(((min(u >> pre, 32767) - off) * mul) >> 8)
-    mov(r4, 255)
-    lsl(r4, r4, 7)
-    add(r4, 127)                # r4: 32767
-    mov(r5, 0)                  # r5: i
-    label(L0)                   # IN
-    ldr(r0, [r7, 48])
-    lsl(r1, r5, 2)
-    add(r0, r0, r1)
-    ldr(r0, [r0, 0])            # u = feats[i]
-    ldr(r1, [r7, 12])
-    cmp(r1, 0)
-    beq(L8)
-    add(r0, 1)                  # x = u + 1; r1: floor(log2 x) by binary search
-    mov(r1, 0)
-    mov(r2, r0)
-    lsr(r3, r2, 16)
-    beq(L1)
-    mov(r2, r3)
-    add(r1, 16)
-    label(L1)                   # L8
-    lsr(r3, r2, 8)
-    beq(L2)
-    mov(r2, r3)
-    add(r1, 8)
-    label(L2)                   # L4
-    lsr(r3, r2, 4)
-    beq(L3)
-    mov(r2, r3)
-    add(r1, 4)
-    label(L3)                   # L2
-    lsr(r3, r2, 2)
-    beq(L4)
-    mov(r2, r3)
-    add(r1, 2)
-    label(L4)                   # L1
-    lsr(r3, r2, 1)
-    beq(L5)
-    add(r1, 1)
-    label(L5)                   # L0
-    mov(r2, r1)
-    sub(r2, 7)
-    bmi(L6)
-    lsr(r0, r2)                 # x >> (b - 7)
-    b(L7)
-    label(L6)                   # LEFT
-    neg(r2, r2)
-    lsl(r0, r2)                 # x << (7 - b)
-    label(L7)                   # MANT
-    mov(r2, 127)
-    and_(r0, r2)
-    lsl(r0, r0, 1)
-    ldr(r2, [r7, 44])
-    add(r0, r0, r2)
-    ldrh(r0, [r0, 0])           # LOG2_Q8[mant]
-    lsl(r1, r1, 8)
-    add(r0, r0, r1)             # u = 256 b + LOG2_Q8[mant]
-    label(L8)                   # NOLOG
-    ldr(r6, [r7, 24])
-    lsl(r1, r5, 1)
-    add(r6, r6, r1)             # &w[i]
-    ldrh(r1, [r6, 0])
-    lsr(r0, r1)                 # t = u >> pre
-    cmp(r0, r4)
-    ble(L9)
-    mov(r0, r4)
-    label(L9)                   # T1
-    ldr(r1, [r7, 0])
-    lsl(r1, r1, 1)
-    add(r2, r6, r1)             # &w[F + i]
-    ldrh(r3, [r2, 0])
-    lsl(r3, r3, 16)
-    asr(r3, r3, 16)
-    sub(r0, r0, r3)             # t - off
-    add(r2, r2, r1)             # &w[2F + i]
-    ldrh(r3, [r2, 0])
-    lsl(r3, r3, 16)
-    asr(r3, r3, 16)
-    mul(r0, r3)
-    asr(r0, r0, 8)
-    cmp(r0, r4)
-    ble(L10)
-    mov(r0, r4)
-    label(L10)                  # T2
-    neg(r3, r4)
-    cmp(r0, r3)
-    bge(L11)
-    mov(r0, r3)
-    label(L11)                  # T3
-    ldr(r2, [r7, 32])
-    lsl(r1, r5, 1)
-    add(r2, r2, r1)
-    strh(r0, [r2, 0])           # z[i]
-    add(r5, 1)
-    ldr(r1, [r7, 0])
-    cmp(r5, r1)
-    bge(L12)                # conditional branches reach +-256 bytes only
-    b(L0)
-    label(L12)                  # IN_DONE
     # ---- hidden: h_j = tansig((b1_j + sum_i W1_ji z_i) >> f1); r6: weight pointer
     ldr(r6, [r7, 24])
     ldr(r1, [r7, 0])
@@ -381,6 +278,7 @@ def mlp(m, feats, out) -> int:
     t = ptr32(_TAB)
     t[12] = uint(ptr32(feats))
     t[13] = uint(ptr32(out))
+    inputs(_TAB)
     return int(_mlp(_TAB))
 
 
@@ -395,4 +293,8 @@ def table(m, feats, out):
     return t
 
 
-core = _mlp         # core(table) -> class index (see `table`)
+@micropython.viper
+def core(t) -> int:
+    # core(table) -> class index (see `table`): the inputs, then the layers
+    inputs(t)
+    return int(_mlp(t))
