@@ -132,7 +132,8 @@ def _encode(m):
     return {"add": 0b01000100, "cmp": 0b01000101}[g[1]] << 8 | (d >> 3) << 7 | s << 3 | (d & 7)
 
 
-@pytest.mark.parametrize("name", ["dsp/features_fd_asm", "safety/quality_asm"])
+@pytest.mark.parametrize("name", ["dsp/features_fd_asm", "dsp/features_fd_load_asm", "dsp/features_fd_bins_asm",
+                                  "safety/quality_asm"])
 def test_raw_instructions_match_their_comments(name):
     found = re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", (ROOT / "device" / (name + ".py")).read_text())
     assert len(found) >= 2

@@ -5,7 +5,10 @@ Cortex-M0/M0+ (RP2040) and M3/M4/M7; elsewhere importing it raises
 ImportError, SyntaxError or AttributeError and `device.dsp.kernels` keeps viper.
 
 `fd8(buf, base, plan, out)` is viper: it writes the plan's sizes and the data
-addresses of its arrays into the scratch table `_TAB` and calls `_fd8(_TAB)`.
+addresses of its arrays into the scratch table `_TAB` and runs three phases
+on it per channel: `features_fd_load_asm.load` (sum, rails, im = 0, the
+bit-reversed load), `_fd8` (the stages but the last) and
+`features_fd_bins_asm.bins` (the last stage's bins, MAD, rails; next channel).
 `_TAB` bytes: 0 &buf[base], 4 stride (bytes), 8 channels, 12 pre, 16 span,
 20 log2 N, 24 &rev, 28 &tw, 32 &re, 36 &im, 40 &bins, 44 &out, 48 N; the rest
 is the routine's own scratch (52 c, 56 e, 60 h, 64 bound, 68 channel address,
@@ -41,6 +44,9 @@ from array import array
 
 import micropython
 
+from device.dsp.features_fd_bins_asm import bins
+from device.dsp.features_fd_load_asm import load
+
 _TAB = array("i", bytes(4 * 28))
 
 
@@ -56,104 +62,6 @@ def _fd8(r0):
     mov(r1, r11)
     str(r1, [r7, 104])
     mov(r11, r7)                # r11: table, all along
-    ldr(r0, [r7, 0])
-    str(r0, [r7, 68])           # channel 0's first sample
-    mov(r0, 0)
-    str(r0, [r7, 52])           # c = 0
-    ldr(r1, [r7, 8])
-    cmp(r1, 0)
-    bne(L0)
-    b(L25)
-    label(L0)                   # CHAN
-    # ---- pass 1: r0 sample address, r1 end, r2 S, r3 rails, r4 x, r5 span
-    mov(r7, r11)
-    ldr(r0, [r7, 68])
-    ldr(r1, [r7, 48])
-    lsl(r1, r1, 1)
-    add(r1, r1, r0)
-    mov(r2, 0)
-    mov(r3, 0)
-    ldr(r5, [r7, 16])
-    label(L1)                   # P1
-    ldrh(r4, [r0, 0])
-    add(r2, r2, r4)
-    cmp(r4, r5)
-    beq(L2)
-    cmp(r4, 0)
-    bne(L3)
-    label(L2)                   # P1RAIL
-    add(r3, 1)
-    label(L3)                   # P1NEXT
-    add(r0, 2)
-    cmp(r0, r1)
-    bne(L1)
-    str(r3, [r7, 108])
-    ldr(r1, [r7, 20])
-    lsr(r2, r1)                 # m = S >> log2 N (S >= 0: the floor mean)
-    # ---- im = 0 (N >= 8 halfwords, 16-byte steps)
-    ldr(r0, [r7, 36])
-    ldr(r1, [r7, 48])
-    lsl(r1, r1, 1)
-    add(r1, r1, r0)
-    mov(r3, 0)
-    label(L4)                   # ZERO
-    str(r3, [r0, 0])
-    str(r3, [r0, 4])
-    str(r3, [r0, 8])
-    str(r3, [r0, 12])
-    add(r0, 16)
-    cmp(r0, r1)
-    bne(L4)
-    # ---- pass 2, bit-reversed load: r0 &rev[i], r1 re - rev, r2 channel
-    # address, r3 m, r4 sum|d|, r5 pre, r6 d, r7 v; r8 end, r9 max|d|
-    mov(r3, r2)
-    mov(r7, r11)
-    ldr(r0, [r7, 24])
-    ldr(r1, [r7, 48])
-    lsl(r1, r1, 1)
-    add(r1, r1, r0)
-    mov(r8, r1)
-    ldr(r1, [r7, 32])
-    sub(r1, r1, r0)
-    ldr(r2, [r7, 68])
-    ldr(r5, [r7, 12])
-    mov(r4, 0)
-    mov(r9, r4)
-    label(L5)                   # P2
-    ldrh(r6, [r0, 0])
-    lsl(r6, r6, 1)
-    data(2, 0x5B96)  # ldrh r6, [r2, r6]
-    sub(r6, r6, r3)             # d = x - m
-    mov(r7, r6)
-    asr(r7, r5)                 # v = d >> pre
-    data(2, 0x5247)  # strh r7, [r0, r1]
-    cmp(r6, 0)
-    bge(L6)
-    neg(r6, r6)
-    label(L6)                   # P2POS
-    add(r4, r4, r6)
-    data(2, 0x454E)  # cmp r6, r9
-    bls(L7)
-    mov(r9, r6)
-    label(L7)                   # P2MAX
-    add(r0, 2)
-    data(2, 0x4540)  # cmp r0, r8
-    bne(L5)
-    mov(r7, r11)
-    str(r4, [r7, 72])
-    mov(r0, r9)
-    mov(r1, 1)
-    lsl(r1, r5)
-    sub(r1, 1)
-    add(r0, r0, r1)
-    asr(r0, r5)
-    str(r0, [r7, 64])           # bound B = ceil(max|d| / 2**pre) >= every |v|
-    mov(r0, 0)
-    str(r0, [r7, 56])           # e = 0
-    mov(r0, 1)
-    str(r0, [r7, 60])           # h = 1
-    ldr(r0, [r7, 48])
-    str(r0, [r7, 76])           # twiddle step: 2 * (N/2) / h bytes
     # ---- stages
     label(L8)                   # STAGE
     mov(r7, r11)
@@ -228,7 +136,7 @@ def _fd8(r0):
     ldr(r1, [r7, 48])
     cmp(r0, r1)
     bne(L18)
-    b(L21)
+    b(L25)                      # the last stage: features_fd_bins_asm
     # ---- one stage: r8 4h bytes, r9 end of re, r10 im - re; table 80 &re[k], 84 &tw[k*step], 88 &re[h]
     label(L18)                  # BFLY
     ldr(r2, [r7, 60])
@@ -319,117 +227,6 @@ def _fd8(r0):
     lsr(r0, r0, 1)
     str(r0, [r7, 76])
     b(L8)
-    # ---- last stage, selected bins only: r8 &bins[8c + q], r9 &out[8c + q], r10 end
-    label(L21)                  # LAST
-    ldr(r0, [r7, 52])
-    lsl(r0, r0, 4)
-    ldr(r1, [r7, 40])
-    add(r0, r0, r1)
-    mov(r8, r0)
-    add(r0, 16)
-    mov(r10, r0)
-    ldr(r1, [r7, 52])
-    lsl(r1, r1, 5)
-    ldr(r2, [r7, 44])
-    add(r1, r1, r2)
-    mov(r9, r1)
-    label(L22)                  # BIN
-    mov(r7, r11)
-    mov(r0, r8)
-    ldrh(r0, [r0, 0])
-    lsl(r0, r0, 1)              # r0: 2k
-    ldr(r1, [r7, 28])
-    add(r1, r1, r0)
-    ldrh(r3, [r1, 0])
-    lsl(r3, r3, 16)
-    asr(r3, r3, 16)             # c
-    ldr(r2, [r7, 48])           # r2: N bytes = N/2 slots
-    add(r1, r1, r2)
-    ldrh(r4, [r1, 0])
-    lsl(r4, r4, 16)
-    asr(r4, r4, 16)             # s
-    ldr(r1, [r7, 32])
-    add(r1, r1, r0)             # &re[k]
-    ldr(r5, [r7, 36])
-    add(r5, r5, r0)             # &im[k]
-    data(2, 0x5E8E)  # ldrsh r6, [r1, r2]
-    mul(r6, r3)
-    data(2, 0x5EA8)  # ldrsh r0, [r5, r2]
-    mul(r0, r4)
-    add(r6, r6, r0)
-    asr(r6, r6, 13)
-    add(r6, 1)
-    asr(r6, r6, 1)              # tr
-    data(2, 0x5EA8)  # ldrsh r0, [r5, r2]
-    mul(r0, r3)
-    data(2, 0x5E8B)  # ldrsh r3, [r1, r2]
-    mul(r3, r4)
-    sub(r0, r0, r3)
-    asr(r0, r0, 13)
-    add(r0, 1)
-    asr(r0, r0, 1)              # ti
-    ldrh(r3, [r1, 0])
-    lsl(r3, r3, 16)
-    asr(r3, r3, 16)
-    add(r3, r3, r6)             # x = re[k] + tr
-    ldrh(r4, [r5, 0])
-    lsl(r4, r4, 16)
-    asr(r4, r4, 16)
-    add(r4, r4, r0)             # y = im[k] + ti
-    mul(r3, r3)
-    lsr(r3, r3, 1)
-    mul(r4, r4)
-    lsr(r4, r4, 1)
-    add(r3, r3, r4)             # pw = (x*x >> 1) + (y*y >> 1)
-    ldr(r1, [r7, 56])
-    lsl(r1, r1, 1)              # 2e
-    mov(r2, 1)
-    lsl(r2, r2, 30)
-    sub(r2, 1)                  # POWER_MAX
-    mov(r4, r2)
-    lsr(r4, r1)                 # lim = POWER_MAX >> 2e (0 for 2e >= 32)
-    cmp(r3, r4)
-    bls(L23)
-    mov(r3, r2)
-    b(L24)
-    label(L23)                  # PWOK
-    lsl(r3, r1)
-    label(L24)                  # PWSTORE
-    mov(r0, r9)
-    str(r3, [r0, 0])
-    add(r0, 4)
-    mov(r9, r0)
-    mov(r0, r8)
-    add(r0, 2)
-    mov(r8, r0)
-    data(2, 0x4550)  # cmp r0, r10
-    bne(L22)
-    # ---- MAD (Q4) at out[8 ch + c], rail count at out[9 ch + c]; next channel
-    ldr(r0, [r7, 72])
-    lsl(r0, r0, 4)
-    ldr(r1, [r7, 20])
-    lsr(r0, r1)
-    ldr(r1, [r7, 8])
-    ldr(r2, [r7, 52])
-    lsl(r3, r1, 5)
-    lsl(r4, r2, 2)
-    add(r3, r3, r4)
-    ldr(r4, [r7, 44])
-    add(r3, r3, r4)
-    str(r0, [r3, 0])
-    ldr(r0, [r7, 108])
-    lsl(r4, r1, 2)
-    add(r3, r3, r4)
-    str(r0, [r3, 0])
-    add(r2, 1)
-    str(r2, [r7, 52])
-    ldr(r0, [r7, 68])
-    ldr(r3, [r7, 4])
-    add(r0, r0, r3)
-    str(r0, [r7, 68])
-    cmp(r2, r1)
-    beq(L25)
-    b(L0)
     label(L25)                  # END
     mov(r7, r11)
     ldr(r1, [r7, 92])
@@ -460,4 +257,12 @@ def fd8(buf, base: int, plan, out):
     t[10] = uint(ptr16(plan.bins))
     t[11] = uint(ptr32(out))
     t[12] = p[0]
-    _fd8(_TAB)
+    t[13] = 0                   # c
+    t[17] = t[0]                # channel 0's first sample
+    c = 0
+    ch = int(p[2])
+    while c < ch:
+        load(_TAB)
+        _fd8(_TAB)
+        bins(_TAB)
+        c += 1
