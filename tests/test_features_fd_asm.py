@@ -3,7 +3,7 @@
 width, on full-scale square waves (saturated bin powers), rails, noise and
 quiet windows, with the heap locked, on both emulated boards (.py and .mpy);
 where asm_thumb is missing the module does not import. Also: every raw
-instruction it and `device/safety/quality_asm.py` emit as data() is the one its comment names."""
+instruction a `device/**/*_asm.py` module emits as data() is the one its comment names."""
 
 import re
 import subprocess
@@ -132,11 +132,13 @@ def _encode(m):
     return {"add": 0b01000100, "cmp": 0b01000101}[g[1]] << 8 | (d >> 3) << 7 | s << 3 | (d & 7)
 
 
-@pytest.mark.parametrize("name", ["dsp/features_fd_asm", "dsp/features_fd_load_asm", "dsp/features_fd_bins_asm",
-                                  "safety/quality_asm"])
-def test_raw_instructions_match_their_comments(name):
-    found = re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", (ROOT / "device" / (name + ".py")).read_text())
-    assert len(found) >= 2
-    for word, mnemonic in found:
-        assert int(word, 16) == _encode(mnemonic.strip()), mnemonic
+def test_raw_instructions_match_their_comments():
+    found = {p.relative_to(ROOT).as_posix(): re.findall(r"data\(2, 0x([0-9A-F]{4})\)  # (.*)", p.read_text())
+             for p in sorted((ROOT / "device").rglob("*_asm.py"))}
+    found = {k: v for k, v in found.items() if v}
+    assert {"device/dsp/features_fd_asm.py", "device/dsp/features_fd_load_asm.py",
+            "device/dsp/features_fd_bins_asm.py", "device/safety/quality_sums_asm.py"} <= set(found)
+    for name, words in found.items():
+        for word, mnemonic in words:
+            assert int(word, 16) == _encode(mnemonic.strip()), (name, mnemonic)
 

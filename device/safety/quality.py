@@ -252,14 +252,10 @@ class Quality:
         return bad
 
 
-#: implementations of `measure` and `judge` this port runs (the viper twins only where
-#: MicroPython has viper, the inline-Thumb measure only on ARM); the pure-Python
-#: definitions (`device.safety.quality_ref`) only where they are the default:
-#: `measure_impls` / `judge_impls` add the others (tests, benchmarks, the trainer)
-IMPLS = {}
-DEFAULT = "python"
-JUDGE_IMPLS = {}
-JUDGE_DEFAULT = "python"
+#: the `measure` / `judge` this port runs (viper twins where MicroPython has viper, the asm
+#: measure on ARM, `quality_ref`'s Python only as the default); `measure_impls` adds the rest
+IMPLS, JUDGE_IMPLS = {}, {}
+DEFAULT = JUDGE_DEFAULT = "python"
 try:
     from device.safety.quality_viper import judge as _judge_viper
 except (ImportError, SyntaxError):
@@ -284,9 +280,8 @@ if DEFAULT == "python" or JUDGE_DEFAULT == "python":
 
 
 def measure_impls():
-    """Every `measure` this port has, {name: function}: IMPLS plus the pure-Python
-    definition and, on ARM, the viper twin (imported now: for tests and benchmarks; a
-    board compiling device/ from .py never compiles the ones it does not run)."""
+    """Every `measure` this port has, {name: function}: IMPLS plus the Python definition
+    and, on ARM, the viper twin (imported now: a board never compiles what it does not run)."""
     if "python" not in IMPLS:
         from device.safety.quality_ref import measure as m
         IMPLS["python"] = m
@@ -297,8 +292,7 @@ def measure_impls():
 
 
 def judge_impls():
-    """Every `judge` this port has, {name: function}: JUDGE_IMPLS plus the
-    pure-Python definition (imported now: for tests and the trainer)."""
+    """Every `judge` this port has, {name: function}: JUDGE_IMPLS plus the Python definition."""
     if "python" not in JUDGE_IMPLS:
         from device.safety.quality_ref import judge as j
         JUDGE_IMPLS["python"] = j
