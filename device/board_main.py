@@ -50,7 +50,7 @@ except ImportError:     # CPython
 
 BOOT_GC_BYTES = 2048    # while booting: a collection every 2 KB allocated (`packed`)
 BOOT_OPT_LEVEL = 3      # while booting: the compiler keeps no line-number tables (`packed`)
-BOOT_ROOM_BYTES = 4096  # held in one block while the weights and the App's code compile (`build`),
+BOOT_ROOM_BYTES = 3072  # held in one block while the weights and the App's code compile (`build`),
                         # freed for the App's buffers (its EMG ring: one 3 KB block)
 
 

@@ -69,8 +69,8 @@ def test_mpy_runs_under_micropython(tmp_path):
     # the x64 build of the control modules imports and behaves like the source
     pkg = tmp_path / "device"
     pkg.mkdir()
-    for name in ("__init__", "config", "hand_config", "hand/__init__", "hand/control", "hand/servo",
-                 "hand/tactile"):
+    for name in ("__init__", "config", "hand_config", "hand/__init__", "hand/control", "hand/decision",
+                 "hand/servo", "hand/tactile"):
         (pkg / name).parent.mkdir(exist_ok=True)
         r = subprocess.run([str(MPY_CROSS), "-march=x64", "-o", str(pkg / (name + ".mpy")),
                             str(ROOT / "device" / (name + ".py"))], capture_output=True, text=True)
