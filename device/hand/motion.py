@@ -1,12 +1,9 @@
 """The motion authority: the one owner of the commanded posture, and the only
-code that writes servo pulses (`hal.servo_pulse_us`) and coin-motor duty
-(`hal.motor_duty`) (tests/test_motion.py scans device/ and boards/ for any
-other caller). Every path asks it: `device.app.App` (start, reset, resume,
-idle, streaming, the classifier), `device.link.hil`, `device.link.stream_mode`,
-`device.board_main`'s boot failure. Its drivers compute and write nothing
-themselves (`device.hand.servo.Servos`: slew and pulses, `device.hand.control.Hand`:
-gesture -> targets with the closing force limit, `device.hand.tactile.Tactile`:
-FSR forces and motor duty).
+code that writes servo pulses and coin-motor duty (tests/test_motion.py scans
+device/ and boards/). Every path asks it: `device.app.App`, `device.link.hil`,
+`device.link.stream_mode`, `device.board_main`'s boot failure. Its drivers write
+nothing themselves (`device.hand.servo.Servos`: slew and pulses,
+`device.hand.control.Hand`: targets, force limit; `device.hand.tactile.Tactile`).
 
 What it enforces, in one place:
 - Slew: a commanded angle moves by at most the servo's slew step per window
