@@ -439,7 +439,6 @@ FAULT_KEYS = {"name", "unintended_travel_deg", "max_step_deg", "object_dropped",
 # (docs/safety.md, "What is left"); every other row must meet it
 FAULT_ROWS_OPEN = {
     "power_cycle_mid_grasp_gap_2s",      # unpowered 2 s: the object back-drives the limp fingers, grip lost
-    "power_cut_while_closing",           # unpowered: the fingers pushed back to the object (2.6 deg), limp after
 }
 
 
