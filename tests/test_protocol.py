@@ -92,7 +92,7 @@ def damaged_streams(draw):
     seq0 = draw(st.integers(0, 65535))
     sent = encode(frames, seq0)
     stream = bytearray()
-    yielded = []            # seqs expected out, in order
+    order = []              # (seq, None) expected out; (seq, start, wire) truncated
     dups = 0
     for seq, t, payload, wire in sent:
         if draw(st.booleans()):
@@ -100,8 +100,9 @@ def damaged_streams(draw):
         op = draw(st.sampled_from(["keep", "keep", "drop", "truncate", "corrupt", "dup"]))
         if op == "keep":
             stream += wire
-            yielded.append(seq)
+            order.append((seq, None))
         elif op == "truncate":
+            order.append((seq, len(stream), wire))
             stream += wire[:draw(st.integers(1, len(wire) - 1))]
         elif op == "corrupt":
             pos = draw(st.integers(0, len(wire) - 1))
@@ -110,8 +111,11 @@ def damaged_streams(draw):
             stream += bad
         elif op == "dup":
             stream += wire + wire
-            yielded.append(seq)
+            order.append((seq, None))
             dups += 1
+    # a truncated frame whose missing tail the next bytes happen to supply is intact
+    # again (e.g. its last CRC byte 0xA5 = the next frame's first sync byte)
+    yielded = [o[0] for o in order if len(o) == 2 or stream[o[1]:o[1] + len(o[2])] == o[2]]
     return sent, bytes(stream), yielded, dups
 
 

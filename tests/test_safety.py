@@ -498,6 +498,8 @@ from device.app import App
 from device.link import frames as F
 from device.link.stream_mode import StreamMode
 from linkwire import Wire
+import gc
+gc.collect()                # the imports' compile garbage, before the App's 3 KB ring
 hal = FakeHAL()
 app = App(hal, classifier=ScriptedClassifier(bytes([0] * 50)))
 app.start()
