@@ -146,9 +146,11 @@ class ReplayHAL:
         pass
 
 
-def replay(model, cfg, emg, fs):
+def replay(model, cfg, emg, fs, held=None):
     """Run `emg` [n, model.channels] through a fresh `App`: per window its end
-    time (ms from the segment start), raw class, decision, servo travel (deg)."""
+    time (ms from the segment start), raw class, decision, servo travel (deg).
+    `held`: a list that gets each window's `App.hold` (True: the hand held, so
+    the decision moved nothing)."""
     hal = ReplayHAL(emg, fs, model.adc_min, model.adc_max, model.hop)
     app = App(hal, model=model, cfg=cfg)
     app.start()
@@ -167,6 +169,8 @@ def replay(model, cfg, emg, fs):
             dec.append(app.decision)
             speed.append(app.hand.scale_q8)
             level.append(sum(act[c] for c in range(len(act))) // len(act))
+            if held is not None:
+                held.append(app.hold)
         elif hal.done and not app.clf.ring.ready():
             break
     return t, raw, dec, trav, speed, level

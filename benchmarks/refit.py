@@ -23,7 +23,13 @@ c + 1 (and, the other direction, c - 1) modulo 10: a model trained on channels
                            through the device App with the old weights from a
                            fresh start (`online_replay.replay`): movements other
                            than the label started (`trainer.online` false starts)
-                           per minute of all segments
+                           while the hand is not held, per minute of all segments
+                           (in a hold the decision moves nothing: its windows
+                           count as rest)
+  shifted_no_refit_held_per_min
+                           the same replay: wrong starts of the decision in
+                           windows the hand held (the signal checks caught them),
+                           per minute
 
 The short refit recording is cut from the rotated TRAIN file: its first
 repetition (cycle 1) of every gesture, each segment capped at SEGMENT_MAX_S,
@@ -114,23 +120,32 @@ def accuracy(qm, rec, chs):
 
 
 def wrong_movements(mod, rec):
-    """(movements other than the label started, minutes) of every single-gesture
-    segment of `rec` replayed through the device App from a fresh start."""
+    """(movements other than the label started while the hand is not held,
+    such starts in held windows, minutes) of every single-gesture segment of
+    `rec` replayed through the device App from a fresh start."""
     from device import hand_config
     from device.model import load_model
     from trainer import online
     model = load_model(mod)
     chs = list(model.electrodes)
     rest = list(model.class_names).index(hand_config.REST_NAME)
-    segs = []
+    moved = held = 0
+    ms = 0.0
     for s0, n in zip(rec.segment_starts.tolist(), rec.segment_lengths.tolist()):
         lab = rec.labels[s0:s0 + n]
         if lab.min() != lab.max() or lab[0] < 0:
             continue
-        t, raw, dec, trav = online_replay.replay(model, hand_config, rec.emg[s0:s0 + n][:, chs], int(model.fs))[:4]
-        segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav))
-    sc = online.score(segs, rest)
-    return int(sc["false_starts"]), sum(s.ms for s in segs) / 60000.0
+        hold = []
+        t, raw, dec, trav = online_replay.replay(model, hand_config, rec.emg[s0:s0 + n][:, chs], int(model.fs),
+                                                 held=hold)[:4]
+        hold = np.asarray(hold, dtype=bool)
+        seg = online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav)
+        starts = online._starts(seg, rest)
+        held += int(np.sum(starts & hold))
+        seg.dec = np.where(hold, rest, seg.dec)       # a held hand moves nothing
+        moved += online.false_starts(seg, rest)
+        ms += seg.ms
+    return moved, held, ms / 60000.0
 
 
 def participant(name, train, test, channels, tune, use_cache, tmp, log):
@@ -169,18 +184,19 @@ def participant(name, train, test, channels, tune, use_cache, tmp, log):
         r["refit_model"] = rr["model"]
         r["shifted_refit_counts"] = accuracy(export.from_module(export.load_weights_module(new_path)),
                                              te_r, chs)
-        r["wrong_movements"], r["minutes"] = wrong_movements(old_mod, te_r)
+        r["wrong_movements"], r["held_starts"], r["minutes"] = wrong_movements(old_mod, te_r)
         r["shifted_no_refit_wrong_movement_per_min"] = r["wrong_movements"] / r["minutes"]
+        r["shifted_no_refit_held_per_min"] = r["held_starts"] / r["minutes"]
         for key in ("shifted_no_refit", "shifted_fresh_fit_short", "shifted_refit"):
             c, n = r[key + "_counts"]
             r[key] = c / n
         row["directions"]["%+d" % d] = r
         if log:
             log("%s %+d: same %.3f, no refit %.3f, fresh short %.3f (%s), refit %.3f (%s), %.1f s "
-                "recording, %.1f s wall, %d wrong movements in %.2f min"
+                "recording, %.1f s wall, %d wrong movements (%d more held) in %.2f min"
                 % (name, d, row["same_position"], r["shifted_no_refit"], r["shifted_fresh_fit_short"],
                    r["fresh_model"], r["shifted_refit"], r["refit_model"], r["refit_recording_s"],
-                   r["refit_wall_s"], r["wrong_movements"], r["minutes"]))
+                   r["refit_wall_s"], r["wrong_movements"], r["held_starts"], r["minutes"]))
     dirs = list(row["directions"].values())
     for key in ("shifted_no_refit", "shifted_fresh_fit_short", "shifted_refit"):
         c = sum(x[key + "_counts"][0] for x in dirs)
@@ -188,8 +204,9 @@ def participant(name, train, test, channels, tune, use_cache, tmp, log):
         row[key] = c / n
     row["refit_recording_s"] = float(np.mean([x["refit_recording_s"] for x in dirs]))
     row["refit_wall_s"] = float(max(x["refit_wall_s"] for x in dirs))
-    row["shifted_no_refit_wrong_movement_per_min"] = (sum(x["wrong_movements"] for x in dirs)
-                                                      / sum(x["minutes"] for x in dirs))
+    for key, n in (("shifted_no_refit_wrong_movement_per_min", "wrong_movements"),
+                   ("shifted_no_refit_held_per_min", "held_starts")):
+        row[key] = sum(x[n] for x in dirs) / sum(x["minutes"] for x in dirs)
     return row
 
 
@@ -205,8 +222,9 @@ def pool(rows):
     out["refit_recording_s_max"] = float(max(x["refit_recording_s"] for x in dirs))
     out["refit_wall_s"] = float(max(x["refit_wall_s"] for x in dirs))
     out["refit_wall_s_mean"] = float(np.mean([x["refit_wall_s"] for x in dirs]))
-    out["shifted_no_refit_wrong_movement_per_min"] = (sum(x["wrong_movements"] for x in dirs)
-                                                      / sum(x["minutes"] for x in dirs))
+    for key, n in (("shifted_no_refit_wrong_movement_per_min", "wrong_movements"),
+                   ("shifted_no_refit_held_per_min", "held_starts")):
+        out[key] = sum(x[n] for x in dirs) / sum(x["minutes"] for x in dirs)
     out["refit_over_same_position"] = out["shifted_refit"] / out["same_position"]
     out["refit_beats_fresh"] = out["shifted_refit"] > out["shifted_fresh_fit_short"]
     return out
@@ -251,13 +269,14 @@ def main(argv=None):
     print("re-fit after rotating the armband by one electrode (both directions), channels %s, %s"
           % (a.channels, "scored on the train files' cycles 2-4 (--tune)" if a.tune else "scored on the test files"))
     print("| participant | same position | shifted, no re-fit | shifted, fresh fit on the short recording "
-          "| shifted, re-fit | recording (s) | re-fit wall (s) | wrong movements / min, no re-fit |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| shifted, re-fit | recording (s) | re-fit wall (s) | wrong movements / min, no re-fit "
+          "| held instead / min |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows + [dict(pooled, name="**pooled**")]:
-        print("| %s | %.3f | %.3f | %.3f | %.3f | %.1f | %.1f | %.2f |"
+        print("| %s | %.3f | %.3f | %.3f | %.3f | %.1f | %.1f | %.2f | %.2f |"
               % (r["name"], r["same_position"], r["shifted_no_refit"], r["shifted_fresh_fit_short"],
                  r["shifted_refit"], r["refit_recording_s"], r["refit_wall_s"],
-                 r["shifted_no_refit_wrong_movement_per_min"]))
+                 r["shifted_no_refit_wrong_movement_per_min"], r["shifted_no_refit_held_per_min"]))
     print("targets: re-fit / same position %.3f (>= 0.95 %s), re-fit > fresh fit %s, recording <= 30 s "
           "(longest %.1f s) %s, wrong movements without a re-fit %.2f / min (<= 1 %s)"
           % (pooled["refit_over_same_position"], "met" if pooled["refit_over_same_position"] >= 0.95 else "NOT met",
