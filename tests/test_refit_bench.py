@@ -60,3 +60,36 @@ def test_wrong_starts_in_a_hold_count_as_held(monkeypatch, hold, moved, held):
     got = bench.wrong_movements(mod, rec)
     assert got[:2] == (moved, held)
     assert got[2] == pytest.approx(1.0 / 60.0)
+
+
+def _separation():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("misfit_separation", ROOT / "benchmarks" / "misfit_separation.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("argv", [["--participants", "one"], ["--data", "/nonexistent/folder"]])
+def test_separation_mistakes_are_one_line_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        _separation().main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("misfit_separation.py: ")
+
+
+def test_separation_class_model_units():
+    """1.0 is the largest training D; the class mean is 0; a far window is beyond; a window at
+    another class's mean is nearer that class (`other` below 1)."""
+    sep = _separation()
+    rng = np.random.default_rng(5)
+    za = rng.normal(0, 400, (60, 4)).astype(np.int64)
+    zb = za + 4000
+    g = np.repeat([0, 1, 2], 20)
+    a, b = sep.ClassModel(za, g), sep.ClassModel(zb, g)
+    assert a.train_in.max() == pytest.approx(1.0)
+    assert a.diag(a.mu[None, :])[0] == 0
+    v = a.values(np.vstack([a.mu, b.mu]), [b])
+    assert v["diag"][1] > 1.0 and v["full"][1] > 1.0 and v["nn"][1] > 1.0
+    assert v["other"][0] > 1.0 > v["other"][1]
