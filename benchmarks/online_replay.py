@@ -268,6 +268,7 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
             t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
             segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav,
                                        speed_q8=speed, level_q4=level))
+        online.mark_onsets(segs, rest, 1000.0 * window / rec.fs)
         sc = online.score(segs, rest)
         sc.update(online.speed_error(segs, rest, model.speed, *_speed_range(cfg)))
         speed_segs.append((segs, model.speed))

@@ -186,8 +186,12 @@ class Streams:
     """Out-of-fold raw classes, confidences and activity of every training window."""
 
     def __init__(self, labels, raw, conf, act, group, rid, end, fs, n_classes, rest,
-                 gain=1.0, rest_act=None, continues=None):
+                 gain=1.0, rest_act=None, continues=None, window=None):
         self.labels, self.raw, self.conf, self.act = labels, raw, conf, act
+        # window length (samples): with it, timing is scored from each run's EMG
+        # onset (`trainer.online.mark_onsets`, found once: it depends on no setting)
+        self.window = window
+        self._onsets = None
         self.gain = gain
         # the device's gate level comes from the training recording as it was
         self.rest_act = act if rest_act is None else rest_act
@@ -256,8 +260,15 @@ class Streams:
                     n_rest += len(idx)
                     leak += sum(1 for t in gated if t != self.rest)
                 segs.append(online.Segment(lab, 1000.0 * (self.end[idx[-1]]) / self.fs,
-                                           t_ms, self.raw[idx], dec, start=start))
+                                           t_ms, self.raw[idx], dec, start=start,
+                                           level_q4=self.act[idx].mean(axis=1)))
                 start = dec[-1]
+        if self.window:
+            if self._onsets is None:
+                online.mark_onsets(segs, self.rest, 1000.0 * self.window / self.fs)
+                self._onsets = [sg.onset_ms for sg in segs]
+            for sg, o in zip(segs, self._onsets):
+                sg.onset_ms = o
         sc = online.score(segs, self.rest)
         sc["rest_leak"] = leak / n_rest if n_rest else 0.0
         sc["release_false_starts"] = released
@@ -292,7 +303,7 @@ def oof_streams(recs, chs, window, hop, feature_set, params, transform, group_ki
             raw[sel], conf[sel] = qm.predict(fg[sel])
         ag = np.round(act * gain).astype(np.int64)
         out.append(Streams(win.labels, raw, conf, ag, group, rid, end, fs, n_classes, rest,
-                           gain, act, cont))
+                           gain, act, cont, window))
     return out
 
 

@@ -26,10 +26,28 @@ Scores (`score(segments, rest)`):
                        started before the first correct decision (or, if it is
                        never correct, anywhere), fraction
   within_300ms, within_500ms  active segments whose first correct decision ends
-                       at or before 300 / 500 ms from the segment start, fraction
-  median_time_to_correct_ms  over active segments, a never-correct one counting
-                       as infinitely late (None if that is the median)
+                       at or before 300 / 500 ms after the user's EMG onset
+                       (`mark_onsets`; the segment start where none is marked),
+                       fraction
+  median_time_to_correct_ms  the same time, median over active segments, a
+                       never-correct one counting as infinitely late (None if
+                       that is the median)
   mean_time_to_correct_ms    the mean, a never-correct segment counting as its length
+  within_300ms_from_cue, within_500ms_from_cue, median_time_to_correct_from_cue_ms
+                       the same from the segment start (the prompt), which
+                       includes the user's reaction time
+  median_emg_onset_ms  median EMG onset over active segments (ms after the start)
+
+Timing from the EMG onset is the delay the user feels: the hand cannot answer
+muscles that have not started. In a cued recording (3DC: one file per
+elicitation, started at the prompt) a user's muscles start up to several
+hundred ms after the segment start, and that reaction time is no delay of the
+hand's. The onset is found on the segment's own activity by a fixed rule (not
+fitted): the first window whose mean activity has risen ONSET_FRACTION of the
+way from the user's rest level (the median of the rest segments scored with
+it) to the segment's held level (its median from STEADY_MS on); the onset is
+that window's *start*, the earliest time it can have begun, so the delay is
+never understated by the window's length.
   steady_correct       windows ending >= 500 ms into an active segment whose
                        decision is the label, fraction
   window_accuracy      raw classifier == label over every window, fraction
@@ -40,6 +58,7 @@ import math
 import numpy as np
 
 STEADY_MS = 500.0
+ONSET_FRACTION = 0.1      # of the rise from rest to the held level: the EMG onset (a low, conservative mark)
 
 
 class Segment:
@@ -48,6 +67,7 @@ class Segment:
     def __init__(self, label, ms, t_ms, raw, dec, travel_deg=None, start=None, speed_q8=None,
                  level_q4=None):
         self.label = int(label)
+        self.onset_ms = 0.0         # the user's EMG onset (ms from the start), `mark_onsets`
         self.start = None if start is None else int(start)   # None: rest (a fresh start)
         self.ms = float(ms)
         self.t_ms = np.asarray(t_ms, dtype=np.float64)
@@ -97,6 +117,40 @@ def first_correct_ms(seg):
     return float(seg.t_ms[hit[0]]) if hit.size else math.inf
 
 
+def emg_onset_ms(seg, rest_level_q4, window_ms):
+    """The EMG onset of an active segment (ms from its start; module docstring):
+    the start of the first window whose `level_q4` reaches rest +
+    ONSET_FRACTION x (held - rest); 0.0 when the first window already does, or
+    the segment has no held part, no rise above rest, or no levels."""
+    if seg.level_q4 is None or not len(seg.level_q4):
+        return 0.0
+    lv = seg.level_q4.astype(np.float64)
+    held_m = seg.t_ms >= STEADY_MS
+    if not held_m.any():
+        return 0.0
+    held = float(np.median(lv[held_m]))
+    if held <= rest_level_q4:
+        return 0.0
+    hit = np.nonzero(lv >= rest_level_q4 + ONSET_FRACTION * (held - rest_level_q4))[0]
+    if not hit.size:
+        return 0.0
+    return max(0.0, float(seg.t_ms[hit[0]]) - window_ms)
+
+
+def mark_onsets(segments, rest, window_ms):
+    """Set `onset_ms` of every active segment of ONE user's `segments`, against
+    the median `level_q4` of their rest segments (no rest levels: onsets stay
+    0.0, timing from the segment start). Returns the rest level (Q4) or None."""
+    lv = [s.level_q4 for s in segments if s.label == rest and s.level_q4 is not None and len(s.level_q4)]
+    if not lv:
+        return None
+    r = float(np.median(np.concatenate(lv)))
+    for s in segments:
+        if s.label != rest:
+            s.onset_ms = emg_onset_ms(s, r, window_ms)
+    return r
+
+
 def _prev(seg, rest):
     """Per window, the decision before it (`seg.start`, or rest, before the first)."""
     return np.concatenate([[rest if seg.start is None else seg.start], seg.dec[:-1]])
@@ -138,7 +192,9 @@ def score(segments, rest):
     n_wrong = sum(false_starts(s, rest) for s in act)
     travel = sum(float(s.travel_deg.sum()) for s in rest_segs)
     lo, hi = poisson_ci(n_on)
-    firsts = np.array([first_correct_ms(s) for s in act]) if act else np.zeros(0)
+    cue = np.array([first_correct_ms(s) for s in act]) if act else np.zeros(0)
+    onsets = np.array([s.onset_ms for s in act]) if act else np.zeros(0)
+    firsts = np.maximum(cue - onsets, 0.0)     # from the EMG onset (inf stays inf)
     steady_ok = steady_n = 0
     for s in act:
         m = s.t_ms >= STEADY_MS
@@ -147,7 +203,8 @@ def score(segments, rest):
     n_win = sum(len(s.raw) for s in segments)
     n_ok = sum(int(np.sum(s.raw == s.label)) for s in segments)
     med = float(np.median(firsts)) if act else math.inf
-    capped = [min(f, s.ms) for f, s in zip(firsts.tolist(), act)]
+    med_cue = float(np.median(cue)) if act else math.inf
+    capped = [min(f, s.ms - s.onset_ms) for f, s in zip(firsts.tolist(), act)]
 
     def frac(a, b):
         return a / b if b else None
@@ -171,6 +228,10 @@ def score(segments, rest):
         "within_500ms": frac(int(np.sum(firsts <= 500.0)), len(act)),
         "never_correct_segments": int(np.sum(np.isinf(firsts))),
         "median_time_to_correct_ms": None if math.isinf(med) else med,
+        "within_300ms_from_cue": frac(int(np.sum(cue <= 300.0)), len(act)),
+        "within_500ms_from_cue": frac(int(np.sum(cue <= 500.0)), len(act)),
+        "median_time_to_correct_from_cue_ms": None if math.isinf(med_cue) else med_cue,
+        "median_emg_onset_ms": float(np.median(onsets)) if act else None,
         "mean_time_to_correct_ms": float(np.mean(capped)) if act else None,
         "steady_correct": frac(steady_ok, steady_n),
         "window_accuracy": frac(n_ok, n_win),
