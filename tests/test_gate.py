@@ -130,6 +130,53 @@ def test_online_scores_of_hand_made_segments():
     assert s["window_accuracy"] == pytest.approx(25 / 40)
 
 
+def test_timing_is_scored_from_the_users_emg_onset_not_the_prompt():
+    # 64 ms windows every 32 ms; rest level 10 (Q4). The user reacts late: the
+    # activity stays at rest for 10 windows, then rises to a held 110.
+    t = [64 + 32 * i for i in range(40)]
+    rest = online.Segment(0, 1312, t, [0] * 40, [0] * 40, level_q4=[10] * 40)
+    level = [10] * 10 + [60] + [110] * 29            # window 10 (ends 384 ms) crosses 10 + 0.1 * 100
+    dec = [0] * 16 + [2] * 24                          # first right at window 16: ends 576 ms
+    late = online.Segment(2, 1312, t, [2] * 40, dec, level_q4=level)
+    assert online.mark_onsets([rest, late], 0, 64.0) == 10.0
+    assert late.onset_ms == 384.0 - 64.0               # the crossing window's start
+    s = online.score([rest, late], 0)
+    assert s["median_time_to_correct_ms"] == 576.0 - 320.0 and s["within_300ms"] == 1.0
+    assert s["median_time_to_correct_from_cue_ms"] == 576.0 and s["within_500ms_from_cue"] == 0.0
+    assert s["median_emg_onset_ms"] == 320.0
+    # already contracting at the start, or no levels at all: timed from the start
+    early = online.Segment(2, 1312, t, [2] * 40, dec, level_q4=[110] * 40)
+    bare = online.Segment(2, 1312, t, [2] * 40, dec)
+    online.mark_onsets([rest, early, bare], 0, 64.0)
+    assert early.onset_ms == 0.0 and bare.onset_ms == 0.0
+    assert online.score([early], 0)["median_time_to_correct_ms"] == 576.0
+    # a correct decision before the marked onset counts as no delay, never a negative one
+    keen = online.Segment(2, 1312, t, [2] * 40, [0] * 8 + [2] * 32, level_q4=level)
+    online.mark_onsets([rest, keen], 0, 64.0)
+    assert online.score([keen], 0)["median_time_to_correct_ms"] == 0.0
+
+
+def test_calibration_streams_time_each_run_from_its_emg_onset():
+    # one group of two runs: rest, then a grasp whose activity rises 320 ms in;
+    # the classifier is right from the rise on, so the onset-timed delay is one window
+    n_r, n_g = 30, 40
+    labels = np.array([0] * n_r + [2] * n_g)
+    act_g = [[10, 10, 10]] * 10 + [[200, 200, 200]] * (n_g - 10)
+    act = np.array([[10, 10, 10]] * n_r + act_g)
+    raw = np.array([0] * n_r + [0] * 10 + [2] * (n_g - 10))
+    conf = np.full(len(labels), 16000)
+    rid = np.array([0] * n_r + [1] * n_g)
+    end = np.concatenate([64 + 32 * np.arange(n_r), 64 + 32 * np.arange(n_g)])
+    group = np.zeros(len(labels), dtype=np.int64)
+    kw = dict(gain=1.0, rest_act=act, continues=None)
+    timed = calibrate.Streams(labels, raw, conf, act, group, rid, end, 1000.0, 5, 0, window=64, **kw)
+    cued = calibrate.Streams(labels, raw, conf, act, group, rid, end, 1000.0, 5, 0, **kw)
+    a, b = timed.score([0] * 5, 0.0, 1, 1), cued.score([0] * 5, 0.0, 1, 1)
+    assert a["median_emg_onset_ms"] == 320.0
+    assert a["median_time_to_correct_ms"] == b["median_time_to_correct_ms"] - a["median_emg_onset_ms"]
+    assert b["median_emg_onset_ms"] == 0.0 and a["within_300ms"] == 1.0 and b["within_300ms"] == 0.0
+
+
 def test_poisson_interval_matches_the_exact_garwood_values():
     lo, hi = online.poisson_ci(0)
     assert lo == 0 and hi == pytest.approx(3.689, abs=1e-3)
