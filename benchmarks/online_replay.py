@@ -307,7 +307,7 @@ KEYS = (("rest_onsets_per_min", "rest onsets / min", "%.2f"),
         ("median_time_to_correct_ms", "median time to correct ms", "%s"),
         ("median_emg_onset_ms", "median EMG onset after the prompt ms", "%s"),
         ("within_500ms_from_cue", "correct within 500 ms of the prompt", "%.3f"),
-        ("steady_correct", "steady correct (>= 500 ms)", "%.3f"),
+        ("steady_correct", "steady correct (>= 500 ms after the onset)", "%.3f"),
         ("window_accuracy", "window accuracy (raw)", "%.3f"),
         ("never_correct_segments", "never correct", "%d"),
         ("speed_error", "speed error", "%.3f"))
@@ -377,11 +377,12 @@ def main(argv=None):
              pooled["active_segments"], pooled["false_starts"], pooled["wrong_starts"]))
     print("timing: time to correct and within 300/500 ms from each active segment's EMG onset (the first "
           "window whose activity has risen %.0f %% of the way from the user's rest level to the segment's held "
-          "level; its start), the user's reaction to the prompt excluded; from the prompt: within 300 ms %s, "
-          "within 500 ms %s, median %s ms"
+          "level; its start), the user's reaction to the prompt excluded, and steady correct from 500 ms after "
+          "it; from the prompt: within 300 ms %s, within 500 ms %s, median %s ms, steady correct %s"
           % (100 * online.ONSET_FRACTION, _fmt("%.3f", pooled["within_300ms_from_cue"]),
              _fmt("%.3f", pooled["within_500ms_from_cue"]),
-             _fmt("%s", pooled["median_time_to_correct_from_cue_ms"])))
+             _fmt("%s", pooled["median_time_to_correct_from_cue_ms"]),
+             _fmt("%.3f", pooled["steady_correct_from_cue"])))
     ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
     print("speed (proportional %s): speed error %s over %d segments (mean |commanded - reference| speed "
           "fraction, reference from each test segment's held contraction level and the user's "

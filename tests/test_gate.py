@@ -144,6 +144,8 @@ def test_timing_is_scored_from_the_users_emg_onset_not_the_prompt():
     assert s["median_time_to_correct_ms"] == 576.0 - 320.0 and s["within_300ms"] == 1.0
     assert s["median_time_to_correct_from_cue_ms"] == 576.0 and s["within_500ms_from_cue"] == 0.0
     assert s["median_emg_onset_ms"] == 320.0
+    # steady state from 500 ms after the onset (windows 24..39), from the prompt: windows 14..39
+    assert s["steady_correct"] == 1.0 and s["steady_correct_from_cue"] == pytest.approx(24 / 26)
     # already contracting at the start, or no levels at all: timed from the start
     early = online.Segment(2, 1312, t, [2] * 40, dec, level_q4=[110] * 40)
     bare = online.Segment(2, 1312, t, [2] * 40, dec)

@@ -48,8 +48,9 @@ way from the user's rest level (the median of the rest segments scored with
 it) to the segment's held level (its median from STEADY_MS on); the onset is
 that window's *start*, the earliest time it can have begun, so the delay is
 never understated by the window's length.
-  steady_correct       windows ending >= 500 ms into an active segment whose
-                       decision is the label, fraction
+  steady_correct       windows ending >= STEADY_MS after an active segment's
+                       EMG onset whose decision is the label, fraction
+  steady_correct_from_cue  the same from the segment start
   window_accuracy      raw classifier == label over every window, fraction
 """
 
@@ -195,11 +196,14 @@ def score(segments, rest):
     cue = np.array([first_correct_ms(s) for s in act]) if act else np.zeros(0)
     onsets = np.array([s.onset_ms for s in act]) if act else np.zeros(0)
     firsts = np.maximum(cue - onsets, 0.0)     # from the EMG onset (inf stays inf)
-    steady_ok = steady_n = 0
+    steady_ok = steady_n = cue_ok = cue_n = 0
     for s in act:
-        m = s.t_ms >= STEADY_MS
+        m = s.t_ms >= s.onset_ms + STEADY_MS
         steady_n += int(m.sum())
         steady_ok += int(np.sum(s.dec[m] == s.label))
+        m = s.t_ms >= STEADY_MS
+        cue_n += int(m.sum())
+        cue_ok += int(np.sum(s.dec[m] == s.label))
     n_win = sum(len(s.raw) for s in segments)
     n_ok = sum(int(np.sum(s.raw == s.label)) for s in segments)
     med = float(np.median(firsts)) if act else math.inf
@@ -234,6 +238,7 @@ def score(segments, rest):
         "median_emg_onset_ms": float(np.median(onsets)) if act else None,
         "mean_time_to_correct_ms": float(np.mean(capped)) if act else None,
         "steady_correct": frac(steady_ok, steady_n),
+        "steady_correct_from_cue": frac(cue_ok, cue_n),
         "window_accuracy": frac(n_ok, n_win),
         "windows": n_win,
     }
