@@ -19,7 +19,11 @@ For every `*_train.npz` / `*_test.npz` pair in DIR (default
 the trainer on the train file only (`trainer.fit.run_fit`, which also
 calibrates the control on it), then replay each test segment through the
 unchanged device `App` (integer features and network, gate, smoothing, hand
-control, servos) from a fresh start, and score it (`trainer.online`).
+control, servos) from a fresh start after --lead-ms (LEAD_MS) of the user's
+rest from the TRAIN file (so the motion authority's entry rule, one rest
+window before anything moves, is met as at a power-up at rest; only windows
+ending a whole window into the segment are scored), and score it
+(`trainer.online`): timing from each segment's EMG onset.
 
 --control chooses what the App runs with the fitted network:
   calibrated  the weights module as `trainer fit` writes it (its per-user
@@ -62,6 +66,7 @@ DATA = next((d for d in (ROOT.parent / "shared" / "datasets" / "3dc",
 CACHE = ROOT / "build" / "online_replay"
 CONTROLS = ("calibrated", "defaults", "raw")
 TIMESCALES = ("board", "recording")
+LEAD_MS = 500       # rest fed before every test segment (the user at rest when the hand starts)
 BOARD_WINDOW_MS = 1000.0 * config.WINDOW / config.FS_HZ     # 64 ms
 BOARD_HOP_MS = 1000.0 * config.HOP / config.FS_HZ           # 32 ms
 
@@ -146,10 +151,17 @@ class ReplayHAL:
         pass
 
 
-def replay(model, cfg, emg, fs):
+def replay(model, cfg, emg, fs, lead=None):
     """Run `emg` [n, model.channels] through a fresh `App`: per window its end
-    time (ms from the segment start), raw class, decision, servo travel (deg)."""
-    hal = ReplayHAL(emg, fs, model.adc_min, model.adc_max, model.hop)
+    time (ms from the segment start), raw class, decision, servo travel (deg),
+    commanded speed (Q8) and mean activity (Q4). `lead` [m, channels] (m a
+    multiple of the hop) is fed first: the user at rest when the hand starts,
+    so the motion authority's entry rule (nothing moves before one rest window)
+    is met before the segment, as at a power-up at rest. Windows that end
+    inside the lead or less than one window into the segment are not returned."""
+    n0 = 0 if lead is None else len(lead)
+    x = emg if lead is None else np.concatenate([np.asarray(lead), np.asarray(emg)])
+    hal = ReplayHAL(x, fs, model.adc_min, model.adc_max, model.hop)
     app = App(hal, model=model, cfg=cfg)
     app.start()
     t, raw, dec, trav, speed, level = [], [], [], [], [], []
@@ -159,17 +171,32 @@ def replay(model, cfg, emg, fs):
     while True:
         if app.step():
             a = list(app.angles)
-            trav.append(sum(abs(x - y) for x, y in zip(a, prev)) / 10.0)
+            moved = sum(abs(p - q) for p, q in zip(a, prev)) / 10.0
             prev = a
-            t.append(1000.0 * end / fs)
+            if end - n0 >= model.window:
+                trav.append(moved)
+                t.append(1000.0 * (end - n0) / fs)
+                raw.append(app.raw_class)
+                dec.append(app.decision)
+                speed.append(app.hand.scale_q8)
+                level.append(sum(act[c] for c in range(len(act))) // len(act))
             end += model.hop
-            raw.append(app.raw_class)
-            dec.append(app.decision)
-            speed.append(app.hand.scale_q8)
-            level.append(sum(act[c] for c in range(len(act))) // len(act))
         elif hal.done and not app.clf.ring.ready():
             break
     return t, raw, dec, trav, speed, level
+
+
+def rest_lead(rec, chs, hop, lead_ms):
+    """The first `lead_ms` (rounded down to whole hops) of the first rest
+    segment of `rec` long enough, channels `chs`; None for lead_ms 0 or none."""
+    n = int(lead_ms * rec.fs / 1000.0) // hop * hop
+    if n <= 0:
+        return None
+    rest = list(rec.class_names).index(hand_config.REST_NAME)
+    for s0, ln in zip(rec.segment_starts, rec.segment_lengths):
+        if ln >= n and rec.labels[s0] == rest and rec.labels[s0 + n - 1] == rest:
+            return rec.emg[s0:s0 + n][:, chs]
+    return None
 
 
 def pairs(data, participants=None):
@@ -238,7 +265,8 @@ def _speed_range(cfg):
     return cfg.PROP_MIN_PCT * 256 // 100, SPEED_MAX_Q8
 
 
-def run(data, channels, participants, control, use_cache=True, log=None, select="", timescale="board"):
+def run(data, channels, participants, control, use_cache=True, log=None, select="", timescale="board",
+        lead_ms=LEAD_MS):
     rows, pooled_segs, rest = [], [], None
     speed_segs = []
     cfg = hand_config
@@ -260,12 +288,13 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
                                  % (rec.class_names, model.class_names))
         rest = list(model.class_names).index(hand_config.REST_NAME)
         chs = list(model.electrodes)
+        lead = rest_lead(load_recording(tr), chs, model.hop, lead_ms)     # training rest
         segs = []
         for s0, n in zip(rec.segment_starts, rec.segment_lengths):
             lab = rec.labels[s0:s0 + n]
             if lab.min() != lab.max() or lab[0] < 0:
                 continue              # score single-gesture segments only
-            t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
+            t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs), lead)
             segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav,
                                        speed_q8=speed, level_q4=level))
         online.mark_onsets(segs, rest, 1000.0 * window / rec.fs)
@@ -328,6 +357,9 @@ def main(argv=None):
     ap.add_argument("--timescale", default="board", choices=TIMESCALES,
                     help="board: the board's window/hop durations (default); recording: "
                          "device.config's window/hop samples at the recording's rate")
+    ap.add_argument("--lead-ms", type=float, default=LEAD_MS,
+                    help="ms of the user's training rest fed before every test segment, so the hand "
+                         "starts armed (default %(default)s; 0: from a bare fresh start)")
     ap.add_argument("--no-cache", action="store_true", help="refit even if a cached fit exists")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     ap.add_argument("--select", default="", metavar="F:H,...",
@@ -346,6 +378,8 @@ def main(argv=None):
         except ValueError:
             ap.exit(2, "online_replay.py: --participants must look like 1-12 or 2,5,7, got %r\n"
                     % a.participants)
+    if a.lead_ms < 0:
+        ap.exit(2, "online_replay.py: --lead-ms must be >= 0, got %g\n" % a.lead_ms)
     if not os.path.isdir(a.data):
         ap.exit(2, "online_replay.py: --data %s is not a folder\n" % a.data)
     if not pairs(a.data, parts):
@@ -359,12 +393,13 @@ def main(argv=None):
 
     try:
         pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log, a.select,
-                           a.timescale)
+                           a.timescale, a.lead_ms)
     except (RecordingError, ValueError) as e:
         ap.exit(2, "online_replay.py: %s\n" % e)
     print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
           % (a.control, len(rows), a.channels, pooled["minutes_rest"], pooled["active_segments"]))
     print("timescale %s: %s" % (a.timescale, pooled["timescale_text"]))
+    print("each test segment from a fresh start after %.0f ms of the user's training rest" % a.lead_ms)
     print("| participant | " + " | ".join(lbl for _, lbl, _ in KEYS) + " |")
     print("|" + "---|" * (len(KEYS) + 1))
     for r in rows + [dict(pooled, name="**pooled**")]:

@@ -74,7 +74,7 @@ def test_replay_benchmark_json_shape_and_controls(folder, capsys, monkeypatch):
     for k in keys:
         assert k in j["pooled"] and k in j["participants"][0]
     assert j["minutes_rest"] == pytest.approx(2 * 1.5 / 60)
-    # the benchmark itself only ever loads the test file; fitting read the train file
+    # the benchmark scores only the test file (the train file: the fit and the rest lead, load_recording)
     assert all(p.endswith("_test.npz") for p in seen)
     # an easy synthetic user: the calibrated hand does what the labels say
     assert j["pooled"]["window_accuracy"] > 0.9 and j["pooled"]["steady_correct"] > 0.9
@@ -150,3 +150,28 @@ def test_training_trim_can_keep_onsets_and_drop_ends():
     assert ends.starts[0] == 0 and both.starts[0] >= 250
     first = ends.starts[ends.segment == 0]
     assert first.min() == 0 and first.max() + 128 <= 1000 - 250 < first.max() + 128 + 64
+
+
+def test_a_rest_lead_arms_the_hand_before_a_segment_that_starts_contracting(folder, monkeypatch):
+    # The motion authority moves nothing after a start until one rest window: a
+    # segment replayed from a bare fresh start mid-contraction never moves the
+    # hand, whatever the decisions say. With the user's training rest fed first
+    # (the default), it moves, and the scored windows keep the same times.
+    from device import hand_config
+    from device.model import load_model
+    from trainer.recording import load_recordings
+    b = _bench()
+    monkeypatch.setattr(b, "CACHE", folder / "cache")
+    wpath, _ = b.fit_cached(str(folder / "s01_train.npz"), "0,1,2", True, "", 64, 32)
+    model = load_model(export.load_weights_module(wpath))
+    rec = load_recordings([folder / "s01_test.npz"])[0]
+    grasp = CLASSES.index("grasp")
+    s0 = next(s for s in rec.segment_starts if rec.labels[s] == grasp) + 300   # 0.3 s in: contracting
+    seg = rec.emg[s0:s0 + 1000]
+    lead = b.rest_lead(load_recordings([folder / "s01_train.npz"])[0], [0, 1, 2], model.hop, b.LEAD_MS)
+    assert lead is not None and len(lead) == 480 and len(lead) % model.hop == 0
+    t0, raw0, dec0, trav0 = b.replay(model, hand_config, seg, 1000, None)[:4]
+    t1, raw1, dec1, trav1 = b.replay(model, hand_config, seg, 1000, lead)[:4]
+    assert t0 == t1 and t0[0] == 64.0
+    assert grasp in dec0 and grasp in dec1          # the decisions are made either way
+    assert sum(trav0) == 0.0 < sum(trav1)          # only the armed hand moves
