@@ -19,7 +19,11 @@ For every `*_train.npz` / `*_test.npz` pair in DIR (default
 the trainer on the train file only (`trainer.fit.run_fit`, which also
 calibrates the control on it), then replay each test segment through the
 unchanged device `App` (integer features and network, gate, smoothing, hand
-control, servos) from a fresh start, and score it (`trainer.online`).
+control, servos) from a fresh start after --lead-ms (LEAD_MS) of the user's
+rest from the TRAIN file (so the motion authority's entry rule, one rest
+window before anything moves, is met as at a power-up at rest; only windows
+ending a whole window into the segment are scored), and score it
+(`trainer.online`): timing from each segment's EMG onset.
 
 --control chooses what the App runs with the fitted network:
   calibrated  the weights module as `trainer fit` writes it (its per-user
@@ -62,6 +66,7 @@ DATA = next((d for d in (ROOT.parent / "shared" / "datasets" / "3dc",
 CACHE = ROOT / "build" / "online_replay"
 CONTROLS = ("calibrated", "defaults", "raw")
 TIMESCALES = ("board", "recording")
+LEAD_MS = 500       # rest fed before every test segment (the user at rest when the hand starts)
 BOARD_WINDOW_MS = 1000.0 * config.WINDOW / config.FS_HZ     # 64 ms
 BOARD_HOP_MS = 1000.0 * config.HOP / config.FS_HZ           # 32 ms
 
@@ -146,12 +151,19 @@ class ReplayHAL:
         pass
 
 
-def replay(model, cfg, emg, fs, held=None):
+def replay(model, cfg, emg, fs, lead=None, held=None):
     """Run `emg` [n, model.channels] through a fresh `App`: per window its end
-    time (ms from the segment start), raw class, decision, servo travel (deg).
-    `held`: a list that gets each window's `App.hold` (True: the hand held, so
-    the decision moved nothing)."""
-    hal = ReplayHAL(emg, fs, model.adc_min, model.adc_max, model.hop)
+    time (ms from the segment start), raw class, decision, servo travel (deg),
+    commanded speed (Q8) and mean activity (Q4). `lead` [m, channels] (m a
+    multiple of the hop) is fed first: the user at rest when the hand starts,
+    so the motion authority's entry rule (nothing moves before one rest window)
+    is met before the segment, as at a power-up at rest. Windows that end
+    inside the lead or less than one window into the segment are not returned.
+    `held`: a list that gets each returned window's `App.hold` (True: the hand
+    held, so the decision moved nothing)."""
+    n0 = 0 if lead is None else len(lead)
+    x = emg if lead is None else np.concatenate([np.asarray(lead), np.asarray(emg)])
+    hal = ReplayHAL(x, fs, model.adc_min, model.adc_max, model.hop)
     app = App(hal, model=model, cfg=cfg)
     app.start()
     t, raw, dec, trav, speed, level = [], [], [], [], [], []
@@ -161,19 +173,34 @@ def replay(model, cfg, emg, fs, held=None):
     while True:
         if app.step():
             a = list(app.angles)
-            trav.append(sum(abs(x - y) for x, y in zip(a, prev)) / 10.0)
+            moved = sum(abs(p - q) for p, q in zip(a, prev)) / 10.0
             prev = a
-            t.append(1000.0 * end / fs)
+            if end - n0 >= model.window:
+                trav.append(moved)
+                t.append(1000.0 * (end - n0) / fs)
+                raw.append(app.raw_class)
+                dec.append(app.decision)
+                speed.append(app.hand.scale_q8)
+                level.append(sum(act[c] for c in range(len(act))) // len(act))
+                if held is not None:
+                    held.append(app.hold)
             end += model.hop
-            raw.append(app.raw_class)
-            dec.append(app.decision)
-            speed.append(app.hand.scale_q8)
-            level.append(sum(act[c] for c in range(len(act))) // len(act))
-            if held is not None:
-                held.append(app.hold)
         elif hal.done and not app.clf.ring.ready():
             break
     return t, raw, dec, trav, speed, level
+
+
+def rest_lead(rec, chs, hop, lead_ms):
+    """The first `lead_ms` (rounded down to whole hops) of the first rest
+    segment of `rec` long enough, channels `chs`; None for lead_ms 0 or none."""
+    n = int(lead_ms * rec.fs / 1000.0) // hop * hop
+    if n <= 0:
+        return None
+    rest = list(rec.class_names).index(hand_config.REST_NAME)
+    for s0, ln in zip(rec.segment_starts, rec.segment_lengths):
+        if ln >= n and rec.labels[s0] == rest and rec.labels[s0 + n - 1] == rest:
+            return rec.emg[s0:s0 + n][:, chs]
+    return None
 
 
 def pairs(data, participants=None):
@@ -242,7 +269,8 @@ def _speed_range(cfg):
     return cfg.PROP_MIN_PCT * 256 // 100, SPEED_MAX_Q8
 
 
-def run(data, channels, participants, control, use_cache=True, log=None, select="", timescale="board"):
+def run(data, channels, participants, control, use_cache=True, log=None, select="", timescale="board",
+        lead_ms=LEAD_MS):
     rows, pooled_segs, rest = [], [], None
     speed_segs = []
     cfg = hand_config
@@ -264,14 +292,16 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
                                  % (rec.class_names, model.class_names))
         rest = list(model.class_names).index(hand_config.REST_NAME)
         chs = list(model.electrodes)
+        lead = rest_lead(load_recording(tr), chs, model.hop, lead_ms)     # training rest
         segs = []
         for s0, n in zip(rec.segment_starts, rec.segment_lengths):
             lab = rec.labels[s0:s0 + n]
             if lab.min() != lab.max() or lab[0] < 0:
                 continue              # score single-gesture segments only
-            t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs))
+            t, raw, dec, trav, speed, level = replay(model, cfg, rec.emg[s0:s0 + n][:, chs], int(model.fs), lead)
             segs.append(online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav,
                                        speed_q8=speed, level_q4=level))
+        online.mark_onsets(segs, rest, 1000.0 * window / rec.fs)
         sc = online.score(segs, rest)
         sc.update(online.speed_error(segs, rest, model.speed, *_speed_range(cfg)))
         speed_segs.append((segs, model.speed))
@@ -308,7 +338,9 @@ KEYS = (("rest_onsets_per_min", "rest onsets / min", "%.2f"),
         ("within_300ms", "correct within 300 ms", "%.3f"),
         ("within_500ms", "correct within 500 ms", "%.3f"),
         ("median_time_to_correct_ms", "median time to correct ms", "%s"),
-        ("steady_correct", "steady correct (>= 500 ms)", "%.3f"),
+        ("median_emg_onset_ms", "median EMG onset after the prompt ms", "%s"),
+        ("within_500ms_from_cue", "correct within 500 ms of the prompt", "%.3f"),
+        ("steady_correct", "steady correct (>= 500 ms after the onset)", "%.3f"),
         ("window_accuracy", "window accuracy (raw)", "%.3f"),
         ("never_correct_segments", "never correct", "%d"),
         ("speed_error", "speed error", "%.3f"))
@@ -329,6 +361,9 @@ def main(argv=None):
     ap.add_argument("--timescale", default="board", choices=TIMESCALES,
                     help="board: the board's window/hop durations (default); recording: "
                          "device.config's window/hop samples at the recording's rate")
+    ap.add_argument("--lead-ms", type=float, default=LEAD_MS,
+                    help="ms of the user's training rest fed before every test segment, so the hand "
+                         "starts armed (default %(default)s; 0: from a bare fresh start)")
     ap.add_argument("--no-cache", action="store_true", help="refit even if a cached fit exists")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     ap.add_argument("--select", default="", metavar="F:H,...",
@@ -347,6 +382,8 @@ def main(argv=None):
         except ValueError:
             ap.exit(2, "online_replay.py: --participants must look like 1-12 or 2,5,7, got %r\n"
                     % a.participants)
+    if a.lead_ms < 0:
+        ap.exit(2, "online_replay.py: --lead-ms must be >= 0, got %g\n" % a.lead_ms)
     if not os.path.isdir(a.data):
         ap.exit(2, "online_replay.py: --data %s is not a folder\n" % a.data)
     if not pairs(a.data, parts):
@@ -360,12 +397,13 @@ def main(argv=None):
 
     try:
         pooled, rows = run(a.data, a.channels, parts, a.control, not a.no_cache, log, a.select,
-                           a.timescale)
+                           a.timescale, a.lead_ms)
     except (RecordingError, ValueError) as e:
         ap.exit(2, "online_replay.py: %s\n" % e)
     print("online replay (%s control), %d participants, channels %s, %.2f rest minutes, %d active segments"
           % (a.control, len(rows), a.channels, pooled["minutes_rest"], pooled["active_segments"]))
     print("timescale %s: %s" % (a.timescale, pooled["timescale_text"]))
+    print("each test segment from a fresh start after %.0f ms of the user's training rest" % a.lead_ms)
     print("| participant | " + " | ".join(lbl for _, lbl, _ in KEYS) + " |")
     print("|" + "---|" * (len(KEYS) + 1))
     for r in rows + [dict(pooled, name="**pooled**")]:
@@ -376,6 +414,14 @@ def main(argv=None):
           "%d of them in active segments"
           % (pooled["rest_onsets"], pooled["minutes_rest"], lo, hi, pooled["wrong_first_segments"],
              pooled["active_segments"], pooled["false_starts"], pooled["wrong_starts"]))
+    print("timing: time to correct and within 300/500 ms from each active segment's EMG onset (the first "
+          "window whose activity has risen %.0f %% of the way from the user's rest level to the segment's held "
+          "level; its start), the user's reaction to the prompt excluded, and steady correct from 500 ms after "
+          "it; from the prompt: within 300 ms %s, within 500 ms %s, median %s ms, steady correct %s"
+          % (100 * online.ONSET_FRACTION, _fmt("%.3f", pooled["within_300ms_from_cue"]),
+             _fmt("%.3f", pooled["within_500ms_from_cue"]),
+             _fmt("%s", pooled["median_time_to_correct_from_cue_ms"]),
+             _fmt("%.3f", pooled["steady_correct_from_cue"])))
     ag = [r["int_float_agreement"] for r in rows if r.get("int_float_agreement") is not None]
     print("speed (proportional %s): speed error %s over %d segments (mean |commanded - reference| speed "
           "fraction, reference from each test segment's held contraction level and the user's "

@@ -21,7 +21,8 @@ c + 1 (and, the other direction, c - 1) modulo 10: a model trained on channels
   shifted_no_refit_wrong_movement_per_min
                            every test segment of the rotated test file replayed
                            through the device App with the old weights from a
-                           fresh start (`online_replay.replay`): movements other
+                           fresh start after the rotated train file's rest
+                           (`online_replay.replay`, LEAD_MS): movements other
                            than the label started (`trainer.online` false starts)
                            while the hand is not held, per minute of all segments
                            (in a hold the decision moves nothing: its windows
@@ -119,10 +120,12 @@ def accuracy(qm, rec, chs):
     return int(np.sum(qm.predict(f)[0] == win.labels)), int(len(win))
 
 
-def wrong_movements(mod, rec):
+def wrong_movements(mod, rec, lead_rec=None):
     """(movements other than the label started while the hand is not held,
     such starts in held windows, minutes) of every single-gesture segment of
-    `rec` replayed through the device App from a fresh start."""
+    `rec` replayed through the device App from a fresh start, after
+    `online_replay.LEAD_MS` of `lead_rec`'s rest (the user at rest when the hand
+    starts: `online_replay.replay`)."""
     from device import hand_config
     from device.model import load_model
     from trainer import online
@@ -131,13 +134,14 @@ def wrong_movements(mod, rec):
     rest = list(model.class_names).index(hand_config.REST_NAME)
     moved = held = 0
     ms = 0.0
+    lead = None if lead_rec is None else online_replay.rest_lead(lead_rec, chs, model.hop, online_replay.LEAD_MS)
     for s0, n in zip(rec.segment_starts.tolist(), rec.segment_lengths.tolist()):
         lab = rec.labels[s0:s0 + n]
         if lab.min() != lab.max() or lab[0] < 0:
             continue
         hold = []
         t, raw, dec, trav = online_replay.replay(model, hand_config, rec.emg[s0:s0 + n][:, chs], int(model.fs),
-                                                 held=hold)[:4]
+                                                 lead, held=hold)[:4]
         hold = np.asarray(hold, dtype=bool)
         seg = online.Segment(int(lab[0]), 1000.0 * n / rec.fs, t, raw, dec, trav)
         starts = online._starts(seg, rest)
@@ -184,7 +188,7 @@ def participant(name, train, test, channels, tune, use_cache, tmp, log):
         r["refit_model"] = rr["model"]
         r["shifted_refit_counts"] = accuracy(export.from_module(export.load_weights_module(new_path)),
                                              te_r, chs)
-        r["wrong_movements"], r["held_starts"], r["minutes"] = wrong_movements(old_mod, te_r)
+        r["wrong_movements"], r["held_starts"], r["minutes"] = wrong_movements(old_mod, te_r, tr_r)
         r["shifted_no_refit_wrong_movement_per_min"] = r["wrong_movements"] / r["minutes"]
         r["shifted_no_refit_held_per_min"] = r["held_starts"] / r["minutes"]
         for key in ("shifted_no_refit", "shifted_fresh_fit_short", "shifted_refit"):

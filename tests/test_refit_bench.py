@@ -52,7 +52,7 @@ def test_wrong_starts_in_a_hold_count_as_held(monkeypatch, hold, moved, held):
     rec = _recording(mod, [1])
     dec = [0, 2, 2, 0, 3, 3]          # label 1: wrong starts at windows 1 and 4
 
-    def fake(model, cfg, emg, fs, held=None):
+    def fake(model, cfg, emg, fs, lead=None, held=None):
         held.extend(bool(h) for h in hold)
         n = len(dec)
         return [32.0 * (i + 1) for i in range(n)], list(dec), list(dec), [0.0] * n, [256] * n, [0] * n
