@@ -59,8 +59,9 @@ heap block, comments cost nothing)."""
 #                   standard deviation of z_i, so the term is |z - mu| / sd in
 #                   Q4); the channel named is the one of the largest term
 #                   (input i belongs to channel i // (n_in // channels)).
-#                   Swapped leads, an armband rotated to other sites, a gain
-#                   change or co-contraction: a pattern that fits no class.
+#                   Swapped leads, a gain change or co-contraction: a
+#                   pattern that fits no class (an armband turned by one
+#                   electrode mostly fits another: docs/plausibility.md).
 #
 # Bounds (checked at load, `device.model_plausible.load_plausible`): the hop figures are
 # the quality check's (S_DIFF <= H * span, with 16 * H * span < 2**30, so
