@@ -54,9 +54,10 @@ import time
 
 import numpy as np
 
+from device import hand_config
 from device import model as dmodel
 from host.recording import COUNTER_MOD, Recording
-from trainer import export, fit, fit_blocks, fit_data, fit_score, metrics, windows
+from trainer import export, fit, fit_blocks, fit_data, fit_score, metrics, onset_labels, windows
 from trainer.evaluate import _json_default, calibration_text, load, log
 from trainer.refit_model import (AUGMENT, ITERATIONS, KIND, KINDS, PENALTY, RefitError,  # noqa: F401
                                  augmented, dequantize, input_map, joined, refit_layers)
@@ -149,9 +150,10 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     ts = training_set(split_halves(rec), m)
     meta = dict(old_qm.meta, gain=new_gain(rec, m))
     meta["quality"], quality_report = fit_blocks.quality_limits(ts)
+    y_fit = model_labels(ts)
 
     def build(sel):
-        layers, mu, sd = refit_layers(old_qm, ts.u[sel], ts.y[sel], len(m.class_names), kind, penalty,
+        layers, mu, sd = refit_layers(old_qm, ts.u[sel], y_fit[sel], len(m.class_names), kind, penalty,
                                       iterations)
         return export.quantize(*layers, mu, sd, meta)
 
@@ -167,7 +169,7 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     qm, plausible_report = fit_blocks.with_plausible(ts, fit_blocks.with_fit_control(qm, calibration))
     result = {"old_weights": os.fspath(old_weights), "recording": rec.path,
               "recording_s": rec.n_samples / rec.fs, "channels": ts.chs, "class_names": ts.class_names,
-              "n_windows": int(len(ts.y)), "model": kind, "penalty": penalty, "iterations": iterations,
+              "n_windows": int(len(ts.y)), "pre_onset_windows": int(np.sum(y_fit != ts.y)), "model": kind, "penalty": penalty, "iterations": iterations,
               "calibration": calibration, "signal_quality": quality_report,
               "plausibility": plausible_report, "fit_seconds": fit_seconds}
     f_tr = ts.features(ts.recs, ts.win)
@@ -211,6 +213,16 @@ def training_set(split, m):
     return fit_data.TrainSet([split], split, m.window, m.hop, fit.TRIM_MS, fit.TRIM_END_MS, m.features,
                              m.transform, win, list(m.electrodes), tuple(m.feature_params),
                              groups=win.repetition, group_kind="repetition").with_u()
+
+
+def model_labels(ts):
+    """The labels the network is fitted to: `ts.y` with the movement windows
+    before the user's EMG onset called rest (`onset_labels.from_emg_onset`);
+    `ts.y` itself where the recording has no rest class."""
+    if hand_config.REST_NAME not in ts.class_names:
+        return ts.y
+    return onset_labels.from_emg_onset(ts.recs, ts.win, ts.chs, ts.window,
+                                       ts.class_names.index(hand_config.REST_NAME))
 
 
 def test_figures(test, ts, m, qm):
