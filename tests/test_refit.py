@@ -62,6 +62,17 @@ def refitted(shifted):
     return refit.run_refit(shifted["old_w"], shifted["short"], out), out
 
 
+@pytest.fixture(scope="module")
+def refitted_prompt_labels(shifted):
+    """The same re-fit with the network fitted to the prompt's labels (no
+    pre-onset windows called rest): on this fixture its calibration picks the
+    evidence onset, which the default's does not."""
+    out = str(shifted["dir"] / "new_prompt.py")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(refit, "model_labels", lambda ts: ts.y)
+        return refit.run_refit(shifted["old_w"], shifted["short"], out), out
+
+
 def test_refit_recovers_most_of_a_shifted_session(shifted, refitted):
     p = shifted
     r, out = refitted
@@ -87,19 +98,21 @@ def test_refit_recovers_most_of_a_shifted_session(shifted, refitted):
     assert mod.QUALITY_DIFF_MIN == limits["QUALITY_DIFF_MIN"]
 
 
-def test_refit_writes_the_control_its_calibration_chose(refitted):
+@pytest.mark.parametrize("which", ["refitted", "refitted_prompt_labels"])
+def test_refit_writes_the_control_its_calibration_chose(which, request):
     """Every control block `trainer fit` writes, as the calibration priced it
-    (the fixture's calibration picks the evidence onset: before, the module
-    went without ONSET_Q14 and SPEED, and the board ran another control)."""
+    (the prompt-label fixture's calibration picks the evidence onset: before,
+    the module went without ONSET_Q14 and SPEED, and the board ran another control)."""
     from device import model as dmodel
-    r, out = refitted
+    r, out = request.getfixturevalue(which)
     c = r["calibration"]
     mod = export.load_weights_module(out)
     m = dmodel.load_model(mod)                     # the device's validation
     assert (mod.VOTE_N, mod.ONSET_K) == (c["vote_n"], c["onset_k"])
     assert tuple(mod.CONF_MIN_Q14) == tuple(c["conf_q14"])
     assert tuple(mod.REST_GATE_Q4) == tuple(c["rest_gate_q4"])
-    assert c["onset_q14"] > 0, "the fixture no longer exercises the evidence onset"
+    if which == "refitted_prompt_labels":
+        assert c["onset_q14"] > 0, "the fixture no longer exercises the evidence onset"
     assert getattr(mod, "ONSET_Q14", 0) == c["onset_q14"] == m.onset_q14
     rest_q4, levels_q4 = c["speed_levels_q4"]
     assert m.speed is not None

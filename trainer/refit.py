@@ -8,16 +8,21 @@ features and feature parameters, classes, window and hop, and (the network
 in `trainer.refit_model`, the rest with the steps of `trainer fit`)
   1. re-estimates the input normalisation (mean and spread of every
      transformed feature) on the new recording (`fit_data.normaliser`);
-  2. warm-starts from the old network (dequantised, `dequantize`): the old
+  2. fits the network to labels that follow the user's muscles: the
+     movement windows before the user's EMG onset (the first window risen 10 %
+     of the way from the rest level to the held level, `trainer.online`'s
+     rule) hold rest EMG and are fitted as rest (`model_labels`; the
+     calibration, quality and plausibility steps keep the prompt's labels);
+  3. warm-starts from the old network (dequantised, `dequantize`): the old
      network, frozen, is fed through an affine map of its inputs z -> A z + c
      fitted on the new windows with a penalty pulling A to the identity and c
      to 0 (`input_map`; folded into the first layer), so the old decision
      structure is moved onto the new sites rather than learnt again from 30 s;
-  3. re-estimates the class statistics (class means and pooled covariance:
+  4. re-estimates the class statistics (class means and pooled covariance:
      an LDA through the same integer kernel, `lda.as_network`) on the new
      windows, and runs both side by side as one network whose logits are the
      sum of the two (`joined`: F-(H+K)-K, the device's kernel unchanged);
-  4. refreshes every block `trainer fit` fits to the signal, from the new
+  5. refreshes every block `trainer fit` fits to the signal, from the new
      recording only (`trainer.fit_blocks`; yesterday's are not kept: the
      electrodes moved): the signal-quality limits, the control calibration
      (rest gate, confidence thresholds, VOTE_N/ONSET_K, onset evidence: the
@@ -46,6 +51,22 @@ the LDA (KIND "net+lda") 0.771, ahead of the fresh LDA for 14 of the 24;
 amplitude copies (AUGMENT) helped the map (0.764 -> 0.769) but not the LDA
 (0.759 -> 0.756), so only the map is fitted on them. Choosing the mix per user
 by cross-validation on the two halves scored lower (0.768) than the fixed sum.
+
+The pre-onset labels (step 2), the same protocol with the test files unread
+(throwaway script, the benchmark's short recordings and old weights, float
+layers quantised, no calibration; window accuracy pooled over 12 x 2):
+prompt labels 0.770, pre-onset windows dropped 0.783, called rest 0.790
+(2 % of the windows; the onset mark at 5 / 10 / 20 / 30 % of the rise: 0.788
+/ 0.790 / 0.795 / 0.794, the 10 % of `trainer.online` kept). A fixed 250 /
+500 / 1000 ms dropped at every run's start instead: 0.781 / 0.787 / 0.783.
+On top of it none helped beyond +-0.002: per-electrode gain copies 0.788,
+LDA shrinkage 0.1 0.789, PENALTY 0.05 / 0.2 0.791 / 0.790, windows at a 16-
+sample hop (before the labels: 0.770 either way), the map fitted together
+with the output layer or all weights (L2 towards the old ones; before the
+labels: 0.768-0.772). The ceiling of these sites: an LDA of three whole
+cycles at the turned sites scores 0.830 / 0.873 (+1 / -1) on the fourth
+(0.915 unturned), so 30 s cannot be expected to reach 0.95 x the trained
+position's accuracy there.
 """
 
 import os
@@ -169,7 +190,8 @@ def run_refit(old_weights, recording, out=None, kind=KIND, penalty=PENALTY, iter
     qm, plausible_report = fit_blocks.with_plausible(ts, fit_blocks.with_fit_control(qm, calibration))
     result = {"old_weights": os.fspath(old_weights), "recording": rec.path,
               "recording_s": rec.n_samples / rec.fs, "channels": ts.chs, "class_names": ts.class_names,
-              "n_windows": int(len(ts.y)), "pre_onset_windows": int(np.sum(y_fit != ts.y)), "model": kind, "penalty": penalty, "iterations": iterations,
+              "n_windows": int(len(ts.y)), "pre_onset_windows": int(np.sum(y_fit != ts.y)),
+              "model": kind, "penalty": penalty, "iterations": iterations,
               "calibration": calibration, "signal_quality": quality_report,
               "plausibility": plausible_report, "fit_seconds": fit_seconds}
     f_tr = ts.features(ts.recs, ts.win)
