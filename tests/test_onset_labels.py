@@ -1,10 +1,13 @@
 """trainer.onset_labels: movement windows before the user's EMG onset are
 fitted as rest; the rest of every label stays."""
 
+import os
+import tempfile
+
 import numpy as np
 
-from host.recording import Recording
-from trainer import onset_labels, windows
+from host.recording import Recording, save_recording
+from trainer import fit, fit_model, onset_labels, windows
 
 FS = 1000
 WINDOW, HOP = 128, 64
@@ -58,3 +61,28 @@ def test_no_rest_windows_keeps_every_label():
                                win.recording[win.labels == GRASP], WINDOW, HOP)
     y = onset_labels.from_emg_onset([rec], only_mov, [0, 1], WINDOW, REST)
     assert np.array_equal(y, only_mov.labels)
+
+
+def test_trainer_fit_fits_its_model_to_the_onset_labels_and_keeps_the_prompts_elsewhere(monkeypatch):
+    # run_fit's TrainSet carries the onset labels as y_model; the model steps read
+    # fit_y, the scores y (the prompt's). Recorded here at fit_model.build.
+    seen = []
+    real = fit_model.build
+
+    def spy(ts, *a, **kw):
+        seen.append(ts)
+        return real(ts, *a, **kw)
+    monkeypatch.setattr(fit_model, "build", spy)
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "r.npz")
+        save_recording(path, recording(delay_ms=600))
+        fit.run_fit([path], channels="all", window=WINDOW, hop=HOP, calibrate=False, validation="none",
+                    max_epochs=5, model_kind="net")
+        ts = seen[-1]
+        assert ts.y_model is not None
+        changed = ts.fit_y != ts.y
+        assert changed.any() and np.all(ts.fit_y[changed] == REST) and np.all(ts.y[changed] == GRASP)
+        seen.clear()
+        fit.run_fit([path], channels="all", window=WINDOW, hop=HOP, calibrate=False, validation="none",
+                    max_epochs=5, model_kind="net", onset_labels=False)
+        assert seen[-1].y_model is None and np.array_equal(seen[-1].fit_y, seen[-1].y)

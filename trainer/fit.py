@@ -53,6 +53,12 @@ TRANSFORM = "log2"
 # Amplitude augmentation (gains 0.7, 1.4 added to training) measured the same
 # way: mean cost no better (p01, p04, p09-p11 worse), so it is off by default.
 AUGMENT = ()                            # amplitude gains added to training (log2 features)
+# The model is fitted to labels that follow the user's muscles: movement windows
+# before the EMG onset (`trainer.online`'s rule) are rest EMG and fitted as rest
+# (`fit_data.with_onset_labels`); everything else keeps the prompt's labels.
+# Measured the same way (3DC TRAIN files, 12 participants): mean calibration
+# cost 11.58 -> 11.45 (6 lower, 6 higher), so it is on.
+ONSET_LABELS = True
 
 # --- fit ---
 VALIDATION = ("folds", "last", "none")
@@ -116,7 +122,7 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
             hidden=model.HIDDEN, optimizer=model.OPTIMIZER, lr=model.LR,
             weight_decay=model.WEIGHT_DECAY, max_epochs=model.MAX_EPOCHS,
             patience=model.PATIENCE, validation="folds", plot=None, progress=False,
-            calibrate=True, augment=AUGMENT, model_kind="auto"):
+            calibrate=True, augment=AUGMENT, model_kind="auto", onset_labels=ONSET_LABELS):
     """Train, quantise, evaluate and (if `out`) write the weights module. Returns
     the result dict (the `--json` object).
 
@@ -133,6 +139,8 @@ def run_fit(train, test=(), out=None, channels="all", window=WINDOW, hop=HOP, se
     ts = fit_data.choose_channels(fit_data.cut_training(inputs, window, hop, trim_ms, trim_end_ms,
                                                         feature_set, transform, validation != "none"),
                                   inputs.spec)
+    if onset_labels:
+        ts = fit_data.with_onset_labels(ts)
     t_train = time.perf_counter()
     epochs = fit_model.choose_epochs(ts, validation, net)
     train_seconds = time.perf_counter() - t_train

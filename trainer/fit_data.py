@@ -79,11 +79,17 @@ class TrainSet:
     groups: np.ndarray = None   # validation group of every window (None: no split)
     group_kind: str = None      # what a group is: "repetition" or "recording"
     selection: dict = None      # how auto:K chose the channels (None: fixed)
+    y_model: np.ndarray = None  # the labels the model is fitted to (None: y; `with_onset_labels`)
 
     @property
     def y(self):
-        """Class index of every training window."""
+        """Class index of every training window (the prompt's)."""
         return self.win.labels
+
+    @property
+    def fit_y(self):
+        """The labels the network or LDA is fitted to: `y_model`, else `y`."""
+        return self.y if self.y_model is None else self.y_model
 
     @property
     def class_names(self):
@@ -102,6 +108,19 @@ class TrainSet:
         """This set with u = the transformed features of its windows."""
         return dataclasses.replace(self, u=features.transform(self.features(self.recs, self.win),
                                                               self.transform))
+
+
+def with_onset_labels(ts):
+    """`ts` with y_model: its movement windows before the user's EMG onset
+    called rest (`trainer.onset_labels.from_emg_onset`); unchanged without a
+    rest class. Only the model is fitted to them: the calibration, the signal
+    limits and every score keep the prompt's labels (`y`)."""
+    from device import hand_config
+    from trainer import onset_labels
+    if hand_config.REST_NAME not in ts.class_names:
+        return ts
+    return dataclasses.replace(ts, y_model=onset_labels.from_emg_onset(
+        ts.recs, ts.win, ts.chs, ts.window, ts.class_names.index(hand_config.REST_NAME)))
 
 
 def cut_windows(recs, window, hop, trim_ms, trim_end_ms):

@@ -50,7 +50,7 @@ def choose_epochs(ts, validation, net):
     if validation == "none":
         return Epochs(net.max_epochs, None, "none (fixed epochs)")
     mean, std = normaliser(ts.u)
-    z, y, k = normalise(ts.u, mean, std), ts.y, len(ts.class_names)
+    z, y, k = normalise(ts.u, mean, std), ts.fit_y, len(ts.class_names)
     if validation == "folds":
         n, curve = model.cv_epochs(z, y, ts.groups, k, "accuracy", progress=net.progress,
                                    max_epochs=net.max_epochs, **net.train_kw())
@@ -98,7 +98,7 @@ def build(ts, meta_, epochs, net, sel, kind="net"):
     through the same integer kernel (`lda.as_network`)."""
     if kind not in KINDS:
         raise ValueError("kind must be one of %s, got %r" % (", ".join(KINDS), kind))
-    u, y, k = ts.u[sel], ts.y[sel], len(ts.class_names)
+    u, y, k = ts.u[sel], ts.fit_y[sel], len(ts.class_names)
     if len(u) == 0:
         raise ValueError("no training windows selected")
     mu, sd = normaliser(u)

@@ -5,11 +5,10 @@ muscles start after the user's reaction: the windows before the EMG onset
 hold rest EMG under a movement's label. `from_emg_onset` gives them the rest
 label. The onset is the one rule of `trainer.online` (`mark_onsets`: the first
 window whose mean activity rises ONSET_FRACTION of the way from the user's rest
-level, the median of the rest windows, to the segment's held level); windows
-ending before that window's end are the pre-onset ones (they can hold no
-sample of it past its start... and none of the rise it found). A segment that
-starts above the mark (a direct change from another gesture, a segment's
-second half) keeps every label.
+level, the median of the rest windows, to the segment's held level); the
+windows that end before that window ends are the pre-onset ones. A segment
+that starts above the mark (a direct change from another gesture, a
+segment's second half) keeps every label.
 """
 
 import numpy as np

@@ -75,10 +75,9 @@ import time
 
 import numpy as np
 
-from device import hand_config
 from device import model as dmodel
 from host.recording import COUNTER_MOD, Recording
-from trainer import export, fit, fit_blocks, fit_data, fit_score, metrics, onset_labels, windows
+from trainer import export, fit, fit_blocks, fit_data, fit_score, metrics, windows
 from trainer.evaluate import _json_default, calibration_text, load, log
 from trainer.refit_model import (AUGMENT, ITERATIONS, KIND, KINDS, PENALTY, RefitError,  # noqa: F401
                                  augmented, dequantize, input_map, joined, refit_layers)
@@ -239,12 +238,9 @@ def training_set(split, m):
 
 def model_labels(ts):
     """The labels the network is fitted to: `ts.y` with the movement windows
-    before the user's EMG onset called rest (`onset_labels.from_emg_onset`);
-    `ts.y` itself where the recording has no rest class."""
-    if hand_config.REST_NAME not in ts.class_names:
-        return ts.y
-    return onset_labels.from_emg_onset(ts.recs, ts.win, ts.chs, ts.window,
-                                       ts.class_names.index(hand_config.REST_NAME))
+    before the user's EMG onset called rest (`fit_data.with_onset_labels`, as
+    `trainer fit` does); `ts.y` itself where the recording has no rest class."""
+    return fit_data.with_onset_labels(ts).fit_y
 
 
 def test_figures(test, ts, m, qm):
