@@ -38,7 +38,8 @@ from trainer.evaluate import FitError, log, report_text  # noqa: F401  (trainer.
 
 WINDOW = config.WINDOW          # default window (samples)
 HOP = config.HOP                # default hop (samples)
-# Training keeps the onset ramps (0 ms dropped at a run's start): on the 3DC
+# Training keeps the onset ramps (0 ms dropped at a run's start; the windows before
+# the user's EMG onset are fitted as rest, ONSET_LABELS below): on the 3DC
 # TRAIN files only (leave one repetition out, 12 participants, channels 0,3,7,
 # calibrated control) the mean calibration cost fell from 3.67 (250 ms dropped
 # at both ends) to 2.75, correct within 500 ms 0.48 -> 0.66 at the same
