@@ -38,7 +38,6 @@ what such a rule could do: this chooses nothing.
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -50,7 +49,6 @@ import numpy as np  # noqa: E402
 
 import online_replay  # noqa: E402
 import refit as bench_refit  # noqa: E402
-from host.checks import int_span  # noqa: E402
 
 ONSET = 8            # windows before a start in which a hold would have stopped it
 QS = (50, 90, 99, 99.9, 100)
@@ -204,17 +202,7 @@ def main(argv=None):
     ap.add_argument("--participants", default=None, help="e.g. 1-12 or 2,5,7 (default: every pair)")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     a = ap.parse_args(argv)
-    parts = None
-    if a.participants:
-        try:
-            parts = set(int_span(a.participants, 1, 99, "--participants"))
-        except ValueError:
-            ap.exit(2, "misfit_separation.py: --participants must look like 1-12 or 2,5,7, got %r\n" % a.participants)
-    if not os.path.isdir(a.data):
-        ap.exit(2, "misfit_separation.py: --data %s is not a folder\n" % a.data)
-    todo = online_replay.pairs(a.data, parts)
-    if not todo:
-        ap.exit(2, "misfit_separation.py: no *_train.npz / *_test.npz pairs in %s\n" % a.data)
+    todo, _ = online_replay.chosen_pairs(ap, "misfit_separation.py", a.data, a.participants)
     rows = [participant(n, tr, te, a.channels) for n, tr, te in todo]
     s = summary(rows)
     f = "%s" % " ".join("p%g" % q for q in QS)

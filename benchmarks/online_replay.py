@@ -203,6 +203,24 @@ def rest_lead(rec, chs, hop, lead_ms):
     return None
 
 
+def chosen_pairs(ap, prog, data, participants):
+    """`pairs` of folder `data` for the `--participants` text (None: all), or
+    `ap.exit(2, ...)` with one line naming `prog` on a bad span, a missing
+    folder or no pairs (the 3DC benchmarks' shared argument check)."""
+    parts = None
+    if participants:
+        try:
+            parts = set(int_span(participants, 1, 99, "--participants"))
+        except ValueError:
+            ap.exit(2, "%s: --participants must look like 1-12 or 2,5,7, got %r\n" % (prog, participants))
+    if not os.path.isdir(data):
+        ap.exit(2, "%s: --data %s is not a folder\n" % (prog, data))
+    todo = pairs(data, parts)
+    if not todo:
+        ap.exit(2, "%s: no *_train.npz / *_test.npz pairs in %s\n" % (prog, data))
+    return todo, parts
+
+
 def pairs(data, participants=None):
     """(name, train path, test path) of every *_train.npz with a *_test.npz in `data`,
     optionally only those whose number (digits in the name) is in `participants`."""
@@ -375,19 +393,9 @@ def main(argv=None):
             parse_candidates(a.select)
         except ValueError as e:
             ap.exit(2, "online_replay.py: %s\n" % e)
-    parts = None
-    if a.participants:
-        try:
-            parts = set(int_span(a.participants, 1, 99, "--participants"))
-        except ValueError:
-            ap.exit(2, "online_replay.py: --participants must look like 1-12 or 2,5,7, got %r\n"
-                    % a.participants)
     if a.lead_ms < 0:
         ap.exit(2, "online_replay.py: --lead-ms must be >= 0, got %g\n" % a.lead_ms)
-    if not os.path.isdir(a.data):
-        ap.exit(2, "online_replay.py: --data %s is not a folder\n" % a.data)
-    if not pairs(a.data, parts):
-        ap.exit(2, "online_replay.py: no *_train.npz / *_test.npz pairs in %s\n" % a.data)
+    _, parts = chosen_pairs(ap, "online_replay.py", a.data, a.participants)
 
     def log(sc):
         print("%s: rest onsets %d in %.2f min, wrong first %d/%d, within 500 ms %.2f, steady %.3f, "

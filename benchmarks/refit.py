@@ -56,7 +56,6 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from host.checks import int_span  # noqa: E402
 from host.recording import Recording, RecordingError, save_recording  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -244,20 +243,10 @@ def main(argv=None):
     ap.add_argument("--no-cache", action="store_true", help="refit the old weights even if cached")
     ap.add_argument("--json", action="store_true", help="last line: one JSON object")
     a = ap.parse_args(argv)
-    parts = None
-    if a.participants:
-        try:
-            parts = set(int_span(a.participants, 1, 99, "--participants"))
-        except ValueError:
-            ap.exit(2, "refit.py: --participants must look like 1-12 or 2,5,7, got %r\n" % a.participants)
     chans = [t.strip() for t in a.channels.split(",")]
     if not chans or not all(t.isdigit() for t in chans) or len(set(chans)) != len(chans):
         ap.exit(2, "refit.py: --channels must be distinct channel indices like 0,3,7, got %r\n" % a.channels)
-    if not os.path.isdir(a.data):
-        ap.exit(2, "refit.py: --data %s is not a folder\n" % a.data)
-    todo = online_replay.pairs(a.data, parts)
-    if not todo:
-        ap.exit(2, "refit.py: no *_train.npz / *_test.npz pairs in %s\n" % a.data)
+    todo, _ = online_replay.chosen_pairs(ap, "refit.py", a.data, a.participants)
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
