@@ -293,8 +293,8 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
     speed_segs = []
     cfg = hand_config
     for name, tr, te in pairs(data, participants):
-        fs_tr = load_recording(tr).fs      # the fit's window and hop in its samples
-        window, hop = window_hop(fs_tr, timescale)
+        train = load_recording(tr)         # the fit's window and hop in its samples; the rest lead
+        window, hop = window_hop(train.fs, timescale)
         wpath, fitrep = fit_cached(tr, channels, use_cache, select, window, hop)
         mod = export.load_weights_module(wpath)
         cfg = hand_config
@@ -310,7 +310,7 @@ def run(data, channels, participants, control, use_cache=True, log=None, select=
                                  % (rec.class_names, model.class_names))
         rest = list(model.class_names).index(hand_config.REST_NAME)
         chs = list(model.electrodes)
-        lead = rest_lead(load_recording(tr), chs, model.hop, lead_ms)     # training rest
+        lead = rest_lead(train, chs, model.hop, lead_ms)
         segs = []
         for s0, n in zip(rec.segment_starts, rec.segment_lengths):
             lab = rec.labels[s0:s0 + n]

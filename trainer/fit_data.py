@@ -5,7 +5,8 @@ cuts the training windows by the device's definition (dropping windows within
 `trim_ms` of a run's start and `trim_end_ms` of its end), fits the feature
 parameters on them and groups them for validation; `choose_channels` keeps
 the channels asked for (or chooses them, auto:K) and computes the transformed
-features u [W, F]; `normaliser` / `normalise` turn u into the network's z.
+features u [W, F]; `normaliser` / `normalise` turn u into the network's z; `with_onset_labels`
+adds the labels the model is fitted to.
 """
 
 import dataclasses
@@ -13,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from device import config
+from device import config, hand_config
 from trainer import channels as chsel
-from trainer import features, windows
+from trainer import features, onset_labels, windows
 from trainer.evaluate import FitError, common_format, common_gain, extract, gain_mismatch, load, log
 
 Z_MAX = config.Z_CLAMP / config.Z_ONE   # the device clamps normalised inputs here
@@ -115,8 +116,6 @@ def with_onset_labels(ts):
     called rest (`trainer.onset_labels.from_emg_onset`); unchanged without a
     rest class. Only the model is fitted to them: the calibration, the signal
     limits and every score keep the prompt's labels (`y`)."""
-    from device import hand_config
-    from trainer import onset_labels
     if hand_config.REST_NAME not in ts.class_names:
         return ts
     return dataclasses.replace(ts, y_model=onset_labels.from_emg_onset(

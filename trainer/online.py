@@ -37,21 +37,22 @@ Scores (`score(segments, rest)`):
                        the same from the segment start (the prompt), which
                        includes the user's reaction time
   median_emg_onset_ms  median EMG onset over active segments (ms after the start)
+  steady_correct       windows ending >= STEADY_MS after an active segment's
+                       EMG onset whose decision is the label, fraction
+  steady_correct_from_cue  the same from the segment start
+  window_accuracy      raw classifier == label over every window, fraction
 
 Timing from the EMG onset is the delay the user feels: the hand cannot answer
 muscles that have not started. In a cued recording (3DC: one file per
 elicitation, started at the prompt) a user's muscles start up to several
 hundred ms after the segment start, and that reaction time is no delay of the
 hand's. The onset is found on the segment's own activity by a fixed rule (not
-fitted): the first window whose mean activity has risen ONSET_FRACTION of the
-way from the user's rest level (the median of the rest segments scored with
-it) to the segment's held level (its median from STEADY_MS on); the onset is
-that window's *start*, the earliest time it can have begun, so the delay is
-never understated by the window's length.
-  steady_correct       windows ending >= STEADY_MS after an active segment's
-                       EMG onset whose decision is the label, fraction
-  steady_correct_from_cue  the same from the segment start
-  window_accuracy      raw classifier == label over every window, fraction
+fitted; `trainer fit` and `trainer refit` use it for their training labels
+too): the first window whose mean activity has risen ONSET_FRACTION of the way
+from the user's rest level (the median of the rest segments scored with it) to
+the segment's held level (its median from STEADY_MS on); the onset is that
+window's *start*, the earliest time it can have begun, so the delay is never
+understated by the window's length.
 """
 
 import math

@@ -30,10 +30,11 @@ def from_emg_onset(recs, win, chs, window, rest):
             t_ms = 1000.0 * (win.starts[idx] + window - int(r.segment_starts[seg])) / r.fs
             segs.append(online.Segment(int(labels[idx[0]]), 1000.0 * int(r.segment_lengths[seg]) / r.fs,
                                        t_ms, labels[idx], labels[idx], level_q4=level[idx]))
-            members.append((idx, 1000.0 * window / r.fs))
-    if online.mark_onsets(segs, rest, members[0][1] if members else 0.0) is None:
+            members.append(idx)
+    window_ms = 1000.0 * window / recs[0].fs if recs else 0.0     # the recordings share one rate
+    if online.mark_onsets(segs, rest, window_ms) is None:
         return labels
-    for s, (idx, window_ms) in zip(segs, members):
+    for s, idx in zip(segs, members):
         if s.label != rest:
             labels[idx[s.t_ms < s.onset_ms + window_ms]] = rest
     return labels
